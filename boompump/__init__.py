@@ -1,0 +1,7 @@
+"""boompump: a MuJoCo testbench for the dynamics and vibration control of truck-mounted concrete pump booms.
+
+Subpackages: ``boompump.pump`` (the concrete pump, top-level folder pump/), ``boompump.controllers``
+(top-level controllers/), ``boompump.models`` (the boom files and generated MJCF, top-level models/).
+"""
+
+__version__ = "0.1.0"

@@ -1,0 +1,5 @@
+import sys
+
+from boompump.cli import main
+
+sys.exit(main())

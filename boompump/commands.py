@@ -1,0 +1,5 @@
+"""Boom sub-commands (filled in below)."""
+
+
+def register(sub):
+    pass
