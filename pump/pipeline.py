@@ -5,7 +5,7 @@ Geometry: the pipe path is a list, one entry per boom link, of points (n_i, 2) i
 polyline; segment j runs from point j to point j+1 and belongs to the link of point j+1 (so the piece that
 crosses a joint belongs to the downstream link); the bend at an interior point belongs to that point's link.
 A repeated point (a joint listed at the end of one link and the start of the next) gives a zero-length segment
-with zero force; the bend there is carried by the first of the two points.
+with zero force; the bend there is carried by the second of the two points (the downstream link).
 
 Pressure profile (gauge): with s the arc length from the inlet and z_hi(s) the highest elevation reached so far,
     P(s) = P_in - (k1 s(v) + k2 v + rho a) s - rho g (z_hi(s) - z_0).
