@@ -79,16 +79,24 @@ def linearize(physics: BoomPhysics, eps: float = 1e-6) -> LinearBoom:
     r_beta = np.zeros((nv, nv))
     flex = physics.flex_dofs
     r_beta[flex, flex] = m.jnt_stiffness[m.dof_jntid[flex]]
-    jac = np.zeros((nv,))
+    ten_J = tendon_jacobian(physics)
     for a, t in zip(physics.actuators, physics.tendons):
-        k = m.actuator_gainprm[a, 0]
-        jac[:] = d.ten_J[t]
-        r_beta += k * np.outer(jac, jac)
+        r_beta += m.actuator_gainprm[a, 0] * np.outer(ten_J[t], ten_J[t])
     r_joint = np.zeros((len(physics.main_dofs), nv, nv))
     for n, dof in enumerate(physics.main_dofs):
         r_joint[n, dof, dof] = 1.0
     R = Rm + physics.alpha_per_s * M
     return LinearBoom(M=M, R=R, K=K, R_beta=r_beta, R_joint=r_joint)
+
+
+def tendon_jacobian(physics: BoomPhysics) -> np.ndarray:
+    """Dense tendon Jacobian dL/dq (ntendon x nv) from the sparse ``ten_J`` (MuJoCo 4 stores it compressed, pattern in MjModel)."""
+    m, d = physics.model, physics.data
+    J = np.zeros((m.ntendon, m.nv))
+    for t in range(m.ntendon):
+        adr, nnz = m.ten_J_rowadr[t], m.ten_J_rownnz[t]
+        J[t, m.ten_J_colind[adr : adr + nnz]] = d.ten_J[adr : adr + nnz]
+    return J
 
 
 def modes_of(M: np.ndarray, R: np.ndarray, K: np.ndarray, count: int | None = None) -> Modes:

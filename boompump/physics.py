@@ -39,11 +39,20 @@ class BoomPhysics:
         Named configuration to start in (static equilibrium). Default: the boom's default configuration.
     angles_deg : sequence of float, optional
         Explicit joint angles (deg) instead of a named configuration.
+    stiffness_update_steps : int
+        Refresh the cylinders' stroke-dependent oil stiffness every this many steps (default 20, i.e. 100 Hz at 0.5 ms).
+    model : MjModel, optional
+        Use this compiled model of the boom (e.g. loaded from its MJCF file) instead of generating one.
+    gravity : bool
+        False switches gravity off (the linear model then has no geometric stiffness: what `describe` reports).
     """
 
-    def __init__(self, boom: Boom, config: str | None = None, angles_deg=None, stiffness_update_steps: int = 20):
+    def __init__(self, boom: Boom, config: str | None = None, angles_deg=None, stiffness_update_steps: int = 20,
+                 gravity: bool = True, model: mujoco.MjModel | None = None):
         self.boom = boom
-        self.model = build_model(boom)
+        self.model = build_model(boom) if model is None else model
+        if not gravity:
+            self.model.opt.gravity[:] = 0.0
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.alpha_per_s = boom.damping.alpha_per_s
@@ -109,12 +118,15 @@ class BoomPhysics:
         mujoco.mj_forward(self.model, d)
         return d.qfrc_passive + d.qfrc_actuator - d.qfrc_bias
 
-    def set_configuration(self, config: str | None = None, angles_deg=None, angles_rad=None, tol_n: float = 1e-6) -> None:
+    def set_configuration(self, config: str | None = None, angles_deg=None, angles_rad=None, tol_n: float = 1e-6,
+                          pose_stiffness: bool = True) -> None:
         """Put the boom at rest in static equilibrium under gravity with its main joints at the configured angles.
 
         Solves for the elastic hinge angles and the stroke commands (cylinders locked, valve state =
         command) with Newton's method on the generalised forces. Raises `InputError` if a cylinder
         would need a stroke outside its range or a force beyond its limit to hold the pose.
+        ``pose_stiffness=False`` keeps the model's current cylinder stiffness instead of the pose's
+        (used for the checked-in MJCF, whose gains are fixed at the default configuration).
         """
         boom = self.boom
         if angles_rad is not None:
@@ -125,7 +137,8 @@ class BoomPhysics:
         self.target_angles_rad = q_main.copy()
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
-        self.set_cylinder_stiffness(cylinder_gains(boom, q_main)[self.cylinder_joints])
+        if pose_stiffness:
+            self.set_cylinder_stiffness(cylinder_gains(boom, q_main)[self.cylinder_joints])
         d.qpos[self.main_dofs] = q_main[self.cylinder_joints]
         strokes = np.array([cylinders.stroke_m(boom.joints[j].cylinder, q_main[j]) for j in self.cylinder_joints])
         x = np.concatenate([np.zeros(len(self.flex_dofs)), strokes])

@@ -231,7 +231,10 @@ class Pump:
             if v2 > 0.0:
                 v2 = 0.0
         if coupled:
+            # Consistent with the end stops: the column moves with the (possibly stopped) piston.
             v_col = kappa * (v1 if c == 0 else v2)
+            p_in = (rho_g_h + line * concrete_side.friction_gradient_pa_m(v_col, k1, k2, veps)
+                    + rho_c * line * (v_col - self._v_col) / h)
 
         # Concrete side read-outs.
         self._a_col = (v_col - self._v_col) / h

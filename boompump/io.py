@@ -1,0 +1,48 @@
+"""Atomic result writing: a file appears complete or not at all (write to a temporary file, then rename)."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+from boompump.errors import InputError
+
+
+def _tmp_for(path: Path):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
+    os.fchmod(fd, 0o644)
+    return fd, Path(tmp)
+
+
+def atomic_write_text(path, text: str) -> None:
+    path = Path(path)
+    try:
+        fd, tmp = _tmp_for(path)
+    except OSError as exc:
+        raise InputError(f"output {str(path)!r}: cannot write ({exc.strerror})") from None
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def atomic_save_figure(fig, path) -> None:
+    """Save a matplotlib figure atomically (format from the file's extension)."""
+    path = Path(path)
+    fmt = path.suffix.lstrip(".").lower() or "png"
+    try:
+        fd, tmp = _tmp_for(path)
+    except OSError as exc:
+        raise InputError(f"--plot {str(path)!r}: cannot write ({exc.strerror})") from None
+    try:
+        with os.fdopen(fd, "wb") as f:
+            fig.savefig(f, format=fmt, dpi=130)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)

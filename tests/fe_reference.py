@@ -1,0 +1,95 @@
+"""An independent planar finite-element model of a boom, built only from `boompump describe --json`.
+
+Used by the tests as the "independent FE code" the describe output promises: Hermite-cubic
+Euler-Bernoulli frame elements (consistent mass, axially near-rigid), rotational springs at the
+joints, lumped masses on the link axes. It shares no code with boompump's MuJoCo model.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.linalg as sl
+
+
+def _beam(EI, mu, L, EA):
+    k = np.zeros((6, 6))
+    m = np.zeros((6, 6))
+    # local dofs: u1, w1, t1, u2, w2, t2
+    a = EA / L
+    k[np.ix_([0, 3], [0, 3])] = a * np.array([[1, -1], [-1, 1]])
+    b = EI / L**3 * np.array(
+        [[12, 6 * L, -12, 6 * L], [6 * L, 4 * L * L, -6 * L, 2 * L * L], [-12, -6 * L, 12, -6 * L], [6 * L, 2 * L * L, -6 * L, 4 * L * L]]
+    )
+    idx = [1, 2, 4, 5]
+    k[np.ix_(idx, idx)] = b
+    m[np.ix_([0, 3], [0, 3])] = mu * L / 6 * np.array([[2, 1], [1, 2]])
+    mb = mu * L / 420 * np.array(
+        [[156, 22 * L, 54, -13 * L], [22 * L, 4 * L * L, 13 * L, -3 * L * L], [54, 13 * L, 156, -22 * L], [-13 * L, -3 * L * L, -22 * L, 4 * L * L]]
+    )
+    m[np.ix_(idx, idx)] = mb
+    return k, m
+
+
+def frequencies_hz(desc: dict, elements_per_link: int = 24, count: int = 6) -> np.ndarray:
+    links = desc["links"]
+    joints = desc["joints"]
+    # Nodes per link: uniform mesh plus the lumped-mass positions.
+    node_pos = []
+    for i, link in enumerate(links):
+        xs = set(np.linspace(0.0, link["length_m"], elements_per_link + 1).round(12))
+        xs |= {round(m["position_m"], 12) for m in desc["lumped_masses"] if m["link"] == i + 1}
+        node_pos.append(np.array(sorted(xs)))
+    # Global dofs: each link node has its own rotation; a link's root node shares translation with the previous tip.
+    dof = []  # per link: array (n_nodes, 3) of global dof indices (u, w, theta in global x, z)
+    n = 0
+    fixed = []
+    for i, xs in enumerate(node_pos):
+        idx = np.zeros((len(xs), 3), dtype=int)
+        for k in range(len(xs)):
+            if k == 0 and i > 0:
+                idx[k, :2] = dof[i - 1][-1, :2]
+            else:
+                idx[k, :2] = [n, n + 1]
+                if k == 0 and i == 0:
+                    fixed += [n, n + 1]
+                n += 2
+            idx[k, 2] = n
+            n += 1
+        dof.append(idx)
+    K = np.zeros((n, n))
+    M = np.zeros((n, n))
+    EA = 1e14
+    for i, (link, xs) in enumerate(zip(links, node_pos)):
+        c, s = np.cos(link["angle_rad"]), np.sin(link["angle_rad"])
+        T3 = np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]])  # global (x, z, theta) -> local (u, w, theta)
+        T = sl.block_diag(T3, T3)
+        for k in range(len(xs) - 1):
+            ke, me = _beam(link["EI_Nm2"], link["mass_per_length_kg_m"], xs[k + 1] - xs[k], EA)
+            g = np.r_[dof[i][k], dof[i][k + 1]]
+            K[np.ix_(g, g)] += T.T @ ke @ T
+            M[np.ix_(g, g)] += T.T @ me @ T
+        for mass in desc["lumped_masses"]:
+            if mass["link"] == i + 1:
+                k = int(np.argmin(np.abs(xs - mass["position_m"])))
+                u, w, t = dof[i][k]
+                M[u, u] += mass["mass_kg"]
+                M[w, w] += mass["mass_kg"]
+                M[t, t] += mass["rot_inertia_kgm2"]
+    for j, joint in enumerate(joints):
+        t_distal = dof[j][0, 2]
+        if joint["clamped"]:
+            if j == 0:
+                fixed.append(t_distal)
+            else:
+                raise NotImplementedError("clamped inner joints")
+            continue
+        kr = joint["rotational_stiffness_Nm_per_rad"]
+        if j == 0:
+            K[t_distal, t_distal] += kr
+        else:
+            t_prox = dof[j - 1][-1, 2]
+            g = [t_prox, t_distal]
+            K[np.ix_(g, g)] += kr * np.array([[1, -1], [-1, 1]])
+    free = np.setdiff1d(np.arange(n), fixed)
+    w2 = sl.eigh(K[np.ix_(free, free)], M[np.ix_(free, free)], eigvals_only=True, subset_by_index=[0, count - 1])
+    return np.sqrt(w2) / (2 * np.pi)

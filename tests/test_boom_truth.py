@@ -1,0 +1,105 @@
+"""The boom against analytic and independent references (issue 2, 'What it must show' 1-3)."""
+
+import json
+
+import numpy as np
+import pytest
+
+from boomfiles import boom40_with, cantilever
+from boompump import modal
+from boompump.boomfile import DEFAULT_ELEMENTS
+from boompump.commands import describe
+from boompump.physics import BoomPhysics
+import fe_reference
+
+BETA_L = np.array([1.8751040687, 4.6940911330, 7.8547574382])
+
+
+def test_cantilever_matches_euler_bernoulli_frequencies():
+    L, EI, mu = 10.0, 2.0e9, 100.0
+    boom = cantilever(L, EI, mu)  # no `elements` key: the default discretization
+    assert boom.links[0].elements == DEFAULT_ELEMENTS
+    physics = BoomPhysics(boom, gravity=False)
+    f = modal.undamped_frequencies_hz(physics, 3)
+    exact = BETA_L**2 / (2 * np.pi * L**2) * np.sqrt(EI / mu)
+    err = f / exact - 1
+    assert np.all(np.abs(err) < 0.01), err
+
+
+def test_cantilever_converges_second_order():
+    L, EI, mu = 10.0, 2.0e9, 100.0
+    exact = BETA_L[0] ** 2 / (2 * np.pi * L**2) * np.sqrt(EI / mu)
+    e = [modal.undamped_frequencies_hz(BoomPhysics(cantilever(L, EI, mu, n), gravity=False), 1)[0] / exact - 1 for n in (8, 16)]
+    order = np.log2(abs(e[0]) / abs(e[1]))
+    assert 1.8 < order < 2.2, (e, order)
+
+
+def test_cantilever_static_tip_deflection_under_self_weight():
+    L, EI, mu = 10.0, 2.0e9, 100.0
+    physics = BoomPhysics(cantilever(L, EI, mu))
+    tip_z = physics.tip_position_m(1)[1]
+    q = mu * 9.81
+    exact = q * L**4 / (8 * EI)
+    assert abs(-tip_z / exact - 1) < 0.01, (-tip_z, exact)
+
+
+def test_long_span_first_frequency_is_the_papers_047_hz(boom40):
+    physics = BoomPhysics(boom40, "long-span")
+    f1 = modal.modes(physics, 1).frequencies_hz[0]
+    assert abs(f1 / 0.47 - 1) < 0.02, f1
+
+
+@pytest.mark.parametrize("config", ["long-span", "high-reach", "m-fold"])
+def test_default_discretization_converged(config):
+    coarse = modal.undamped_frequencies_hz(BoomPhysics(boom40_with(), config), 4)
+    n = boom40_with().links[0].elements
+    fine = modal.undamped_frequencies_hz(BoomPhysics(boom40_with(elements=4 * n), config), 4)
+    assert np.all(np.abs(coarse / fine - 1) < 0.01), coarse / fine - 1
+
+
+@pytest.mark.parametrize("config", ["long-span", "high-reach", "m-fold"])
+@pytest.mark.parametrize("filled", [True, False])
+def test_describe_rebuilds_the_model_in_an_independent_fe_code(boom40, config, filled):
+    """`describe` is complete: a separate Hermite-beam FE code built from it gives the MuJoCo model's frequencies."""
+    boom = boom40.with_pipe(filled)
+    desc = json.loads(json.dumps(describe(boom, boom.angles(config))))
+    fe = fe_reference.frequencies_hz(desc, elements_per_link=24, count=5)
+    mj = modal.undamped_frequencies_hz(BoomPhysics(boom, config, gravity=False), 5)
+    assert np.all(np.abs(mj / fe - 1) < 0.01), mj / fe - 1
+
+
+def test_gravity_geometric_stiffness_lowers_high_reach_frequency(boom40):
+    """Standing near vertical, gravity softens the boom (an inverted pendulum effect): f1 with gravity < without."""
+    with_g = modal.undamped_frequencies_hz(BoomPhysics(boom40, "high-reach"), 1)[0]
+    without = modal.undamped_frequencies_hz(BoomPhysics(boom40, "high-reach", gravity=False), 1)[0]
+    assert with_g < without
+
+
+def test_empty_pipe_raises_frequencies(boom40):
+    full = modal.modes(BoomPhysics(boom40, "long-span"), 3).frequencies_hz
+    empty = modal.modes(BoomPhysics(boom40.with_pipe(False), "long-span"), 3).frequencies_hz
+    assert np.all(empty > full)
+
+
+def test_locked_cylinder_stiffness_single_joint():
+    """One stiff link on one cylinder: f = sqrt(k_oil r^2 / J_root)/2pi (joint stiffness analytic)."""
+    from boomfiles import boom40_data
+    from boompump.boomfile import parse_boom
+    from boompump import cylinders
+
+    data = boom40_data()
+    data["links"] = [dict(data["links"][0], EI_Nm2=1e13, elements=2)]
+    data["joints"] = [dict(data["joints"][0], damper_Nms_per_rad=0.0)]
+    data["joints"][0]["cylinder"] = dict(data["joints"][0]["cylinder"], mass_kg=0.0)
+    data["lumped_masses"] = []
+    data["configurations"] = {"flat": [0.0], "up": [45.0]}
+    data["default_config"] = "flat"
+    data["damping"] = {"alpha_per_s": 0.0, "beta_s": 0.0}
+    boom = parse_boom(data)
+    for name, th in (("flat", 0.0), ("up", np.pi / 4)):
+        physics = BoomPhysics(boom, name, gravity=False)
+        f = modal.undamped_frequencies_hz(physics)[0]
+        link = boom.links[0]
+        J = boom.link_mass_per_length_kg_m(0) * link.length_m**3 / 3
+        k = cylinders.joint_stiffness_nm_per_rad(boom.joints[0].cylinder, th)
+        assert abs(f / (np.sqrt(k / J) / (2 * np.pi)) - 1) < 1e-3
