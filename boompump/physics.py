@@ -103,11 +103,16 @@ class BoomPhysics:
             m.actuator_biasprm[a, 2] = -self.beta_s * k
 
     def refresh_cylinder_stiffness(self) -> None:
-        """Oil-column stiffness from the current strokes (cheap scalar work, 5 cylinders)."""
+        """Oil-column stiffness at the strokes the valves hold (cheap scalar work, 5 cylinders).
+
+        The trapped oil volumes are set by the valve state (the filtered stroke set-point), not by the
+        vibration: while the valves hold, the stiffness is constant and the oil columns are conservative
+        springs; when the set-point moves, the stiffness follows the new chamber volumes.
+        """
         m, d = self.model, self.data
-        for idx, (j, a, t) in enumerate(zip(self.cylinder_joints, self.actuators, self.tendons)):
+        for j, a in zip(self.cylinder_joints, self.actuators):
             cyl = self.boom.joints[j].cylinder
-            k = float(cylinders.oil_stiffness_n_per_m(cyl, d.ten_length[t] - cyl.retracted_length_m))
+            k = float(cylinders.oil_stiffness_n_per_m(cyl, d.act[m.actuator_actadr[a]]))
             m.actuator_gainprm[a, 0] = k
             m.actuator_biasprm[a, 0] = k * cyl.retracted_length_m
             m.actuator_biasprm[a, 1] = -k
@@ -149,22 +154,16 @@ class BoomPhysics:
             d.ctrl[self.actuators] = x[nf:]
             d.act[self.actuators] = x[nf:]
 
-        scale = np.ones_like(x)
-        for _ in range(30):
-            apply(x)
-            r = self._residual().copy()
-            if np.max(np.abs(r)) < tol_n:
-                break
-            jac = np.empty((m.nv, x.size))
-            for c in range(x.size):
-                h = 1e-7 * scale[c]
-                xp = x.copy()
-                xp[c] += h
-                apply(xp)
-                jac[:, c] = (self._residual() - r) / h
-            x = x - np.linalg.solve(jac, r)
-        else:
-            raise RuntimeError(f"static equilibrium did not converge (residual {np.max(np.abs(r)):.3g} N)")
+        x = self._newton(x, apply, tol_n)
+        if pose_stiffness and len(self.actuators):
+            # The oil stiffness follows the held stroke (the trimmed command), which the solve has just moved by
+            # F/k: fixed-point passes make stiffness and equilibrium consistent (the change is ~1e-3 of k).
+            for _ in range(20):
+                k_before = self.model.actuator_gainprm[self.actuators, 0].copy()
+                self.refresh_cylinder_stiffness()
+                x = self._newton(x, apply, tol_n)
+                if np.max(np.abs(self.model.actuator_gainprm[self.actuators, 0] / k_before - 1)) < 1e-13:
+                    break
         apply(x)
         mujoco.mj_forward(m, d)
         for idx, j in enumerate(self.cylinder_joints):
@@ -182,6 +181,22 @@ class BoomPhysics:
                     f"[{-cyl.max_pull_n / 1e3:.0f}, {cyl.max_force_n / 1e3:.0f}] kN"
                 )
         self._step_count = 0
+
+    def _newton(self, x, apply, tol_n):
+        nv = self.model.nv
+        for _ in range(30):
+            apply(x)
+            r = self._residual().copy()
+            if np.max(np.abs(r)) < tol_n:
+                return x
+            jac = np.empty((nv, x.size))
+            for c in range(x.size):
+                xp = x.copy()
+                xp[c] += 1e-7
+                apply(xp)
+                jac[:, c] = (self._residual() - r) / 1e-7
+            x = x - np.linalg.solve(jac, r)
+        raise RuntimeError(f"static equilibrium did not converge (residual {np.max(np.abs(r)):.3g} N)")
 
     # ------------------------------------------------------------------------------------
     # The hot path: no allocation, no I/O
@@ -253,6 +268,7 @@ class BoomPhysics:
     def total_energy_j(self) -> float:
         """Kinetic + gravity + elastic hinge + locked oil column energy, J (valid while the valves hold)."""
         m, d = self.model, self.data
+        mujoco.mj_forward(m, d)  # tendon lengths and positions of the current state (a step leaves them one step old)
         mujoco.mj_energyPos(m, d)
         mujoco.mj_energyVel(m, d)
         return float(d.energy[0] + d.energy[1]) + self.cylinder_spring_energy_j()

@@ -1,0 +1,85 @@
+"""Time-domain checks of the boom: energy balance, and free decay against the modal analysis (issue 2, item 4)."""
+
+import numpy as np
+import pytest
+from scipy.signal import find_peaks
+
+from boomfiles import boom40_with
+from boompump import modal
+from boompump.physics import BoomPhysics
+
+
+def _displace_along_low_modes(physics: BoomPhysics, amplitude_rad: float = 2e-3, count: int = 4) -> None:
+    """Start a free vibration: displace the boom along its first mode shapes and release it at rest.
+
+    (The symplectic step's energy error in a mode is about ω·dt/2 of that mode's energy; a release that
+    loads the 100-400 Hz hinge modes would measure the integrator there, not the boom's structural modes.)
+    """
+    md = modal.modes(physics, count)
+    physics.data.qpos[:] += amplitude_rad * md.shapes.sum(axis=1)
+
+
+@pytest.mark.slow
+def test_undamped_free_vibration_conserves_energy_over_60_s():
+    boom = boom40_with(damping=False)
+    physics = BoomPhysics(boom, "long-span", gravity=False)
+    _displace_along_low_modes(physics)
+    dt = physics.model.opt.timestep
+    e0 = physics.total_energy_j()
+    assert e0 > 10.0  # a real vibration (tip amplitude ~ 8 cm), not a boom at rest
+    energies = []
+    for _ in range(int(60.0 / dt) // 200):
+        physics.step(200)
+        energies.append(physics.total_energy_j())
+    drift = np.max(np.abs(np.array(energies) / e0 - 1))
+    assert drift < 0.005, drift
+
+
+def test_damped_energy_never_rises():
+    boom = boom40_with()
+    physics = BoomPhysics(boom, "long-span")
+    e_rest = physics.total_energy_j()  # gravity, preloaded oil columns and hinge springs at equilibrium
+    _displace_along_low_modes(physics)
+    e = [physics.total_energy_j() - e_rest]
+    for _ in range(4000):  # 2 s
+        physics.step()
+        e.append(physics.total_energy_j() - e_rest)
+    rises = np.diff(e)
+    assert e[-1] < 0.9 * e[0]  # the damping works
+    assert np.max(rises) <= 1e-6 * e[0], np.max(rises) / e[0]  # and never feeds energy in
+
+
+@pytest.mark.parametrize("mode", [0, 1])
+def test_free_decay_matches_modal_frequency_and_damping(boom40, mode):
+    """Time domain (nonlinear MuJoCo steps) vs frequency domain (eigenvalues of the linearisation)."""
+    physics = BoomPhysics(boom40, "long-span")
+    md = modal.modes(physics, 3)
+    q_eq = physics.data.qpos.copy()
+    z_eq = physics.tip_position_m(5)[1]
+    physics.data.qpos[:] = q_eq + 2e-3 * md.shapes[:, mode]
+    dt = physics.model.opt.timestep
+    f, zeta = md.frequencies_hz[mode], md.damping_ratios[mode]
+    duration = min(12.0 / f, 30.0)
+    n = int(duration / dt)
+    every = 4
+    z = np.empty(n // every)
+    for k in range(n // every):
+        physics.step(every)
+        z[k] = physics.tip_position_m(5)[1] - z_eq
+    t = (np.arange(len(z)) + 1) * every * dt
+    peaks, _ = find_peaks(np.abs(z))
+    peaks = peaks[np.abs(z[peaks]) > 0.05 * np.abs(z).max()]
+    slope = np.polyfit(t[peaks], np.log(np.abs(z[peaks])), 1)[0]
+    f_time = 1.0 / (2 * np.mean(np.diff(t[peaks])))  # |z| peaks every half period
+    zeta_time = -slope / (2 * np.pi * f_time)
+    assert abs(f_time / (f * np.sqrt(1 - zeta**2)) - 1) < 0.01, (f_time, f)
+    assert abs(zeta_time / zeta - 1) < 0.05, (zeta_time, zeta)
+
+
+def test_rayleigh_mass_term_damps_the_first_mode(boom40):
+    """Without α the first mode's damping drops: the explicit αM term is really applied (and modelled)."""
+    with_alpha = modal.modes(BoomPhysics(boom40, "long-span"), 1).damping_ratios[0]
+    without = modal.modes(BoomPhysics(boom40.with_damping(alpha_per_s=0.0), "long-span"), 1).damping_ratios[0]
+    f1 = modal.modes(BoomPhysics(boom40, "long-span"), 1).frequencies_hz[0]
+    expected = boom40.damping.alpha_per_s / (2 * 2 * np.pi * f1)  # α/(2ω) for a mass-proportional term
+    assert abs((with_alpha - without) / expected - 1) < 0.05
