@@ -40,6 +40,8 @@ _RULES: dict[str, tuple[str, float, float, bool]] = {
     "relief_override_pa": ("hydraulics", 0.0, 1.0e8, False),
     "efflux_regularisation_pa": ("hydraulics", 0.0, 1.0e7, False),
     "end_clearance_m": ("hydraulics", 0.0, 1.0, False),
+    "cushion_stiffness_n_m": ("hydraulics", 0.0, 1.0e10, False),
+    "cushion_damping_n_s_m": ("hydraulics", 0.0, 1.0e9, True),
     "coulomb_n": ("friction", 0.0, 1.0e6, True),
     "static_n": ("friction", 0.0, 1.0e6, True),
     "stribeck_velocity_m_s": ("friction", 0.0, 10.0, False),
@@ -85,6 +87,8 @@ class PumpParameters:
     relief_override_pa: float
     efflux_regularisation_pa: float
     end_clearance_m: float
+    cushion_stiffness_n_m: float
+    cushion_damping_n_s_m: float
     coulomb_n: float
     static_n: float
     stribeck_velocity_m_s: float

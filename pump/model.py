@@ -1,14 +1,13 @@
 """The pump as one physics object: `Pump(params, oil_flow_m3_s=None, stroke_frequency_hz=None)`.
 
 State: piston positions and velocities y1, y2, v1, v2 (m, m/s), LuGre bristle states z1, z2 (m), chamber pressures
-P1 (C1), Ps (C2 + C3, slave node), P4 (C4) (gauge Pa), the S-valve/direction-valve state and its swing timer.
+P1 (C1), Ps (C2 + C3, slave node), P4 (C4) (gauge Pa), the concrete velocity in the pipe v (m/s), the column /
+piston contact (in contact, or separated by a gap in m), the S-valve/direction-valve state and its swing timer.
 
-Integration (see docs/pump.md): each `advance(dt)` is split into n = ceil(dt / internal_step_s) equal steps h.
-Per step: (1) chamber pressures by a linearly implicit Euler step of eq. (6) (stable for the stiff orifice modes),
-(2) LuGre bristles advanced exactly at the current velocity, (3) piston velocities by a linearly implicit step of
-eq. (8) using the new pressures (implicit in the line-friction and LuGre damping terms), (4) positions with the new
-velocities (symplectic Euler for the oil-spring / mass modes), (5) end stops and the changeover logic.
-The hot loop uses Python floats only and allocates nothing but the small tuples of the helper calls.
+Integration (see `Pump.advance` and docs/pump.md): each `advance(dt)` is split into n = ceil(dt / internal_step_s)
+equal steps h of a linearly implicit Euler scheme of eqs. (6)-(8) with the pistons' two velocities solved
+together, exact LuGre bristles, implicit end-of-stroke cushions and a tracked column/piston gap. The loop is
+written out with local Python floats (no helper calls, no numpy, no allocation beyond one state tuple per call).
 """
 
 from __future__ import annotations
@@ -16,7 +15,7 @@ from __future__ import annotations
 import math
 
 from boompump.errors import InputError
-from boompump.pump import changeover, concrete_side, oil_side, pistons
+from boompump.pump import changeover, concrete_side, oil_side
 from boompump.pump.config import PumpParameters
 
 
@@ -43,47 +42,43 @@ class Pump:
         self.params = params
         self.oil_flow_m3_s = oil_side.check_oil_flow(params, oil_flow_m3_s)
         p = params
-        # Constants of the hot loop, computed once.
-        self._Ap = p.piston_area_m2
-        self._Ar = p.annulus_area_m2
-        self._Ad = p.delivery_area_m2
-        self._L = p.stroke_m
-        self._Vd = p.dead_volume_m3
-        self._beta = p.bulk_modulus_pa
-        self._kappa = concrete_side.velocity_ratio(p)
-        self._m = p.piston_mass_kg
-        self._m_col = concrete_side.column_added_mass_kg(p)
-        self._gravity_force = p.piston_mass_kg * p.gravity_m_s2 * math.sin(math.radians(p.inclination_deg))
-        self._p_min = -p.atmospheric_pressure_pa + 2.3e3  # oil vapour pressure (abs ~2.3 kPa)
-        self._p_relief = p.relief_pressure_pa
-        self._line_L = p.pipeline_length_m
-        self._y_lo = 0.0  # retracted end: the cylinder bottom (the refilling piston is driven home)
-        self._y_hi = p.stroke_m + p.end_clearance_m
-        self._y_trip = p.stroke_m - p.sensor_offset_m
-        self._y_duct = p.stroke_m - p.duct_port_m
-        self._A_pipe = p.pipe_area_m2
-        # Concrete separates from the piston face at (absolute) vapour pressure of its water, ~2.3 kPa.
-        self._p_sep = -p.atmospheric_pressure_pa + 2.3e3
+        kappa = concrete_side.velocity_ratio(p)
+        mcol = concrete_side.column_added_mass_kg(p)
+        rho_o = p.oil_density_kg_m3
+        # Constants of the hot loop, computed once (order as unpacked in `advance`).
+        self._k = (
+            p.piston_area_m2, p.annulus_area_m2, p.delivery_area_m2, 2.0 * p.stroke_m, p.dead_volume_m3,
+            p.bulk_modulus_pa, kappa, p.piston_mass_kg, mcol,
+            p.piston_mass_kg * p.gravity_m_s2 * math.sin(math.radians(p.inclination_deg)),
+            -p.atmospheric_pressure_pa + 2.3e3,  # oil vapour pressure (abs ~2.3 kPa), gauge
+            p.relief_pressure_pa, oil_side.max_oil_flow_m3_s(p) / p.relief_override_pa, p.pipeline_length_m,
+            0.0,  # y_lo: retracted end, the cylinder bottom (the refilling piston is driven home)
+            p.stroke_m + p.end_clearance_m,  # y_hi: cushion at the delivery end
+            p.stroke_m - p.sensor_offset_m,  # proximity sensor
+            p.stroke_m - p.duct_port_m,  # duct ports open beyond this stroke
+            p.pipe_area_m2,
+            -p.atmospheric_pressure_pa + 2.3e3,  # concrete separates from the piston at its water's vapour pressure
+            p.tank_pressure_pa,
+            p.valve_cv_m2 * math.sqrt(2.0 / rho_o), p.duct_cv_m2 * math.sqrt(2.0 / rho_o),
+            p.efflux_regularisation_pa ** 2, p.slave_leak_m3_s_pa,
+            p.coulomb_n, p.static_n - p.coulomb_n, p.stribeck_velocity_m_s, p.sigma0_n_m, p.sigma1_n_s_m,
+            p.sigma2_n_s_m, p.friction_k1_pa_m, p.friction_k2_pa_s_m2, p.yield_regularisation_m_s ** 2,
+            p.concrete_density_kg_m3 * p.pipeline_length_m, p.cushion_stiffness_n_m, p.cushion_damping_n_s_m,
+            p.swing_time_s, p.delivery_area_m2 * p.pipeline_length_m, p.piston_mass_kg + mcol,
+        )
+        self._h_max = p.internal_step_s
+        self._rho_g = p.concrete_density_kg_m3 * p.gravity_m_s2
         self.reset()
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         """Piston 1 retracted and about to deliver, piston 2 extended; oil at tank pressure; column at rest."""
         p = self.params
-        self._y = [0.0, p.stroke_m]
-        self._v = [0.0, 0.0]
-        self._z = [0.0, 0.0]
         pt = p.tank_pressure_pa
-        self._p1, self._ps, self._p4 = pt, pt, pt
-        self._connected = changeover.CYLINDER_1
-        self._swinging = False
-        self._swing_t = 0.0
-        self._t = 0.0
-        self._strokes = 0
-        self._delivered = 0.0
-        self._v_col = 0.0
+        # y1, y2, v1, v2, z1, z2, p1, ps, p4, v_col, gap, connected, coupled, swinging, swing_t, t, strokes, delivered
+        self._state = (0.0, p.stroke_m, 0.0, 0.0, 0.0, 0.0, pt, pt, pt, 0.0, 0.0, changeover.CYLINDER_1, True,
+                       False, 0.0, 0.0, 0, 0.0)
         self._a_col = 0.0
-        self._coupled = True
         self._p_in = 0.0
 
     def set_oil_flow(self, oil_flow_m3_s: float) -> None:
@@ -92,189 +87,293 @@ class Pump:
 
     # ------------------------------------------------------------------ stepping
     def advance(self, dt_s: float, head_m: float) -> None:
-        """Advance the pump by dt_s seconds with the static head head_m (m, highest pipe point above the outlet)."""
-        n = int(math.ceil(dt_s / self.params.internal_step_s - 1e-9))
+        """Advance the pump by dt_s seconds with the static head head_m (m, highest pipe point above the outlet).
+
+        The interval is split into n = ceil(dt_s / internal_step_s) equal steps h. One step (all in Python floats,
+        no allocation, no helper calls in the loop; the helpers in oil_side.py / pistons.py / concrete_side.py
+        document the same formulas):
+
+        1. Oil side, eq. (6)-(7): the orifice flows of each chamber (direction valve, relief, ducts, slave leak)
+           at the current pressures with their self-derivative d = -dQ/dP; the chamber step
+           P' = P + g (F - A v'),  g = h k / (1 + h k d),  k = beta / V(y),
+           is linearly implicit in P and fully implicit in the volume change A v' (the stiff oil-spring modes).
+        2. LuGre bristles advanced exactly at the current velocity (pistons.lugre_step).
+        3. Pistons, eq. (8): both new velocities from one 2 x 2 linear system (the pistons are coupled through
+           the slave pressure P_s), implicit in the oil springs, the LuGre damping sigma1 + sigma2, the line
+           friction slope, the end-of-stroke cushions and, for the connected piston in contact with the column,
+           the column's added mass rho L A_d kappa (N, kg, m/s).
+        4. Column / piston contact: if the contact pressure would fall below the concrete's vapour pressure the
+           column separates; its gap (m, along the cylinder) is integrated and the contact closes, with a
+           momentum-conserving (plastic) impact, when the gap returns to zero.
+        5. Positions y' = y + h v' (implicit Euler overall: unconditionally stable for the stiff modes),
+           then the changeover logic.
+        """
+        n = int(math.ceil(dt_s / self._h_max - 1e-9))
         if n < 1:
             n = 1
         h = dt_s / n
-        for _ in range(n):
-            self._step(h, head_m)
-
-    def _step(self, h: float, head_m: float) -> None:
-        p = self.params
-        Ap, Ar, L = self._Ap, self._Ar, self._L
-        rho_o, preg = p.oil_density_kg_m3, p.efflux_regularisation_pa
-        pt = p.tank_pressure_pa
-        y1, y2 = self._y
-        v1, v2 = self._v
-        p1, ps, p4 = self._p1, self._ps, self._p4
-        c = self._connected
+        (Ap, Ar, Ad, L2, Vd, beta, kappa, m, mcol, grav, pmin, prel, g_rel, line, y_lo, y_hi, y_trip, y_duct,
+         A_pipe, p_sep, pt, cvv, cvd, preg2, leak, fc, dfs, vs, s0, s1, s2, k1, k2, veps2, rho_line, ks, cs,
+         t_swing, ad_line, mtot) = self._k
+        inv_kappa = 1.0 / kappa
+        rgh = self._rho_g * head_m
         q = self.oil_flow_m3_s
+        h_nom = h
+        damp = s1 + s2
+        y1, y2, v1, v2, z1, z2, p1, ps, p4, vcol, gap, c, coupled, swinging, swing_t, t, strokes, delivered = \
+            self._state
+        p_in = self._p_in
+        vcol_old = vcol
+        inv_h = 1.0 / h
+        t_left = dt_s
+        while t_left > 1e-12 * dt_s:
+            # Step size: nominal, shortened to end exactly at a changeover event (end of the S-valve swing,
+            # sensor crossing predicted from the current velocity), so event times do not depend on h.
+            h = h_nom if h_nom < t_left * (1.0 + 1e-9) else t_left
+            if h > t_left:
+                h = t_left
+            if swinging:
+                if swing_t + h > t_swing:
+                    h = t_swing - swing_t
+            else:
+                vp = v1 if c == 0 else v2
+                if vp > 0.0:
+                    hc = (y_trip - (y1 if c == 0 else y2)) / vp
+                    if 0.0 < hc < h:
+                        h = hc
+            if h < 1e-9 * h_nom:
+                h = 1e-9 * h_nom
+            t_left -= h
+            inv_h = 1.0 / h
+            hh = h * h
+            hdamp = h * damp
+            # (1) Oil side: orifice flows F (m3/s) and their self-derivatives d (m3/(s Pa)), eq. (7) regularised.
+            f1 = f4 = d1 = d4 = 0.0
+            fsl = -leak * (ps - pt)
+            dsl = leak
+            if c == 0:
+                if not swinging:
+                    # Main relief valve on the pressure line: flow to tank G (p - p_set) above the setting
+                    # (G = q_max / override). Active when the predicted pressure exceeds the setting; the
+                    # branch is linear, so the chamber step stays exactly implicit.
+                    f1 = q
+                    if p1 + h * beta * (q - Ap * v1) / (Ap * y1 + Vd) > prel:
+                        f1 = q - g_rel * (p1 - prel)
+                        d1 = g_rel
+                dp = p4 - pt
+                s = dp * dp + preg2
+                r = math.sqrt(math.sqrt(s))
+                f4 = -cvv * dp / r
+                d4 = cvv * (0.5 * dp * dp + preg2) / (s * r)
+            else:
+                if not swinging:
+                    # Main relief valve on the pressure line: flow to tank G (p - p_set) above the setting
+                    # (G = q_max / override). Active when the predicted pressure exceeds the setting; the
+                    # branch is linear, so the chamber step stays exactly implicit.
+                    f4 = q
+                    if p4 + h * beta * (q - Ap * v2) / (Ap * y2 + Vd) > prel:
+                        f4 = q - g_rel * (p4 - prel)
+                        d4 = g_rel
+                dp = p1 - pt
+                s = dp * dp + preg2
+                r = math.sqrt(math.sqrt(s))
+                f1 = -cvv * dp / r
+                d1 = cvv * (0.5 * dp * dp + preg2) / (s * r)
+            if y1 > y_duct and p1 > ps:  # ducts (A): check valve piston side -> slave node near the delivery end
+                dp = p1 - ps
+                s = dp * dp + preg2
+                r = math.sqrt(math.sqrt(s))
+                qd = cvd * dp / r
+                dq = cvd * (0.5 * dp * dp + preg2) / (s * r)
+                f1 -= qd
+                d1 += dq
+                fsl += qd
+                dsl += dq
+            if y2 > y_duct and p4 > ps:
+                dp = p4 - ps
+                s = dp * dp + preg2
+                r = math.sqrt(math.sqrt(s))
+                qd = cvd * dp / r
+                dq = cvd * (0.5 * dp * dp + preg2) / (s * r)
+                f4 -= qd
+                d4 += dq
+                fsl += qd
+                dsl += dq
+            kh = h * beta / (Ap * y1 + Vd)
+            g1 = kh / (1.0 + kh * d1)
+            kh = h * beta / (Ap * y2 + Vd)
+            g4 = kh / (1.0 + kh * d4)
+            kh = h * beta / (Ar * (L2 - y1 - y2) + 2.0 * Vd)
+            gs = kh / (1.0 + kh * dsl)
+            # Pressures at the new velocities: p1' = P1 - g1 Ap v1', p4' = P4 - g4 Ap v2', ps' = PS + gs Ar (v1' + v2').
+            P1 = p1 + g1 * f1
+            P4 = p4 + g4 * f4
+            PS = ps + gs * fsl
 
-        # (1) Oil side, eq. (6)-(7): net inflow f and self-derivative d of each chamber.
-        f1 = -Ap * v1
-        f4 = -Ap * v2
-        fs = Ar * (v1 + v2) - p.slave_leak_m3_s_pa * (ps - pt)
-        d1 = d4 = 0.0
-        ds = p.slave_leak_m3_s_pa
-        # Direction valve: supply into the piston side of the connected cylinder (blocked while the S-valve
-        # swings: the pump is unloaded), drain of the other piston side to tank (always open).
-        if c == 0:
-            if not self._swinging:
-                qr, dqr = oil_side.relief_bypass(p1, q, self._p_relief, p.relief_override_pa)
-                f1 += q - qr
-                d1 += dqr
-            qo, dqo = oil_side.efflux(p4 - pt, p.valve_cv_m2, rho_o, preg)
-            f4 -= qo
-            d4 += dqo
-        else:
-            if not self._swinging:
-                qr, dqr = oil_side.relief_bypass(p4, q, self._p_relief, p.relief_override_pa)
-                f4 += q - qr
-                d4 += dqr
-            qo, dqo = oil_side.efflux(p1 - pt, p.valve_cv_m2, rho_o, preg)
-            f1 -= qo
-            d1 += dqo
-        # Ducts (A): check valves from the piston side into the slave node, open near the delivery end.
-        if y1 > self._y_duct and p1 > ps:
-            qd, dqd = oil_side.efflux(p1 - ps, p.duct_cv_m2, rho_o, preg)
-            f1 -= qd
-            d1 += dqd
-            fs += qd
-            ds += dqd
-        if y2 > self._y_duct and p4 > ps:
-            qd, dqd = oil_side.efflux(p4 - ps, p.duct_cv_m2, rho_o, preg)
-            f4 -= qd
-            d4 += dqd
-            fs += qd
-            ds += dqd
-        beta, Vd = self._beta, self._Vd
-        p1 = oil_side.chamber_step(p1, f1, d1, Ap * y1 + Vd, beta, h)
-        p4 = oil_side.chamber_step(p4, f4, d4, Ap * y2 + Vd, beta, h)
-        ps = oil_side.chamber_step(ps, fs, ds, Ar * (2.0 * L - y1 - y2) + 2.0 * Vd, beta, h)
-        pmin = self._p_min
-        if p1 < pmin:
-            p1 = pmin
-        if p4 < pmin:
-            p4 = pmin
-        if ps < pmin:
-            ps = pmin
+            # (2) LuGre bristles, exact at frozen velocity; friction force at the current velocity.
+            xv = v1 / vs
+            rate = s0 * abs(v1) / (fc + dfs * math.exp(-xv * xv))
+            rh = rate * h
+            if rh < 1e-9:
+                zn = z1 + v1 * h
+            else:
+                zn = z1 * math.exp(-rh) + v1 / rate * (1.0 - math.exp(-rh))
+            fl1 = s0 * zn + s1 * (zn - z1) * inv_h + s2 * v1
+            z1 = zn
+            xv = v2 / vs
+            rate = s0 * abs(v2) / (fc + dfs * math.exp(-xv * xv))
+            rh = rate * h
+            if rh < 1e-9:
+                zn = z2 + v2 * h
+            else:
+                zn = z2 * math.exp(-rh) + v2 / rate * (1.0 - math.exp(-rh))
+            fl2 = s0 * zn + s1 * (zn - z2) * inv_h + s2 * v2
+            z2 = zn
 
-        # (2)-(3) Pistons, eq. (8) with LuGre and, for the connected piston, the pipe column.
-        fc, fs_n, vs = p.coulomb_n, p.static_n, p.stribeck_velocity_m_s
-        s0, s1, s2 = p.sigma0_n_m, p.sigma1_n_s_m, p.sigma2_n_s_m
-        z1, ff1 = pistons.lugre_step(self._z[0], v1, h, fc, fs_n, vs, s0, s1, s2)
-        z2, ff2 = pistons.lugre_step(self._z[1], v2, h, fc, fs_n, vs, s0, s1, s2)
-        grav = self._gravity_force
-        force1 = p1 * Ap - ps * Ar - ff1 + grav
-        force2 = p4 * Ap - ps * Ar - ff2 + grav
-        damp = s1 + s2  # LuGre damping slope, treated implicitly
-        kappa = self._kappa
-        vc_old = v1 if c == 0 else v2
-        k1, k2, veps = p.friction_k1_pa_m, p.friction_k2_pa_s_m2, p.yield_regularisation_m_s
-        line = self._line_L
-        rho_c = p.concrete_density_kg_m3
-        rho_g_h = rho_c * p.gravity_m_s2 * head_m
-        m, Ad = self._m, self._Ad
-        v_col = self._v_col
-        # Refilling piston: concrete at atmospheric pressure.
-        if c == 0:
-            v2 = v2 + h * force2 / (m + h * damp)
-            force_c = force1
-        else:
-            v1 = v1 + h * force1 / (m + h * damp)
-            force_c = force2
-        coupled = self._coupled
-        if coupled:
-            # Column moves with the connected piston: its inertia is an added mass (concrete_side.py).
-            vcol = kappa * vc_old
-            grad = concrete_side.friction_gradient_pa_m(vcol, k1, k2, veps)
-            slope = concrete_side.friction_gradient_slope(vcol, k1, k2, veps)
-            col_force = Ad * (rho_g_h + line * grad)
-            col_damp = Ad * line * slope * kappa
-            vc_new = vc_old + h * (force_c - col_force) / (m + self._m_col + h * (damp + col_damp))
-            v_col = kappa * vc_new
-            p_in = rho_g_h + line * (grad + slope * (v_col - vcol)) + rho_c * line * (v_col - kappa * vc_old) / h
-            if p_in < self._p_sep:
-                coupled = False  # the piston brakes faster than the column: the column separates from it
-        if not coupled:
-            p_in = self._p_sep
-            vc_new = vc_old + h * (force_c - Ad * p_in) / (m + h * damp)
-            grad = concrete_side.friction_gradient_pa_m(self._v_col, k1, k2, veps)
-            slope = concrete_side.friction_gradient_slope(self._v_col, k1, k2, veps)
-            v_col = self._v_col + h * (p_in - rho_g_h - line * grad) / (rho_c * line + h * line * slope)
-            if kappa * vc_new >= v_col:
-                coupled = True  # the piston has caught up with the column (the small gap is neglected)
-                v_col = kappa * vc_new
-        if c == 0:
-            v1 = vc_new
-        else:
-            v2 = vc_new
+            # (3) Pistons, eq. (8): a11 v1' + a12 v2' = b1, a12 v1' + a22 v2' = b2.
+            ar2gs = h * Ar * Ar * gs
+            a11 = m + hdamp + h * Ap * Ap * g1 + ar2gs
+            a22 = m + hdamp + h * Ap * Ap * g4 + ar2gs
+            b1 = m * v1 + h * (Ap * P1 - Ar * PS - fl1 + damp * v1 + grav)
+            b2 = m * v2 + h * (Ap * P4 - Ar * PS - fl2 + damp * v2 + grav)
+            # End-of-stroke cushions: spring-damper ks, cs beyond the stops (implicit in y' = y + h v').
+            if y1 < y_lo:
+                a11 += hh * ks + h * cs
+                b1 += h * ks * (y_lo - y1)
+            elif y1 > y_hi:
+                a11 += hh * ks + h * cs
+                b1 += h * ks * (y_hi - y1)
+            if y2 < y_lo:
+                a22 += hh * ks + h * cs
+                b2 += h * ks * (y_lo - y2)
+            elif y2 > y_hi:
+                a22 += hh * ks + h * cs
+                b2 += h * ks * (y_hi - y2)
+            # Concrete on the connected piston's face.
+            vp = v1 if c == 0 else v2
+            if coupled:
+                # Column in contact: P_in = rho g h + L (k1 s(v) + k2 v) + rho L dv/dt with v = kappa y'; the
+                # friction is linearised at v0 = kappa y', the inertia is the added mass mcol.
+                v0 = kappa * vp
+                sq = v0 * v0 + veps2
+                rs = math.sqrt(sq)
+                grad = k1 * v0 / rs + k2 * v0
+                slope = k1 * veps2 / (sq * rs) + k2
+                cd = h * ad_line * slope * kappa
+                if c == 0:
+                    a11 += mcol + cd
+                    b1 += mcol * v1 + cd * v1 - h * Ad * (rgh + line * grad)
+                else:
+                    a22 += mcol + cd
+                    b2 += mcol * v2 + cd * v2 - h * Ad * (rgh + line * grad)
+                det = a11 * a22 - ar2gs * ar2gs
+                v1n = (b1 * a22 - ar2gs * b2) / det
+                v2n = (a11 * b2 - ar2gs * b1) / det
+                vn = kappa * (v1n if c == 0 else v2n)
+                p_in = rgh + line * (grad + slope * (vn - v0)) + rho_line * (vn - vcol) * inv_h
+                if p_in < p_sep:
+                    # The piston brakes faster than the column can: the column separates (gap opens). Undo
+                    # the column terms and solve again with the face at the separation pressure.
+                    coupled = False
+                    gap = 0.0
+                    if c == 0:
+                        a11 -= mcol + cd
+                        b1 -= mcol * v1 + cd * v1 - h * Ad * (rgh + line * grad)
+                    else:
+                        a22 -= mcol + cd
+                        b2 -= mcol * v2 + cd * v2 - h * Ad * (rgh + line * grad)
+            if not coupled:
+                if c == 0:
+                    b1 -= h * Ad * p_sep
+                else:
+                    b2 -= h * Ad * p_sep
+                det = a11 * a22 - ar2gs * ar2gs
+                v1n = (b1 * a22 - ar2gs * b2) / det
+                v2n = (a11 * b2 - ar2gs * b1) / det
+                # Free column: rho L dv/dt = p_sep - rho g h - L (k1 s(v) + k2 v), linearly implicit.
+                sq = vcol * vcol + veps2
+                rs = math.sqrt(sq)
+                grad = k1 * vcol / rs + k2 * vcol
+                slope = k1 * veps2 / (sq * rs) + k2
+                vn = vcol + h * (p_sep - rgh - line * grad) / (rho_line + h * line * slope)
+                p_in = p_sep
+                gap += h * (vn * inv_kappa - (v1n if c == 0 else v2n))
+                if gap <= 0.0:
+                    # Contact closes: plastic impact of piston (m) and column (mcol), momentum conserved.
+                    vp = (m * (v1n if c == 0 else v2n) + mcol * vn * inv_kappa) / mtot
+                    if c == 0:
+                        v1n = vp
+                    else:
+                        v2n = vp
+                    vn = kappa * vp
+                    gap = 0.0
+                    coupled = True
+                    sq = vn * vn + veps2
+                    p_in = rgh + line * (k1 * vn / math.sqrt(sq) + k2 * vn) + rho_line * (vn - vcol) * inv_h
+            # Chamber pressures at the new velocities, floored at the oil vapour pressure (cavitation).
+            p1 = P1 - g1 * Ap * v1n
+            p4 = P4 - g4 * Ap * v2n
+            ps = PS + gs * Ar * (v1n + v2n)
+            if p1 < pmin:
+                p1 = pmin
+            if p4 < pmin:
+                p4 = pmin
+            if ps < pmin:
+                ps = pmin
+            # (5) Positions.
+            v1 = v1n
+            v2 = v2n
+            y1 += h * v1
+            y2 += h * v2
+            vcol_old = vcol
+            vcol = vn
+            delivered += vn * A_pipe * h
 
-        # (4) Positions, (5) end stops (inelastic cushions at the cylinder ends).
-        y1 += h * v1
-        y2 += h * v2
-        if y1 < self._y_lo:
-            y1 = self._y_lo
-            if v1 < 0.0:
-                v1 = 0.0
-        elif y1 > self._y_hi:
-            y1 = self._y_hi
-            if v1 > 0.0:
-                v1 = 0.0
-        if y2 < self._y_lo:
-            y2 = self._y_lo
-            if v2 < 0.0:
-                v2 = 0.0
-        elif y2 > self._y_hi:
-            y2 = self._y_hi
-            if v2 > 0.0:
-                v2 = 0.0
-        if coupled:
-            # Consistent with the end stops: the column moves with the (possibly stopped) piston.
-            v_col = kappa * (v1 if c == 0 else v2)
-            p_in = (rho_g_h + line * concrete_side.friction_gradient_pa_m(v_col, k1, k2, veps)
-                    + rho_c * line * (v_col - self._v_col) / h)
-
-        # Concrete side read-outs.
-        self._a_col = (v_col - self._v_col) / h
-        self._v_col = v_col
-        self._coupled = coupled
+            # Changeover logic (changeover.py).
+            t += h
+            if swinging:
+                swing_t += h
+                if swing_t >= t_swing * (1.0 - 1e-12):
+                    swinging = False
+                    c = 1 - c
+                    # The S-valve now joins the column to the other cylinder's concrete, in contact with its
+                    # piston: if the column moves back onto it (or the piston is faster), a plastic impact.
+                    vp = v1 if c == 0 else v2
+                    if vcol * inv_kappa <= vp:
+                        vp = (m * vp + mcol * vcol * inv_kappa) / mtot
+                        if c == 0:
+                            v1 = vp
+                        else:
+                            v2 = vp
+                        coupled = True
+                    else:
+                        coupled = False
+                    gap = 0.0
+            elif (y1 if c == 0 else y2) >= y_trip - 1e-9:
+                swinging = True
+                swing_t = 0.0
+                strokes += 1
+        self._state = (y1, y2, v1, v2, z1, z2, p1, ps, p4, vcol, gap, c, coupled, swinging, swing_t, t, strokes,
+                       delivered)
         self._p_in = p_in
-        self._delivered += v_col * self._A_pipe * h
-
-        # Changeover logic.
-        self._t += h
-        if self._swinging:
-            self._swing_t += h
-            if self._swing_t >= p.swing_time_s:
-                self._swinging = False
-                self._connected = 1 - c
-        elif (y1 if c == 0 else y2) >= self._y_trip:
-            self._swinging = True
-            self._swing_t = 0.0
-            self._strokes += 1
-
-        self._y[0], self._y[1] = y1, y2
-        self._v[0], self._v[1] = v1, v2
-        self._z[0], self._z[1] = z1, z2
-        self._p1, self._ps, self._p4 = p1, ps, p4
+        self._a_col = (vcol - vcol_old) * inv_h
 
     # ------------------------------------------------------------------ read-outs
     def time_s(self) -> float:
-        return self._t
+        return self._state[15]
 
     def inlet_pressure_pa(self) -> float:
-        """Pipeline inlet pressure, gauge Pa (rho g h + line friction + column inertia)."""
+        """Pipeline inlet pressure, gauge Pa (rho g h + line friction + column inertia; the separation pressure
+        while the column is separated from the piston), over the last internal step."""
         return self._p_in
 
     def concrete_flow_m3_s(self) -> float:
-        """Concrete flow into the pipeline, m3/s (Q = y' A_delivery eta of the connected piston)."""
-        return self._v_col * self.params.pipe_area_m2
+        """Concrete flow into the pipeline, m3/s (Q = y' A_delivery eta of the connected piston in contact)."""
+        return self._state[9] * self.params.pipe_area_m2
 
     def concrete_velocity_m_s(self) -> float:
         """Mean concrete velocity in the pipe, m/s."""
-        return self._v_col
+        return self._state[9]
 
     def concrete_acceleration_m_s2(self) -> float:
         """Concrete acceleration in the pipe over the last internal step, m/s2."""
@@ -282,23 +381,31 @@ class Pump:
 
     def chamber_pressures_pa(self) -> tuple[float, float, float, float]:
         """Oil pressures (gauge Pa) of C1, C2, C3, C4; C2 and C3 are one slave node, so P2 == P3."""
-        return (self._p1, self._ps, self._ps, self._p4)
+        s = self._state
+        return (s[6], s[7], s[7], s[8])
 
     def piston_positions_m(self) -> tuple[float, float]:
         """Piston strokes y1, y2 (m; 0 retracted, stroke_m at the end of delivery)."""
-        return (self._y[0], self._y[1])
+        return (self._state[0], self._state[1])
 
     def piston_velocities_m_s(self) -> tuple[float, float]:
-        return (self._v[0], self._v[1])
+        return (self._state[2], self._state[3])
+
+    def column_gap_m(self) -> float:
+        """Gap between the connected piston's face and the concrete column, m along the cylinder (0 in contact)."""
+        return self._state[10]
+
+    def column_in_contact(self) -> bool:
+        return self._state[12]
 
     def s_valve_state(self) -> int:
         """changeover.CYLINDER_1, changeover.CYLINDER_2 or changeover.SWINGING."""
-        return changeover.SWINGING if self._swinging else self._connected
+        return changeover.SWINGING if self._state[13] else self._state[11]
 
     def stroke_count(self) -> int:
         """Number of delivery strokes completed (counted when the end-of-stroke sensor trips)."""
-        return self._strokes
+        return self._state[16]
 
     def delivered_volume_m3(self) -> float:
         """Concrete volume delivered into the pipeline since reset, m3."""
-        return self._delivered
+        return self._state[17]
