@@ -42,6 +42,9 @@ _RULES: dict[str, tuple[str, float, float, bool]] = {
     "end_clearance_m": ("hydraulics", 0.0, 1.0, False),
     "cushion_stiffness_n_m": ("hydraulics", 0.0, 1.0e10, False),
     "cushion_damping_n_s_m": ("hydraulics", 0.0, 1.0e9, True),
+    "cushion_length_m": ("hydraulics", 0.0, 0.5, True),
+    "cushion_leak_damping_n_s_m": ("hydraulics", 0.0, 1.0e8, True),
+    "cushion_throttle_n_s2_m2": ("hydraulics", 0.0, 1.0e8, True),
     "coulomb_n": ("friction", 0.0, 1.0e6, True),
     "static_n": ("friction", 0.0, 1.0e6, True),
     "stribeck_velocity_m_s": ("friction", 0.0, 10.0, False),
@@ -49,6 +52,7 @@ _RULES: dict[str, tuple[str, float, float, bool]] = {
     "sigma1_n_s_m": ("friction", 0.0, 1.0e8, True),
     "sigma2_n_s_m": ("friction", 0.0, 1.0e8, True),
     "swing_time_s": ("changeover", 0.0, 2.0, False),
+    "valve_closing_time_s": ("changeover", 0.0, 1.0, True),
     "sensor_offset_m": ("changeover", 0.0, 1.0, True),
     "concrete_density_kg_m3": ("concrete", 0.0, 5000.0, False),
     "pipe_diameter_m": ("concrete", 0.0, 1.0, False),
@@ -58,6 +62,8 @@ _RULES: dict[str, tuple[str, float, float, bool]] = {
     "yield_regularisation_m_s": ("concrete", 0.0, 1.0, False),
     "stroke_frequency_hz": ("operation", 0.0, 10.0, False),
     "internal_step_s": ("operation", 0.0, 0.01, False),
+    "event_refinement_s": ("operation", 0.0, 1.0, True),
+    "event_refinement_factor": ("operation", 1.0, 64.0, True),
     "gravity_m_s2": ("operation", 0.0, 100.0, True),
     "atmospheric_pressure_pa": ("operation", 0.0, 2.0e5, False),
 }
@@ -89,6 +95,9 @@ class PumpParameters:
     end_clearance_m: float
     cushion_stiffness_n_m: float
     cushion_damping_n_s_m: float
+    cushion_length_m: float
+    cushion_leak_damping_n_s_m: float
+    cushion_throttle_n_s2_m2: float
     coulomb_n: float
     static_n: float
     stribeck_velocity_m_s: float
@@ -96,6 +105,7 @@ class PumpParameters:
     sigma1_n_s_m: float
     sigma2_n_s_m: float
     swing_time_s: float
+    valve_closing_time_s: float
     sensor_offset_m: float
     concrete_density_kg_m3: float
     pipe_diameter_m: float
@@ -105,6 +115,8 @@ class PumpParameters:
     yield_regularisation_m_s: float
     stroke_frequency_hz: float
     internal_step_s: float
+    event_refinement_s: float
+    event_refinement_factor: float
     gravity_m_s2: float
     atmospheric_pressure_pa: float
 

@@ -65,6 +65,8 @@ class Pump:
             p.sigma2_n_s_m, p.friction_k1_pa_m, p.friction_k2_pa_s_m2, p.yield_regularisation_m_s ** 2,
             p.concrete_density_kg_m3 * p.pipeline_length_m, p.cushion_stiffness_n_m, p.cushion_damping_n_s_m,
             p.swing_time_s, p.delivery_area_m2 * p.pipeline_length_m, p.piston_mass_kg + mcol,
+            p.cushion_length_m, p.cushion_throttle_n_s2_m2, p.valve_closing_time_s, p.cushion_leak_damping_n_s_m,
+            p.event_refinement_s, 1.0 / p.event_refinement_factor,
         )
         self._h_max = p.internal_step_s
         self._rho_g = p.concrete_density_kg_m3 * p.gravity_m_s2
@@ -77,7 +79,7 @@ class Pump:
         pt = p.tank_pressure_pa
         # y1, y2, v1, v2, z1, z2, p1, ps, p4, v_col, gap, connected, coupled, swinging, swing_t, t, strokes, delivered
         self._state = (0.0, p.stroke_m, 0.0, 0.0, 0.0, 0.0, pt, pt, pt, 0.0, 0.0, changeover.CYLINDER_1, True,
-                       False, 0.0, 0.0, 0, 0.0)
+                       False, 0.0, 0.0, 0, 0.0, 0.0)
         self._a_col = 0.0
         self._p_in = 0.0
 
@@ -114,13 +116,13 @@ class Pump:
         h = dt_s / n
         (Ap, Ar, Ad, L2, Vd, beta, kappa, m, mcol, grav, pmin, prel, g_rel, line, y_lo, y_hi, y_trip, y_duct,
          A_pipe, p_sep, pt, cvv, cvd, preg2, leak, fc, dfs, vs, s0, s1, s2, k1, k2, veps2, rho_line, ks, cs,
-         t_swing, ad_line, mtot) = self._k
+         t_swing, ad_line, mtot, y_cz, cz, t_close, czl, t_fine, fine_ratio) = self._k
         inv_kappa = 1.0 / kappa
         rgh = self._rho_g * head_m
         q = self.oil_flow_m3_s
         h_nom = h
         damp = s1 + s2
-        y1, y2, v1, v2, z1, z2, p1, ps, p4, vcol, gap, c, coupled, swinging, swing_t, t, strokes, delivered = \
+        y1, y2, v1, v2, z1, z2, p1, ps, p4, vcol, gap, c, coupled, swinging, swing_t, t, strokes, delivered, fine = \
             self._state
         p_in = self._p_in
         vcol_old = vcol
@@ -129,8 +131,13 @@ class Pump:
         while t_left > 1e-12 * dt_s:
             # Step size: nominal, shortened to end exactly at a changeover event (end of the S-valve swing,
             # sensor crossing predicted from the current velocity), so event times do not depend on h.
-            h = h_nom if h_nom < t_left * (1.0 + 1e-9) else t_left
-            if h > t_left:
+            h = h_nom
+            if fine > 0.0:
+                # Finer steps for fine_s after each changeover event (stop transients, interlock, decompression).
+                h = h_nom * fine_ratio
+                if h > fine:
+                    h = fine
+            if h > t_left * (1.0 - 1e-9):
                 h = t_left
             if swinging:
                 if swing_t + h > t_swing:
@@ -144,21 +151,30 @@ class Pump:
             if h < 1e-9 * h_nom:
                 h = 1e-9 * h_nom
             t_left -= h
+            fine -= h
             inv_h = 1.0 / h
             hh = h * h
             hdamp = h * damp
             # (1) Oil side: orifice flows F (m3/s) and their self-derivatives d (m3/(s Pa)), eq. (7) regularised.
             f1 = f4 = d1 = d4 = 0.0
             fsl = -leak * (ps - pt)
+            # Supply: the pump flow, closed by the direction valve over t_close after the sensor trips (the pump
+            # is unloaded for the rest of the S-valve swing).
+            if not swinging:
+                qs = q
+            elif swing_t < t_close:
+                qs = q * (1.0 - (swing_t + 0.5 * h) / t_close)
+            else:
+                qs = 0.0
             dsl = leak
             if c == 0:
-                if not swinging:
+                if qs > 0.0:
                     # Main relief valve on the pressure line: flow to tank G (p - p_set) above the setting
                     # (G = q_max / override). Active when the predicted pressure exceeds the setting; the
                     # branch is linear, so the chamber step stays exactly implicit.
-                    f1 = q
-                    if p1 + h * beta * (q - Ap * v1) / (Ap * y1 + Vd) > prel:
-                        f1 = q - g_rel * (p1 - prel)
+                    f1 = qs
+                    if p1 + h * beta * (qs - Ap * v1) / (Ap * y1 + Vd) > prel:
+                        f1 = qs - g_rel * (p1 - prel)
                         d1 = g_rel
                 dp = p4 - pt
                 s = dp * dp + preg2
@@ -166,13 +182,13 @@ class Pump:
                 f4 = -cvv * dp / r
                 d4 = cvv * (0.5 * dp * dp + preg2) / (s * r)
             else:
-                if not swinging:
+                if qs > 0.0:
                     # Main relief valve on the pressure line: flow to tank G (p - p_set) above the setting
                     # (G = q_max / override). Active when the predicted pressure exceeds the setting; the
                     # branch is linear, so the chamber step stays exactly implicit.
-                    f4 = q
-                    if p4 + h * beta * (q - Ap * v2) / (Ap * y2 + Vd) > prel:
-                        f4 = q - g_rel * (p4 - prel)
+                    f4 = qs
+                    if p4 + h * beta * (qs - Ap * v2) / (Ap * y2 + Vd) > prel:
+                        f4 = qs - g_rel * (p4 - prel)
                         d4 = g_rel
                 dp = p1 - pt
                 s = dp * dp + preg2
@@ -249,6 +265,14 @@ class Pump:
             elif y2 > y_hi:
                 a22 += hh * ks + h * cs
                 b2 += h * ks * (y_hi - y2)
+            # Cap-end cushion zone: retracting into the last y_cz of the stroke, the piston-side outflow passes
+            # the cushion spear's throttle, an orifice (eq. 7): force -cz v |v| (N), linearised implicitly.
+            if y1 < y_cz and v1 < 0.0:
+                a11 += h * (czl - 2.0 * cz * v1)
+                b1 -= h * cz * v1 * v1
+            if y2 < y_cz and v2 < 0.0:
+                a22 += h * (czl - 2.0 * cz * v2)
+                b2 -= h * cz * v2 * v2
             # Concrete on the connected piston's face.
             vp = v1 if c == 0 else v2
             if coupled:
@@ -349,12 +373,14 @@ class Pump:
                     else:
                         coupled = False
                     gap = 0.0
+                    fine = t_fine
             elif (y1 if c == 0 else y2) >= y_trip - 1e-9:
                 swinging = True
                 swing_t = 0.0
                 strokes += 1
+                fine = t_fine
         self._state = (y1, y2, v1, v2, z1, z2, p1, ps, p4, vcol, gap, c, coupled, swinging, swing_t, t, strokes,
-                       delivered)
+                       delivered, fine)
         self._p_in = p_in
         self._a_col = (vcol - vcol_old) * inv_h
 
