@@ -91,12 +91,19 @@ def build_spec(boom: Boom, gain_angles_rad=None) -> mujoco.MjSpec:
         cls.joint.damping = [beta * k, 0.0, 0.0]
         link_classes.append(cls)
 
+    spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
+                     rgb1=[0.55, 0.7, 0.9], rgb2=[0.95, 0.97, 1.0], width=256, height=256)
+    spec.add_texture(name="ground", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
+                     rgb1=[0.42, 0.45, 0.40], rgb2=[0.38, 0.41, 0.36], width=256, height=256)
+    ground_mat = spec.add_material(name="ground", texrepeat=[16.0, 6.0])
+    ground_mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "ground"
+
     world = spec.worldbody
     world.add_light(name="sun", pos=[15.0, -30.0, 60.0], dir=[0.0, 0.5, -1.0],
                     type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
     world.add_geom(name="ground", default=visual, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[80.0, 30.0, 0.1],
-                   rgba=[0.42, 0.45, 0.40, 1.0])
-    world.add_camera(name="side", pos=[18.0, -75.0, 14.0], xyaxes=[1.0, 0.0, 0.0, 0.0, 0.15, 1.0], fovy=45.0)
+                   material="ground", rgba=[1.0, 1.0, 1.0, 1.0])
+    world.add_camera(name="side", pos=[17.0, -62.0, 16.0], xyaxes=[1.0, 0.0, 0.0, 0.0, 0.05, 1.0], fovy=45.0)
     # Truck and turret (visual only; the turret top is the boom's fixed base).
     h = boom.base_height_m
     world.add_geom(name="truck_chassis", default=visual, type=mujoco.mjtGeom.mjGEOM_BOX,

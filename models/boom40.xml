@@ -39,15 +39,21 @@
     </default>
   </default>
 
+  <asset>
+    <texture type="skybox" colorspace="auto" name="sky" builtin="gradient" rgb1="0.55 0.7 0.9" rgb2="0.95 0.97 1" width="256" height="1536"/>
+    <texture type="2d" colorspace="auto" name="ground" builtin="checker" rgb1="0.42 0.45 0.4" rgb2="0.38 0.41 0.36" width="256" height="256"/>
+    <material name="ground" texture="ground" texrepeat="16 6"/>
+  </asset>
+
   <worldbody>
-    <geom name="ground" class="visual" size="80 30 0.1" type="plane" rgba="0.42 0.45 0.4 1"/>
+    <geom name="ground" class="visual" size="80 30 0.1" type="plane" rgba="1 1 1 1" material="ground"/>
     <geom name="truck_chassis" class="visual" size="5 1.25 0.35" pos="-1.5 0 1.3" type="box" rgba="0.85 0.85 0.85 1"/>
     <geom name="truck_cab" class="visual" size="1 1.25 1.1" pos="-5.6 0 2.6" type="box" rgba="0.8 0.1 0.1 1"/>
     <geom name="wheel0" class="visual" size="0.55 1.3" pos="-5.2 0 0.55" quat="0.707107 0.707107 0 0" type="cylinder" rgba="0.1 0.1 0.1 1"/>
     <geom name="wheel1" class="visual" size="0.55 1.3" pos="-1 0 0.55" quat="0.707107 0.707107 0 0" type="cylinder" rgba="0.1 0.1 0.1 1"/>
     <geom name="wheel2" class="visual" size="0.55 1.3" pos="0.6 0 0.55" quat="0.707107 0.707107 0 0" type="cylinder" rgba="0.1 0.1 0.1 1"/>
     <geom name="wheel3" class="visual" size="0.55 1.3" pos="2.2 0 0.55" quat="0.707107 0.707107 0 0" type="cylinder" rgba="0.1 0.1 0.1 1"/>
-    <camera name="side" quat="0.75774 0.652556 0 0" pos="18 -75 14"/>
+    <camera name="side" quat="0.724547 0.689225 0 0" pos="17 -62 16"/>
     <light name="sun" pos="15 -30 60" dir="0 0.447214 -0.894427" type="directional"/>
     <body name="turret" pos="0 0 3.9">
       <geom name="turret_column" class="visual" size="0.7 1.125" pos="0 0 -1.125" type="cylinder"/>
