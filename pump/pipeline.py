@@ -42,11 +42,13 @@ def head_from_path(path_points_m: list[np.ndarray]) -> float:
 
 
 class PipelineForces:
-    """Preallocated pipeline-force evaluator for a fixed number of points per link.
+    """Preallocated, allocation-free pipeline-force evaluator for a fixed number of points per link.
 
     Build once with ``counts`` (points per link) and the parameters; call ``update(...)`` each step. Results are
     in ``forces_n`` (k, 2), ``points_m`` (k, 2) and ``link_index`` (k,): first the N-1 segments (applied at their
     midpoints), then the N-2 bends (applied at the interior points), N the total number of points.
+    ``update`` allocates no arrays: every intermediate lives in a buffer (and every slice in a view) made here,
+    and all numpy operations write with ``out=``.
     """
 
     def __init__(self, counts: list[int], params):
@@ -56,15 +58,24 @@ class PipelineForces:
         self.params = params
         n = sum(counts)
         self.n_points = n
+        m = n - 1
         owner = np.repeat(np.arange(len(counts)), counts)
         self._pts = np.zeros((n, 2))
-        self._d = np.zeros((n - 1, 2))
-        self._len = np.zeros(n - 1)
-        self._t = np.zeros((n - 1, 2))
+        self._d = np.zeros((m, 2))
+        self._len = np.zeros(m)
+        self._t = np.zeros((m, 2))
         self._s = np.zeros(n)
         self._zhi = np.zeros(n)
         self._p = np.zeros(n)
-        k = (n - 1) + max(n - 2, 0)
+        self._tmp_n = np.zeros(n)
+        self._tmp_m = np.zeros(m)
+        self._mag = np.zeros(m)
+        self._lt = np.zeros(m)
+        self._mask = np.zeros(m, dtype=bool)
+        self._idx = np.zeros(m, dtype=np.intp)
+        self._arange = np.arange(m, dtype=np.intp)
+        self._tmp_b = np.zeros(max(n - 2, 0))
+        k = m + max(n - 2, 0)
         self.forces_n = np.zeros((k, 2))
         self.points_m = np.zeros((k, 2))
         self.link_index = np.concatenate([owner[1:], owner[1:-1]]).astype(np.int64)
@@ -72,56 +83,85 @@ class PipelineForces:
         self._area = params.pipe_area_m2
         self._rho = params.concrete_density_kg_m3
         self._g = params.gravity_m_s2
+        self._k1 = params.friction_k1_pa_m
+        self._k2 = params.friction_k2_pa_s_m2
+        self._veps = params.yield_regularisation_m_s
         self._counts = counts
+        # Views, made once.
+        starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+        self._link_views = [self._pts[i:i + c] for i, c in zip(starts, counts)]
+        pts = self._pts
+        self._pts_lo, self._pts_hi, self._pts_mid = pts[:-1], pts[1:], pts[1:-1]
+        self._z = pts[:, 1]
+        self._dx, self._dy = self._d[:, 0], self._d[:, 1]
+        self._tx, self._tz = self._t[:, 0], self._t[:, 1]
+        self._t_lo, self._t_hi = self._t[:-1], self._t[1:]
+        self._s_tail = self._s[1:]
+        self._p_lo, self._p_hi, self._p_mid = self._p[:-1], self._p[1:], self._p[1:-1]
+        self._f_seg, self._f_bend = self.forces_n[:m], self.forces_n[m:]
+        self._pm_seg, self._pm_bend = self.points_m[:m], self.points_m[m:]
+        self._f_seg_x, self._f_seg_z = self._f_seg[:, 0], self._f_seg[:, 1]
+        self._f_bend_x, self._f_bend_z = self._f_bend[:, 0], self._f_bend[:, 1]
 
     def update(self, path_points_m: list[np.ndarray], inlet_pressure_pa: float, velocity_m_s: float,
                acceleration_m_s2: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        p = self.params
-        i = 0
-        for pts, c in zip(path_points_m, self._counts):
-            self._pts[i:i + c] = pts
-            i += c
-        pts = self._pts
+        """Forces for the current path and concrete state (see the module doc); returns the preallocated arrays."""
+        for view, pts in zip(self._link_views, path_points_m):
+            np.copyto(view, pts)
         n = self.n_points
-        np.subtract(pts[1:], pts[:-1], out=self._d)
-        np.hypot(self._d[:, 0], self._d[:, 1], out=self._len)
-        # Unit tangents; a zero-length segment takes the previous tangent (or the next one at the start).
+        np.subtract(self._pts_hi, self._pts_lo, out=self._d)
+        np.hypot(self._dx, self._dy, out=self._len)
+        # Unit tangents; a zero-length segment takes the previous tangent (or the next one at the start):
+        # forward-fill the index of the last segment with length, then lift leading ones to the first.
         t = self._t
-        for j in range(n - 1):
-            lj = self._len[j]
-            if lj > 1e-12:
-                t[j, 0] = self._d[j, 0] / lj
-                t[j, 1] = self._d[j, 1] / lj
-            elif j > 0:
-                t[j] = t[j - 1]
-            else:
-                t[j] = 0.0
-        for j in range(n - 2, -1, -1):  # fill leading zero-length segments from the next tangent
-            if t[j, 0] == 0.0 and t[j, 1] == 0.0 and j + 1 < n - 1:
-                t[j] = t[j + 1]
+        mask, idx = self._mask, self._idx
+        np.greater(self._len, 1e-12, out=mask)
+        if mask.any():
+            idx.fill(0)
+            np.copyto(idx, self._arange, where=mask)  # (a bool x int multiply would buffer the cast)
+            np.maximum.accumulate(idx, out=idx)
+            np.maximum(idx, mask.argmax(), out=idx)
+            np.take(self._d, idx, axis=0, out=t, mode="clip")  # 'clip': unbuffered
+            np.take(self._len, idx, out=self._lt, mode="clip")
+            np.divide(self._tx, self._lt, out=self._tx)  # column by column: a broadcast (m, 1) operand would
+            np.divide(self._tz, self._lt, out=self._tz)  # make numpy buffer (allocate) the (m, 2) operation
+        else:
+            t.fill(0.0)
         s = self._s
         s[0] = 0.0
-        np.cumsum(self._len, out=s[1:])
-        np.maximum.accumulate(pts[:, 1], out=self._zhi)
+        np.cumsum(self._len, out=self._s_tail)
+        np.maximum.accumulate(self._z, out=self._zhi)
         rho, g, area = self._rho, self._g, self._area
-        grad = concrete_side.friction_gradient_pa_m(velocity_m_s, p.friction_k1_pa_m, p.friction_k2_pa_s_m2,
-                                                    p.yield_regularisation_m_s) + rho * acceleration_m_s2
+        grad = concrete_side.friction_gradient_pa_m(velocity_m_s, self._k1, self._k2, self._veps) \
+            + rho * acceleration_m_s2
+        # P(s) = P_in - grad s - rho g (z_hi(s) - z_0)
         P = self._p
         np.multiply(s, -grad, out=P)
-        P -= rho * g * (self._zhi - pts[0, 1])
+        np.subtract(self._zhi, self._pts[0, 1], out=self._tmp_n)
+        self._tmp_n *= rho * g
+        P -= self._tmp_n
         P += inlet_pressure_pa
-        m = n - 1
-        F = self.forces_n
         # Segments: [(P_in - P_out) A - rho A l (a + g t_z)] t, at the midpoints.
-        mag = (P[:-1] - P[1:]) * area - rho * area * self._len * (acceleration_m_s2 + g * t[:, 1])
-        np.multiply(t, mag[:, None], out=F[:m])
-        np.add(pts[:-1], pts[1:], out=self.points_m[:m])
-        self.points_m[:m] *= 0.5
+        mag, tmp = self._mag, self._tmp_m
+        np.subtract(self._p_lo, self._p_hi, out=mag)
+        mag *= area
+        np.multiply(self._tz, g, out=tmp)
+        tmp += acceleration_m_s2
+        tmp *= self._len
+        tmp *= rho * area
+        mag -= tmp
+        np.multiply(self._tx, mag, out=self._f_seg_x)
+        np.multiply(self._tz, mag, out=self._f_seg_z)
+        np.add(self._pts_lo, self._pts_hi, out=self._pm_seg)
+        self._pm_seg *= 0.5
         # Bends: (P + rho v^2) A (t_in - t_out), at the interior points.
         if n > 2:
-            np.subtract(t[:-1], t[1:], out=F[m:])
-            F[m:] *= ((P[1:-1] + rho * velocity_m_s * velocity_m_s) * area)[:, None]
-            self.points_m[m:] = pts[1:-1]
+            np.subtract(self._t_lo, self._t_hi, out=self._f_bend)
+            np.add(self._p_mid, rho * velocity_m_s * velocity_m_s, out=self._tmp_b)
+            self._tmp_b *= area
+            self._f_bend_x *= self._tmp_b
+            self._f_bend_z *= self._tmp_b
+            np.copyto(self._pm_bend, self._pts_mid)
         return self.forces_n, self.points_m, self.link_index
 
 
