@@ -60,6 +60,7 @@ class BoomPhysics:
         self.stiffness_update_steps = max(int(stiffness_update_steps), 1)
         self._step_count = 0
         self._mv = np.zeros(m.nv)
+        self._qvel, self._qfrc = self.data.qvel, self.data.qfrc_applied
 
         self.cylinder_joints = [j for j, jt in enumerate(boom.joints) if jt.cylinder is not None]
         self.main_dofs = np.array(
@@ -73,7 +74,20 @@ class BoomPhysics:
         self.tendons = np.array(
             [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, f"cylinder{j}") for j in self.cylinder_joints], dtype=int
         )
-        self._retracted = np.array([boom.joints[j].cylinder.retracted_length_m for j in self.cylinder_joints])
+        cyls = [boom.joints[j].cylinder for j in self.cylinder_joints]
+        self._retracted = np.array([c.retracted_length_m for c in cyls])
+        self._cyl = {
+            "actadr": np.array([m.actuator_actadr[a] for a in self.actuators], dtype=int),
+            "stroke": np.array([c.stroke_m for c in cyls]),
+            "Ap": np.array([c.piston_area_m2 for c in cyls]),
+            "Aa": np.array([c.annulus_area_m2 for c in cyls]),
+            "Ap2": np.array([c.piston_area_m2**2 for c in cyls]),
+            "Aa2": np.array([c.annulus_area_m2**2 for c in cyls]),
+            "V0": np.array([c.dead_volume_m3 for c in cyls]),
+            "bulk": np.array([c.bulk_modulus_pa for c in cyls]),
+            "Lret": self._retracted,
+        }
+        self._cyl_buf = {key: np.zeros(len(cyls)) for key in ("s", "vp", "va", "k")}
         self._stroke_max = np.array([boom.joints[j].cylinder.stroke_m for j in self.cylinder_joints])
         self._tip_sites = {
             i: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"{link.name}_tip") for i, link in enumerate(boom.links)
@@ -103,20 +117,34 @@ class BoomPhysics:
             m.actuator_biasprm[a, 2] = -self.beta_s * k
 
     def refresh_cylinder_stiffness(self) -> None:
-        """Oil-column stiffness at the strokes the valves hold (cheap scalar work, 5 cylinders).
+        """Oil-column stiffness at the strokes the valves hold (`cylinders.oil_stiffness_n_per_m`, vectorised).
 
         The trapped oil volumes are set by the valve state (the filtered stroke set-point), not by the
         vibration: while the valves hold, the stiffness is constant and the oil columns are conservative
-        springs; when the set-point moves, the stiffness follows the new chamber volumes.
+        springs; when the set-point moves, the stiffness follows the new chamber volumes. No allocation.
         """
-        m, d = self.model, self.data
-        for j, a in zip(self.cylinder_joints, self.actuators):
-            cyl = self.boom.joints[j].cylinder
-            k = float(cylinders.oil_stiffness_n_per_m(cyl, d.act[m.actuator_actadr[a]]))
-            m.actuator_gainprm[a, 0] = k
-            m.actuator_biasprm[a, 0] = k * cyl.retracted_length_m
-            m.actuator_biasprm[a, 1] = -k
-            m.actuator_biasprm[a, 2] = -self.beta_s * k
+        c, b = self._cyl, self._cyl_buf
+        np.take(self.data.act, c["actadr"], out=b["s"])
+        np.clip(b["s"], 0.0, c["stroke"], out=b["s"])
+        np.multiply(c["Ap"], b["s"], out=b["vp"])
+        b["vp"] += c["V0"]
+        np.subtract(c["stroke"], b["s"], out=b["va"])
+        b["va"] *= c["Aa"]
+        b["va"] += c["V0"]
+        np.divide(c["Ap2"], b["vp"], out=b["vp"])
+        np.divide(c["Aa2"], b["va"], out=b["va"])
+        np.add(b["vp"], b["va"], out=b["k"])
+        b["k"] *= c["bulk"]
+        m = self.model
+        gain, bias = m.actuator_gainprm, m.actuator_biasprm
+        idx = self.actuators
+        gain[idx, 0] = b["k"]
+        np.multiply(b["k"], c["Lret"], out=b["vp"])
+        bias[idx, 0] = b["vp"]
+        np.negative(b["k"], out=b["va"])
+        bias[idx, 1] = b["va"]
+        b["va"] *= self.beta_s
+        bias[idx, 2] = b["va"]
 
     def _residual(self) -> np.ndarray:
         d = self.data
@@ -204,15 +232,20 @@ class BoomPhysics:
     def step(self, n: int = 1) -> None:
         """Advance n time steps (Rayleigh α M term and cylinder stiffness refresh included)."""
         m, d = self.model, self.data
-        alpha = self.alpha_per_s
+        mul_m, mj_step, multiply = mujoco.mj_mulM, mujoco.mj_step, np.multiply
+        mv, qvel, qfrc = self._mv, self._qvel, self._qfrc  # persistent views: no per-step allocation
+        neg_alpha = -self.alpha_per_s
+        every = self.stiffness_update_steps
+        count = self._step_count
         for _ in range(n):
-            if self._step_count % self.stiffness_update_steps == 0:
+            if count % every == 0:
                 self.refresh_cylinder_stiffness()
-            if alpha:
-                mujoco.mj_mulM(m, d, self._mv, d.qvel)
-                np.multiply(self._mv, -alpha, out=d.qfrc_applied)
-            mujoco.mj_step(m, d)
-            self._step_count += 1
+            if neg_alpha:
+                mul_m(m, d, mv, qvel)
+                multiply(mv, neg_alpha, out=qfrc)
+            mj_step(m, d)
+            count += 1
+        self._step_count = count
         if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not math.isfinite(d.qvel[0] + d.qvel[-1] + d.qacc.sum()):
             raise SimulationDiverged(d.time, "non-finite accelerations or velocities (MuJoCo reset the state)")
 
