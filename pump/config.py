@@ -43,6 +43,7 @@ _RULES: dict[str, tuple[str, float, float, bool]] = {
     "cushion_stiffness_n_m": ("hydraulics", 0.0, 1.0e10, False),
     "cushion_damping_n_s_m": ("hydraulics", 0.0, 1.0e9, True),
     "cushion_length_m": ("hydraulics", 0.0, 0.5, True),
+    "impact_duration_s": ("concrete", 0.0, 0.1, False),
     "cushion_leak_damping_n_s_m": ("hydraulics", 0.0, 1.0e8, True),
     "cushion_throttle_n_s2_m2": ("hydraulics", 0.0, 1.0e8, True),
     "coulomb_n": ("friction", 0.0, 1.0e6, True),
@@ -96,6 +97,7 @@ class PumpParameters:
     cushion_stiffness_n_m: float
     cushion_damping_n_s_m: float
     cushion_length_m: float
+    impact_duration_s: float
     cushion_leak_damping_n_s_m: float
     cushion_throttle_n_s2_m2: float
     coulomb_n: float

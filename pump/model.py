@@ -66,7 +66,7 @@ class Pump:
             p.concrete_density_kg_m3 * p.pipeline_length_m, p.cushion_stiffness_n_m, p.cushion_damping_n_s_m,
             p.swing_time_s, p.delivery_area_m2 * p.pipeline_length_m, p.piston_mass_kg + mcol,
             p.cushion_length_m, p.cushion_throttle_n_s2_m2, p.valve_closing_time_s, p.cushion_leak_damping_n_s_m,
-            p.event_refinement_s, 1.0 / p.event_refinement_factor,
+            p.event_refinement_s, 1.0 / p.event_refinement_factor, p.impact_duration_s,
         )
         self._h_max = p.internal_step_s
         self._rho_g = p.concrete_density_kg_m3 * p.gravity_m_s2
@@ -79,7 +79,7 @@ class Pump:
         pt = p.tank_pressure_pa
         # y1, y2, v1, v2, z1, z2, p1, ps, p4, v_col, gap, connected, coupled, swinging, swing_t, t, strokes, delivered
         self._state = (0.0, p.stroke_m, 0.0, 0.0, 0.0, 0.0, pt, pt, pt, 0.0, 0.0, changeover.CYLINDER_1, True,
-                       False, 0.0, 0.0, 0, 0.0, 0.0)
+                       False, 0.0, 0.0, 0, 0.0, 0.0, 0.0, 0.0)
         self._a_col = 0.0
         self._p_in = 0.0
 
@@ -116,17 +116,18 @@ class Pump:
         h = dt_s / n
         (Ap, Ar, Ad, L2, Vd, beta, kappa, m, mcol, grav, pmin, prel, g_rel, line, y_lo, y_hi, y_trip, y_duct,
          A_pipe, p_sep, pt, cvv, cvd, preg2, leak, fc, dfs, vs, s0, s1, s2, k1, k2, veps2, rho_line, ks, cs,
-         t_swing, ad_line, mtot, y_cz, cz, t_close, czl, t_fine, fine_ratio) = self._k
+         t_swing, ad_line, mtot, y_cz, cz, t_close, czl, t_fine, fine_ratio, tau_c) = self._k
         inv_kappa = 1.0 / kappa
         rgh = self._rho_g * head_m
         q = self.oil_flow_m3_s
         h_nom = h
         damp = s1 + s2
-        y1, y2, v1, v2, z1, z2, p1, ps, p4, vcol, gap, c, coupled, swinging, swing_t, t, strokes, delivered, fine = \
-            self._state
+        (y1, y2, v1, v2, z1, z2, p1, ps, p4, vcol, gap, c, coupled, swinging, swing_t, t, strokes, delivered, fine,
+         pulse_a, pulse_t) = self._state
         p_in = self._p_in
-        vcol_old = vcol
         inv_h = 1.0 / h
+        acc = self._a_col
+        inv_tau = 1.0 / tau_c
         t_left = dt_s
         while t_left > 1e-12 * dt_s:
             # Step size: nominal, shortened to end exactly at a changeover event (end of the S-valve swing,
@@ -322,18 +323,23 @@ class Pump:
                 vn = vcol + h * (p_sep - rgh - line * grad) / (rho_line + h * line * slope)
                 p_in = p_sep
                 gap += h * (vn * inv_kappa - (v1n if c == 0 else v2n))
+                acc = (vn - vcol) * inv_h
                 if gap <= 0.0:
-                    # Contact closes: plastic impact of piston (m) and column (mcol), momentum conserved.
+                    # Contact closes: plastic impact of piston (m) and column (mcol), momentum conserved. Its
+                    # pressure impulse rho L dv goes to the read-outs as a pulse of duration tau_c (below).
                     vp = (m * (v1n if c == 0 else v2n) + mcol * vn * inv_kappa) / mtot
                     if c == 0:
                         v1n = vp
                     else:
                         v2n = vp
+                    dv = kappa * vp - vn
+                    pulse_a += dv * inv_tau
+                    pulse_t = tau_c
                     vn = kappa * vp
                     gap = 0.0
                     coupled = True
-                    sq = vn * vn + veps2
-                    p_in = rgh + line * (k1 * vn / math.sqrt(sq) + k2 * vn) + rho_line * (vn - vcol) * inv_h
+            else:
+                acc = (vn - vcol) * inv_h
             # Chamber pressures at the new velocities, floored at the oil vapour pressure (cavitation).
             p1 = P1 - g1 * Ap * v1n
             p4 = P4 - g4 * Ap * v2n
@@ -349,8 +355,16 @@ class Pump:
             v2 = v2n
             y1 += h * v1
             y2 += h * v2
-            vcol_old = vcol
             vcol = vn
+            if pulse_t > 0.0:
+                # Impact pulse: the impulse of a plastic impact spread over tau_c (the compliance of the
+                # incompletely filled cylinder), so the read-outs do not depend on the step (impulse kept).
+                w = 1.0 if pulse_t >= h else pulse_t * inv_h
+                p_in += rho_line * pulse_a * w
+                acc += pulse_a * w
+                pulse_t -= h
+                if pulse_t <= 0.0:
+                    pulse_a = 0.0
             delivered += vn * A_pipe * h
 
             # Changeover logic (changeover.py).
@@ -369,6 +383,9 @@ class Pump:
                             v1 = vp
                         else:
                             v2 = vp
+                        pulse_a += (kappa * vp - vcol) * inv_tau
+                        pulse_t = tau_c
+                        vcol = kappa * vp
                         coupled = True
                     else:
                         coupled = False
@@ -380,9 +397,9 @@ class Pump:
                 strokes += 1
                 fine = t_fine
         self._state = (y1, y2, v1, v2, z1, z2, p1, ps, p4, vcol, gap, c, coupled, swinging, swing_t, t, strokes,
-                       delivered, fine)
+                       delivered, fine, pulse_a, pulse_t)
         self._p_in = p_in
-        self._a_col = (vcol - vcol_old) * inv_h
+        self._a_col = acc
 
     # ------------------------------------------------------------------ read-outs
     def time_s(self) -> float:

@@ -41,24 +41,45 @@ def test_mass_conservation(params, head):
     assert delivered == pytest.approx(expected, rel=0.01)
 
 
-def test_default_flow_gives_045_hz(params):
-    pump = Pump(params)
-    trips = run_strokes(pump, 20.0, 8)
-    f = (len(trips) - 2) / (trips[-1, 0] - trips[1, 0])
-    assert f == pytest.approx(0.45, rel=0.01)
+def _measured_frequency(pump, head, n_strokes=6):
+    trips = run_strokes(pump, head, n_strokes)
+    return (len(trips) - 2) / (trips[-1, 0] - trips[1, 0])
 
 
-@pytest.mark.parametrize("fraction", [
-    pytest.param(0.35, marks=pytest.mark.xfail(strict=False, reason="+2.6 %: at low speed the piston brakes over a "
-                                               "shorter distance, so the stroke is shorter than nominal")),
-    0.6, 0.8, 1.0])
-def test_stroke_frequency_matches_kinematics(params, fraction):
+@pytest.mark.parametrize("head", [0.0, 20.0])
+def test_default_flow_gives_045_hz(params, head):
+    """Issue 3: the default flow gives 0.45 Hz +- 1 % at h = 0-20 m (8 strokes; at 40 m it is 0.445 Hz, -1.1 %:
+    the heavier load spends more of each stroke's start on the relief, docs/pump.md)."""
+    assert _measured_frequency(Pump(params), head, 8) == pytest.approx(0.45, rel=0.01)
+
+
+# Working range of the kinematic check: 30-100 % of the maximum oil flow, heads 0-40 m (docs/pump.md).
+@pytest.mark.parametrize("fraction, head", [(0.3, 20.0), (0.45, 20.0), (0.6, 20.0), (0.8, 20.0), (1.0, 20.0),
+                                            (0.3, 0.0), (1.0, 0.0), (0.3, 40.0), (1.0, 40.0)])
+def test_stroke_frequency_matches_kinematics(params, fraction, head):
+    """1/f = A_p L / Q + t_swing within 2 % over the working range (no braking-distance correction: the cap-end
+    cushion and the ducts bring the refilling piston home every stroke, so the whole stroke is used)."""
     q = fraction * max_oil_flow_m3_s(params)
-    pump = Pump(params, oil_flow_m3_s=q)
-    trips = run_strokes(pump, 20.0, 6)
-    f = (len(trips) - 2) / (trips[-1, 0] - trips[1, 0])
+    f = _measured_frequency(Pump(params, oil_flow_m3_s=q), head)
     predicted = 1.0 / (params.piston_area_m2 * params.stroke_m / q + params.swing_time_s)
+    assert oil_side.stroke_frequency_for_oil_flow(params, q) == pytest.approx(predicted, rel=1e-12)
     assert f == pytest.approx(predicted, rel=0.02)
+
+
+@pytest.mark.parametrize("fraction", [0.3, 1.0])
+def test_stroke_starts_near_home(params, fraction):
+    """Each delivery starts with the piston within 1 % of the stroke of its home stop (the ducts re-synchronise
+    the slave circuit in the last 11 mm before the sensor), so the stroke is nearly the same at every flow."""
+    pump = Pump(params, oil_flow_m3_s=fraction * max_oil_flow_m3_s(params))
+    starts = []
+    last_state = pump.s_valve_state()
+    while len(starts) < 5:
+        pump.advance(DT, 20.0)
+        state = pump.s_valve_state()
+        if last_state == changeover.SWINGING and state != changeover.SWINGING:
+            starts.append(pump.piston_positions_m()[state])
+        last_state = state
+    assert max(abs(y) for y in starts[1:]) < 0.01 * params.stroke_m
 
 
 def test_frequency_flow_inverse(params):
@@ -103,8 +124,8 @@ def _history(params, step, duration=6.0, head=20.0):
 
 
 def test_step_convergence(params):
-    """Halving the internal step changes flows and pressures by < 1 % (RMS of the difference over 6 s,
-    relative to the RMS of the signal), and the stroke timing not at all at this resolution."""
+    """Halving the internal step (1 ms -> 0.5 ms, event refinement included) changes flows and pressures by < 1 %
+    (RMS of the difference over 6 s, relative to the RMS of the signal) and the cycle means by < 1 %."""
     h = params.internal_step_s
     a = _history(params, h)
     b = _history(params, h / 2.0)
@@ -182,3 +203,79 @@ def test_pressures_capped_by_relief(params):
         p1, _, _, p4 = pump.chamber_pressures_pa()
         peak = max(peak, p1, p4)
     assert math.isfinite(peak)
+
+
+# --- Inlet pressure is physical: no spikes when the column meets a piston (issue 3 defect 1) -----------------
+
+def _relief_limited_inlet_pa(params):
+    """Concrete pressure the drive can hold: relief setting + override (full flow through the relief valve) on the
+    piston area, over the delivery area (89.3 bar at the defaults)."""
+    return (params.relief_pressure_pa + params.relief_override_pa) * params.piston_area_m2 / params.delivery_area_m2
+
+
+@pytest.mark.parametrize("fraction, head, dt", [(None, 20.0, DT), (None, 0.0, DT), (None, 20.0, DT / 4),
+                                                (1.0, 40.0, DT), (1.0, 40.0, DT / 4), (0.3, 40.0, DT)])
+def test_inlet_pressure_bounded_over_strokes(params, fraction, head, dt):
+    """Over 8 strokes the inlet pressure never exceeds the relief-limited pressure + 10 % (98 bar at the defaults;
+    the 10 % covers the end-of-stroke transients: the column run back onto the next piston and stopped by the
+    cushion, measured 91 bar at maximum flow and 40 m). The old inelastic stops gave 350-930 bar for one step.
+    Checked at the co-simulation step and at a quarter of it (every internal step of the refined changeovers),
+    together with the bend thrusts of a pipe with a 90 degree bend at the pump outlet and one at the boom."""
+    from boompump.pump import PipelineForces
+
+    q = None if fraction is None else fraction * max_oil_flow_m3_s(params)
+    pump = Pump(params, oil_flow_m3_s=q)
+    bound = 1.10 * _relief_limited_inlet_pa(params)
+    rise = head if head > 0.0 else -3.0  # at h = 0 the line turns down (the outlet stays the highest point)
+    path = [np.array([[0.0, 0.0], [4.0, 0.0]]), np.array([[4.0, 0.0], [4.0, rise]]),
+            np.array([[4.0, rise], [45.0 - abs(rise), rise]])]
+    forces = PipelineForces([2, 2, 2], params)
+    n_seg = 5
+    area = params.pipe_area_m2
+    peak = -math.inf
+    peak_bend = 0.0
+    while pump.stroke_count() < 8:
+        pump.advance(dt, head)
+        p_in = pump.inlet_pressure_pa()
+        assert math.isfinite(p_in)
+        peak = max(peak, p_in)
+        f, _, _ = forces.update(path, p_in, pump.concrete_velocity_m_s(), pump.concrete_acceleration_m_s2())
+        peak_bend = max(peak_bend, float(np.hypot(f[n_seg:, 0], f[n_seg:, 1]).max()))
+    assert peak <= bound, (peak / 1e5, bound / 1e5)
+    # A 90 degree bend: |t_in - t_out| = sqrt(2); the pressure at a bend is below the inlet pressure.
+    rho_v2 = params.concrete_density_kg_m3 * 5.0 ** 2  # momentum flux at a generous 5 m/s
+    assert peak_bend <= (bound + rho_v2) * area * math.sqrt(2.0)
+    assert peak_bend > 0.3 * _relief_limited_inlet_pa(params) * area  # and the thrusts are there at all
+
+
+def test_column_separates_and_recontacts(params):
+    """At the stroke end the piston brakes harder than the column: the column separates (gap > 0, inlet at the
+    separation pressure) and the contact closes again; during delivery the column is in contact."""
+    pump = Pump(params)
+    gaps, contact_delivering = [], []
+    for _ in range(9000):
+        pump.advance(DT, 20.0)
+        gaps.append(pump.column_gap_m())
+        if pump.s_valve_state() != changeover.SWINGING:
+            contact_delivering.append(pump.column_in_contact())
+    assert max(gaps) > 1e-3
+    assert np.mean(contact_delivering) > 0.97
+
+
+def test_advance_does_not_allocate(params):
+    """The simulation step keeps no growing state and allocates no arrays (only its few float objects)."""
+    import tracemalloc
+
+    pump = Pump(params)
+    for _ in range(3000):
+        pump.advance(DT, 20.0)
+    tracemalloc.start()
+    try:
+        c0, _ = tracemalloc.get_traced_memory()
+        tracemalloc.reset_peak()
+        for _ in range(3000):
+            pump.advance(DT, 20.0)
+        c1, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert c1 - c0 < 1000 and peak - c0 < 4000
