@@ -129,3 +129,64 @@ def test_cli_plot(tmp_path):
     r = _cli("--duration", "6", "--plot", str(out))
     assert r.returncode == 0, r.stderr
     assert out.stat().st_size > 10_000
+
+
+def test_cli_sensitivity_json_and_plot(tmp_path):
+    """`boompump pump --sensitivity` (the paper's oil flow x globe-valve sweep) on a reduced grid: valid JSON
+    (no Infinity), steady-stroke figures, frequencies within 2 % of the kinematics, the globe-valve area of
+    each head from eq. (7), and a plot."""
+    out = tmp_path / "sens.png"
+    r = _cli("--sensitivity", "--fractions", "0.45,1", "--heads", "0,40", "--json", "--plot", str(out))
+    assert r.returncode == 0, r.stderr
+    result = json.loads(r.stdout)  # json.loads accepts Infinity/NaN; forbid them explicitly
+    assert "Infinity" not in r.stdout and "NaN" not in r.stdout
+    rows = result["rows"]
+    assert len(rows) == 4 and result["fractions"] == [0.45, 1.0] and result["heads"] == [0.0, 40.0]
+    params = load_pump()
+    for row in rows:
+        assert row["stroke_frequency_hz"] == pytest.approx(row["kinematic_stroke_frequency_hz"], rel=0.02)
+        assert row["duration_s"] * row["kinematic_stroke_frequency_hz"] >= 7.0  # >= 6 whole steady strokes
+        assert 20e5 < row["steady_mean_inlet_pressure_pa"] < row["steady_peak_inlet_pressure_pa"] < 100e5
+        q = row["steady_mean_output_m3_per_h"] / 3600.0
+        assert 0.8 * row["oil_flow_m3_s"] * params.delivery_area_m2 / params.piston_area_m2 < q / params.replenishment
+        if row["head_m"] == 0.0:
+            assert row["globe_valve_cv_m2"] is None  # open valve
+        else:
+            rho = params.concrete_density_kg_m3
+            dp = 0.5 * rho * (q / row["globe_valve_cv_m2"]) ** 2  # eq. (7) solved for the pressure drop
+            assert dp == pytest.approx(rho * params.gravity_m_s2 * row["head_m"], rel=1e-9)
+    by = {(r["oil_flow_fraction"], r["head_m"]): r for r in rows}
+    for frac in (0.45, 1.0):  # more head, more pressure; more flow, more output
+        assert by[(frac, 40.0)]["steady_mean_inlet_pressure_pa"] > by[(frac, 0.0)]["steady_mean_inlet_pressure_pa"]
+    assert by[(1.0, 0.0)]["steady_mean_output_m3_per_h"] > 1.8 * by[(0.45, 0.0)]["steady_mean_output_m3_per_h"]
+    assert out.stat().st_size > 20_000
+
+
+def test_cli_sensitivity_table_and_bad_grid():
+    r = _cli("--sensitivity", "--fractions", "1", "--heads", "20")
+    assert r.returncode == 0, r.stderr
+    assert "valve Cv m2" in r.stdout and len(r.stdout.strip().splitlines()) == 3
+    r = _cli("--sensitivity", "--fractions", "0,2")
+    assert r.returncode == 2 and r.stderr.strip().startswith("boompump pump: error: --fractions")
+
+
+def test_pipeline_update_allocates_no_arrays(params):
+    """PipelineForces.update allocates no arrays: with 3000 points any temporary would be >= 24 kB."""
+    import tracemalloc
+
+    n = 3000
+    x = np.linspace(0.0, 40.0, n)
+    path = [np.column_stack([x, 5.0 * np.sin(x / 7.0)]), np.array([[40.0, 5.0 * math.sin(40.0 / 7.0)]] * 2)]
+    fe = PipelineForces([n, 2], params)
+    fe.update(path, 60e5, 3.0, 2.0)
+    tracemalloc.start()
+    try:
+        fe.update(path, 60e5, 3.0, 2.0)  # first call under tracing (interpreter caches)
+        c0, _ = tracemalloc.get_traced_memory()
+        tracemalloc.reset_peak()
+        for _ in range(5):
+            fe.update(path, 60e5, 3.0, 2.0)
+        c1, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert peak - c0 < 4000 and c1 - c0 < 4000  # a temporary array would be >= 24 kB
