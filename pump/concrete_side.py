@@ -11,6 +11,12 @@
   exactly the hydrostatic rho g h.
 - Because the column moves with the connected piston, its inertia rho L A_delivery kappa is an added mass on
   that piston (`column_added_mass_kg`), treated exactly in the piston equation rather than through dv/dt.
+- Contact (model.py): the concrete cannot pull on the piston beyond its water's vapour pressure (~1 bar below
+  atmospheric). When the contact pressure would fall below that, the column separates and moves on its own,
+  rho L dv/dt = P_sep - rho g h - L (k1 s(v) + k2 v); the gap (m along the cylinder, d gap/dt = v / kappa - y')
+  is integrated, and when it closes the piston and column meet in a plastic, momentum-conserving impact. The
+  impact's pressure impulse rho L dv (Pa s) is reported in the inlet pressure and acceleration read-outs spread
+  over impact_duration_s (5 ms: the compliance of the incompletely filled cylinder), not over one step.
 """
 
 from __future__ import annotations

@@ -180,6 +180,10 @@ def _build(values: dict[str, object]) -> PumpParameters:
         raise InputError("friction.static_n must be at least friction.coulomb_n")
     if params.dead_volume_m3 <= params.piston_area_m2 * params.end_clearance_m:
         raise InputError("hydraulics.dead_volume_m3 must exceed piston area x end_clearance_m (chamber volume > 0)")
+    if params.valve_closing_time_s > params.swing_time_s:
+        raise InputError("changeover.valve_closing_time_s must not exceed changeover.swing_time_s")
+    if params.cushion_length_m >= params.stroke_m / 2.0:
+        raise InputError("hydraulics.cushion_length_m must be less than half of delivery.stroke_m")
     if params.sensor_offset_m >= params.stroke_m / 2.0:
         raise InputError("changeover.sensor_offset_m must be less than half of delivery.stroke_m")
     return params

@@ -12,7 +12,12 @@ cylinders; y = 0 is the retracted end, y = stroke at the end of a delivery strok
 - Ducts (A) with check valves: a bypass from C1 (C4) into the slave node, open over the last `duct_port_m` of
   the delivery stroke, only towards the slave side. It brakes the end of the stroke and refills the slave circuit
   (what the seals leaked), so the pistons stay synchronised.
-- The main relief valve caps the drive pressure at `relief_pressure_pa` (the 85 bar concrete rating).
+- The main relief valve caps the drive pressure at `relief_pressure_pa` (the 85 bar concrete rating): it passes
+  G (P - P_set) to tank above the setting, G = q_max / override, so it passes the whole maximum pump flow at
+  setting + override and more when a piston is pushed back into its drive chamber (`relief_flow`).
+- End of stroke (model.py): stops at y = 0 and y = stroke + end_clearance are stiff spring-dampers (cushion
+  stiffness / damping), and retracting into the last `cushion_length_m` the piston-side outflow passes the
+  cushion spear's throttle, a damping force -c_z y' (N) that softens the interlock stop of the slave circuit.
 
 Chamber pressure, eq. (6): dP/dt = beta / V(y) * (Q_in - Q_out - dV/dt), V = A y + V_dead (gauge pressures, Pa).
 Efflux, eq. (7): Q = Cv sqrt(2 |dP| / rho) sign(dP), regularised (see `efflux`).
@@ -54,9 +59,17 @@ def chamber_step(p_pa: float, f_m3_s: float, d_m3_s_pa: float, volume_m3: float,
     return p_pa + h_s * k * f_m3_s / (1.0 + h_s * k * d_m3_s_pa)
 
 
+def relief_flow(p_pa: float, setting_pa: float, conductance_m3_s_pa: float) -> tuple[float, float]:
+    """Flow through the main relief valve to tank, m3/s, and its derivative, m3/(s Pa): G (P - P_set) above the
+    setting, 0 below (the model's law; G = q_max / override)."""
+    if p_pa <= setting_pa:
+        return 0.0, 0.0
+    return conductance_m3_s_pa * (p_pa - setting_pa), conductance_m3_s_pa
+
+
 def relief_bypass(p_pa: float, flow_m3_s: float, setting_pa: float, override_pa: float) -> tuple[float, float]:
-    """Flow diverted to tank by the main relief valve and its derivative: 0 below the setting, all of the pump
-    flow at setting + override, linear in between (the usual pressure-flow characteristic)."""
+    """Former relief law (kept for reference, not used by the model): the bypassed flow is capped at the pump flow,
+    so a piston pushed back into its drive chamber could raise the pressure without limit; see `relief_flow`."""
     x = (p_pa - setting_pa) / override_pa
     if x <= 0.0:
         return 0.0, 0.0

@@ -9,6 +9,10 @@ LuGre: dz/dt = v - sigma0 |v| z / g(v),  g(v) = Fc + (Fs - Fc) exp(-(v/vs)^2),
        F = sigma0 z + sigma1 dz/dt + sigma2 v   (N).
 The bristle equation is linear in z for a given v, so it is advanced exactly over a step (`lugre_step`): no
 stiffness limit from the fast bristle relaxation sigma0 |v| / g.
+
+End-of-stroke forces added to eq. (8) in model.py (N): beyond a stop, k_s delta - c_s y' (cushion spring-damper,
+delta the penetration); retracting within cushion_length_m of the cap end, -c_z y' (cushion throttle).
+Pump.advance inlines these formulas (same equations) for speed.
 """
 
 from __future__ import annotations
