@@ -71,7 +71,7 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="only the default setting")
     args = ap.parse_args()
     print(f"# {' '.join(sys.argv)}   (mujoco {mujoco.__version__}; pin to one core with taskset -c 0)")
-    default = boom_with("implicitfast", 5e-4)
+    default = boom_with("implicitfast", 1e-3)
     m = BoomPhysics(default).model
     print(f"default model: nv = {m.nv}, nu = {m.nu}, timestep = {m.opt.timestep * 1e3:.2f} ms, integrator implicitfast")
     for bare in (True, False):
@@ -79,15 +79,16 @@ def main() -> int:
         what = "bare mj_step       " if bare else "BoomPhysics.step   "
         print(f"{what}: {sps:10.0f} steps/s, real-time factor {sps * m.opt.timestep:7.1f}x")
 
-    candidates = [("implicitfast", 5e-4, None)]
+    candidates = [("implicitfast", 1e-3, None)]
     if not args.quick:
         candidates += [
-            ("implicitfast", 1e-3, None),
-            ("implicitfast", 2.5e-4, None),
-            ("euler", 5e-4, None),
+            ("implicitfast", 2e-3, None),
+            ("implicitfast", 5e-4, None),
+            ("euler", 1e-3, None),
             ("rk4", 2.5e-4, None),
             ("rk4", 5e-4, None),
-            ("implicitfast", 2.5e-4, 8),
+            ("implicitfast", 1e-3, 4),
+            ("implicitfast", 5e-4, 4),
         ]
     print(f"\nfree vibration, long-span, {args.duration:g} s, tip 5 displacement vs the same integrator at dt/10")
     print(f"{'integrator':13} {'dt_ms':>6} {'elem':>4} {'RTF':>7} {'max_err_mm':>10} {'rel_err_%':>9}  stable undamped?")

@@ -16,6 +16,7 @@ from boompump.errors import InputError
 # A module that is not present (an optional subsystem not yet installed) is skipped.
 COMMAND_MODULES = (
     "boompump.commands",
+    "boompump.simulate_cmd",
     "boompump.pump.cli",
 )
 
@@ -56,6 +57,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"boompump {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:  # output piped into a program that stopped reading (e.g. `| head`)
+        sys.stderr.close()
+        return 0
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -40,7 +40,10 @@ class BoomPhysics:
     angles_deg : sequence of float, optional
         Explicit joint angles (deg) instead of a named configuration.
     stiffness_update_steps : int
-        Refresh the cylinders' stroke-dependent oil stiffness every this many steps (default 20, i.e. 100 Hz at 0.5 ms).
+        Refresh the cylinders' stroke-dependent oil stiffness every this many steps (default 20: 50 Hz at 1 ms).
+    damping_update_steps : int
+        Rewrite the explicit α M q̇ force every this many steps (default 1). The co-simulation sets it to its
+        coupling interval: the term only matters below ~1 Hz, where a hold of a few ms changes nothing.
     model : MjModel, optional
         Use this compiled model of the boom (e.g. loaded from its MJCF file) instead of generating one.
     gravity : bool
@@ -48,6 +51,7 @@ class BoomPhysics:
     """
 
     def __init__(self, boom: Boom, config: str | None = None, angles_deg=None, stiffness_update_steps: int = 20,
+                 damping_update_steps: int = 1,
                  gravity: bool = True, model: mujoco.MjModel | None = None):
         self.boom = boom
         self.model = build_model(boom) if model is None else model
@@ -57,7 +61,10 @@ class BoomPhysics:
         m = self.model
         self.alpha_per_s = boom.damping.alpha_per_s
         self.beta_s = boom.damping.beta_s
-        self.stiffness_update_steps = max(int(stiffness_update_steps), 1)
+        self.damping_update_steps = max(int(damping_update_steps), 1)
+        # the stiffness refresh happens on damping-update steps: make its cadence a multiple of theirs
+        every = self.damping_update_steps
+        self.stiffness_update_steps = max(-(-int(stiffness_update_steps) // every), 1) * every
         self._step_count = 0
         self._mv = np.zeros(m.nv)
         self._qvel, self._qfrc = self.data.qvel, self.data.qfrc_applied
@@ -230,21 +237,30 @@ class BoomPhysics:
     # The hot path: no allocation, no I/O
 
     def step(self, n: int = 1) -> None:
-        """Advance n time steps (Rayleigh α M term and cylinder stiffness refresh included)."""
+        """Advance n time steps (Rayleigh α M term and cylinder stiffness refresh included).
+
+        The α M q̇ force is rewritten every ``damping_update_steps`` steps (default 1: every step) and held
+        in between (MuJoCo keeps ``qfrc_applied``); runs of steps between updates go to MuJoCo in one call.
+        """
         m, d = self.model, self.data
         mul_m, mj_step, multiply = mujoco.mj_mulM, mujoco.mj_step, np.multiply
         mv, qvel, qfrc = self._mv, self._qvel, self._qfrc  # persistent views: no per-step allocation
         neg_alpha = -self.alpha_per_s
-        every = self.stiffness_update_steps
+        every = self.damping_update_steps
+        stiff_every = self.stiffness_update_steps
         count = self._step_count
-        for _ in range(n):
-            if count % every == 0:
-                self.refresh_cylinder_stiffness()
-            if neg_alpha:
-                mul_m(m, d, mv, qvel)
-                multiply(mv, neg_alpha, out=qfrc)
-            mj_step(m, d)
-            count += 1
+        while n > 0:
+            phase = count % every
+            if phase == 0:
+                if count % stiff_every == 0:
+                    self.refresh_cylinder_stiffness()
+                if neg_alpha:
+                    mul_m(m, d, mv, qvel)
+                    multiply(mv, neg_alpha, out=qfrc)
+            chunk = min(n, every - phase)
+            mj_step(m, d, chunk)
+            count += chunk
+            n -= chunk
         self._step_count = count
         if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not math.isfinite(d.qvel[0] + d.qvel[-1] + d.qacc.sum()):
             raise SimulationDiverged(d.time, "non-finite accelerations or velocities (MuJoCo reset the state)")
@@ -271,9 +287,15 @@ class BoomPhysics:
         return np.array([p[0], p[2]])
 
     def tip_acceleration_m_s2(self, link: int) -> np.ndarray:
-        """World-frame (x, z) linear acceleration of the tip of link (1-based; links 3 and 5 carry accelerometers), m/s²."""
+        """World-frame (x, z) acceleration of the tip of link (1-based; links 3 and 5 carry accelerometers), m/s².
+
+        MuJoCo's ``framelinacc`` reports the acceleration plus the gravity field (+9.81 m/s² up at rest); this
+        read-out removes it, so a boom at rest reads zero. The proper acceleration an accelerometer measures is
+        the sensor ``<link>_tip_accelerometer`` (site frame).
+        """
         a = self.sensor(f"{self.boom.links[link - 1].name}_tip_linacc")
-        return np.array([a[0], a[2]])
+        g = self.model.opt.gravity
+        return np.array([a[0] + g[0], a[2] + g[2]])
 
     def cylinder_stroke_m(self, j: int) -> float:
         """Stroke of joint j's cylinder (0-based joint index), m."""

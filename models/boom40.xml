@@ -3,7 +3,7 @@
 <mujoco model="boom40">
   <compiler angle="radian" inertiafromgeom="false"/>
 
-  <option timestep="0.0005" integrator="implicitfast">
+  <option timestep="0.001" integrator="implicitfast">
     <flag contact="disable"/>
   </option>
 
@@ -23,19 +23,19 @@
       </default>
     </default>
     <default class="link1_flex">
-      <joint stiffness="4.20833e+08" damping="707000" axis="0 -1 0"/>
+      <joint stiffness="2.3625e+08" damping="399263" axis="0 -1 0"/>
     </default>
     <default class="link2_flex">
-      <joint stiffness="2.64762e+08" damping="444800" axis="0 -1 0"/>
+      <joint stiffness="1.48571e+08" damping="251086" axis="0 -1 0"/>
     </default>
     <default class="link3_flex">
-      <joint stiffness="139000000" damping="233520" axis="0 -1 0"/>
+      <joint stiffness="78000000" damping="131820" axis="0 -1 0"/>
     </default>
     <default class="link4_flex">
-      <joint stiffness="6.63158e+07" damping="111411" axis="0 -1 0"/>
+      <joint stiffness="3.72632e+07" damping="62974.7" axis="0 -1 0"/>
     </default>
     <default class="link5_flex">
-      <joint stiffness="31562500" damping="53025" axis="0 -1 0"/>
+      <joint stiffness="17718750" damping="29944.7" axis="0 -1 0"/>
     </default>
   </default>
 
@@ -59,160 +59,130 @@
       <geom name="turret_column" class="visual" size="0.7 1.125" pos="0 0 -1.125" type="cylinder"/>
       <site name="joint0_barrel" size="0.1" pos="-2.788 0 -0.799"/>
       <body name="link1_seg00">
-        <inertial pos="0.256201 0 0" mass="785.343" diaginertia="54.7077 109.415 109.415"/>
-        <joint name="joint0" range="-0.0872665 1.5708" damping="325000" axis="0 -1 0" limited="true"/>
-        <geom name="link1_seg00_box" class="visual" size="0.6 0.225 0.4" pos="0.6 0 0" type="box"/>
-        <geom name="link1_seg00_pipe" class="pipe" size="0.08 0.6" pos="0.6 0 0.45" quat="0.707107 0 -0.707107 0"/>
+        <inertial pos="0.377669 0 0" mass="947.124" diaginertia="123.227 246.454 246.454"/>
+        <joint name="joint0" range="-0.0872665 1.5708" damping="368000" axis="0 -1 0" limited="true"/>
+        <geom name="link1_seg00_box" class="visual" size="0.8 0.225 0.4" pos="0.8 0 0" type="box"/>
+        <geom name="link1_seg00_pipe" class="pipe" size="0.08 0.8" pos="0.8 0 0.45" quat="0.707107 0 -0.707107 0"/>
         <site name="joint0_rod" size="0.08" pos="-0.446 0 -0.895"/>
-        <body name="link1_seg01" pos="1.2 0 0">
-          <inertial pos="1.2 0 0" mass="670.686" diaginertia="160.965 321.929 321.929"/>
+        <body name="link1_seg01" pos="1.6 0 0">
+          <inertial pos="1.6 0 0" mass="894.248" diaginertia="381.546 763.091 763.091"/>
           <joint name="link1_flex01" class="link1_flex"/>
-          <geom name="link1_seg01_box" class="visual" size="1.2 0.225 0.4" pos="1.2 0 0" type="box"/>
-          <geom name="link1_seg01_pipe" class="pipe" size="0.08 1.2" pos="1.2 0 0.45" quat="0.707107 0 -0.707107 0"/>
-          <body name="link1_seg02" pos="2.4 0 0">
-            <inertial pos="1.2 0 0" mass="670.686" diaginertia="160.965 321.929 321.929"/>
+          <geom name="link1_seg01_box" class="visual" size="1.6 0.225 0.4" pos="1.6 0 0" type="box"/>
+          <geom name="link1_seg01_pipe" class="pipe" size="0.08 1.6" pos="1.6 0 0.45" quat="0.707107 0 -0.707107 0"/>
+          <body name="link1_seg02" pos="3.2 0 0">
+            <inertial pos="1.69766 0 0" mass="1294.25" diaginertia="395.345 790.689 790.689"/>
             <joint name="link1_flex02" class="link1_flex"/>
-            <geom name="link1_seg02_box" class="visual" size="1.2 0.225 0.4" pos="1.2 0 0" type="box"/>
-            <geom name="link1_seg02_pipe" class="pipe" size="0.08 1.2" pos="1.2 0 0.45" quat="0.707107 0 -0.707107 0"/>
+            <geom name="link1_seg02_box" class="visual" size="1.6 0.225 0.4" pos="1.6 0 0" type="box"/>
+            <geom name="link1_seg02_pipe" class="pipe" size="0.08 1.6" pos="1.6 0 0.45" quat="0.707107 0 -0.707107 0"/>
             <site name="link1_imu" size="0.1"/>
-            <body name="link1_seg03" pos="2.4 0 0">
-              <inertial pos="1.03403 0 0" mass="1020.69" diaginertia="187.902 375.804 375.804"/>
+            <body name="link1_seg03" pos="3.2 0 0">
+              <inertial pos="0.8 0 0" mass="447.124" diaginertia="47.6932 95.3864 95.3864"/>
               <joint name="link1_flex03" class="link1_flex"/>
-              <geom name="link1_seg03_box" class="visual" size="1.2 0.225 0.4" pos="1.2 0 0" type="box"/>
-              <geom name="link1_seg03_pipe" class="pipe" size="0.08 1.2" pos="1.2 0 0.45" quat="0.707107 0 -0.707107 0"/>
-              <body name="link1_seg04" pos="2.4 0 0">
-                <inertial pos="0.6 0 0" mass="335.343" diaginertia="20.1206 40.2412 40.2412"/>
-                <joint name="link1_flex04" class="link1_flex"/>
-                <geom name="link1_seg04_box" class="visual" size="0.6 0.225 0.4" pos="0.6 0 0" type="box"/>
-                <geom name="link1_seg04_pipe" class="pipe" size="0.08 0.6" pos="0.6 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                <site name="link1_tip" size="0.12" pos="1.2 0 0"/>
-                <site name="link1_pipe_out" size="0.05" pos="1.2 0 0.45"/>
-                <site name="joint1_barrel" size="0.08" pos="-1.684 0 -0.827"/>
-                <body name="link2_seg00" pos="1.2 0 0">
-                  <inertial pos="0.434719 0 0" mass="930.425" diaginertia="84.2421 168.484 168.484"/>
-                  <joint name="joint1" range="-1.65806 0.174533" damping="39800" axis="0 -1 0" limited="true"/>
-                  <geom name="link2_seg00_box" class="visual" size="0.525 0.2 0.35" pos="0.525 0 0" type="box"/>
-                  <geom name="link2_seg00_pipe" class="pipe" size="0.08 0.525" pos="0.525 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                  <site name="joint1_rod" size="0.08" pos="0.81 0 -0.496"/>
-                  <body name="link2_seg01" pos="1.05 0 0">
-                    <inertial pos="1.05 0 0" mass="460.85" diaginertia="84.6812 169.362 169.362"/>
-                    <joint name="link2_flex01" class="link2_flex"/>
-                    <geom name="link2_seg01_box" class="visual" size="1.05 0.2 0.35" pos="1.05 0 0" type="box"/>
-                    <geom name="link2_seg01_pipe" class="pipe" size="0.08 1.05" pos="1.05 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                    <body name="link2_seg02" pos="2.1 0 0">
-                      <inertial pos="1.05 0 0" mass="460.85" diaginertia="84.6812 169.362 169.362"/>
-                      <joint name="link2_flex02" class="link2_flex"/>
-                      <geom name="link2_seg02_box" class="visual" size="1.05 0.2 0.35" pos="1.05 0 0" type="box"/>
-                      <geom name="link2_seg02_pipe" class="pipe" size="0.08 1.05" pos="1.05 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                      <site name="link2_imu" size="0.1"/>
-                      <body name="link2_seg03" pos="2.1 0 0">
-                        <inertial pos="0.982092 0 0" mass="685.85" diaginertia="87.9203 175.841 175.841"/>
-                        <joint name="link2_flex03" class="link2_flex"/>
-                        <geom name="link2_seg03_box" class="visual" size="1.05 0.2 0.35" pos="1.05 0 0" type="box"/>
-                        <geom name="link2_seg03_pipe" class="pipe" size="0.08 1.05" pos="1.05 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                        <body name="link2_seg04" pos="2.1 0 0">
-                          <inertial pos="0.525 0 0" mass="230.425" diaginertia="10.5852 21.1703 21.1703"/>
-                          <joint name="link2_flex04" class="link2_flex"/>
-                          <geom name="link2_seg04_box" class="visual" size="0.525 0.2 0.35" pos="0.525 0 0" type="box"/>
-                          <geom name="link2_seg04_pipe" class="pipe" size="0.08 0.525" pos="0.525 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                          <site name="link2_tip" size="0.12" pos="1.05 0 0"/>
-                          <site name="link2_pipe_out" size="0.05" pos="1.05 0 0.45"/>
-                          <site name="joint2_barrel" size="0.08" pos="-1.257 0 -0.662"/>
-                          <body name="link3_seg00" pos="1.05 0 0">
-                            <inertial pos="0.355686 0 0" mass="649.452" diaginertia="43.9296 87.8591 87.8591"/>
-                            <joint name="joint2" range="-1.65806 0.174533" axis="0 -1 0" limited="true"/>
-                            <geom name="link3_seg00_box" class="visual" size="0.5 0.175 0.3" pos="0.5 0 0" type="box"/>
-                            <geom name="link3_seg00_pipe" class="pipe" size="0.08 0.5" pos="0.5 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                            <site name="joint2_rod" size="0.08" pos="0.639 0 -0.392"/>
-                            <body name="link3_seg01" pos="1 0 0">
-                              <inertial pos="1 0 0" mass="348.905" diaginertia="58.1508 116.302 116.302"/>
-                              <joint name="link3_flex01" class="link3_flex"/>
-                              <geom name="link3_seg01_box" class="visual" size="1 0.175 0.3" pos="1 0 0" type="box"/>
-                              <geom name="link3_seg01_pipe" class="pipe" size="0.08 1" pos="1 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                              <body name="link3_seg02" pos="2 0 0">
-                                <inertial pos="1 0 0" mass="348.905" diaginertia="58.1508 116.302 116.302"/>
-                                <joint name="link3_flex02" class="link3_flex"/>
-                                <geom name="link3_seg02_box" class="visual" size="1 0.175 0.3" pos="1 0 0" type="box"/>
-                                <geom name="link3_seg02_pipe" class="pipe" size="0.08 1" pos="1 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                                <site name="link3_imu" size="0.1"/>
-                                <body name="link3_seg03" pos="2 0 0">
-                                  <inertial pos="1.04983 0 0" mass="488.905" diaginertia="59.6633 119.327 119.327"/>
-                                  <joint name="link3_flex03" class="link3_flex"/>
-                                  <geom name="link3_seg03_box" class="visual" size="1 0.175 0.3" pos="1 0 0" type="box"/>
-                                  <geom name="link3_seg03_pipe" class="pipe" size="0.08 1" pos="1 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                                  <body name="link3_seg04" pos="2 0 0">
-                                    <inertial pos="0.5 0 0" mass="174.452" diaginertia="7.26885 14.5377 14.5377"/>
-                                    <joint name="link3_flex04" class="link3_flex"/>
-                                    <geom name="link3_seg04_box" class="visual" size="0.5 0.175 0.3" pos="0.5 0 0" type="box"/>
-                                    <geom name="link3_seg04_pipe" class="pipe" size="0.08 0.5" pos="0.5 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                                    <site name="link3_tip" size="0.12" pos="1 0 0"/>
-                                    <site name="link3_pipe_out" size="0.05" pos="1 0 0.45"/>
-                                    <site name="joint3_barrel" size="0.08" pos="-0.826 0 -0.524"/>
-                                    <body name="link4_seg00" pos="1 0 0">
-                                      <inertial pos="0.28216 0 0" mass="447.73" diaginertia="22.7871 45.5741 45.5741"/>
-                                      <joint name="joint3" range="-1.65806 0.174533" damping="17400" axis="0 -1 0" limited="true"/>
-                                      <geom name="link4_seg00_box" class="visual" size="0.475 0.15 0.24" pos="0.475 0 0" type="box"/>
-                                      <geom name="link4_seg00_pipe" class="pipe" size="0.08 0.475" pos="0.475 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                                      <site name="joint3_rod" size="0.08" pos="0.469 0 -0.287"/>
-                                      <body name="link4_seg01" pos="0.95 0 0">
-                                        <inertial pos="0.95 0 0" mass="255.46" diaginertia="38.4254 76.8508 76.8508"/>
-                                        <joint name="link4_flex01" class="link4_flex"/>
-                                        <geom name="link4_seg01_box" class="visual" size="0.95 0.15 0.24" pos="0.95 0 0" type="box"/>
-                                        <geom name="link4_seg01_pipe" class="pipe" size="0.08 0.95" pos="0.95 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                                        <body name="link4_seg02" pos="1.9 0 0">
-                                          <inertial pos="0.95 0 0" mass="255.46" diaginertia="38.4254 76.8508 76.8508"/>
-                                          <joint name="link4_flex02" class="link4_flex"/>
-                                          <geom name="link4_seg02_box" class="visual" size="0.95 0.15 0.24" pos="0.95 0 0" type="box"/>
-                                          <geom name="link4_seg02_pipe" class="pipe" size="0.08 0.95" pos="0.95 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                                          <site name="link4_imu" size="0.1"/>
-                                          <body name="link4_seg03" pos="1.9 0 0">
-                                            <inertial pos="1.04851 0 0" mass="325.46" diaginertia="44.1881 88.3761 88.3761"/>
-                                            <joint name="link4_flex03" class="link4_flex"/>
-                                            <geom name="link4_seg03_box" class="visual" size="0.95 0.15 0.24" pos="0.95 0 0" type="box"/>
-                                            <geom name="link4_seg03_pipe" class="pipe" size="0.08 0.95" pos="0.95 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                                            <body name="link4_seg04" pos="1.9 0 0">
-                                              <inertial pos="0.475 0 0" mass="127.73" diaginertia="4.80317 9.60635 9.60635"/>
-                                              <joint name="link4_flex04" class="link4_flex"/>
-                                              <geom name="link4_seg04_box" class="visual" size="0.475 0.15 0.24" pos="0.475 0 0" type="box"/>
-                                              <geom name="link4_seg04_pipe" class="pipe" size="0.08 0.475" pos="0.475 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                                              <site name="link4_tip" size="0.12" pos="0.95 0 0"/>
-                                              <site name="link4_pipe_out" size="0.05" pos="0.95 0 0.45"/>
-                                              <site name="joint4_barrel" size="0.08" pos="-0.492 0 -0.413"/>
-                                              <body name="link5_seg00" pos="0.95 0 0">
-                                                <inertial pos="0.217778 0 0" mass="269.562" diaginertia="11.2553 22.5105 22.5105"/>
-                                                <joint name="joint4" range="-1.65806 0.174533" axis="0 -1 0" limited="true"/>
-                                                <geom name="link5_seg00_box" class="visual" size="0.4 0.125 0.18" pos="0.4 0 0" type="box"/>
-                                                <geom name="link5_seg00_pipe" class="pipe" size="0.08 0.4" pos="0.4 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                                                <site name="joint4_rod" size="0.08" pos="0.384 0 -0.235"/>
-                                                <body name="link5_seg01" pos="0.8 0 0">
-                                                  <inertial pos="0.8 0 0" mass="159.124" diaginertia="16.9732 33.9464 33.9464"/>
-                                                  <joint name="link5_flex01" class="link5_flex"/>
-                                                  <geom name="link5_seg01_box" class="visual" size="0.8 0.125 0.18" pos="0.8 0 0" type="box"/>
-                                                  <geom name="link5_seg01_pipe" class="pipe" size="0.08 0.8" pos="0.8 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                                                  <body name="link5_seg02" pos="1.6 0 0">
-                                                    <inertial pos="0.8 0 0" mass="159.124" diaginertia="16.9732 33.9464 33.9464"/>
-                                                    <joint name="link5_flex02" class="link5_flex"/>
-                                                    <geom name="link5_seg02_box" class="visual" size="0.8 0.125 0.18" pos="0.8 0 0" type="box"/>
-                                                    <geom name="link5_seg02_pipe" class="pipe" size="0.08 0.8" pos="0.8 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                                                    <site name="link5_imu" size="0.1"/>
-                                                    <body name="link5_seg03" pos="1.6 0 0">
-                                                      <inertial pos="0.8 0 0" mass="159.124" diaginertia="16.9732 33.9464 33.9464"/>
-                                                      <joint name="link5_flex03" class="link5_flex"/>
-                                                      <geom name="link5_seg03_box" class="visual" size="0.8 0.125 0.18" pos="0.8 0 0" type="box"/>
-                                                      <geom name="link5_seg03_pipe" class="pipe" size="0.08 0.8" pos="0.8 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                                                      <body name="link5_seg04" pos="1.6 0 0">
-                                                        <inertial pos="0.661367 0 0" mass="229.562" diaginertia="6.28063 12.5613 12.5613"/>
-                                                        <joint name="link5_flex04" class="link5_flex"/>
-                                                        <geom name="link5_seg04_box" class="visual" size="0.4 0.125 0.18" pos="0.4 0 0" type="box"/>
-                                                        <geom name="link5_seg04_pipe" class="pipe" size="0.08 0.4" pos="0.4 0 0.45" quat="0.707107 0 -0.707107 0"/>
-                                                        <site name="link5_tip" size="0.12" pos="0.8 0 0"/>
-                                                        <site name="link5_pipe_out" size="0.05" pos="0.8 0 0.45"/>
-                                                        <camera name="tip" quat="0.751304 0.659956 0 0" pos="0 -22 3" mode="track"/>
-                                                      </body>
-                                                    </body>
-                                                  </body>
-                                                </body>
-                                              </body>
+              <geom name="link1_seg03_box" class="visual" size="0.8 0.225 0.4" pos="0.8 0 0" type="box"/>
+              <geom name="link1_seg03_pipe" class="pipe" size="0.08 0.8" pos="0.8 0 0.45" quat="0.707107 0 -0.707107 0"/>
+              <site name="link1_tip" size="0.12" pos="1.6 0 0"/>
+              <site name="link1_pipe_out" size="0.05" pos="1.6 0 0.45"/>
+              <site name="joint1_barrel" size="0.08" pos="-1.284 0 -0.827"/>
+              <body name="link2_seg00" pos="1.6 0 0">
+                <inertial pos="0.509881 0 0" mass="1057.23" diaginertia="109.154 218.308 218.308"/>
+                <joint name="joint1" range="-1.65806 0.174533" axis="0 -1 0" limited="true"/>
+                <geom name="link2_seg00_box" class="visual" size="0.7 0.2 0.35" pos="0.7 0 0" type="box"/>
+                <geom name="link2_seg00_pipe" class="pipe" size="0.08 0.7" pos="0.7 0 0.45" quat="0.707107 0 -0.707107 0"/>
+                <site name="joint1_rod" size="0.08" pos="0.81 0 -0.496"/>
+                <body name="link2_seg01" pos="1.4 0 0">
+                  <inertial pos="1.4 0 0" mass="614.467" diaginertia="200.726 401.452 401.452"/>
+                  <joint name="link2_flex01" class="link2_flex"/>
+                  <geom name="link2_seg01_box" class="visual" size="1.4 0.2 0.35" pos="1.4 0 0" type="box"/>
+                  <geom name="link2_seg01_pipe" class="pipe" size="0.08 1.4" pos="1.4 0 0.45" quat="0.707107 0 -0.707107 0"/>
+                  <body name="link2_seg02" pos="2.8 0 0">
+                    <inertial pos="1.54257 0 0" mass="864.467" diaginertia="222.321 444.642 444.642"/>
+                    <joint name="link2_flex02" class="link2_flex"/>
+                    <geom name="link2_seg02_box" class="visual" size="1.4 0.2 0.35" pos="1.4 0 0" type="box"/>
+                    <geom name="link2_seg02_pipe" class="pipe" size="0.08 1.4" pos="1.4 0 0.45" quat="0.707107 0 -0.707107 0"/>
+                    <site name="link2_imu" size="0.1"/>
+                    <body name="link2_seg03" pos="2.8 0 0">
+                      <inertial pos="0.7 0 0" mass="307.233" diaginertia="25.0907 50.1815 50.1815"/>
+                      <joint name="link2_flex03" class="link2_flex"/>
+                      <geom name="link2_seg03_box" class="visual" size="0.7 0.2 0.35" pos="0.7 0 0" type="box"/>
+                      <geom name="link2_seg03_pipe" class="pipe" size="0.08 0.7" pos="0.7 0 0.45" quat="0.707107 0 -0.707107 0"/>
+                      <site name="link2_tip" size="0.12" pos="1.4 0 0"/>
+                      <site name="link2_pipe_out" size="0.05" pos="1.4 0 0.45"/>
+                      <site name="joint2_barrel" size="0.08" pos="-0.907 0 -0.662"/>
+                      <body name="link3_seg00" pos="1.4 0 0">
+                        <inertial pos="0.429726 0 0" mass="732.603" diaginertia="62.3167 124.633 124.633"/>
+                        <joint name="joint2" range="-1.65806 0.174533" axis="0 -1 0" limited="true"/>
+                        <geom name="link3_seg00_box" class="visual" size="0.666667 0.175 0.3" pos="0.666667 0 0" type="box"/>
+                        <geom name="link3_seg00_pipe" class="pipe" size="0.08 0.666667" pos="0.666667 0 0.45" quat="0.707107 0 -0.707107 0"/>
+                        <site name="joint2_rod" size="0.08" pos="0.639 0 -0.392"/>
+                        <body name="link3_seg01" pos="1.33333 0 0">
+                          <inertial pos="1.33333 0 0" mass="465.206" diaginertia="137.839 275.678 275.678"/>
+                          <joint name="link3_flex01" class="link3_flex"/>
+                          <geom name="link3_seg01_box" class="visual" size="1.33333 0.175 0.3" pos="1.33333 0 0" type="box"/>
+                          <geom name="link3_seg01_pipe" class="pipe" size="0.08 1.33333" pos="1.33333 0 0.45" quat="0.707107 0 -0.707107 0"/>
+                          <body name="link3_seg02" pos="2.66667 0 0">
+                            <inertial pos="1.54847 0 0" mass="625.206" diaginertia="179.908 359.815 359.815"/>
+                            <joint name="link3_flex02" class="link3_flex"/>
+                            <geom name="link3_seg02_box" class="visual" size="1.33333 0.175 0.3" pos="1.33333 0 0" type="box"/>
+                            <geom name="link3_seg02_pipe" class="pipe" size="0.08 1.33333" pos="1.33333 0 0.45" quat="0.707107 0 -0.707107 0"/>
+                            <site name="link3_imu" size="0.1"/>
+                            <body name="link3_seg03" pos="2.66667 0 0">
+                              <inertial pos="0.666667 0 0" mass="232.603" diaginertia="17.2299 34.4597 34.4597"/>
+                              <joint name="link3_flex03" class="link3_flex"/>
+                              <geom name="link3_seg03_box" class="visual" size="0.666667 0.175 0.3" pos="0.666667 0 0" type="box"/>
+                              <geom name="link3_seg03_pipe" class="pipe" size="0.08 0.666667" pos="0.666667 0 0.45" quat="0.707107 0 -0.707107 0"/>
+                              <site name="link3_tip" size="0.12" pos="1.33333 0 0"/>
+                              <site name="link3_pipe_out" size="0.05" pos="1.33333 0 0.45"/>
+                              <site name="joint3_barrel" size="0.08" pos="-0.492667 0 -0.524"/>
+                              <body name="link4_seg00" pos="1.33333 0 0">
+                                <inertial pos="0.358414 0 0" mass="510.306" diaginertia="36.361 72.7221 72.7221"/>
+                                <joint name="joint3" range="-1.65806 0.174533" damping="30700" axis="0 -1 0" limited="true"/>
+                                <geom name="link4_seg00_box" class="visual" size="0.633333 0.15 0.24" pos="0.633333 0 0" type="box"/>
+                                <geom name="link4_seg00_pipe" class="pipe" size="0.08 0.633333" pos="0.633333 0 0.45" quat="0.707107 0 -0.707107 0"/>
+                                <site name="joint3_rod" size="0.08" pos="0.469 0 -0.287"/>
+                                <body name="link4_seg01" pos="1.26667 0 0">
+                                  <inertial pos="1.26667 0 0" mass="340.613" diaginertia="91.0824 182.165 182.165"/>
+                                  <joint name="link4_flex01" class="link4_flex"/>
+                                  <geom name="link4_seg01_box" class="visual" size="1.26667 0.15 0.24" pos="1.26667 0 0" type="box"/>
+                                  <geom name="link4_seg01_pipe" class="pipe" size="0.08 1.26667" pos="1.26667 0 0.45" quat="0.707107 0 -0.707107 0"/>
+                                  <body name="link4_seg02" pos="2.53333 0 0">
+                                    <inertial pos="1.4636 0 0" mass="415.613" diaginertia="127.686 255.371 255.371"/>
+                                    <joint name="link4_flex02" class="link4_flex"/>
+                                    <geom name="link4_seg02_box" class="visual" size="1.26667 0.15 0.24" pos="1.26667 0 0" type="box"/>
+                                    <geom name="link4_seg02_pipe" class="pipe" size="0.08 1.26667" pos="1.26667 0 0.45" quat="0.707107 0 -0.707107 0"/>
+                                    <site name="link4_imu" size="0.1"/>
+                                    <body name="link4_seg03" pos="2.53333 0 0">
+                                      <inertial pos="0.633333 0 0" mass="170.306" diaginertia="11.3853 22.7706 22.7706"/>
+                                      <joint name="link4_flex03" class="link4_flex"/>
+                                      <geom name="link4_seg03_box" class="visual" size="0.633333 0.15 0.24" pos="0.633333 0 0" type="box"/>
+                                      <geom name="link4_seg03_pipe" class="pipe" size="0.08 0.633333" pos="0.633333 0 0.45" quat="0.707107 0 -0.707107 0"/>
+                                      <site name="link4_tip" size="0.12" pos="1.26667 0 0"/>
+                                      <site name="link4_pipe_out" size="0.05" pos="1.26667 0 0.45"/>
+                                      <site name="joint4_barrel" size="0.08" pos="-0.175333 0 -0.413"/>
+                                      <body name="link5_seg00" pos="1.26667 0 0">
+                                        <inertial pos="0.283568 0 0" mass="301.083" diaginertia="17.5409 35.0817 35.0817"/>
+                                        <joint name="joint4" range="-1.65806 0.174533" axis="0 -1 0" limited="true"/>
+                                        <geom name="link5_seg00_box" class="visual" size="0.533333 0.125 0.18" pos="0.533333 0 0" type="box"/>
+                                        <geom name="link5_seg00_pipe" class="pipe" size="0.08 0.533333" pos="0.533333 0 0.45" quat="0.707107 0 -0.707107 0"/>
+                                        <site name="joint4_rod" size="0.08" pos="0.384 0 -0.235"/>
+                                        <body name="link5_seg01" pos="1.06667 0 0">
+                                          <inertial pos="1.06667 0 0" mass="212.165" diaginertia="40.2328 80.4656 80.4656"/>
+                                          <joint name="link5_flex01" class="link5_flex"/>
+                                          <geom name="link5_seg01_box" class="visual" size="1.06667 0.125 0.18" pos="1.06667 0 0" type="box"/>
+                                          <geom name="link5_seg01_pipe" class="pipe" size="0.08 1.06667" pos="1.06667 0 0.45" quat="0.707107 0 -0.707107 0"/>
+                                          <body name="link5_seg02" pos="2.13333 0 0">
+                                            <inertial pos="1.06667 0 0" mass="212.165" diaginertia="40.2328 80.4656 80.4656"/>
+                                            <joint name="link5_flex02" class="link5_flex"/>
+                                            <geom name="link5_seg02_box" class="visual" size="1.06667 0.125 0.18" pos="1.06667 0 0" type="box"/>
+                                            <geom name="link5_seg02_pipe" class="pipe" size="0.08 1.06667" pos="1.06667 0 0.45" quat="0.707107 0 -0.707107 0"/>
+                                            <site name="link5_imu" size="0.1"/>
+                                            <body name="link5_seg03" pos="2.13333 0 0">
+                                              <inertial pos="0.845733 0 0" mass="256.083" diaginertia="13.8665 27.7329 27.7329"/>
+                                              <joint name="link5_flex03" class="link5_flex"/>
+                                              <geom name="link5_seg03_box" class="visual" size="0.533333 0.125 0.18" pos="0.533333 0 0" type="box"/>
+                                              <geom name="link5_seg03_pipe" class="pipe" size="0.08 0.533333" pos="0.533333 0 0.45" quat="0.707107 0 -0.707107 0"/>
+                                              <site name="link5_tip" size="0.12" pos="1.06667 0 0"/>
+                                              <site name="link5_pipe_out" size="0.05" pos="1.06667 0 0.45"/>
+                                              <camera name="tip" quat="0.751304 0.659956 0 0" pos="0 -22 3" mode="track"/>
                                             </body>
                                           </body>
                                         </body>
@@ -237,34 +207,34 @@
   </worldbody>
 
   <tendon>
-    <spatial name="cylinder0" width="0.165" rgba="0.25 0.25 0.28 1" springlength="2.34397">
+    <spatial name="cylinder0" width="0.174" rgba="0.25 0.25 0.28 1" springlength="2.34397">
       <site site="joint0_barrel"/>
       <site site="joint0_rod"/>
     </spatial>
-    <spatial name="cylinder1" width="0.1425" rgba="0.25 0.25 0.28 1" springlength="3.7088">
+    <spatial name="cylinder1" width="0.156" rgba="0.25 0.25 0.28 1" springlength="3.7088">
       <site site="joint1_barrel"/>
       <site site="joint1_rod"/>
     </spatial>
-    <spatial name="cylinder2" width="0.12" rgba="0.25 0.25 0.28 1" springlength="2.95835">
+    <spatial name="cylinder2" width="0.129" rgba="0.25 0.25 0.28 1" springlength="2.95835">
       <site site="joint2_barrel"/>
       <site site="joint2_rod"/>
     </spatial>
-    <spatial name="cylinder3" width="0.093" rgba="0.25 0.25 0.28 1" springlength="2.3072">
+    <spatial name="cylinder3" width="0.102" rgba="0.25 0.25 0.28 1" springlength="2.3072">
       <site site="joint3_barrel"/>
       <site site="joint3_rod"/>
     </spatial>
-    <spatial name="cylinder4" width="0.0705" rgba="0.25 0.25 0.28 1" springlength="1.83466">
+    <spatial name="cylinder4" width="0.075" rgba="0.25 0.25 0.28 1" springlength="1.83466">
       <site site="joint4_barrel"/>
       <site site="joint4_rod"/>
     </spatial>
   </tendon>
 
   <actuator>
-    <general name="cylinder0" tendon="cylinder0" ctrlrange="0 1.474" ctrllimited="true" forcelimited="true" forcerange="-1.5808e+06 2470000" dyntype="filterexact" dynprm="0.05" biastype="affine" gainprm="6.41756e+08" biasprm="1.44138e+09 -6.41756e+08 -1.07815e+06"/>
-    <general name="cylinder1" tendon="cylinder1" ctrlrange="0 1.518" ctrllimited="true" forcelimited="true" forcerange="-1015488 1720000" dyntype="filterexact" dynprm="0.05" biastype="affine" gainprm="2.18277e+08" biasprm="5.02036e+08 -2.18277e+08 -366705"/>
-    <general name="cylinder2" tendon="cylinder2" ctrlrange="0 1.207" ctrllimited="true" forcelimited="true" forcerange="-670313 1100000" dyntype="filterexact" dynprm="0.05" biastype="affine" gainprm="1.49683e+08" biasprm="2.75716e+08 -1.49683e+08 -251467"/>
-    <general name="cylinder3" tendon="cylinder3" ctrlrange="0 0.898" ctrllimited="true" forcelimited="true" forcerange="-316837 540000" dyntype="filterexact" dynprm="0.05" biastype="affine" gainprm="6.55644e+07" biasprm="9.71009e+07 -6.55644e+07 -110148"/>
-    <general name="cylinder4" tendon="cylinder4" ctrlrange="0 0.742" ctrllimited="true" forcelimited="true" forcerange="-134825 220000" dyntype="filterexact" dynprm="0.05" biastype="affine" gainprm="2.37609e+07" biasprm="2.74676e+07 -2.37609e+07 -39918.3"/>
+    <general name="cylinder0" tendon="cylinder0" ctrlrange="0 1.474" ctrllimited="true" forcelimited="true" forcerange="-1.71234e+06 2810000" dyntype="filterexact" dynprm="0.05" biastype="affine" gainprm="7.54386e+08" biasprm="1.69435e+09 -7.54386e+08 -1.27491e+06"/>
+    <general name="cylinder1" tendon="cylinder1" ctrlrange="0 1.518" ctrllimited="true" forcelimited="true" forcerange="-1.26148e+06 2150000" dyntype="filterexact" dynprm="0.05" biastype="affine" gainprm="2.93998e+08" biasprm="6.76196e+08 -2.93998e+08 -496857"/>
+    <general name="cylinder2" tendon="cylinder2" ctrlrange="0 1.207" ctrllimited="true" forcelimited="true" forcerange="-791405 1330000" dyntype="filterexact" dynprm="0.05" biastype="affine" gainprm="1.906e+08" biasprm="3.51085e+08 -1.906e+08 -322114"/>
+    <general name="cylinder3" tendon="cylinder3" ctrlrange="0 0.898" ctrllimited="true" forcelimited="true" forcerange="-429000 704000" dyntype="filterexact" dynprm="0.05" biastype="affine" gainprm="1.02484e+08" biasprm="1.51779e+08 -1.02484e+08 -173199"/>
+    <general name="cylinder4" tendon="cylinder4" ctrlrange="0 0.742" ctrllimited="true" forcelimited="true" forcerange="-165853 275000" dyntype="filterexact" dynprm="0.05" biastype="affine" gainprm="3.24036e+07" biasprm="3.74586e+07 -3.24036e+07 -54762.1"/>
   </actuator>
 
   <sensor>
@@ -300,8 +270,8 @@
   </sensor>
 
   <keyframe>
-    <key name="long-span" qpos="0 -0.00370273 -0.0031696 -0.002674 -0.00222967 0 -0.00296028 -0.00249297 -0.00206153 -0.00167644 0 -0.0025779 -0.00207342 -0.0016182 -0.00122038 0 -0.00190061 -0.00139131 -0.000953795 -0.000593149 0 -0.000745327 -0.000433516 -0.000200795 -4.71605e-05" act="0.100835 1.4157 1.12226 0.832849 0.683257" ctrl="0.100835 1.4157 1.12226 0.832849 0.683257"/>
-    <key name="high-reach" qpos="1.48353 -0.000327715 -0.000281075 -0.000237579 -0.000198476 0 -0.000263987 -0.000222645 -0.000184378 -0.00015015 0 -0.000231217 -0.000186183 -0.000145458 -0.000109811 0 -0.000171189 -0.000125405 -8.60175e-05 -5.35184e-05 0 -6.72783e-05 -3.91411e-05 -1.81314e-05 -4.25867e-06" act="1.40562 1.40942 1.11688 0.826803 0.679071" ctrl="1.40562 1.40942 1.11688 0.826803 0.679071"/>
-    <key name="m-fold" qpos="1.0472 -0.00257629 -0.00230853 -0.00205864 -0.00183379 -0.523599 -0.00252499 -0.00211763 -0.00174107 -0.00140463 -0.523599 -0.00210216 -0.00159763 -0.00114235 -0.000744475 -0.785398 -0.000992886 -0.000641025 -0.00033895 -9.00275e-05 -0.785398 1.8038e-05 1.04895e-05 4.85796e-06 1.14094e-06" act="1.09643 1.04149 0.825749 0.475984 0.391487" ctrl="1.09643 1.04149 0.825749 0.475984 0.391487"/>
+    <key name="long-span" qpos="0 -0.0065456 -0.00528253 -0.00415966 0 -0.0052037 -0.00410337 -0.00313168 0 -0.00448389 -0.00330775 -0.00229757 0 -0.00323636 -0.00207843 -0.00115101 0 -0.0012247 -0.000547071 -0.000119777" act="0.100446 1.41399 1.12105 0.830472 0.682032" ctrl="0.100446 1.41399 1.12105 0.830472 0.682032"/>
+    <key name="high-reach" qpos="1.48353 -0.000582845 -0.000472025 -0.000372974 0 -0.000468104 -0.000370104 -0.000283194 0 -0.000406506 -0.000300478 -0.000209099 0 -0.000295064 -0.000189715 -0.000105155 0 -0.000111972 -5.00343e-05 -1.09557e-05" act="1.40557 1.40926 1.11677 0.826589 0.678965" ctrl="1.40557 1.40926 1.11677 0.826589 0.678965"/>
+    <key name="m-fold" qpos="1.0472 -0.00459098 -0.00395441 -0.00338465 -0.523599 -0.00443994 -0.00347793 -0.00262668 -0.523599 -0.00362174 -0.00244536 -0.00143493 -0.785398 -0.00164508 -0.000851908 -0.000217151 -0.785398 4.00132e-05 1.78684e-05 3.91179e-06" act="1.09614 1.0405 0.825055 0.475157 0.391489" ctrl="1.09614 1.0405 0.825055 0.475157 0.391489"/>
   </keyframe>
 </mujoco>

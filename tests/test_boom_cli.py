@@ -71,11 +71,11 @@ def test_identify_damping_reaches_its_targets(capsys):
 
 BAD = [
     (lambda t: t.replace("[[links]]", "[[links]\n", 1), r"malformed TOML"),
-    (lambda t: t.replace("EI_Nm2 = 1.01e9", "", 1), r"links\[0\]\.EI_Nm2: missing"),
+    (lambda t: t.replace("EI_Nm2 = 7.56e8", "", 1), r"links\[0\]\.EI_Nm2: missing"),
     (lambda t: t.replace("length_m = 9.6", "length_m = -9.6", 1), r"links\[0\]\.length_m: must be a positive number"),
-    (lambda t: t.replace("EI_Nm2 = 5.56e8", "EI_Nm2 = nan", 1), r"links\[1\]\.EI_Nm2: must be a positive number"),
-    (lambda t: t.replace("bore_m = 0.25", "bore_m = 0.15", 1), r"joints\[1\]\.cylinder\.rod_m: must be smaller"),
-    (lambda t: t.replace("\nelements = 4", "\nelemnts = 4", 1), r"links\[0\]\.elemnts: unknown key"),
+    (lambda t: t.replace("EI_Nm2 = 4.16e8", "EI_Nm2 = nan", 1), r"links\[1\]\.EI_Nm2: must be a positive number"),
+    (lambda t: t.replace("bore_m = 0.28", "bore_m = 0.15", 1), r"joints\[1\]\.cylinder\.rod_m: must be smaller"),
+    (lambda t: t.replace("\nelements = 3", "\nelemnts = 3", 1), r"links\[0\]\.elemnts: unknown key"),
     (lambda t: t.replace("m-fold = [60.0", "m-fold = [95.0", 1), r"configurations\.m-fold\[0\]: joint0 angle 95\.00 deg is outside"),
     (lambda t: t.replace("stroke_m = 1.474", "stroke_m = 0.5", 1), r"joints\[0\]\.cylinder: the joint limits need pin lengths"),
 ]

@@ -1,5 +1,6 @@
 """Time-domain checks of the boom: energy balance, and free decay against the modal analysis (issue 2, item 4)."""
 
+import mujoco
 import numpy as np
 import pytest
 from scipy.signal import find_peaks
@@ -19,11 +20,22 @@ def _displace_along_low_modes(physics: BoomPhysics, amplitude_rad: float = 2e-3,
     physics.data.qpos[:] += amplitude_rad * md.shapes.sum(axis=1)
 
 
+def _released_from_tip_load(physics: BoomPhysics, force_n: float = 5e3) -> None:
+    """The classic free vibration: deflect the boom statically by a vertical tip load, then release it at rest."""
+    lin = modal.linearize(physics)
+    m, d = physics.model, physics.data
+    site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"{physics.boom.links[-1].name}_tip")
+    jacp = np.zeros((3, m.nv))
+    mujoco.mj_jacSite(m, d, jacp, None, site)
+    d.qpos[:] += np.linalg.solve(lin.K, jacp.T @ np.array([0.0, 0.0, -force_n]))
+
+
 @pytest.mark.slow
 def test_undamped_free_vibration_conserves_energy_over_60_s():
+    """Semi-implicit Euler keeps a bounded energy error of about ω·dt/2 of each mode's energy (no drift)."""
     boom = boom40_with(damping=False)
     physics = BoomPhysics(boom, "long-span", gravity=False)
-    _displace_along_low_modes(physics)
+    _released_from_tip_load(physics)
     dt = physics.model.opt.timestep
     e0 = physics.total_energy_j()
     assert e0 > 10.0  # a real vibration (tip amplitude ~ 8 cm), not a boom at rest

@@ -22,7 +22,7 @@ def test_checked_in_xml_loads_on_its_own_and_matches_the_generated_model(repo, b
     assert m.nv == physics.model.nv and m.nu == 5 and m.ntendon == 5 and m.nkey == 3
     np.testing.assert_allclose(m.body_mass, physics.model.body_mass, rtol=2e-5)  # MJCF prints ~6 digits
     np.testing.assert_allclose(m.jnt_stiffness, physics.model.jnt_stiffness, rtol=2e-5)
-    for name in ("turret", "link3_seg02", "link5_seg04"):
+    for name in ("turret", "link3_seg02", "link5_seg03"):
         assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name) >= 0
     for name in ("side", "tip"):
         assert mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, name) >= 0
@@ -30,16 +30,25 @@ def test_checked_in_xml_loads_on_its_own_and_matches_the_generated_model(repo, b
 
 
 @pytest.mark.parametrize("config", CONFIGS)
-def test_keyframe_is_a_static_equilibrium_of_the_file(repo, config):
+def test_keyframe_is_a_static_equilibrium_of_the_file(repo, boom40, config):
     m = mujoco.MjModel.from_xml_path(str(repo / "models" / "boom40.xml"))
     d = mujoco.MjData(m)
     key = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_KEY, config)
     mujoco.mj_resetDataKeyframe(m, d, key)
     mujoco.mj_forward(m, d)
-    # residual generalised force relative to the gravity load it balances (the MJCF prints 6 significant digits,
-    # so the residual is rounding; near vertical the gravity moments are small and the ratio is larger)
-    resid = np.abs(d.qfrc_passive + d.qfrc_actuator - d.qfrc_bias).max() / np.abs(d.qfrc_bias).max()
-    assert resid < 1e-2
+    # The MJCF prints 6 significant digits, so the keyframe is an equilibrium up to rounding: the residual
+    # generalised force would deflect the boom by less than 1e-5 rad (solved with the model's own stiffness).
+    def force(q):
+        d.qpos[:] = q
+        mujoco.mj_forward(m, d)
+        return d.qfrc_passive + d.qfrc_actuator - d.qfrc_bias
+
+    q0 = d.qpos.copy()
+    resid = force(q0)
+    K = np.array([(force(q0 - 1e-7 * e) - force(q0 + 1e-7 * e)) / 2e-7 for e in np.eye(m.nv)]).T
+    assert np.abs(np.linalg.solve(K, resid)).max() < 1e-5
+    mujoco.mj_resetDataKeyframe(m, d, key)
+    mujoco.mj_forward(m, d)
     tip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "link5_tip")
     start = d.site_xpos[tip].copy()
     for _ in range(int(1.0 / m.opt.timestep)):

@@ -1,0 +1,381 @@
+"""Boom/pump co-simulation (paper section V, Fig. 10): the two models advanced together on a coupling step.
+
+Coupling scheme (sequential, pump first; coupling step T_c = ``scenario.coupling_step_s``, a multiple of the
+boom's time step): at each coupling instant t_k
+
+1. the operator's stroke commands for t_k are written into the cylinders' controls;
+2. the boom's state at t_k gives the pipe path and the head h (highest pipe point);
+3. the pump advances from t_k to t_k + T_c with that head;
+4. the pipeline forces of the pump's state at t_k + T_c are written into ``xfrc_applied`` (rewritten, never
+   accumulated) and the boom advances T_c with them held (MuJoCo keeps xfrc_applied across its steps);
+   the Rayleigh α M q̇ term is refreshed on the same cadence (it only matters below ~1 Hz).
+
+The pump therefore sees the boom one coupling step late and the boom sees the pump's forces half a step
+early: a first-order scheme in T_c whose error is measured (tests: halving T_c changes the tip-acceleration
+RMS by less than 2 %). The concrete in the pipe is carried as mass by the boom (the boom file's pipeline).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+
+import mujoco
+import numpy as np
+
+from boompump import cylinders
+from boompump.boomfile import Boom, load_boom
+from boompump.coupling import PipeCoupling
+from boompump.errors import InputError, SimulationDiverged
+from boompump.physics import BoomPhysics
+from boompump.scenario import Scenario
+
+TIP_LINKS = (3, 5)
+
+
+@dataclass
+class Results:
+    """Time histories of a co-simulation (SI units), with the inputs that made them."""
+
+    boom: Boom
+    scenario: Scenario
+    time_s: np.ndarray
+    signals: dict[str, np.ndarray]  # name -> (n,) or (n, k)
+    units: dict[str, str]
+    descriptions: dict[str, str]
+    status: str = "complete"  # or "diverged: ..." / "interrupted"
+    wall_time_s: float = 0.0
+    natural_frequencies_hz: list[float] = field(default_factory=list)
+    n_steps: int = 0
+
+    @property
+    def real_time_factor(self) -> float:
+        return float(self.time_s[-1] / self.wall_time_s) if self.wall_time_s > 0 and len(self.time_s) else 0.0
+
+
+def _smoothstep5(u: float) -> float:
+    """Minimum-jerk profile 0..1 (zero velocity and acceleration at both ends)."""
+    if u <= 0.0:
+        return 0.0
+    if u >= 1.0:
+        return 1.0
+    return u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
+
+
+class _Progress:
+    def __init__(self, total_s: float, enabled: bool):
+        self.total = total_s
+        self.enabled = enabled
+        self.last = 0.0
+        self.t0 = time.perf_counter()
+
+    def update(self, t: float) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if now - self.last < 0.2 and t < self.total:
+            return
+        self.last = now
+        frac = min(t / self.total, 1.0)
+        wall = now - self.t0
+        eta = wall * (1 - frac) / frac if frac > 0 else float("nan")
+        bar = "#" * int(30 * frac)
+        sys.stderr.write(f"\r  [{bar:<30}] {100 * frac:5.1f} %  t = {t:7.2f} / {self.total:.1f} s  "
+                         f"{t / wall if wall > 0 else 0:6.1f}x real time  ETA {eta:5.1f} s ")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+            sys.stderr.flush()
+
+
+class CoSimulation:
+    """The boom (MuJoCo) and the pump (Python) of a scenario, coupled through the pipe forces."""
+
+    def __init__(self, scenario: Scenario, boom: Boom | None = None, controller=None):
+        self.scenario = scenario
+        boom = boom or load_boom(scenario.boom)
+        if scenario.pipe_filled is not None:
+            boom = boom.with_pipe(scenario.pipe_filled)
+        self.boom = boom
+        dt = boom.simulation.timestep_s
+        ratio = scenario.coupling_step_s / dt
+        self.steps_per_coupling = int(round(ratio))
+        if self.steps_per_coupling < 1 or abs(ratio - self.steps_per_coupling) > 1e-6:
+            raise InputError(f"coupling_step_s: must be a multiple of the boom's time step {dt:g} s, "
+                             f"got {scenario.coupling_step_s:g}")
+        sample_dt = 1.0 / scenario.sample_rate_hz
+        r = sample_dt / scenario.coupling_step_s
+        self.couplings_per_sample = max(int(round(r)), 1)
+        if abs(r - self.couplings_per_sample) > 1e-6:
+            raise InputError(f"sample_rate_hz: the sample interval must be a multiple of coupling_step_s "
+                             f"({scenario.coupling_step_s:g} s), got 1/{scenario.sample_rate_hz:g} s")
+        angles = list(scenario.angles_deg) if scenario.angles_deg is not None else None
+        self.physics = BoomPhysics(boom, scenario.config, angles_deg=angles,
+                                   damping_update_steps=self.steps_per_coupling,
+                                   stiffness_update_steps=max(20, self.steps_per_coupling))
+        self.start_angles_rad = self.physics.target_angles_rad.copy()
+        self.start_commands = self.physics.data.ctrl.copy()
+        self._plan_movements()
+        from boompump.pump import config as pump_config
+        from boompump.pump import oil_side
+        from boompump.pump.model import Pump
+
+        self.coupling = PipeCoupling(self.physics, pump_config.load_pump())
+        params = self.coupling.pump_params
+        self.pump = None
+        self._q_nominal = 0.0
+        if scenario.pump is not None:
+            sched = scenario.pump
+            if sched.oil_flow_m3_s is not None:
+                self._q_nominal = oil_side.check_oil_flow(params, sched.oil_flow_m3_s)
+            else:
+                f = sched.stroke_frequency_hz if sched.profile is None else sched.profile[0][1]
+                self._q_nominal = oil_side.oil_flow_for_stroke_frequency(params, f)
+            self._flow_for = lambda f: oil_side.oil_flow_for_stroke_frequency(params, f)
+        self.pump = Pump(params, oil_flow_m3_s=0.0)
+        self.controller = controller
+
+    # ------------------------------------------------------------------ movements
+    def _plan_movements(self) -> None:
+        """Trimmed stroke commands at the start and end of every movement (static equilibria, computed once)."""
+        boom = self.boom
+        scratch = BoomPhysics(boom, angles_deg=list(np.degrees(self.start_angles_rad)))
+        plan = []
+        q = self.start_angles_rad.copy()
+        u_from = self.start_commands.copy()
+        for k, mv in enumerate(self.scenario.movements):
+            if mv.to_config is not None:
+                q_to = boom.angles(mv.to_config)
+            elif mv.angles_deg is not None:
+                if len(mv.angles_deg) != boom.n_links:
+                    raise InputError(f"movements[{k}].angles_deg: expected {boom.n_links} angles")
+                q_to = np.radians(mv.angles_deg)
+            else:
+                if len(mv.delta_deg) != boom.n_links:
+                    raise InputError(f"movements[{k}].delta_deg: expected {boom.n_links} angles")
+                q_to = q + np.radians(mv.delta_deg)
+            try:
+                scratch.set_configuration(angles_rad=q_to)
+            except InputError as exc:
+                raise InputError(f"movements[{k}]: {exc}") from None
+            u_to = scratch.data.ctrl.copy()
+            plan.append((mv.start_s, mv.duration_s, u_from.copy(), u_to))
+            q, u_from = q_to, u_to
+        self._plan = plan
+        self._u = self.start_commands.copy()
+
+    def commands_at(self, t: float) -> np.ndarray:
+        """Operator stroke commands at time t, m (written into a preallocated array)."""
+        u = self._u
+        u[:] = self.start_commands
+        for start, dur, u0, u1 in self._plan:
+            if t < start:
+                break
+            s = _smoothstep5((t - start) / dur)
+            np.subtract(u1, u0, out=u)
+            u *= s
+            u += u0
+        return u
+
+    # ------------------------------------------------------------------ run
+    def run(self, progress: bool | None = None) -> Results:
+        sc = self.scenario
+        physics, coupling, pump = self.physics, self.coupling, self.pump
+        m, d = physics.model, physics.data
+        boom = self.boom
+        n_couple = int(round(sc.duration_s / sc.coupling_step_s))
+        n_samples = n_couple // self.couplings_per_sample + 1
+        cyl_idx = physics.cylinder_joints
+        nj = len(cyl_idx)
+        nl = boom.n_links
+        rec = {
+            "tip3_acceleration": np.zeros((n_samples, 2)),
+            "tip5_acceleration": np.zeros((n_samples, 2)),
+            "tip3_position": np.zeros((n_samples, 2)),
+            "tip5_position": np.zeros((n_samples, 2)),
+            "inclination": np.zeros((n_samples, nl)),
+            "joint_angle": np.zeros((n_samples, nj)),
+            "cylinder_stroke": np.zeros((n_samples, nj)),
+            "cylinder_stroke_command": np.zeros((n_samples, nj)),
+            "cylinder_force": np.zeros((n_samples, nj)),
+            "cylinder_pressure": np.zeros((n_samples, nj)),
+            "pump_inlet_pressure": np.zeros(n_samples),
+            "pump_concrete_flow": np.zeros(n_samples),
+            "pump_oil_flow": np.zeros(n_samples),
+            "pump_chamber_pressure": np.zeros((n_samples, 4)),
+            "pump_piston_position": np.zeros((n_samples, 2)),
+            "pump_s_valve": np.zeros(n_samples),
+            "head": np.zeros(n_samples),
+            "pipe_force_on_link": np.zeros((n_samples, nl, 2)),
+            "pipe_path": np.zeros((n_samples, coupling._points.shape[0], 2)),
+        }
+        units = {
+            "tip3_acceleration": "m s-2", "tip5_acceleration": "m s-2", "tip3_position": "m", "tip5_position": "m",
+            "inclination": "rad", "joint_angle": "rad", "cylinder_stroke": "m", "cylinder_stroke_command": "m",
+            "cylinder_force": "N", "cylinder_pressure": "Pa", "pump_inlet_pressure": "Pa",
+            "pump_concrete_flow": "m3 s-1", "pump_oil_flow": "m3 s-1", "pump_chamber_pressure": "Pa",
+            "pump_piston_position": "m", "pump_s_valve": "1", "head": "m", "pipe_force_on_link": "N",
+            "pipe_path": "m",
+        }
+        desc = {
+            "tip3_acceleration": "world-frame (x, z) acceleration of the tip of link 3 (accelerometer site), gravity removed",
+            "tip5_acceleration": "world-frame (x, z) acceleration of the tip of link 5 (accelerometer site), gravity removed",
+            "tip3_position": "world (x, z) of the tip of link 3", "tip5_position": "world (x, z) of the tip of link 5",
+            "inclination": "inclinometer of each link: mid-span angle from horizontal",
+            "joint_angle": "main joint angles", "cylinder_stroke": "cylinder strokes (extension beyond retracted)",
+            "cylinder_stroke_command": "stroke commands (operator profile plus any controller correction)",
+            "cylinder_force": "cylinder forces, positive pushing",
+            "cylinder_pressure": "cylinder load pressure: force over piston (push) or annulus (pull) area",
+            "pump_inlet_pressure": "pipeline inlet pressure, gauge", "pump_concrete_flow": "concrete flow into the line",
+            "pump_oil_flow": "main oil flow command", "pump_chamber_pressure": "oil chamber pressures C1..C4, gauge",
+            "pump_piston_position": "concrete piston strokes", "pump_s_valve": "S-valve state (0/1 cylinder, 2 swinging)",
+            "head": "static head: highest pipe point above the pump outlet",
+            "pipe_force_on_link": "resultant pipe force (x, z) on each link",
+            "pipe_path": "pipe points (x, z), pump outlet first",
+        }
+        link_of_body = np.full(m.nbody, -1)
+        for i, link in enumerate(boom.links):
+            for b in range(m.nbody):
+                name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or ""
+                if name.startswith(f"{link.name}_seg"):
+                    link_of_body[b] = i
+        force_link = link_of_body[coupling.force_body]
+        link_scatter = np.zeros((nl, len(force_link)))  # constant 0/1 matrix: per-link resultants
+        link_scatter[force_link[force_link >= 0], np.nonzero(force_link >= 0)[0]] = 1.0
+        acc3 = physics.sensor(f"{boom.links[2].name}_tip_linacc") if nl >= 3 else None
+        acc5 = physics.sensor(f"{boom.links[-1].name}_tip_linacc")
+        tip3 = physics._tip_sites[min(2, nl - 1)]
+        tip5 = physics._tip_sites[nl - 1]
+        lo = np.array([boom.joints[j].limits_rad[0] for j in cyl_idx]) - math.radians(3.0)
+        hi = np.array([boom.joints[j].limits_rad[1] for j in cyl_idx]) + math.radians(3.0)
+        sched = sc.pump
+        show = sys.stderr.isatty() if progress is None else progress
+        bar = _Progress(sc.duration_s, show)
+        status = "complete"
+        Tc = sc.coupling_step_s
+        K = self.steps_per_coupling
+        sample = 0
+        t = 0.0
+        wall0 = time.perf_counter()
+        mujoco.mj_forward(m, d)
+
+        gx, gz = m.opt.gravity[0], m.opt.gravity[2]  # framelinacc includes the gravity field: remove it
+
+        sens_adr = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i): (m.sensor_adr[i], m.sensor_dim[i])
+                    for i in range(m.nsensor)}
+        raw_sensor = np.zeros((n_samples, m.nsensordata))
+        raw_tips = np.zeros((n_samples, 2, 3))
+        tips = np.array([tip3, tip5])
+        main_dofs, actuators = physics.main_dofs, physics.actuators
+        sensordata, site_xpos, qpos, ctrl = d.sensordata, d.site_xpos, d.qpos, d.ctrl
+        f_pipe = coupling.forces.forces_n
+        points = coupling._points
+
+        def record(i: int) -> None:  # raw copies only; named signals are derived after the run
+            np.copyto(raw_sensor[i], sensordata)
+            np.take(site_xpos, tips, axis=0, out=raw_tips[i])
+            np.take(qpos, main_dofs, out=rec["joint_angle"][i])
+            np.take(ctrl, actuators, out=rec["cylinder_stroke_command"][i])
+            rec["pump_inlet_pressure"][i] = pump.inlet_pressure_pa()
+            rec["pump_concrete_flow"][i] = pump.concrete_flow_m3_s()
+            rec["pump_oil_flow"][i] = pump.oil_flow_m3_s
+            rec["pump_chamber_pressure"][i] = pump.chamber_pressures_pa()
+            rec["pump_piston_position"][i] = pump.piston_positions_m()
+            rec["pump_s_valve"][i] = pump.s_valve_state()
+            rec["head"][i] = coupling.head_m()
+            np.dot(link_scatter, f_pipe, out=rec["pipe_force_on_link"][i])
+            np.copyto(rec["pipe_path"][i], points)
+
+        def derive(n: int) -> None:
+            """Named boom signals from the raw sensor rows."""
+            def col(name):
+                a, k = sens_adr[name]
+                return raw_sensor[:n, a : a + k]
+
+            for which, li in (("tip3", min(2, nl - 1)), ("tip5", nl - 1)):
+                acc = col(f"{boom.links[li].name}_tip_linacc")
+                rec[f"{which}_acceleration"][:n, 0] = acc[:, 0] + gx
+                rec[f"{which}_acceleration"][:n, 1] = acc[:, 2] + gz
+            rec["tip3_position"][:n] = raw_tips[:n, 0][:, [0, 2]]
+            rec["tip5_position"][:n] = raw_tips[:n, 1][:, [0, 2]]
+            for li, link in enumerate(boom.links):
+                x = col(f"{link.name}_inclinometer")
+                rec["inclination"][:n, li] = np.arctan2(x[:, 2], x[:, 0])
+            for n_, j in enumerate(cyl_idx):
+                cyl = boom.joints[j].cylinder
+                rec["cylinder_stroke"][:n, n_] = col(f"cylinder{j}_length")[:, 0] - cyl.retracted_length_m
+                f = col(f"cylinder{j}_force")[:, 0]
+                rec["cylinder_force"][:n, n_] = f
+                rec["cylinder_pressure"][:n, n_] = np.where(f >= 0, f / cyl.piston_area_m2, -f / cyl.annulus_area_m2)
+
+        # Initial state: pump stopped, line full: hydrostatic forces from t = 0.
+        coupling.update_path()
+        pump.advance(Tc, coupling.head_m())
+        coupling.apply(pump)
+        mujoco.mj_forward(m, d)
+        record(0)
+        sample = 1
+        try:
+            for k in range(n_couple):
+                t = k * Tc
+                u = self.commands_at(t)
+                if self.controller is not None:
+                    u = u + self.controller(t, physics)
+                np.clip(u, m.actuator_ctrlrange[physics.actuators, 0], m.actuator_ctrlrange[physics.actuators, 1],
+                        out=u)
+                d.ctrl[physics.actuators] = u
+                if sched is not None:
+                    ramp = sched.ramp(t)
+                    q = self._q_nominal if sched.profile is None else self._flow_for(sched.frequency_at(t, 0.0))
+                    pump.set_oil_flow(q * ramp)
+                coupling.update_path()
+                pump.advance(Tc, coupling.head_m())
+                coupling.apply(pump)
+                physics.step(K)
+                if not (np.isfinite(d.qvel).all() and np.all(d.qpos[physics.main_dofs] > lo)
+                        and np.all(d.qpos[physics.main_dofs] < hi)):
+                    bad = "non-finite state" if not np.isfinite(d.qvel).all() else "a main joint went past its limit"
+                    raise SimulationDiverged(d.time, bad)
+                if (k + 1) % self.couplings_per_sample == 0 and sample < n_samples:
+                    mujoco.mj_forward(m, d)
+                    record(sample)
+                    sample += 1
+                bar.update((k + 1) * Tc)
+        except SimulationDiverged as exc:
+            status = f"diverged: {exc}"
+        except KeyboardInterrupt:
+            status = "interrupted"
+        finally:
+            bar.close()
+        wall = time.perf_counter() - wall0
+        n = sample
+        derive(n)
+        time_s = np.arange(n) * Tc * self.couplings_per_sample
+        from boompump.modal import modes
+
+        try:
+            f_n = modes(BoomPhysics(boom, angles_deg=list(np.degrees(self._final_angles()))), 5).frequencies_hz.tolist()
+        except Exception:  # noqa: BLE001 - natural frequencies are an annotation, never a reason to lose results
+            f_n = []
+        return Results(boom, sc, time_s, {k: v[:n] for k, v in rec.items()}, units, desc, status, wall, f_n,
+                       n_couple * K)
+
+    def _final_angles(self) -> np.ndarray:
+        """Joint angles the scenario ends in (the last movement's target, or the start)."""
+        q = self.start_angles_rad.copy()
+        for mv in self.scenario.movements:
+            if mv.to_config is not None:
+                q = self.boom.angles(mv.to_config)
+            elif mv.angles_deg is not None:
+                q = np.radians(mv.angles_deg)
+            else:
+                q = q + np.radians(mv.delta_deg)
+        return q
+
+
+def run_scenario(scenario: Scenario, progress: bool | None = None, boom: Boom | None = None) -> Results:
+    return CoSimulation(scenario, boom=boom).run(progress)

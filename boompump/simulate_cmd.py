@@ -1,0 +1,62 @@
+"""The `boompump simulate` command: run a co-simulation scenario and write its results."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import sys
+
+from boompump.errors import InputError
+
+
+def _run(args) -> int:
+    from boompump.cosim import CoSimulation
+    from boompump.results import write_results
+    from boompump.scenario import load_scenario, pumping_scenario
+
+    if args.scenario and (args.config or args.pump_frequency is not None):
+        raise InputError("--scenario: give either --scenario or --config/--pump-frequency, not both")
+    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
+        raise InputError(f"--duration: must be a positive number of seconds, got {args.duration}")
+    if args.scenario:
+        scenario = load_scenario(args.scenario)
+        if args.duration is not None:
+            scenario = dataclasses.replace(scenario, duration_s=args.duration)
+    else:
+        f = 0.40 if args.pump_frequency is None else args.pump_frequency
+        if not (math.isfinite(f) and f > 0):
+            raise InputError(f"--pump-frequency: must be a positive number of Hz, got {f}")
+        scenario = pumping_scenario(args.config, f, args.duration or 60.0)
+    if args.boom:
+        scenario = dataclasses.replace(scenario, boom=args.boom)
+    sim = CoSimulation(scenario)
+    show = (not args.json) and sys.stderr.isatty()
+    results = sim.run(progress=show)
+    summary = write_results(results, args.out)
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(f"{scenario.name}: {results.status}; {summary['simulated_time_s']:.1f} s simulated at "
+              f"{summary['real_time_factor']:.1f}x real time")
+        print(f"  tip acceleration RMS {summary['tip_acceleration_rms_m_s2']:.3f} m/s², peak "
+              f"{summary['tip_acceleration_peak_m_s2']:.3f} m/s², dominant {summary['dominant_frequency_hz']:.3f} Hz")
+        print(f"  max cylinder force {summary['max_cylinder_force_n'] / 1e3:.0f} kN; results in {args.out}/")
+    if results.status != "complete":
+        print(f"boompump simulate: {results.status}; the results up to then are in {args.out}/", file=sys.stderr)
+        return 1
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("simulate", help="boom/pump co-simulation of a scenario",
+                       description="Co-simulate the boom (MuJoCo) and the pump, writing results.nc, summary.json "
+                                   "and plots into --out. Built-in scenarios: movement, pumping, moving-pumping.")
+    p.add_argument("--scenario", metavar="FILE", help="scenario file (TOML) or a built-in scenario name")
+    p.add_argument("--config", metavar="NAME", help="configuration for steady pumping (default: long-span)")
+    p.add_argument("--pump-frequency", metavar="HZ", type=float, help="stroke frequency for steady pumping (default 0.40)")
+    p.add_argument("--duration", metavar="S", type=float, help="simulated time, s (default: the scenario's, or 60)")
+    p.add_argument("--boom", metavar="FILE", help="boom file (default: the scenario's, or boom40)")
+    p.add_argument("--out", metavar="DIR", default="out", help="output folder (default ./out)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
+    p.set_defaults(func=_run)
