@@ -312,9 +312,11 @@ class CoSimulation:
                 rec["cylinder_force"][:n, n_] = f
                 rec["cylinder_pressure"][:n, n_] = np.where(f >= 0, f / cyl.piston_area_m2, -f / cyl.annulus_area_m2)
 
-        # Initial state: pump stopped, line full: hydrostatic forces from t = 0.
+        # Initial state: pump stopped, line full and settled at the static head (a 2 s pre-roll of the pump alone,
+        # so that the pump's start-up from zero pressure does not knock the boom at t = 0).
         coupling.update_path()
-        pump.advance(Tc, coupling.head_m())
+        for _ in range(int(round(2.0 / Tc))):
+            pump.advance(Tc, coupling.head_m())
         coupling.apply(pump)
         mujoco.mj_forward(m, d)
         record(0)

@@ -2,7 +2,8 @@
 
 Each coupling step the boom's state gives the pipe path (the pipe axis on every rigid piece, in the world
 frame) and the head h (highest pipe point above the pump outlet); the pump advances and its concrete state
-gives the pipeline forces (eqs. 10-11 segment forces and the bend thrusts, `boompump.pump.pipeline`), which
+gives the pipeline forces (eqs. 10-11 segment forces and the bend thrusts, `boompump.pump.pipeline`, beyond the
+static weight of the concrete, which the boom carries as mass), which
 are written into ``MjData.xfrc_applied`` of the pieces the pipe is clamped to, as the force plus its torque
 about the piece's centre of mass (cleared and rewritten, never accumulated).
 
@@ -55,7 +56,9 @@ class PipeCoupling:
         length = float(np.hypot(*(self._fixed_points[1] - self._fixed_points[0]))) + sum(l.length_m for l in boom.links)
         self.pipe_length_m = length
         self.pump_params = pump_params.replace(pipeline_length_m=length)
-        self.forces = PipelineForces([1] * (n + 2), self.pump_params)
+        # The concrete is carried as mass by the boom (its weight acts through the boom's gravity), so the pipe
+        # forces exclude the static column weight (hydrostatic=False), or it would be counted twice.
+        self.forces = PipelineForces([1] * (n + 2), self.pump_params, hydrostatic=False)
         # Which body each force acts on: group 0 is the truck (world), group 1 the turret, group k+2 piece k.
         group_body = np.r_[0, turret, self.piece_bodies]
         self.force_body = group_body[self.forces.link_index]

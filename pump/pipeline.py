@@ -51,8 +51,13 @@ class PipelineForces:
     and all numpy operations write with ``out=``.
     """
 
-    def __init__(self, counts: list[int], params):
+    def __init__(self, counts: list[int], params, hydrostatic: bool = True):
+        """``hydrostatic=False`` returns only the forces beyond the static weight of the concrete column: the
+        head rho g h is removed from the inlet pressure and gravity from the profile and the segment terms.
+        A simulator that already carries the concrete as mass on the boom (its weight acting through the
+        boom's own gravity) must use this, or the column's weight is counted twice."""
         counts = [int(c) for c in counts]
+        self.hydrostatic = bool(hydrostatic)
         if any(c < 1 for c in counts) or sum(counts) < 2:
             raise InputError("pipe path needs at least two points in total and at least one per link")
         self.params = params
@@ -132,6 +137,10 @@ class PipelineForces:
         np.cumsum(self._len, out=self._s_tail)
         np.maximum.accumulate(self._z, out=self._zhi)
         rho, g, area = self._rho, self._g, self._area
+        if not self.hydrostatic:
+            # P_dyn(s) = P(s) - rho g (h - (z_hi(s) - z_0)): the static column's weight is the boom's
+            inlet_pressure_pa = inlet_pressure_pa - rho * g * (self._zhi[-1] - self._pts[0, 1])
+            g = 0.0
         grad = concrete_side.friction_gradient_pa_m(velocity_m_s, self._k1, self._k2, self._veps) \
             + rho * acceleration_m_s2
         # P(s) = P_in - grad s - rho g (z_hi(s) - z_0)

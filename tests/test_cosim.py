@@ -1,0 +1,182 @@
+"""The boom/pump co-simulation (issue 4): coupling, reference results, forces sanity, files, robustness."""
+
+import dataclasses
+import json
+import subprocess
+import sys
+
+import mujoco
+import numpy as np
+import pytest
+from scipy.optimize import curve_fit
+
+from boompump import cylinders, modal
+from boompump.cosim import CoSimulation, run_scenario
+from boompump.coupling import PipeCoupling
+from boompump.linear_response import harmonic_response
+from boompump.physics import BoomPhysics
+from boompump.pump.config import load_pump
+from boompump.pump.model import Pump
+from boompump.results import analysis_window, dominant_frequency_hz, read_netcdf, summary, write_results
+from boompump.scenario import load_scenario, parse_scenario, pumping_scenario
+
+
+def _steady_rms(results, start_s):
+    w = results.time_s >= start_s
+    a = results.signals["tip5_acceleration"][w]
+    return float(np.sqrt(np.mean(np.sum(a**2, axis=1))))
+
+
+@pytest.fixture(scope="module")
+def ringdown():
+    return run_scenario(load_scenario("movement"), progress=False)
+
+
+def test_movement_ring_down_at_the_first_natural_frequency_and_damping(ringdown, boom40):
+    r = ringdown
+    md = modal.modes(BoomPhysics(boom40, "long-span"), 2)
+    t = r.time_s
+    w = t >= 12.0  # the movement ends at 9 s
+    z = r.signals["tip5_position"][w, 1]
+    tt = t[w] - t[w][0]
+    z = z - np.mean(z[-500:])
+
+    def two_modes(t, a1, p1, f1, z1, a2, p2, f2, z2, c):
+        return (a1 * np.exp(-z1 * 2 * np.pi * f1 * t) * np.cos(2 * np.pi * f1 * np.sqrt(1 - z1**2) * t + p1)
+                + a2 * np.exp(-z2 * 2 * np.pi * f2 * t) * np.cos(2 * np.pi * f2 * np.sqrt(1 - z2**2) * t + p2) + c)
+
+    f0, zeta0 = md.frequencies_hz, md.damping_ratios
+    p0 = [np.abs(z).max(), 0.0, f0[0], zeta0[0], 0.1 * np.abs(z).max(), 0.0, f0[1], zeta0[1], 0.0]
+    best = None
+    for phase in np.linspace(-np.pi, np.pi, 8, endpoint=False):
+        p0[1] = phase
+        try:
+            popt, _ = curve_fit(two_modes, tt, z, p0=p0, maxfev=20000)
+        except RuntimeError:
+            continue
+        err = np.sum((two_modes(tt, *popt) - z) ** 2)
+        if best is None or err < best[0]:
+            best = (err, popt)
+    popt = best[1]
+    assert abs(popt[2] / f0[0] - 1) < 0.02, (popt[2], f0[0])
+    assert abs(popt[3] / zeta0[0] - 1) < 0.20, (popt[3], zeta0[0])
+
+
+def test_movement_stays_within_cylinder_force_limits(ringdown):
+    f = ringdown.signals["cylinder_force"]
+    push = np.array([j.cylinder.max_force_n for j in ringdown.boom.joints])
+    assert np.all(f.max(axis=0) < 0.9 * push)
+
+
+def test_pump_stopped_cylinder_forces_equal_statics(boom40):
+    """With the pump stopped and the line full, the cylinders carry the boom's weight: moment balance per joint."""
+    sc = parse_scenario({"name": "rest", "config": "m-fold", "duration_s": 1.0})
+    sim = CoSimulation(sc)
+    r = sim.run(progress=False)
+    physics = sim.physics
+    m, d = physics.model, physics.data
+    mujoco.mj_forward(m, d)
+    g = 9.81
+    for n, j in enumerate(physics.cylinder_joints):
+        joint_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{boom40.links[j].name}_seg00")
+        x_joint = d.xanchor[m.body_jntadr[joint_body]][0]
+        # all bodies downstream of the joint: the subtree of its body
+        moment = 0.0
+        for b in range(m.nbody):
+            anc = b
+            while anc > 0 and anc != joint_body:
+                anc = m.body_parentid[anc]
+            if anc == joint_body:
+                moment += m.body_mass[b] * g * (d.xipos[b][0] - x_joint)
+        arm = cylinders.lever_arm_m(boom40.joints[j].cylinder, d.qpos[physics.main_dofs[n]])
+        expected = moment / arm
+        assert abs(r.signals["cylinder_force"][-1, n] / expected - 1) < 0.01, (j, r.signals["cylinder_force"][-1, n], expected)
+
+
+@pytest.mark.slow
+def test_pumping_resonance_and_linear_prediction(boom40):
+    """0.45 Hz pumping (near f1): the spectrum peaks at the stroke frequency, the response exceeds 0.40 Hz's,
+    and the steady RMS agrees with the linearised boom times the pump force spectrum."""
+    out = {}
+    for f in (0.40, 0.45):
+        res = run_scenario(pumping_scenario("long-span", f, 130.0), progress=False)
+        assert res.status == "complete"
+        w = res.time_s >= 70.0
+        p = BoomPhysics(boom40, "long-span")
+        c = PipeCoupling(p, load_pump())
+        lin = harmonic_response(p, c, Pump(c.pump_params, stroke_frequency_hz=f), f)
+        out[f] = (res, _steady_rms(res, 70.0), lin.rms_m_s2, dominant_frequency_hz(res.time_s[w], res.signals["tip5_acceleration"][w, 1]))
+    res45, rms45, lin45, dom45 = out[0.45]
+    assert abs(dom45 / 0.45 - 1) < 0.02, dom45
+    assert rms45 > out[0.40][1]
+    assert abs(rms45 / lin45 - 1) < 0.10, (rms45, lin45)
+
+
+@pytest.mark.slow
+def test_halving_the_coupling_step_changes_tip_rms_less_than_2_percent():
+    base = pumping_scenario("long-span", 0.45, 60.0)
+    rms = []
+    for step in (0.02, 0.01):
+        r = run_scenario(dataclasses.replace(base, coupling_step_s=step, sample_rate_hz=50.0), progress=False)
+        rms.append(_steady_rms(r, 20.0))
+    assert abs(rms[1] / rms[0] - 1) < 0.02, rms
+
+
+def test_results_files_are_complete_self_describing_and_deterministic(tmp_path):
+    sc = pumping_scenario("long-span", 0.45, 8.0)
+    a = run_scenario(sc, progress=False)
+    b = run_scenario(sc, progress=False)
+    for name in a.signals:
+        np.testing.assert_array_equal(a.signals[name], b.signals[name])  # bit for bit
+    s = write_results(a, tmp_path)
+    for key in ("tip_acceleration_rms_m_s2", "tip_acceleration_peak_m_s2", "dominant_frequency_hz",
+                "max_cylinder_force_n", "real_time_factor"):
+        assert key in s and np.isfinite(s[key])
+    assert json.loads((tmp_path / "summary.json").read_text())["status"] == "complete"
+    data = read_netcdf(tmp_path / "results.nc")
+    assert data["units"]["tip5_acceleration"] == "m s-2" and data["units"]["cylinder_force"] == "N"
+    assert "[pump]" in data["attrs"]["scenario_toml"] and "[[links]]" in data["attrs"]["boom_toml"]
+    np.testing.assert_array_equal(data["tip5_acceleration"], a.signals["tip5_acceleration"])
+    for png in ("tip_acceleration.png", "tip_acceleration_spectrum.png", "pump.png", "envelope.png"):
+        assert (tmp_path / png).stat().st_size > 5000
+    assert not list(tmp_path.glob(".*.part"))
+
+
+def test_xfrc_applied_is_rewritten_not_accumulated():
+    sc = pumping_scenario("long-span", 0.45, 1.0)
+    sim = CoSimulation(sc)
+    sim.coupling.update_path()
+    sim.pump.advance(0.01, sim.coupling.head_m())
+    sim.coupling.apply(sim.pump)
+    once = sim.physics.data.xfrc_applied.copy()
+    sim.coupling.apply(sim.pump)
+    np.testing.assert_array_equal(sim.physics.data.xfrc_applied, once)
+    assert np.abs(once).max() > 0
+
+
+def test_divergence_stops_with_time_and_keeps_results(tmp_path, repo):
+    text = (repo / "models" / "boom40.toml").read_text().replace("timestep_s = 0.001", "timestep_s = 0.01")
+    boom_file = tmp_path / "unstable.toml"
+    boom_file.write_text(text)
+    out = tmp_path / "out"
+    proc = subprocess.run([sys.executable, "-m", "boompump", "simulate", "--boom", str(boom_file), "--duration", "5",
+                           "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 1
+    assert "diverged at t =" in proc.stderr and "smaller time step" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["status"].startswith("diverged")
+    assert (out / "results.nc").exists()
+
+
+@pytest.mark.parametrize("argv,message", [
+    (["--pump-frequency", "-1"], "--pump-frequency: must be a positive number"),
+    (["--pump-frequency", "3"], "stroke frequency"),
+    (["--scenario", "nope"], "--scenario: no such scenario file"),
+    (["--duration", "nan"], "--duration: must be a positive number"),
+])
+def test_simulate_bad_input(argv, message, tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "boompump", "simulate", "--out", str(tmp_path), *argv],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2, proc.stderr
+    assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
