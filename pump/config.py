@@ -65,6 +65,9 @@ _RULES: dict[str, tuple[str, float, float, bool]] = {
     "internal_step_s": ("operation", 0.0, 0.01, False),
     "event_refinement_s": ("operation", 0.0, 1.0, True),
     "event_refinement_factor": ("operation", 1.0, 64.0, True),
+    "max_internal_step_s": ("operation", 0.0, 0.1, False),
+    "adaptive_pressure_change_pa": ("operation", 0.0, 1.0e7, False),
+    "adaptive_velocity_change_m_s": ("operation", 0.0, 10.0, False),
     "gravity_m_s2": ("operation", 0.0, 100.0, True),
     "atmospheric_pressure_pa": ("operation", 0.0, 2.0e5, False),
 }
@@ -119,6 +122,9 @@ class PumpParameters:
     internal_step_s: float
     event_refinement_s: float
     event_refinement_factor: float
+    max_internal_step_s: float
+    adaptive_pressure_change_pa: float
+    adaptive_velocity_change_m_s: float
     gravity_m_s2: float
     atmospheric_pressure_pa: float
 

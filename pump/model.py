@@ -69,6 +69,9 @@ class Pump:
             p.event_refinement_s, 1.0 / p.event_refinement_factor, p.impact_duration_s,
         )
         self._h_max = p.internal_step_s
+        self._h_big = p.max_internal_step_s
+        self._dp_tol = p.adaptive_pressure_change_pa
+        self._dv_tol = p.adaptive_velocity_change_m_s
         self._rho_g = p.concrete_density_kg_m3 * p.gravity_m_s2
         self.reset()
 
@@ -82,6 +85,8 @@ class Pump:
                        False, 0.0, 0.0, 0, 0.0, 0.0, 0.0, 0.0)
         self._a_col = 0.0
         self._p_in = 0.0
+        self._h_ad = 0.0  # adaptive step (s) for the next quiet step; 0: start from the nominal step
+        self._relief = False  # relief valve active in the last step
 
     def set_oil_flow(self, oil_flow_m3_s: float) -> None:
         """Change the main oil flow (validated)."""
@@ -129,17 +134,55 @@ class Pump:
         acc = self._a_col
         inv_tau = 1.0 / tau_c
         t_left = dt_s
+        h_big = self._h_big
+        adaptive = h_big > h_nom * (1.0 + 1e-9)
+        h_ad = self._h_ad
+        relief = self._relief
+        dp_tol = self._dp_tol
+        dv_tol = self._dv_tol
         while t_left > 1e-12 * dt_s:
             # Step size: nominal, shortened to end exactly at a changeover event (end of the S-valve swing,
             # sensor crossing predicted from the current velocity), so event times do not depend on h.
             h = h_nom
+            big = False
             if fine > 0.0:
                 # Finer steps for fine_s after each changeover event (stop transients, interlock, decompression).
                 h = h_nom * fine_ratio
                 if h > fine:
                     h = fine
+                h_ad = 0.0
+            elif adaptive:
+                # Adaptive step in the quiet part of a delivery stroke: column in contact, relief closed, no
+                # impact pulse, no piston in a cushion (stops or cap-end zone while retracting) or with its duct
+                # ports open. The step h_ad (set after each step from the change it produced, below) is cut to
+                # end where a piston reaches the duct ports or the cap-end zone at its current velocity.
+                if (coupled and not swinging and not relief and pulse_t <= 0.0 and y_cz <= y1 <= y_duct
+                        and y_cz <= y2 <= y_duct):
+                    if h_ad > h_nom:
+                        h = h_ad
+                        if v1 > 0.0:
+                            hc = (y_duct - y1) / v1
+                        elif v1 < 0.0:
+                            hc = (y_cz - y1) / v1
+                        else:
+                            hc = h
+                        if hc < h:
+                            h = hc if hc > h_nom else h_nom
+                        if v2 > 0.0:
+                            hc = (y_duct - y2) / v2
+                        elif v2 < 0.0:
+                            hc = (y_cz - y2) / v2
+                        else:
+                            hc = h
+                        if hc < h:
+                            h = hc if hc > h_nom else h_nom
+                    big = True
+                else:
+                    h_ad = 0.0
             if h > t_left * (1.0 - 1e-9):
                 h = t_left
+            elif big and t_left - h < 0.5 * h_nom:
+                h = 0.5 * t_left  # no sliver step at the end of the interval
             if swinging:
                 if swing_t + h > t_swing:
                     h = t_swing - swing_t
@@ -158,6 +201,7 @@ class Pump:
             hdamp = h * damp
             # (1) Oil side: orifice flows F (m3/s) and their self-derivatives d (m3/(s Pa)), eq. (7) regularised.
             f1 = f4 = d1 = d4 = 0.0
+            relief = False
             fsl = -leak * (ps - pt)
             # Supply: the pump flow, closed by the direction valve over t_close after the sensor trips (the pump
             # is unloaded for the rest of the S-valve swing).
@@ -177,6 +221,7 @@ class Pump:
                     if p1 + h * beta * (qs - Ap * v1) / (Ap * y1 + Vd) > prel:
                         f1 = qs - g_rel * (p1 - prel)
                         d1 = g_rel
+                        relief = True
                 dp = p4 - pt
                 s = dp * dp + preg2
                 r = math.sqrt(math.sqrt(s))
@@ -191,6 +236,7 @@ class Pump:
                     if p4 + h * beta * (qs - Ap * v2) / (Ap * y2 + Vd) > prel:
                         f4 = qs - g_rel * (p4 - prel)
                         d4 = g_rel
+                        relief = True
                 dp = p1 - pt
                 s = dp * dp + preg2
                 r = math.sqrt(math.sqrt(s))
@@ -341,9 +387,29 @@ class Pump:
             else:
                 acc = (vn - vcol) * inv_h
             # Chamber pressures at the new velocities, floored at the oil vapour pressure (cavitation).
+            p1_old = p1
+            p4_old = p4
             p1 = P1 - g1 * Ap * v1n
             p4 = P4 - g4 * Ap * v2n
+            ps_old = ps
             ps = PS + gs * Ar * (v1n + v2n)
+            if big:
+                # Next quiet step: the one that changes the oil pressures by dp_tol and the column velocity by
+                # dv_tol at the rates of this step, at most twice this step, within [h_nom, h_big].
+                e = abs(p1 - p1_old) / dp_tol
+                x = abs(p4 - p4_old) / dp_tol
+                if x > e:
+                    e = x
+                x = abs(ps - ps_old) / dp_tol
+                if x > e:
+                    e = x
+                x = abs(vn - vcol) / dv_tol
+                if x > e:
+                    e = x
+                x = 2.0 * (h if h > h_ad else h_ad)  # growth limit (h may have been cut to an interval end)
+                h_ad = x if e * x < h else h / e
+                if h_ad > h_big:
+                    h_ad = h_big
             if p1 < pmin:
                 p1 = pmin
             if p4 < pmin:
@@ -400,6 +466,8 @@ class Pump:
                        delivered, fine, pulse_a, pulse_t)
         self._p_in = p_in
         self._a_col = acc
+        self._h_ad = h_ad
+        self._relief = relief
 
     # ------------------------------------------------------------------ read-outs
     def time_s(self) -> float:
