@@ -322,25 +322,31 @@ class CoSimulation:
         record(0)
         sample = 1
         try:
+            u_lo = m.actuator_ctrlrange[physics.actuators, 0].copy()
+            u_hi = m.actuator_ctrlrange[physics.actuators, 1].copy()
+            q_main = np.zeros(len(physics.main_dofs))
+            qvel = d.qvel
+            q_flow = -1.0
             for k in range(n_couple):
                 t = k * Tc
                 u = self.commands_at(t)
                 if self.controller is not None:
                     u = u + self.controller(t, physics)
-                np.clip(u, m.actuator_ctrlrange[physics.actuators, 0], m.actuator_ctrlrange[physics.actuators, 1],
-                        out=u)
-                d.ctrl[physics.actuators] = u
+                np.clip(u, u_lo, u_hi, out=u)
+                d.ctrl[actuators] = u
                 if sched is not None:
-                    ramp = sched.ramp(t)
-                    q = self._q_nominal if sched.profile is None else self._flow_for(sched.frequency_at(t, 0.0))
-                    pump.set_oil_flow(q * ramp)
+                    q = (self._q_nominal if sched.profile is None else self._flow_for(sched.frequency_at(t, 0.0))) \
+                        * sched.ramp(t)
+                    if q != q_flow:  # validated once per change, not every step
+                        pump.set_oil_flow(q)
+                        q_flow = q
                 coupling.update_path()
                 pump.advance(Tc, coupling.head_m())
                 coupling.apply(pump)
                 physics.step(K)
-                if not (np.isfinite(d.qvel).all() and np.all(d.qpos[physics.main_dofs] > lo)
-                        and np.all(d.qpos[physics.main_dofs] < hi)):
-                    bad = "non-finite state" if not np.isfinite(d.qvel).all() else "a main joint went past its limit"
+                np.take(d.qpos, main_dofs, out=q_main)
+                if not math.isfinite(qvel.sum()) or (q_main < lo).any() or (q_main > hi).any():
+                    bad = "non-finite state" if not math.isfinite(qvel.sum()) else "a main joint went past its limit"
                     raise SimulationDiverged(d.time, bad)
                 if (k + 1) % self.couplings_per_sample == 0 and sample < n_samples:
                     mujoco.mj_forward(m, d)

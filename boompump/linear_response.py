@@ -53,7 +53,7 @@ def generalised_force_matrix(physics: BoomPhysics, coupling: PipeCoupling) -> np
 
 def pump_force_history(physics: BoomPhysics, coupling: PipeCoupling, pump, duration_s: float, step_s: float,
                        ramp_s: float = 5.0, oil_flow_m3_s: float | None = None):
-    """Run the pump alone against the boom's equilibrium pipe path; returns times and (n, 2k) forces."""
+    """Run the pump alone against the boom's equilibrium pipe path; returns times, (n, 2k) forces, stroke counts."""
     coupling.update_path()
     # the force points of this path
     pump.advance(step_s, coupling.head_m())
@@ -62,6 +62,7 @@ def pump_force_history(physics: BoomPhysics, coupling: PipeCoupling, pump, durat
     q = pump.oil_flow_m3_s if oil_flow_m3_s is None else oil_flow_m3_s
     n = int(round(duration_s / step_s))
     out = np.zeros((n, 2 * len(coupling.force_body)))
+    strokes = np.zeros(n, dtype=int)
     head = coupling.head_m()
     for i in range(n):
         t = i * step_s
@@ -71,7 +72,8 @@ def pump_force_history(physics: BoomPhysics, coupling: PipeCoupling, pump, durat
         f, _, _ = coupling.forces.update(coupling._groups, pump.inlet_pressure_pa(), pump.concrete_velocity_m_s(),
                                          pump.concrete_acceleration_m_s2())
         out[i] = f.reshape(-1)
-    return (np.arange(n) + 1) * step_s, out
+        strokes[i] = pump.stroke_count()
+    return (np.arange(n) + 1) * step_s, out, strokes
 
 
 def harmonic_response(physics: BoomPhysics, coupling: PipeCoupling, pump, stroke_frequency_hz: float,
@@ -84,14 +86,17 @@ def harmonic_response(physics: BoomPhysics, coupling: PipeCoupling, pump, stroke
     lin = linearize(physics)
     G = generalised_force_matrix(physics, coupling)
     period = 1.0 / stroke_frequency_hz
-    # the pump's actual stroke period differs slightly from 1/f (braking, sensors): measure it from the strokes
-    t, forces = pump_force_history(physics, coupling, pump, settle_s + periods * period + 2 * period, step_s)
+    t, forces, strokes = pump_force_history(physics, coupling, pump, settle_s + (periods + 3) * period, step_s)
     Q = forces @ G.T  # (n, nv)
-    # steady window: the last `periods` full strokes, located by the stroke counter's rhythm in Q itself
-    n_win = int(round(periods * period / step_s))
-    Qw = Q[-n_win:]
-    tw = t[-n_win:]
+    # The pump's actual stroke period differs slightly from 1/f (braking, sensors): the window is the last
+    # `periods` whole strokes, from one stroke-counter increment to another, and the harmonics are of that rhythm.
+    ticks = np.nonzero(np.diff(strokes) > 0)[0] + 1
+    i0, i1 = ticks[-1 - periods], ticks[-1]
+    Qw = Q[i0:i1]
+    tw = t[i0:i1]
+    n_win = i1 - i0
     T = n_win * step_s
+    stroke_frequency_hz = periods / T
     site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"{boom.links[tip_link - 1].name}_tip")
     jacp = np.zeros((3, m.nv))
     mujoco.mj_forward(m, d)

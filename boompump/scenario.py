@@ -7,8 +7,8 @@ A scenario file::
     config = "long-span"       # starting configuration (or angles_deg = [...])
     duration_s = 60.0
     pipe_filled = true         # optional: override the boom file
-    coupling_step_s = 0.01     # pump/boom exchange interval (a multiple of the boom's time step)
-    sample_rate_hz = 100.0     # output sampling
+    coupling_step_s = 0.02     # pump/boom exchange interval (a multiple of the boom's time step)
+    sample_rate_hz = 50.0      # output sampling (its interval a multiple of the coupling step)
 
     [pump]                     # omit for no pumping (line full, pump stopped)
     stroke_frequency_hz = 0.40 # or oil_flow_m3_s = ..., or profile = [[t_s, f_hz], ...]
@@ -106,8 +106,8 @@ def parse_scenario(data: dict, name: str = "scenario", source: str = "") -> Scen
     filled = top.raw("pipe_filled", None)
     if filled is not None and not isinstance(filled, bool):
         raise InputError(f"pipe_filled: must be true or false, got {filled!r}")
-    coupling = top.number("coupling_step_s", 0.01, positive=True)
-    rate = top.number("sample_rate_hz", 100.0, positive=True)
+    coupling = top.number("coupling_step_s", 0.02, positive=True)
+    rate = top.number("sample_rate_hz", 50.0, positive=True)
     pump = None
     pt = top.table("pump", None)
     if pt is not None:

@@ -102,14 +102,24 @@ def test_pumping_resonance_and_linear_prediction(boom40):
         res = run_scenario(pumping_scenario("long-span", f, 130.0), progress=False)
         assert res.status == "complete"
         w = res.time_s >= 70.0
+        s, t = res.signals["pump_s_valve"], res.time_s
+        swings = t[1:][(s[1:] == 2) & (s[:-1] != 2) & (t[1:] >= 70.0)]
+        f_actual = 1.0 / np.mean(np.diff(swings))  # the pump's own stroke rhythm in this run
         p = BoomPhysics(boom40, "long-span")
         c = PipeCoupling(p, load_pump())
         lin = harmonic_response(p, c, Pump(c.pump_params, stroke_frequency_hz=f), f)
-        out[f] = (res, _steady_rms(res, 70.0), lin.rms_m_s2, dominant_frequency_hz(res.time_s[w], res.signals["tip5_acceleration"][w, 1]))
-    res45, rms45, lin45, dom45 = out[0.45]
-    assert abs(dom45 / 0.45 - 1) < 0.02, dom45
-    assert rms45 > out[0.40][1]
-    assert abs(rms45 / lin45 - 1) < 0.10, (rms45, lin45)
+        dom = dominant_frequency_hz(t[w], res.signals["tip5_acceleration"][w, 1])
+        out[f] = (_steady_rms(res, 70.0), lin.rms_m_s2, dom, f_actual)
+        print(f, out[f])
+    rms45, lin45, dom45, f45 = out[0.45]
+    assert abs(dom45 / f45 - 1) < 0.01, (dom45, f45)  # the spectrum peaks at the stroke frequency
+    assert abs(rms45 / lin45 - 1) < 0.10, (rms45, lin45)  # time domain vs frequency domain
+    # At 0.40 Hz this boom's response is dominated by the stroke harmonic that meets mode 2 (4 x 0.39 Hz ~ f2),
+    # not by the fundamental (see the issue note): both paths agree on that.
+    rms40, lin40, dom40, f40 = out[0.40]
+    f2 = modal.modes(BoomPhysics(boom40, "long-span"), 2).frequencies_hz[1]
+    n = round(f2 / f40)
+    assert abs(dom40 / (n * f40) - 1) < 0.01, (dom40, n, f40)
 
 
 @pytest.mark.slow
