@@ -107,13 +107,98 @@ class PipelineForces:
         self._pm_seg, self._pm_bend = self.points_m[:m], self.points_m[m:]
         self._f_seg_x, self._f_seg_z = self._f_seg[:, 0], self._f_seg[:, 1]
         self._f_bend_x, self._f_bend_z = self._f_bend[:, 0], self._f_bend[:, 1]
+        # Fast path (no zero-length segment): the points as complex numbers x + i z (views of the same buffers),
+        # so that one ufunc call handles both components; real operands of a complex product live in the real
+        # part of a complex buffer whose imaginary part stays 0 (no mixed-type, buffered, allocating operation).
+        c128 = np.complex128
+        self._zc = pts.view(c128).reshape(n)
+        self._zc_lo, self._zc_hi, self._zc_mid = self._zc[:-1], self._zc[1:], self._zc[1:-1]
+        self._dc = self._d.view(c128).reshape(m)
+        self._tc = self._t.view(c128).reshape(m)
+        self._tc_lo, self._tc_hi = self._tc[:-1], self._tc[1:]
+        self._lenc = np.zeros(m, dtype=c128)
+        self._lenc_re = self._lenc.real
+        self._bc = np.zeros(max(n - 2, 0), dtype=c128)
+        self._bc_re = self._bc.real
+        self._fseg_c = self._f_seg.view(c128).reshape(m)
+        self._fbend_c = self._f_bend.view(c128).reshape(max(n - 2, 0))
+        self._pmseg_c = self._pm_seg.view(c128).reshape(m)
+        self._s_mid = self._s[1:-1]
+        # Input gathering: when the caller passes the same list of the same arrays as before and they are
+        # consecutive rows of one buffer (as the co-simulation's (1, 2) views are), one copy replaces one per link.
+        self._src_list = None
+        self._src_items = ()
+        self._src_view = None
+
+    def _gather(self, path_points_m) -> None:
+        items = self._src_items
+        if (path_points_m is self._src_list and len(path_points_m) == len(items)
+                and all(a is b for a, b in zip(path_points_m, items))):
+            if self._src_view is not None:
+                np.copyto(self._pts, self._src_view)
+                return
+        else:
+            self._src_list = path_points_m
+            self._src_items = tuple(path_points_m)
+            self._src_view = self._contiguous_view(self._src_items)
+            if self._src_view is not None:
+                np.copyto(self._pts, self._src_view)
+                return
+        for view, pts in zip(self._link_views, path_points_m):
+            np.copyto(view, pts)
+
+    def _contiguous_view(self, items):
+        """One (n, 2) view over the caller's arrays if they are consecutive C-ordered rows of one buffer, else None."""
+        if len(items) != len(self._counts):
+            return None
+        ptr = None
+        for a, c in zip(items, self._counts):
+            if (not isinstance(a, np.ndarray) or a.dtype != np.float64 or a.shape != (c, 2)
+                    or (a.strides[1] != 8) or (c > 1 and a.strides[0] != 16)):
+                return None
+            p = a.__array_interface__["data"][0]
+            if ptr is not None and p != ptr:
+                return None
+            ptr = p + 16 * c
+        base = items[0].base
+        if base is None or any(a.base is not base for a in items):
+            return None
+        return np.lib.stride_tricks.as_strided(items[0], shape=(self.n_points, 2), strides=(16, 8), writeable=False)
 
     def update(self, path_points_m: list[np.ndarray], inlet_pressure_pa: float, velocity_m_s: float,
                acceleration_m_s2: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Forces for the current path and concrete state (see the module doc); returns the preallocated arrays."""
-        for view, pts in zip(self._link_views, path_points_m):
-            np.copyto(view, pts)
+        self._gather(path_points_m)
         n = self.n_points
+        if not self.hydrostatic:
+            # Fast path (the co-simulation's case): 17 numpy calls. With no gravity the profile is linear,
+            # P(s) = P_in' - grad s, so the segment force [(P_lo - P_hi) A - rho A l a] t = A (k1 s(v) + k2 v) d,
+            # d the segment vector; the results equal the general path's to rounding.
+            dc, lenr = self._dc, self._lenc_re
+            np.subtract(self._zc_hi, self._zc_lo, out=dc)
+            np.abs(dc, out=lenr)
+            if lenr.min() > 1e-12:
+                np.divide(dc, self._lenc, out=self._tc)
+                s = self._s
+                np.cumsum(lenr, out=self._s_tail)
+                rho, area = self._rho, self._area
+                p_in = inlet_pressure_pa - rho * self._g * (self._z.max() - self._pts[0, 1])
+                friction = concrete_side.friction_gradient_pa_m(velocity_m_s, self._k1, self._k2, self._veps)
+                grad = friction + rho * acceleration_m_s2
+                P = self._p
+                np.multiply(s, -grad, out=P)
+                P += p_in
+                np.multiply(dc, area * friction, out=self._fseg_c)
+                np.add(self._zc_lo, self._zc_hi, out=self._pmseg_c)
+                self._pmseg_c *= 0.5
+                if n > 2:
+                    np.subtract(self._tc_lo, self._tc_hi, out=self._fbend_c)
+                    bre = self._bc_re
+                    np.add(self._p_mid, rho * velocity_m_s * velocity_m_s, out=bre)
+                    bre *= area
+                    self._fbend_c *= self._bc
+                    np.copyto(self._pm_bend, self._pts_mid)
+                return self.forces_n, self.points_m, self.link_index
         np.subtract(self._pts_hi, self._pts_lo, out=self._d)
         np.hypot(self._dx, self._dy, out=self._len)
         # Unit tangents; a zero-length segment takes the previous tangent (or the next one at the start):
