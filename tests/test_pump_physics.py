@@ -282,3 +282,34 @@ def test_advance_does_not_allocate(params):
     finally:
         tracemalloc.stop()
     assert c1 - c0 < 4000 and peak - c0 < 4000
+
+
+def _history_10ms(params, duration=8.0, head=20.0):
+    pump = Pump(params)
+    n = int(round(duration / 0.01))
+    out = np.zeros((n, 5))
+    for k in range(n):
+        pump.advance(0.01, head)
+        p1, _, p3, p4 = pump.chamber_pressures_pa()
+        out[k] = (pump.concrete_flow_m3_s(), pump.inlet_pressure_pa(), p1, p3, p4)
+    return out, pump.delivered_volume_m3(), pump.stroke_count()
+
+
+def test_adaptive_steps_match_fixed_steps(params):
+    """advance(10 ms) with adaptive steps (the co-simulation's case) against fixed steps (max_internal_step_s =
+    internal_step_s) and against fixed 0.25 ms steps everywhere: flows and pressures (RMS of the difference over
+    8 s, sampled every 10 ms) within 1 % of the fixed 1 ms schedule, flow within 1 % of 0.25 ms, cycle means of
+    all five within 1 % of both, same strokes, delivered volume within 0.1 %."""
+    a, va, sa = _history_10ms(params)
+    b, vb, sb = _history_10ms(params.replace(max_internal_step_s=params.internal_step_s))
+    c, vc, sc = _history_10ms(params.replace(internal_step_s=2.5e-4, event_refinement_factor=1.0,
+                                             max_internal_step_s=2.5e-4))
+    for ref in (b, c):
+        for j in range(5):
+            assert a[:, j].mean() == pytest.approx(ref[:, j].mean(), rel=0.01)
+    for j in range(5):
+        rms = np.sqrt(np.mean(b[:, j] ** 2))
+        assert np.sqrt(np.mean((a[:, j] - b[:, j]) ** 2)) / rms < 0.01, j
+    assert np.sqrt(np.mean((a[:, 0] - c[:, 0]) ** 2)) / np.sqrt(np.mean(c[:, 0] ** 2)) < 0.01
+    assert sa == sb == sc
+    assert va == pytest.approx(vc, rel=1e-3) and va == pytest.approx(vb, rel=1e-3)
