@@ -8,9 +8,9 @@ import sys
 import mujoco
 import numpy as np
 import pytest
-from scipy.optimize import curve_fit
 
 from boompump import cylinders, modal
+from boompump.analysis import fit_ring_down, steady_rms, stroke_frequency_hz, weight_moment_cylinder_forces
 from boompump.cosim import CoSimulation, run_scenario
 from boompump.coupling import PipeCoupling
 from boompump.linear_response import harmonic_response
@@ -21,45 +21,19 @@ from boompump.results import analysis_window, dominant_frequency_hz, read_netcdf
 from boompump.scenario import load_scenario, parse_scenario, pumping_scenario
 
 
-def _steady_rms(results, start_s):
-    w = results.time_s >= start_s
-    a = results.signals["tip5_acceleration"][w]
-    return float(np.sqrt(np.mean(np.sum(a**2, axis=1))))
-
-
 @pytest.fixture(scope="module")
 def ringdown():
     return run_scenario(load_scenario("movement"), progress=False)
 
 
 def test_movement_ring_down_at_the_first_natural_frequency_and_damping(ringdown, boom40):
-    r = ringdown
     md = modal.modes(BoomPhysics(boom40, "long-span"), 2)
-    t = r.time_s
+    t = ringdown.time_s
     w = t >= 12.0  # the movement ends at 9 s
-    z = r.signals["tip5_position"][w, 1]
-    tt = t[w] - t[w][0]
-    z = z - np.mean(z[-500:])
-
-    def two_modes(t, a1, p1, f1, z1, a2, p2, f2, z2, c):
-        return (a1 * np.exp(-z1 * 2 * np.pi * f1 * t) * np.cos(2 * np.pi * f1 * np.sqrt(1 - z1**2) * t + p1)
-                + a2 * np.exp(-z2 * 2 * np.pi * f2 * t) * np.cos(2 * np.pi * f2 * np.sqrt(1 - z2**2) * t + p2) + c)
-
-    f0, zeta0 = md.frequencies_hz, md.damping_ratios
-    p0 = [np.abs(z).max(), 0.0, f0[0], zeta0[0], 0.1 * np.abs(z).max(), 0.0, f0[1], zeta0[1], 0.0]
-    best = None
-    for phase in np.linspace(-np.pi, np.pi, 8, endpoint=False):
-        p0[1] = phase
-        try:
-            popt, _ = curve_fit(two_modes, tt, z, p0=p0, maxfev=20000)
-        except RuntimeError:
-            continue
-        err = np.sum((two_modes(tt, *popt) - z) ** 2)
-        if best is None or err < best[0]:
-            best = (err, popt)
-    popt = best[1]
-    assert abs(popt[2] / f0[0] - 1) < 0.02, (popt[2], f0[0])
-    assert abs(popt[3] / zeta0[0] - 1) < 0.20, (popt[3], zeta0[0])
+    z = ringdown.signals["tip5_position"][w, 1]
+    f1, zeta1, _, _ = fit_ring_down(t[w], z - z[-500:].mean(), md.frequencies_hz, md.damping_ratios)
+    assert abs(f1 / md.frequencies_hz[0] - 1) < 0.02, (f1, md.frequencies_hz[0])
+    assert abs(zeta1 / md.damping_ratios[0] - 1) < 0.20, (zeta1, md.damping_ratios[0])
 
 
 def test_movement_stays_within_cylinder_force_limits(ringdown):
@@ -68,29 +42,13 @@ def test_movement_stays_within_cylinder_force_limits(ringdown):
     assert np.all(f.max(axis=0) < 0.9 * push)
 
 
-def test_pump_stopped_cylinder_forces_equal_statics(boom40):
+@pytest.mark.parametrize("config", ["long-span", "m-fold"])
+def test_pump_stopped_cylinder_forces_equal_statics(config):
     """With the pump stopped and the line full, the cylinders carry the boom's weight: moment balance per joint."""
-    sc = parse_scenario({"name": "rest", "config": "m-fold", "duration_s": 1.0})
-    sim = CoSimulation(sc)
+    sim = CoSimulation(parse_scenario({"name": "rest", "config": config, "duration_s": 1.0}))
     r = sim.run(progress=False)
-    physics = sim.physics
-    m, d = physics.model, physics.data
-    mujoco.mj_forward(m, d)
-    g = 9.81
-    for n, j in enumerate(physics.cylinder_joints):
-        joint_body = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"{boom40.links[j].name}_seg00")
-        x_joint = d.xanchor[m.body_jntadr[joint_body]][0]
-        # all bodies downstream of the joint: the subtree of its body
-        moment = 0.0
-        for b in range(m.nbody):
-            anc = b
-            while anc > 0 and anc != joint_body:
-                anc = m.body_parentid[anc]
-            if anc == joint_body:
-                moment += m.body_mass[b] * g * (d.xipos[b][0] - x_joint)
-        arm = cylinders.lever_arm_m(boom40.joints[j].cylinder, d.qpos[physics.main_dofs[n]])
-        expected = moment / arm
-        assert abs(r.signals["cylinder_force"][-1, n] / expected - 1) < 0.01, (j, r.signals["cylinder_force"][-1, n], expected)
+    expected = weight_moment_cylinder_forces(sim.physics)
+    np.testing.assert_allclose(r.signals["cylinder_force"][-1], expected, rtol=0.01)
 
 
 @pytest.mark.slow
@@ -102,14 +60,13 @@ def test_pumping_resonance_and_linear_prediction(boom40):
         res = run_scenario(pumping_scenario("long-span", f, 130.0), progress=False)
         assert res.status == "complete"
         w = res.time_s >= 70.0
-        s, t = res.signals["pump_s_valve"], res.time_s
-        swings = t[1:][(s[1:] == 2) & (s[:-1] != 2) & (t[1:] >= 70.0)]
-        f_actual = 1.0 / np.mean(np.diff(swings))  # the pump's own stroke rhythm in this run
+        t = res.time_s
+        f_actual = stroke_frequency_hz(res, 70.0)  # the pump's own stroke rhythm in this run
         p = BoomPhysics(boom40, "long-span")
         c = PipeCoupling(p, load_pump())
         lin = harmonic_response(p, c, Pump(c.pump_params, stroke_frequency_hz=f), f)
         dom = dominant_frequency_hz(t[w], res.signals["tip5_acceleration"][w, 1])
-        out[f] = (_steady_rms(res, 70.0), lin.rms_m_s2, dom, f_actual)
+        out[f] = (steady_rms(res, 70.0), lin.rms_m_s2, dom, f_actual)
         print(f, out[f])
     rms45, lin45, dom45, f45 = out[0.45]
     assert abs(dom45 / f45 - 1) < 0.01, (dom45, f45)  # the spectrum peaks at the stroke frequency
@@ -128,7 +85,7 @@ def test_halving_the_coupling_step_changes_tip_rms_less_than_2_percent():
     rms = []
     for step in (0.02, 0.01):
         r = run_scenario(dataclasses.replace(base, coupling_step_s=step, sample_rate_hz=50.0), progress=False)
-        rms.append(_steady_rms(r, 20.0))
+        rms.append(steady_rms(r, 20.0))
     assert abs(rms[1] / rms[0] - 1) < 0.02, rms
 
 
