@@ -16,7 +16,6 @@ previous link's chord (joint 0: relative to horizontal), positive raising the li
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -474,17 +473,10 @@ def resolve_boom_path(path: str | Path | None) -> Path:
 
 def load_boom(path: str | Path | None = None) -> Boom:
     """Load and validate a boom file (default: models/boom40.toml)."""
+    from boompump.io import read_toml
+
     p = resolve_boom_path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"--boom: no such boom file {str(p)!r}") from None
-    except OSError as exc:
-        raise InputError(f"--boom: cannot read {str(p)!r}: {exc.strerror}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{p.name}: malformed TOML: {exc}") from None
+    text, data = read_toml(p, "--boom", "boom file")
     try:
         return parse_boom(data, name=p.stem, source=text)
     except InputError as exc:

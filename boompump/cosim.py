@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 import mujoco
 import numpy as np
 
-from boompump import cylinders
 from boompump.boomfile import Boom, load_boom
 from boompump.coupling import PipeCoupling
 from boompump.errors import InputError, SimulationDiverged
@@ -246,8 +245,6 @@ class CoSimulation:
         force_link = link_of_body[coupling.force_body]
         link_scatter = np.zeros((nl, len(force_link)))  # constant 0/1 matrix: per-link resultants
         link_scatter[force_link[force_link >= 0], np.nonzero(force_link >= 0)[0]] = 1.0
-        acc3 = physics.sensor(f"{boom.links[2].name}_tip_linacc") if nl >= 3 else None
-        acc5 = physics.sensor(f"{boom.links[-1].name}_tip_linacc")
         tip3 = physics._tip_sites[min(2, nl - 1)]
         tip5 = physics._tip_sites[nl - 1]
         lo = np.array([boom.joints[j].limits_rad[0] for j in cyl_idx]) - math.radians(3.0)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import tomllib
 from pathlib import Path
 
 from boompump.errors import InputError
@@ -46,3 +47,17 @@ def atomic_save_figure(fig, path) -> None:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+
+
+def read_toml(path: Path, option: str, what: str, hint: str = "") -> tuple[str, dict]:
+    """Text and parsed data of a TOML input file; any failure is one `InputError` line naming the option."""
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(f"{option}: no such {what} {str(path)!r}{hint}") from None
+    except OSError as exc:
+        raise InputError(f"{option}: cannot read {str(path)!r}: {exc.strerror}") from None
+    try:
+        return text, tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"{path.name}: malformed TOML: {exc}") from None

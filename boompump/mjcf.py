@@ -19,8 +19,6 @@ command is the boom's input, as in the paper ("the external inputs are the strok
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 

@@ -47,6 +47,17 @@ def _force(physics: BoomPhysics) -> np.ndarray:
     return d.qfrc_passive + d.qfrc_actuator - d.qfrc_bias
 
 
+def _central_difference(physics: BoomPhysics, state: np.ndarray, i: int, eps: float) -> np.ndarray:
+    """d(generalised force)/d(state[i]) by a central difference; state[i] is restored."""
+    x0 = state[i]
+    state[i] = x0 + eps
+    fp = _force(physics)
+    state[i] = x0 - eps
+    fm = _force(physics)
+    state[i] = x0
+    return (fp - fm) / (2 * eps)
+
+
 def linearize(physics: BoomPhysics, eps: float = 1e-6) -> LinearBoom:
     """M, R, K of the boom about its current (equilibrium) state; the state is restored afterwards."""
     m, d = physics.model, physics.data
@@ -58,18 +69,8 @@ def linearize(physics: BoomPhysics, eps: float = 1e-6) -> LinearBoom:
     K = np.empty((nv, nv))
     Rm = np.empty((nv, nv))
     for i in range(nv):
-        d.qpos[i] = qpos0[i] + eps
-        fp = _force(physics)
-        d.qpos[i] = qpos0[i] - eps
-        fm = _force(physics)
-        d.qpos[i] = qpos0[i]
-        K[:, i] = -(fp - fm) / (2 * eps)
-        d.qvel[i] = qvel0[i] + eps
-        fp = _force(physics)
-        d.qvel[i] = qvel0[i] - eps
-        fm = _force(physics)
-        d.qvel[i] = qvel0[i]
-        Rm[:, i] = -(fp - fm) / (2 * eps)
+        K[:, i] = -_central_difference(physics, d.qpos, i, eps)
+        Rm[:, i] = -_central_difference(physics, d.qvel, i, eps)
     d.qpos[:], d.qvel[:] = qpos0, qvel0
     mujoco.mj_forward(m, d)
     K = 0.5 * (K + K.T)  # conservative forces: symmetric up to finite-difference noise

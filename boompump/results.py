@@ -207,7 +207,6 @@ def plot_results(results, out_dir) -> list[Path]:
     path = sig["pipe_path"]
     fig, ax = plt.subplots(figsize=(10, 5))
     if len(path):
-        lo, hi, mid = path.min(axis=0), path.max(axis=0), path[len(path) // 2]
         ax.plot(path[0, :, 0], path[0, :, 1], color="0.5", lw=2, label="start")
         ax.plot(path[-1, :, 0], path[-1, :, 1], color="k", lw=1.5, label="end")
         for k in range(0, len(path), max(len(path) // 60, 1)):

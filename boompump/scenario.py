@@ -36,6 +36,7 @@ import numpy as np
 from boompump import models
 from boompump.boomfile import _Table
 from boompump.errors import InputError
+from boompump.io import read_toml
 
 
 @dataclass(frozen=True)
@@ -160,16 +161,7 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
     """Load a scenario file, or a built-in one by name (movement, pumping, moving-pumping)."""
     builtins = builtin_scenarios()
     p = builtins.get(str(path_or_name), Path(path_or_name))
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"--scenario: no such scenario file {str(p)!r} (built-in: {', '.join(builtins)})") from None
-    except OSError as exc:
-        raise InputError(f"--scenario: cannot read {str(p)!r}: {exc.strerror}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"{p.name}: malformed TOML: {exc}") from None
+    text, data = read_toml(p, "--scenario", "scenario file", f" (built-in: {', '.join(builtins)})")
     try:
         return parse_scenario(data, name=p.name.split(".")[0], source=text)
     except InputError as exc:

@@ -5,11 +5,10 @@ import json
 import subprocess
 import sys
 
-import mujoco
 import numpy as np
 import pytest
 
-from boompump import cylinders, modal
+from boompump import modal
 from boompump.analysis import fit_ring_down, steady_rms, stroke_frequency_hz, weight_moment_cylinder_forces
 from boompump.cosim import CoSimulation, run_scenario
 from boompump.coupling import PipeCoupling
@@ -17,7 +16,7 @@ from boompump.linear_response import harmonic_response
 from boompump.physics import BoomPhysics
 from boompump.pump.config import load_pump
 from boompump.pump.model import Pump
-from boompump.results import analysis_window, dominant_frequency_hz, read_netcdf, summary, write_results
+from boompump.results import dominant_frequency_hz, read_netcdf, write_results
 from boompump.scenario import load_scenario, parse_scenario, pumping_scenario
 
 
