@@ -50,8 +50,9 @@ class PipeCoupling:
         self._groups = [self._points[k : k + 1] for k in range(n + 2)]  # views: one point per group
         self._xyz = np.zeros((n, 3))
         self._xmat = np.zeros((n, 9))
-        self._xmat3 = self._xmat.reshape(n, 3, 3)
-        self._tmp3 = np.zeros((n, 3))
+        self._lx, self._lz = self._local[:, 0].copy(), self._local[:, 2].copy()
+        self._tmp1 = np.zeros(n)
+        self._px_out, self._pz_out = self._points[2:, 0], self._points[2:, 1]  # views: written in place
         # Pipe length (riser + boom) for the pump's friction and column inertia: straight-line along the path.
         length = float(np.hypot(*(self._fixed_points[1] - self._fixed_points[0]))) + sum(l.length_m for l in boom.links)
         self.pipe_length_m = length
@@ -83,15 +84,23 @@ class PipeCoupling:
         d = self.physics.data
         np.take(d.xmat, self.piece_bodies, axis=0, out=self._xmat)
         np.take(d.xpos, self.piece_bodies, axis=0, out=self._xyz)
-        np.einsum("nij,nj->ni", self._xmat3, self._local, out=self._tmp3)
-        self._xyz += self._tmp3
-        self._points[2:, 0] = self._xyz[:, 0]
-        self._points[2:, 1] = self._xyz[:, 2]
+        # world point = xpos + R (lx, 0, lz): x = x0 + lx R00 + lz R02, z = z0 + lx R20 + lz R22 (R row-major)
+        R = self._xmat
+        px, pz, lx, lz, tmp = self._px_out, self._pz_out, self._lx, self._lz, self._tmp1
+        np.multiply(R[:, 0], lx, out=px)
+        np.multiply(R[:, 2], lz, out=tmp)
+        px += tmp
+        px += self._xyz[:, 0]
+        np.multiply(R[:, 6], lx, out=pz)
+        np.multiply(R[:, 8], lz, out=tmp)
+        pz += tmp
+        pz += self._xyz[:, 2]
         return self._groups
 
     def head_m(self) -> float:
         """Static head: highest pipe point above the pump outlet, m (the paper's input h)."""
-        return max(0.0, float(self._points[:, 1].max()) - self._points[0, 1])
+        # a Python float: numpy scalars would make the pump's scalar hot loop several times slower
+        return max(0.0, float(self._points[:, 1].max() - self._points[0, 1]))
 
     def apply(self, pump) -> None:
         """Compute the pipe forces for the pump's current state and write them into xfrc_applied."""
