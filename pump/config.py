@@ -38,6 +38,8 @@ _RULES: dict[str, tuple[str, float, float, bool]] = {
     "duct_port_m": ("hydraulics", 0.0, 1.0, True),
     "slave_leak_m3_s_pa": ("hydraulics", 0.0, 1.0e-8, True),
     "relief_override_pa": ("hydraulics", 0.0, 1.0e8, False),
+    "slave_relief_pressure_pa": ("hydraulics", 0.0, 1.0e8, False),
+    "slave_relief_override_pa": ("hydraulics", 0.0, 1.0e8, False),
     "efflux_regularisation_pa": ("hydraulics", 0.0, 1.0e7, False),
     "end_clearance_m": ("hydraulics", 0.0, 1.0, False),
     "cushion_stiffness_n_m": ("hydraulics", 0.0, 1.0e10, False),
@@ -95,6 +97,8 @@ class PumpParameters:
     duct_port_m: float
     slave_leak_m3_s_pa: float
     relief_override_pa: float
+    slave_relief_pressure_pa: float
+    slave_relief_override_pa: float
     efflux_regularisation_pa: float
     end_clearance_m: float
     cushion_stiffness_n_m: float

@@ -67,6 +67,7 @@ class Pump:
             p.swing_time_s, p.delivery_area_m2 * p.pipeline_length_m, p.piston_mass_kg + mcol,
             p.cushion_length_m, p.cushion_throttle_n_s2_m2, p.valve_closing_time_s, p.cushion_leak_damping_n_s_m,
             p.event_refinement_s, 1.0 / p.event_refinement_factor, p.impact_duration_s,
+            p.slave_relief_pressure_pa, oil_side.max_oil_flow_m3_s(p) / p.slave_relief_override_pa,
         )
         self._h_max = p.internal_step_s
         self._h_big = p.max_internal_step_s
@@ -121,7 +122,7 @@ class Pump:
         h = dt_s / n
         (Ap, Ar, Ad, L2, Vd, beta, kappa, m, mcol, grav, pmin, prel, g_rel, line, y_lo, y_hi, y_trip, y_duct,
          A_pipe, p_sep, pt, cvv, cvd, preg2, leak, fc, dfs, vs, s0, s1, s2, k1, k2, veps2, rho_line, ks, cs,
-         t_swing, ad_line, mtot, y_cz, cz, t_close, czl, t_fine, fine_ratio, tau_c) = self._k
+         t_swing, ad_line, mtot, y_cz, cz, t_close, czl, t_fine, fine_ratio, tau_c, psl, g_sl) = self._k
         inv_kappa = 1.0 / kappa
         rgh = self._rho_g * head_m
         q = self.oil_flow_m3_s
@@ -267,6 +268,12 @@ class Pump:
             kh = h * beta / (Ap * y2 + Vd)
             g4 = kh / (1.0 + kh * d4)
             kh = h * beta / (Ar * (L2 - y1 - y2) + 2.0 * Vd)
+            if ps + kh * (fsl + Ar * (v1 + v2)) > psl:
+                # Slave-circuit pressure-limiting valve to tank: G_s (P_s - P_set,s) above its setting (linear
+                # branch, exactly implicit like the main relief).
+                fsl -= g_sl * (ps - psl)
+                dsl += g_sl
+                relief = True
             gs = kh / (1.0 + kh * dsl)
             # Pressures at the new velocities: p1' = P1 - g1 Ap v1', p4' = P4 - g4 Ap v2', ps' = PS + gs Ar (v1' + v2').
             P1 = p1 + g1 * f1
