@@ -313,3 +313,61 @@ def test_adaptive_steps_match_fixed_steps(params):
     assert np.sqrt(np.mean((a[:, 0] - c[:, 0]) ** 2)) / np.sqrt(np.mean(c[:, 0] ** 2)) < 0.01
     assert sa == sb == sc
     assert va == pytest.approx(vc, rel=1e-3) and va == pytest.approx(vb, rel=1e-3)
+
+
+# --- Steady state over long runs (issue 3 defect: the slave circuit ratcheted up, the rhythm drifted -2.2 %) ------
+
+STEADY_DT = 0.01  # the co-simulation step (adaptive internal steps)
+
+
+def _steady_frequency(params, head, oil_flow=None, t_start=90.0, t_end=120.0):
+    """Stroke frequency over the strokes after t_start s of pumping (whole strokes between sensor trips)."""
+    pump = Pump(params, oil_flow_m3_s=oil_flow)
+    trips = []
+    last = pump.stroke_count()
+    while pump.time_s() < t_end:
+        pump.advance(STEADY_DT, head)
+        if pump.stroke_count() != last:
+            last = pump.stroke_count()
+            if pump.time_s() > t_start:
+                trips.append(pump.time_s())
+    assert len(trips) >= 5
+    return (len(trips) - 1) / (trips[-1] - trips[0])
+
+
+@pytest.mark.parametrize("head", [0.0, 20.0, 40.0])
+def test_steady_default_flow_gives_045_hz(params, head):
+    """Issue 3: the default flow gives 0.45 Hz +- 1 %, in the periodic steady state (strokes after 90 s of pumping;
+    the former model drifted from 0.448 to 0.440 Hz within 60 s as its slave circuit ratcheted up)."""
+    assert _steady_frequency(params, head) == pytest.approx(0.45, rel=0.01)
+
+
+@pytest.mark.parametrize("fraction, head", [(0.3, 20.0), (0.6, 20.0), (1.0, 20.0), (0.3, 40.0), (1.0, 40.0),
+                                            (1.0, 0.0)])
+def test_steady_frequency_matches_kinematics(params, fraction, head):
+    """Steady-state stroke frequency (after 90 s) within 2 % of 1/f = A_p L / Q + t_swing over 30-100 % flow."""
+    q = fraction * max_oil_flow_m3_s(params)
+    f = _steady_frequency(params, head, q)
+    assert f == pytest.approx(oil_side.stroke_frequency_for_oil_flow(params, q), rel=0.02)
+
+
+def test_slave_pressure_reaches_steady_value(params):
+    """Over 10 minutes at the default flow (20 m) the mean slave pressure of every minute stays within 2 % of the
+    first minute's (no ratchet: the former model went 35 -> 40 -> 41 bar), and the stroke-end peaks stay capped by
+    the slave pressure-limiting valve (setting + override; the former model held 240-245 bar)."""
+    pump = Pump(params)
+    minute_means = []
+    peak_last = 0.0
+    n = int(round(60.0 / STEADY_DT))
+    for minute in range(10):
+        total = 0.0
+        for _ in range(n):
+            pump.advance(STEADY_DT, 20.0)
+            ps = pump.chamber_pressures_pa()[1]
+            total += ps
+            if minute == 9:
+                peak_last = max(peak_last, ps)
+        minute_means.append(total / n)
+    first = minute_means[0]
+    assert all(m == pytest.approx(first, rel=0.02) for m in minute_means), [m / 1e5 for m in minute_means]
+    assert peak_last <= params.slave_relief_pressure_pa + params.slave_relief_override_pa
