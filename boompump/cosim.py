@@ -1,24 +1,30 @@
 """Boom/pump co-simulation (paper section V, Fig. 10): the two models advanced together on a coupling step.
 
-Coupling scheme (sequential, pump first; coupling step T_c = ``scenario.coupling_step_s``, a multiple of the
-boom's time step): at each coupling instant t_k
+Coupling scheme (parallel, Jacobi; coupling step T_c = ``scenario.coupling_step_s``, a multiple of the boom's
+time step). At each coupling instant t_k both models hold their state at t_k:
 
 1. the operator's stroke commands for t_k are written into the cylinders' controls;
-2. the boom's state at t_k gives the pipe path and the head h (highest pipe point);
-3. the pump advances from t_k to t_k + T_c with that head;
-4. the pipeline forces of the pump's state at t_k + T_c are written into ``xfrc_applied`` (rewritten, never
-   accumulated) and the boom advances T_c with them held (MuJoCo keeps xfrc_applied across its steps);
-   the Rayleigh α M q̇ term is refreshed on the same cadence (it only matters below ~1 Hz).
+2. the boom's state gives the pipe path and the head h (highest pipe point above the pump outlet);
+3. the pipe forces computed from the pump's state at t_k are written into ``xfrc_applied`` (rewritten, never
+   accumulated), and the sensors are sampled;
+4. then, side by side: the boom advances T_c with those forces held (MuJoCo keeps xfrc_applied across its
+   steps; the Rayleigh α M q̇ term is refreshed on the same cadence, it only matters below ~1 Hz), while the
+   pump advances T_c with the head of t_k and the pipe forces of its new state are computed for step 5.
 
-The pump therefore sees the boom one coupling step late and the boom sees the pump's forces half a step
-early: a first-order scheme in T_c whose error is measured (tests: halving T_c changes the tip-acceleration
-RMS by less than 2 %). The concrete in the pipe is carried as mass by the boom (the boom file's pipeline).
+Each model sees the other as it was at the start of the step: a first-order scheme in T_c whose error is
+measured (tests: halving T_c changes the tip-acceleration RMS by about 1 %). Because neither model reads the
+other while it advances, the boom's ``mj_step`` (which releases Python's GIL) runs in a worker thread beside
+the pump; the numbers are the same, bit for bit, with or without the thread. The concrete in the pipe is
+carried as mass by the boom (the boom file's pipeline).
 """
 
 from __future__ import annotations
 
 import math
+import os
+import queue
 import sys
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -91,11 +97,47 @@ class _Progress:
             sys.stderr.flush()
 
 
+class _BoomWorker:
+    """A thread that runs bare ``mujoco.mj_step(model, data, n)`` on request (MuJoCo releases the GIL meanwhile)."""
+
+    def __init__(self, physics: BoomPhysics):
+        self.model, self.data = physics.model, physics.data
+        self._todo: queue.SimpleQueue = queue.SimpleQueue()
+        self._done: queue.SimpleQueue = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._loop, name="boompump-boom", daemon=True)
+        self._thread.start()
+
+    def _loop(self) -> None:
+        while True:
+            n = self._todo.get()
+            if n is None:
+                return
+            try:
+                mujoco.mj_step(self.model, self.data, n)
+                self._done.put(None)
+            except BaseException as exc:  # noqa: BLE001 - handed to the main thread as is
+                self._done.put(exc)
+
+    def start(self, n: int) -> None:
+        self._todo.put(n)
+
+    def wait(self) -> None:
+        exc = self._done.get()
+        if exc is not None:
+            raise exc
+
+    def close(self) -> None:
+        self._todo.put(None)
+        self._thread.join()
+
+
 class CoSimulation:
     """The boom (MuJoCo) and the pump (Python) of a scenario, coupled through the pipe forces."""
 
-    def __init__(self, scenario: Scenario, boom: Boom | None = None, controller=None):
+    def __init__(self, scenario: Scenario, boom: Boom | None = None, controller=None, threads: int | None = None):
         self.scenario = scenario
+        # 2: the boom steps in a worker thread beside the pump (same numbers); 1: all in this thread
+        self.threads = (2 if (os.cpu_count() or 1) > 1 else 1) if threads is None else int(threads)
         boom = boom or load_boom(scenario.boom)
         if scenario.pipe_filled is not None:
             boom = boom.with_pipe(scenario.pipe_filled)
@@ -314,47 +356,63 @@ class CoSimulation:
         coupling.update_path()
         for _ in range(int(round(2.0 / Tc))):
             pump.advance(Tc, coupling.head_m())
-        coupling.apply(pump)
-        mujoco.mj_forward(m, d)
-        record(0)
-        sample = 1
+        coupling.compute(pump)
+        worker = _BoomWorker(physics) if self.threads > 1 else None
+        switch = sys.getswitchinterval()
+        if worker is not None:
+            sys.setswitchinterval(2e-5)  # hand the GIL to the worker promptly when it wakes
         try:
             u_lo = m.actuator_ctrlrange[physics.actuators, 0].copy()
             u_hi = m.actuator_ctrlrange[physics.actuators, 1].copy()
             q_main = np.zeros(len(physics.main_dofs))
             qvel = d.qvel
             q_flow = -1.0
-            for k in range(n_couple):
+            for k in range(n_couple + 1):
                 t = k * Tc
                 u = self.commands_at(t)
                 if self.controller is not None:
                     u = u + self.controller(t, physics)
                 np.clip(u, u_lo, u_hi, out=u)
                 d.ctrl[actuators] = u
+                coupling.update_path()
+                head = coupling.head_m()
+                coupling.write_xfrc()
+                if k % self.couplings_per_sample == 0 and sample < n_samples:
+                    mujoco.mj_forward(m, d)
+                    record(sample)
+                    sample += 1
+                if k == n_couple:
+                    break
                 if sched is not None:
                     q = (self._q_nominal if sched.profile is None else self._flow_for(sched.frequency_at(t, 0.0))) \
                         * sched.ramp(t)
                     if q != q_flow:  # validated once per change, not every step
                         pump.set_oil_flow(q)
                         q_flow = q
-                coupling.update_path()
-                pump.advance(Tc, coupling.head_m())
-                coupling.apply(pump)
-                physics.step(K)
+                if worker is not None:
+                    physics.begin_chunk()  # the Python side of the boom step (alpha M term, stiffness) ...
+                    worker.start(K)  # ... then the boom's mj_step runs in the worker ...
+                    pump.advance(Tc, head)  # ... while the pump advances here
+                    coupling.compute(pump)
+                    worker.wait()
+                    physics.end_chunk(K)
+                else:
+                    physics.step(K)
+                    pump.advance(Tc, head)
+                    coupling.compute(pump)
                 np.take(d.qpos, main_dofs, out=q_main)
                 if not math.isfinite(qvel.sum()) or (q_main < lo).any() or (q_main > hi).any():
                     bad = "non-finite state" if not math.isfinite(qvel.sum()) else "a main joint went past its limit"
                     raise SimulationDiverged(d.time, bad)
-                if (k + 1) % self.couplings_per_sample == 0 and sample < n_samples:
-                    mujoco.mj_forward(m, d)
-                    record(sample)
-                    sample += 1
                 bar.update((k + 1) * Tc)
         except SimulationDiverged as exc:
             status = f"diverged: {exc}"
         except KeyboardInterrupt:
             status = "interrupted"
         finally:
+            if worker is not None:
+                worker.close()
+                sys.setswitchinterval(switch)
             bar.close()
         wall = time.perf_counter() - wall0
         n = sample

@@ -104,8 +104,16 @@ class PipeCoupling:
 
     def apply(self, pump) -> None:
         """Compute the pipe forces for the pump's current state and write them into xfrc_applied."""
-        f, p, _ = self.forces.update(self._groups, pump.inlet_pressure_pa(), pump.concrete_velocity_m_s(),
-                                     pump.concrete_acceleration_m_s2())
+        self.compute(pump)
+        self.write_xfrc()
+
+    def compute(self, pump) -> None:
+        """Pipe forces for the pump's current state on the last path (touches no MjData: may run beside mj_step)."""
+        self.forces.update(self._groups, pump.inlet_pressure_pa(), pump.concrete_velocity_m_s(),
+                           pump.concrete_acceleration_m_s2())
+
+    def write_xfrc(self) -> None:
+        """Write the last computed pipe forces into xfrc_applied: force plus torque about each piece's CoM."""
         d = self.physics.data
         np.take(d.xipos, self.force_body, axis=0, out=self._com)
         # torque about the body's centre of mass, y component of (p - c) x F in the x-z plane: rz Fx - rx Fz
