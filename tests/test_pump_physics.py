@@ -46,11 +46,10 @@ def _measured_frequency(pump, head, n_strokes=6):
     return (len(trips) - 2) / (trips[-1, 0] - trips[1, 0])
 
 
-@pytest.mark.parametrize("head", [0.0, 20.0])
+@pytest.mark.parametrize("head", [0.0, 20.0, 40.0])
 def test_default_flow_gives_045_hz(params, head):
-    """Issue 3: the default flow gives 0.45 Hz +- 1 % at h = 0-20 m (8 strokes; at 40 m it is 0.445 Hz, -1.1 %:
-    the heavier load spends more of each stroke's start on the relief, docs/pump.md). A 30 mm sensor offset
-    would bring 40 m to -0.98 % but pushes the step-convergence figure over 1 % (docs/pump.md)."""
+    """Issue 3: the default flow gives 0.45 Hz +- 1 % at h = 0-40 m over the first 8 strokes (0.4514 / 0.4502 /
+    0.4488 Hz; 40 m was -1.1 % before the slave pressure-limiting valve); the steady state is checked below."""
     assert _measured_frequency(Pump(params), head, 8) == pytest.approx(0.45, rel=0.01)
 
 
