@@ -101,7 +101,8 @@ class Pump:
         no allocation, no helper calls in the loop; the helpers in oil_side.py / pistons.py / concrete_side.py
         document the same formulas):
 
-        1. Oil side, eq. (6)-(7): the orifice flows of each chamber (direction valve, relief, ducts, slave leak)
+        1. Oil side, eq. (6)-(7): the orifice flows of each chamber (direction valve, relief, ducts, slave leak,
+           slave pressure-limiting valve)
            at the current pressures with their self-derivative d = -dQ/dP; the chamber step
            P' = P + g (F - A v'),  g = h k / (1 + h k d),  k = beta / V(y),
            is linearly implicit in P and fully implicit in the volume change A v' (the stiff oil-spring modes).

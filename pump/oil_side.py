@@ -12,6 +12,9 @@ cylinders; y = 0 is the retracted end, y = stroke at the end of a delivery strok
 - Ducts (A) with check valves: a bypass from C1 (C4) into the slave node, open over the last `duct_port_m` of
   the delivery stroke, only towards the slave side. It brakes the end of the stroke and refills the slave circuit
   (what the seals leaked), so the pistons stay synchronised.
+- Slave pressure-limiting valve: passes G_s (P_s - P_set,s) from the slave node to tank above its setting
+  (`slave_relief_pressure_pa`, G_s = q_max / `slave_relief_override_pa`); with the ducts (in) it keeps the slave
+  circuit's oil content, hence its pressure and the stroke rhythm, at a periodic steady state (docs/pump.md).
 - The main relief valve caps the drive pressure at `relief_pressure_pa` (the 85 bar concrete rating): it passes
   G (P - P_set) to tank above the setting, G = q_max / override, so it passes the whole maximum pump flow at
   setting + override and more when a piston is pushed back into its drive chamber (`relief_flow`).
