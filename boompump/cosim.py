@@ -12,19 +12,17 @@ time step). At each coupling instant t_k both models hold their state at t_k:
    pump advances T_c with the head of t_k and the pipe forces of its new state are computed for step 5.
 
 Each model sees the other as it was at the start of the step: a first-order scheme in T_c whose error is
-measured (tests: halving T_c changes the tip-acceleration RMS by about 1 %). Because neither model reads the
-other while it advances, the boom's ``mj_step`` (which releases Python's GIL) runs in a worker thread beside
-the pump; the numbers are the same, bit for bit, with or without the thread. The concrete in the pipe is
-carried as mass by the boom (the boom file's pipeline).
+measured (tests: halving T_c changes the tip-acceleration RMS by about 1 %). Neither model reads the other
+while it advances, so the two could run side by side; a worker thread for the boom's ``mj_step`` (which
+releases Python's GIL) was measured and was twice slower on this 2-core machine (thread wake-up latency
+per 20 ms step exceeds the pump's ~40 us), so both run in one thread. The concrete in the pipe is carried as
+mass by the boom (the boom file's pipeline).
 """
 
 from __future__ import annotations
 
 import math
-import os
-import queue
 import sys
-import threading
 import time
 from dataclasses import dataclass, field
 
@@ -97,47 +95,11 @@ class _Progress:
             sys.stderr.flush()
 
 
-class _BoomWorker:
-    """A thread that runs bare ``mujoco.mj_step(model, data, n)`` on request (MuJoCo releases the GIL meanwhile)."""
-
-    def __init__(self, physics: BoomPhysics):
-        self.model, self.data = physics.model, physics.data
-        self._todo: queue.SimpleQueue = queue.SimpleQueue()
-        self._done: queue.SimpleQueue = queue.SimpleQueue()
-        self._thread = threading.Thread(target=self._loop, name="boompump-boom", daemon=True)
-        self._thread.start()
-
-    def _loop(self) -> None:
-        while True:
-            n = self._todo.get()
-            if n is None:
-                return
-            try:
-                mujoco.mj_step(self.model, self.data, n)
-                self._done.put(None)
-            except BaseException as exc:  # noqa: BLE001 - handed to the main thread as is
-                self._done.put(exc)
-
-    def start(self, n: int) -> None:
-        self._todo.put(n)
-
-    def wait(self) -> None:
-        exc = self._done.get()
-        if exc is not None:
-            raise exc
-
-    def close(self) -> None:
-        self._todo.put(None)
-        self._thread.join()
-
-
 class CoSimulation:
     """The boom (MuJoCo) and the pump (Python) of a scenario, coupled through the pipe forces."""
 
-    def __init__(self, scenario: Scenario, boom: Boom | None = None, controller=None, threads: int | None = None):
+    def __init__(self, scenario: Scenario, boom: Boom | None = None, controller=None):
         self.scenario = scenario
-        # 2: the boom steps in a worker thread beside the pump (same numbers); 1: all in this thread
-        self.threads = (2 if (os.cpu_count() or 1) > 1 else 1) if threads is None else int(threads)
         boom = boom or load_boom(scenario.boom)
         if scenario.pipe_filled is not None:
             boom = boom.with_pipe(scenario.pipe_filled)
@@ -357,10 +319,6 @@ class CoSimulation:
         for _ in range(int(round(2.0 / Tc))):
             pump.advance(Tc, coupling.head_m())
         coupling.compute(pump)
-        worker = _BoomWorker(physics) if self.threads > 1 else None
-        switch = sys.getswitchinterval()
-        if worker is not None:
-            sys.setswitchinterval(2e-5)  # hand the GIL to the worker promptly when it wakes
         try:
             u_lo = m.actuator_ctrlrange[physics.actuators, 0].copy()
             u_hi = m.actuator_ctrlrange[physics.actuators, 1].copy()
@@ -389,17 +347,10 @@ class CoSimulation:
                     if q != q_flow:  # validated once per change, not every step
                         pump.set_oil_flow(q)
                         q_flow = q
-                if worker is not None:
-                    physics.begin_chunk()  # the Python side of the boom step (alpha M term, stiffness) ...
-                    worker.start(K)  # ... then the boom's mj_step runs in the worker ...
-                    pump.advance(Tc, head)  # ... while the pump advances here
-                    coupling.compute(pump)
-                    worker.wait()
-                    physics.end_chunk(K)
-                else:
-                    physics.step(K)
-                    pump.advance(Tc, head)
-                    coupling.compute(pump)
+                # both advance from t_k, each with the other's state at t_k (independent: could run side by side)
+                physics.step(K)
+                pump.advance(Tc, head)
+                coupling.compute(pump)
                 np.take(d.qpos, main_dofs, out=q_main)
                 if not math.isfinite(qvel.sum()) or (q_main < lo).any() or (q_main > hi).any():
                     bad = "non-finite state" if not math.isfinite(qvel.sum()) else "a main joint went past its limit"
@@ -410,9 +361,6 @@ class CoSimulation:
         except KeyboardInterrupt:
             status = "interrupted"
         finally:
-            if worker is not None:
-                worker.close()
-                sys.setswitchinterval(switch)
             bar.close()
         wall = time.perf_counter() - wall0
         n = sample

@@ -205,20 +205,28 @@ def plot_results(results, out_dir) -> list[Path]:
     plt.close(fig)
 
     path = sig["pipe_path"]
-    fig, ax = plt.subplots(figsize=(10, 5))
+    fig, ax = plt.subplots(2, 1, figsize=(10, 7), gridspec_kw={"height_ratios": [1.2, 1]})
     if len(path):
-        ax.plot(path[0, :, 0], path[0, :, 1], color="0.5", lw=2, label="start")
-        ax.plot(path[-1, :, 0], path[-1, :, 1], color="k", lw=1.5, label="end")
-        for k in range(0, len(path), max(len(path) // 60, 1)):
-            ax.plot(path[k, :, 0], path[k, :, 1], color="C0", lw=0.4, alpha=0.25)
+        ax[0].plot(path[0, :, 0], path[0, :, 1], color="0.5", lw=2, label="start")
+        ax[0].plot(path[-1, :, 0], path[-1, :, 1], color="k", lw=1.5, label="end")
         tip = sig["tip5_position"]
-        ax.plot(tip[:, 0], tip[:, 1], color="C3", lw=0.8, label="tip 5 trace")
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("z [m]")
-    ax.set_title("envelope of motion (pipe axis, every ~1/60 of the run)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
+        ax[0].plot(tip[:, 0], tip[:, 1], color="C3", lw=0.8, label="tip 5 trace")
+        ax[0].set_aspect("equal", adjustable="datalim")
+        ax[0].set_ylabel("z [m]")
+        ax[0].legend(fontsize=8)
+        # the envelope of the motion about the mean pose, along the pipe (true scale, in mm)
+        mean = path.mean(axis=0)
+        s_along = np.r_[0.0, np.cumsum(np.hypot(*np.diff(mean, axis=0).T))]
+        dz = (path[:, :, 1] - mean[None, :, 1]) * 1e3
+        dx = (path[:, :, 0] - mean[None, :, 0]) * 1e3
+        ax[1].fill_between(s_along, dz.min(axis=0), dz.max(axis=0), color="C0", alpha=0.35, label="vertical")
+        ax[1].fill_between(s_along, dx.min(axis=0), dx.max(axis=0), color="C1", alpha=0.35, label="horizontal")
+        ax[1].set_xlabel("position along the pipe from the pump [m]")
+        ax[1].set_ylabel("motion about the mean pose [mm]")
+        ax[1].legend(fontsize=8)
+    for a in ax:
+        a.grid(alpha=0.3)
+    ax[0].set_title("boom pose and envelope of motion (min/max over the run)")
     fig.tight_layout()
     paths.append(out / "envelope.png")
     atomic_save_figure(fig, paths[-1])

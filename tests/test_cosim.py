@@ -108,16 +108,6 @@ def test_results_files_are_complete_self_describing_and_deterministic(tmp_path):
     assert not list(tmp_path.glob(".*.part"))
 
 
-def test_threaded_and_single_thread_runs_agree_bit_for_bit():
-    """The boom's worker thread changes the speed, never the numbers."""
-    sc = load_scenario("moving-pumping")
-    sc = dataclasses.replace(sc, duration_s=20.0, movements=(dataclasses.replace(sc.movements[0], start_s=5.0, duration_s=10.0),))
-    a = CoSimulation(sc, threads=1).run(progress=False)
-    b = CoSimulation(sc, threads=2).run(progress=False)
-    for name in a.signals:
-        np.testing.assert_array_equal(a.signals[name], b.signals[name])
-
-
 def test_xfrc_applied_is_rewritten_not_accumulated():
     sc = pumping_scenario("long-span", 0.45, 1.0)
     sim = CoSimulation(sc)
