@@ -1,22 +1,21 @@
 """Boom/pump co-simulation (paper section V, Fig. 10): the two models advanced together on a coupling step.
 
-Coupling scheme (parallel, Jacobi; coupling step T_c = ``scenario.coupling_step_s``, a multiple of the boom's
-time step). At each coupling instant t_k both models hold their state at t_k:
+Coupling scheme (sequential, pump first; coupling step T_c = ``scenario.coupling_step_s``, a multiple of the
+boom's time step). At each coupling instant t_k:
 
 1. the operator's stroke commands for t_k are written into the cylinders' controls;
-2. the boom's state gives the pipe path and the head h (highest pipe point above the pump outlet);
-3. the pipe forces computed from the pump's state at t_k are written into ``xfrc_applied`` (rewritten, never
-   accumulated), and the sensors are sampled;
-4. then, side by side: the boom advances T_c with those forces held (MuJoCo keeps xfrc_applied across its
-   steps; the Rayleigh α M q̇ term is refreshed on the same cadence, it only matters below ~1 Hz), while the
-   pump advances T_c with the head of t_k and the pipe forces of its new state are computed for step 5.
+2. the boom's state at t_k gives the pipe path and the head h (highest pipe point above the pump outlet), and
+   the sensors are sampled;
+3. the pump advances from t_k to t_k + T_c with that head;
+4. the pipe forces of the pump's new state are written into ``xfrc_applied`` (rewritten, never accumulated) and
+   the boom advances T_c with them held (MuJoCo keeps xfrc_applied across its steps); the Rayleigh α M q̇ term
+   is refreshed on the same cadence (it only matters below ~1 Hz).
 
-Each model sees the other as it was at the start of the step: a first-order scheme in T_c whose error is
-measured (tests: halving T_c changes the tip-acceleration RMS by about 1 %). Neither model reads the other
-while it advances, so the two could run side by side; a worker thread for the boom's ``mj_step`` (which
-releases Python's GIL) was measured and was twice slower on this 2-core machine (thread wake-up latency
-per 20 ms step exceeds the pump's ~40 us), so both run in one thread. The concrete in the pipe is carried as
-mass by the boom (the boom file's pipeline).
+The pump sees the boom one coupling step late, the boom sees the pump's forces at the end of the step: a
+first-order scheme in T_c whose error is measured (halving T_c changes the steady tip-acceleration RMS by about
+1 %, tested below 2 %). A parallel (Jacobi) variant, with the boom's ``mj_step`` in a worker thread beside the pump,
+was measured: twice slower on this 2-core machine (thread wake-up latency per step) and with a larger coupling
+error (2.2 %), so it was dropped. The concrete in the pipe is carried as mass by the boom (the boom file's pipeline).
 """
 
 from __future__ import annotations
@@ -319,6 +318,7 @@ class CoSimulation:
         for _ in range(int(round(2.0 / Tc))):
             pump.advance(Tc, coupling.head_m())
         coupling.compute(pump)
+        coupling.write_xfrc()
         try:
             u_lo = m.actuator_ctrlrange[physics.actuators, 0].copy()
             u_hi = m.actuator_ctrlrange[physics.actuators, 1].copy()
@@ -334,7 +334,6 @@ class CoSimulation:
                 d.ctrl[actuators] = u
                 coupling.update_path()
                 head = coupling.head_m()
-                coupling.write_xfrc()
                 if k % self.couplings_per_sample == 0 and sample < n_samples:
                     mujoco.mj_forward(m, d)
                     record(sample)
@@ -347,10 +346,10 @@ class CoSimulation:
                     if q != q_flow:  # validated once per change, not every step
                         pump.set_oil_flow(q)
                         q_flow = q
-                # both advance from t_k, each with the other's state at t_k (independent: could run side by side)
-                physics.step(K)
-                pump.advance(Tc, head)
+                pump.advance(Tc, head)  # the pump first, with the boom's head at t_k ...
                 coupling.compute(pump)
+                coupling.write_xfrc()  # ... then the boom, with the pump's forces at t_k + T_c
+                physics.step(K)
                 np.take(d.qpos, main_dofs, out=q_main)
                 if not math.isfinite(qvel.sum()) or (q_main < lo).any() or (q_main > hi).any():
                     bad = "non-finite state" if not math.isfinite(qvel.sum()) else "a main joint went past its limit"
