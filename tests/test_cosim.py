@@ -68,11 +68,13 @@ def test_pumping_resonance_and_linear_prediction(boom40):
         out[f] = (steady_rms(res, 70.0), lin.rms_m_s2, dom, f_actual)
         print(f, out[f])
     rms45, lin45, dom45, f45 = out[0.45]
+    rms40, lin40, dom40, f40 = out[0.40]
     assert abs(dom45 / f45 - 1) < 0.01, (dom45, f45)  # the spectrum peaks at the stroke frequency
-    assert abs(rms45 / lin45 - 1) < 0.10, (rms45, lin45)  # time domain vs frequency domain
+    assert rms45 > rms40  # closer to resonance, a larger response
+    for rms, lin in ((rms45, lin45), (rms40, lin40)):
+        assert abs(rms / lin - 1) < 0.10, (rms, lin)  # time domain vs frequency domain
     # At 0.40 Hz this boom's response is dominated by the stroke harmonic that meets mode 2 (4 x 0.39 Hz ~ f2),
     # not by the fundamental (see the issue note): both paths agree on that.
-    rms40, lin40, dom40, f40 = out[0.40]
     f2 = modal.modes(BoomPhysics(boom40, "long-span"), 2).frequencies_hz[1]
     n = round(f2 / f40)
     assert abs(dom40 / (n * f40) - 1) < 0.01, (dom40, n, f40)
