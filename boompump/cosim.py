@@ -184,7 +184,10 @@ class CoSimulation:
         return u
 
     # ------------------------------------------------------------------ run
-    def run(self, progress: bool | None = None) -> Results:
+    def run(self, progress: bool | None = None, on_frame=None, frame_every_s: float | None = None) -> Results:
+        """Run the scenario. ``on_frame(t)``, if given, is called at the coupling instant nearest each multiple of
+        ``frame_every_s`` (the state is the boom's and the pump's at t; it must not change them): the clip hook of
+        `boompump.render`, which reads the state without slowing the physics. Without it the loop is unchanged."""
         sc = self.scenario
         physics, coupling, pump = self.physics, self.coupling, self.pump
         m, d = physics.model, physics.data
@@ -325,6 +328,7 @@ class CoSimulation:
             q_main = np.zeros(len(physics.main_dofs))
             qvel = d.qvel
             q_flow = -1.0
+            frame_i, frame_k = 0, 0 if on_frame is not None else -1
             for k in range(n_couple + 1):
                 t = k * Tc
                 u = self.commands_at(t)
@@ -338,6 +342,10 @@ class CoSimulation:
                     mujoco.mj_forward(m, d)
                     record(sample)
                     sample += 1
+                while k == frame_k:  # several frames per coupling step repeat the state
+                    on_frame(t)
+                    frame_i += 1
+                    frame_k = int(round(frame_i * frame_every_s / Tc))
                 if k == n_couple:
                     break
                 if sched is not None:
