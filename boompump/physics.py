@@ -46,18 +46,21 @@ class BoomPhysics:
         coupling interval: the term only matters below ~1 Hz, where a hold of a few ms changes nothing.
     model : MjModel, optional
         Use this compiled model of the boom (e.g. loaded from its MJCF file) instead of generating one.
+    data : MjData, optional
+        Use this MjData of ``model`` instead of a new one (e.g. the one a dm_control ``Physics`` wraps, so the
+        boom's stepping and read-outs act on that simulation; `boompump.envs`).
     gravity : bool
         False switches gravity off (the linear model then has no geometric stiffness: what `describe` reports).
     """
 
     def __init__(self, boom: Boom, config: str | None = None, angles_deg=None, stiffness_update_steps: int = 20,
                  damping_update_steps: int = 1,
-                 gravity: bool = True, model: mujoco.MjModel | None = None):
+                 gravity: bool = True, model: mujoco.MjModel | None = None, data: mujoco.MjData | None = None):
         self.boom = boom
         self.model = build_model(boom) if model is None else model
         if not gravity:
             self.model.opt.gravity[:] = 0.0
-        self.data = mujoco.MjData(self.model)
+        self.data = mujoco.MjData(self.model) if data is None else data
         m = self.model
         self.alpha_per_s = boom.damping.alpha_per_s
         self.beta_s = boom.damping.beta_s

@@ -1,0 +1,434 @@
+"""The boom as a dm_control domain: a `Physics` that speaks the boom's language and the tasks on it.
+
+Physics
+    `Physics` is a ``dm_control.mujoco.Physics`` of the generated boom model (``build_spec(boom).to_xml()``)
+    whose stepping is boompump's own: it binds a `boompump.physics.BoomPhysics` to the very MjModel/MjData it
+    wraps (``physics.model.ptr`` / ``physics.data.ptr``), so each step carries the Rayleigh α M q̇ term
+    (``qfrc_applied``), the stroke-dependent oil-column stiffness refresh and the divergence check, and every
+    episode starts from BoomPhysics's static equilibrium (trimmed stroke commands). Read-outs are named and in SI
+    units: `tip_acceleration` (m/s², world x-z, gravity removed), `inclinations` (rad), `cylinder_strokes` (m),
+    `cylinder_forces` (N, positive pushing), `stroke_commands` (m), `tip_velocity` (m/s), `joint_angles` (rad).
+
+Conventions shared by every task (the ones the controllers of the control issue use)
+    * Control step ``control_timestep`` (default 0.02 s = 20 steps of the boom's 1 ms physics step).
+    * Action: ``stroke_correction``, one per cylinder (``cylinder0..4``), metres, bounded to ±``action_bound_m``
+      (default 0.02 m). The stroke command written to each cylinder is the operator's command plus the
+      correction, clipped to the cylinder's stroke range.
+    * Observation (sensors only, float64, an OrderedDict): ``inclinations`` (n_links,) rad, the inclinometers
+      (mid-span angle of each link from horizontal); ``tip3_acceleration`` and ``tip5_acceleration`` (2,) m/s²,
+      world (x, z) accelerations of the link 3 and link 5 tips with gravity removed (zero at rest);
+      ``cylinder_strokes`` (n_cyl,) m; ``cylinder_forces`` (n_cyl,) N.
+    * The pump acts in `before_step` exactly as in the co-simulation (`boompump.cosim`): the pump advances one
+      control step with the boom's current head, then its pipe forces go into ``xfrc_applied`` and the boom
+      steps with them held. Each episode starts with the pipeline full and settled (a 2 s pre-roll of the
+      stopped pump at the static head); the oil flow then rises over ``pump_ramp_s`` (raised cosine).
+    * Episodes last ``time_limit`` (default 30 s); the initial state is the static equilibrium plus a small random
+      velocity of the elastic hinges (``perturbation_rad_s``, normal, drawn from the task's RandomState), so an
+      episode is deterministic given ``random`` (a seed or a RandomState).
+    * Rewards are in [0, 1] (``dm_control.utils.rewards.tolerance``); formulas in each task's docstring.
+"""
+
+from __future__ import annotations
+
+import collections
+
+import mujoco
+import numpy as np
+from dm_control import mujoco as dm_mujoco
+from dm_control.rl import control
+from dm_control.suite import base
+from dm_control.utils import containers, rewards
+from dm_env import specs
+
+from boompump.boomfile import Boom, load_boom
+from boompump.cosim import _smoothstep5
+from boompump.coupling import PipeCoupling
+from boompump.errors import SimulationDiverged
+from boompump.mjcf import build_spec
+from boompump.physics import BoomPhysics
+from boompump.scenario import PumpSchedule
+
+DEFAULT_TIME_LIMIT_S = 30.0
+DEFAULT_CONTROL_TIMESTEP_S = 0.02
+DEFAULT_ACTION_BOUND_M = 0.02
+PUMP_PREROLL_S = 2.0
+
+SUITE = containers.TaggedTasks()
+
+
+class Physics(dm_mujoco.Physics):
+    """dm_control Physics of a boom, stepped by a `BoomPhysics` bound to the same MjModel/MjData.
+
+    Build with `Physics.from_boom`. ``boom_physics`` is the bound `BoomPhysics` (``boom_physics.model is
+    self.model.ptr``, ``boom_physics.data is self.data.ptr``); `copy` gives a copy with its own binding.
+    """
+
+    _boom_options = None
+
+    @classmethod
+    def from_boom(cls, boom: Boom, damping_update_steps: int = 1, stiffness_update_steps: int = 20) -> "Physics":
+        """The physics of ``boom`` at rest in its default configuration's static equilibrium.
+
+        ``damping_update_steps`` / ``stiffness_update_steps``: cadence of the α M q̇ force and the oil stiffness
+        refresh (see `BoomPhysics`); the tasks use the control step, as the co-simulation uses its coupling step.
+        """
+        physics = cls.from_xml_string(build_spec(boom).to_xml())
+        physics._boom_options = (boom, int(damping_update_steps), int(stiffness_update_steps))
+        physics._bind(keep_state=False)
+        return physics
+
+    def _bind(self, keep_state: bool) -> None:
+        boom, every, stiff = self._boom_options
+        m, d = self.model.ptr, self.data.ptr
+        if keep_state:  # BoomPhysics starts by solving an equilibrium: keep this physics' state and gains
+            what = mujoco.mjtState.mjSTATE_INTEGRATION
+            state = np.empty(mujoco.mj_stateSize(m, what))
+            mujoco.mj_getState(m, d, state, what)
+            gains, biases = m.actuator_gainprm.copy(), m.actuator_biasprm.copy()
+        self.boom_physics = BoomPhysics(boom, model=m, data=d, damping_update_steps=every,
+                                        stiffness_update_steps=stiff)
+        if keep_state:
+            m.actuator_gainprm[:], m.actuator_biasprm[:] = gains, biases
+            mujoco.mj_setState(m, d, state, what)
+            mujoco.mj_forward(m, d)
+
+    def _reload_from_data(self, data) -> None:
+        super()._reload_from_data(data)
+        if self._boom_options is not None:
+            self._bind(keep_state=True)
+
+    def copy(self, share_model: bool = False) -> "Physics":
+        new = super().copy(share_model)
+        new._boom_options = self._boom_options
+        if self._boom_options is not None:
+            new._bind(keep_state=True)
+        return new
+
+    def after_reset(self) -> None:
+        """Recompute the state after an episode's initialisation *with* actuation (dm_control's default disables it:
+        the cylinders' oil columns are what holds the boom, and the trimmed commands are meaningful from t = 0)."""
+        mujoco.mj_forward(self.model.ptr, self.data.ptr)
+
+    # ------------------------------------------------------------------ stepping
+    def step(self, nstep: int = 1) -> None:
+        """Advance ``nstep`` physics steps with boompump's boom physics (α M q̇, oil stiffness), then recompute
+        positions and sensors of the new state (as the co-simulation samples). Divergence: ``PhysicsError``."""
+        with self.check_invalid_state():
+            try:
+                self.boom_physics.step(nstep)
+            except SimulationDiverged as exc:
+                raise control.PhysicsError(str(exc)) from exc
+            mujoco.mj_forward(self.model.ptr, self.data.ptr)
+
+    def set_configuration(self, config: str | None = None, angles_rad=None) -> None:
+        """Static equilibrium at a named configuration or main joint angles (rad): trimmed stroke commands in ctrl."""
+        self.boom_physics.set_configuration(config, angles_rad=angles_rad)
+        mujoco.mj_forward(self.model.ptr, self.data.ptr)
+
+    # ------------------------------------------------------------------ named read-outs
+    @property
+    def boom(self) -> Boom:
+        return self.boom_physics.boom
+
+    @property
+    def n_cylinders(self) -> int:
+        return len(self.boom_physics.actuators)
+
+    def tip_acceleration(self, link: int) -> np.ndarray:
+        """World (x, z) acceleration of the tip of ``link`` (1-based; 3 and 5 have sensors), m/s², gravity removed."""
+        return self.boom_physics.tip_acceleration_m_s2(link)
+
+    def tip_velocity(self, link: int) -> np.ndarray:
+        """World (x, z) velocity of the tip of ``link`` (1-based), m/s (state, not a sensor)."""
+        v = np.zeros(6)
+        site = self.boom_physics._tip_sites[link - 1]
+        mujoco.mj_objectVelocity(self.model.ptr, self.data.ptr, mujoco.mjtObj.mjOBJ_SITE, site, v, 0)
+        return v[[3, 5]]
+
+    def tip_position(self, link: int) -> np.ndarray:
+        """World (x, z) of the tip of ``link`` (1-based), m."""
+        return self.boom_physics.tip_position_m(link)
+
+    def inclinations(self) -> np.ndarray:
+        """Inclinometer of every link: mid-span angle from horizontal, rad, shape (n_links,)."""
+        bp = self.boom_physics
+        return np.array([bp.link_inclination_rad(i + 1) for i in range(self.boom.n_links)])
+
+    def cylinder_strokes(self) -> np.ndarray:
+        """Stroke of every cylinder (extension beyond retracted), m, shape (n_cylinders,)."""
+        bp = self.boom_physics
+        return np.array([bp.cylinder_stroke_m(j) for j in bp.cylinder_joints])
+
+    def cylinder_forces(self) -> np.ndarray:
+        """Force of every cylinder, N, positive pushing, shape (n_cylinders,)."""
+        bp = self.boom_physics
+        return np.array([bp.cylinder_force_n(j) for j in bp.cylinder_joints])
+
+    def stroke_commands(self) -> np.ndarray:
+        """Stroke commands in the cylinders' controls, m."""
+        return self.data.ctrl[self.boom_physics.actuators].copy()
+
+    def stroke_command_range(self) -> tuple[np.ndarray, np.ndarray]:
+        """Lower and upper stroke command per cylinder, m."""
+        r = self.model.actuator_ctrlrange[self.boom_physics.actuators]
+        return r[:, 0].copy(), r[:, 1].copy()
+
+    def joint_angles(self) -> np.ndarray:
+        """Main joint angles, rad (state, not a sensor)."""
+        return self.boom_physics.joint_angles_rad()
+
+
+class BoomTask(base.Task):
+    """What every boom task shares: stroke-correction actions, sensor observations, the pump in `before_step`.
+
+    Parameters
+    ----------
+    control_timestep_s : float
+        The environment's control step (the pump advances by it each step), s.
+    pump_frequency_hz : float or None
+        Pump stroke frequency, strokes/s; None or 0: pump stopped with the pipeline full (as the co-simulation).
+    pump_ramp_s : float
+        The oil flow rises over this time from the episode's start (raised cosine), s.
+    action_bound_m : float
+        Bound of each stroke correction, m.
+    perturbation_rad_s : float
+        Standard deviation of the random initial velocity of the elastic hinges, rad/s.
+    random : int or RandomState, optional
+        Seed or RandomState of the initial perturbation.
+    """
+
+    def __init__(self, control_timestep_s: float = DEFAULT_CONTROL_TIMESTEP_S, pump_frequency_hz: float | None = None,
+                 pump_ramp_s: float = 2.0, action_bound_m: float = DEFAULT_ACTION_BOUND_M,
+                 perturbation_rad_s: float = 1e-3, random=None):
+        super().__init__(random=random)
+        self.control_timestep_s = float(control_timestep_s)
+        self.pump_frequency_hz = pump_frequency_hz or None
+        self.pump_schedule = PumpSchedule(stroke_frequency_hz=self.pump_frequency_hz, ramp_s=pump_ramp_s)
+        self.action_bound_m = float(action_bound_m)
+        self.perturbation_rad_s = float(perturbation_rad_s)
+        self.coupling = None
+        self.pump = None
+        self._bound_to = None
+        self._u_lo = self._u_hi = None
+        self._q_full = 0.0
+        self._q_set = -1.0
+
+    # ------------------------------------------------------------------ specs
+    def action_spec(self, physics: Physics) -> specs.BoundedArray:
+        n = physics.n_cylinders
+        b = self.action_bound_m
+        return specs.BoundedArray((n,), np.float64, np.full(n, -b), np.full(n, b), name="stroke_correction")
+
+    def get_observation(self, physics: Physics) -> collections.OrderedDict:
+        n = physics.boom.n_links
+        obs = collections.OrderedDict()
+        obs["inclinations"] = physics.inclinations()
+        obs["tip3_acceleration"] = physics.tip_acceleration(min(3, n))
+        obs["tip5_acceleration"] = physics.tip_acceleration(n)
+        obs["cylinder_strokes"] = physics.cylinder_strokes()
+        obs["cylinder_forces"] = physics.cylinder_forces()
+        return obs
+
+    # ------------------------------------------------------------------ episode
+    def _bind(self, physics: Physics) -> None:
+        """Pipe coupling and pump on this physics (once per physics)."""
+        if self._bound_to is physics.boom_physics:
+            return
+        from boompump.pump import config as pump_config
+        from boompump.pump import oil_side
+        from boompump.pump.model import Pump
+
+        self.coupling = PipeCoupling(physics.boom_physics, pump_config.load_pump())
+        params = self.coupling.pump_params
+        self._q_full = oil_side.oil_flow_for_stroke_frequency(params, self.pump_frequency_hz) \
+            if self.pump_frequency_hz else 0.0
+        self.pump = Pump(params, oil_flow_m3_s=0.0)
+        self._u_lo, self._u_hi = physics.stroke_command_range()
+        self._bound_to = physics.boom_physics
+
+    def start_configuration(self, physics: Physics) -> None:
+        """Put the physics at the episode's starting equilibrium (subclasses)."""
+        raise NotImplementedError
+
+    def operator_commands(self, t_s: float) -> np.ndarray:
+        """The operator's stroke commands at time t, m (subclasses)."""
+        raise NotImplementedError
+
+    def initialize_episode(self, physics: Physics) -> None:
+        self._bind(physics)
+        self.start_configuration(physics)
+        bp = physics.boom_physics
+        physics.data.qvel[bp.flex_dofs] = self.random.normal(0.0, self.perturbation_rad_s, len(bp.flex_dofs))
+        mujoco.mj_forward(physics.model.ptr, physics.data.ptr)
+        pump, coupling = self.pump, self.coupling
+        pump.reset()
+        pump.set_oil_flow(0.0)
+        self._q_set = 0.0
+        coupling.update_path()
+        for _ in range(int(round(PUMP_PREROLL_S / self.control_timestep_s))):
+            pump.advance(self.control_timestep_s, coupling.head_m())
+        coupling.compute(pump)
+        coupling.write_xfrc()
+        self._last_action = np.zeros(physics.n_cylinders)
+
+    def before_step(self, action, physics: Physics) -> None:
+        """Stroke commands = operator + correction (clipped); pump first with the boom's head, then its pipe forces."""
+        t = physics.data.time
+        a = np.clip(np.asarray(action, dtype=np.float64), -self.action_bound_m, self.action_bound_m)
+        self._last_action = a
+        u = np.clip(self.operator_commands(t) + a, self._u_lo, self._u_hi)
+        physics.data.ctrl[physics.boom_physics.actuators] = u
+        q = self._q_full * self.pump_schedule.ramp(t)
+        if q != self._q_set:
+            self.pump.set_oil_flow(q)
+            self._q_set = q
+        self.coupling.update_path()
+        self.pump.advance(self.control_timestep_s, self.coupling.head_m())
+        self.coupling.compute(self.pump)
+        self.coupling.write_xfrc()
+
+    def effort_reward(self) -> float:
+        """1 for no correction, 0 at full correction on every cylinder: quadratic in the RMS correction / bound."""
+        e = float(np.sqrt(np.mean(np.square(self._last_action)))) / self.action_bound_m
+        return float(rewards.tolerance(e, bounds=(0.0, 0.0), margin=1.0, value_at_margin=0.0, sigmoid="quadratic"))
+
+
+class DampLongSpan(BoomTask):
+    """Long span, pumping near the first natural frequency: keep the tip still with small corrections.
+
+    The operator holds the trimmed commands of the equilibrium; the policy adds stroke corrections.
+    Reward (in [0, 1]): ``r = tol(|a5|; margin=acc_margin_m_s2, gaussian, 0.1 at the margin) * (4 + r_u) / 5``
+    with |a5| the magnitude of the link 5 tip acceleration (m/s²) and ``r_u = 1 - (rms(action)/bound)²``.
+    """
+
+    def __init__(self, config: str = "long-span", acc_margin_m_s2: float = 1.0, **kwargs):
+        super().__init__(**kwargs)
+        self.config = config
+        self.acc_margin_m_s2 = float(acc_margin_m_s2)
+        self._u_trim = None
+
+    def start_configuration(self, physics: Physics) -> None:
+        physics.set_configuration(self.config)
+        self._u_trim = physics.stroke_commands()
+
+    def operator_commands(self, t_s: float) -> np.ndarray:
+        return self._u_trim
+
+    def get_reward(self, physics: Physics) -> float:
+        acc = float(np.linalg.norm(physics.tip_acceleration(physics.boom.n_links)))
+        r_acc = rewards.tolerance(acc, bounds=(0.0, 0.0), margin=self.acc_margin_m_s2)
+        return float(r_acc) * (4.0 + self.effort_reward()) / 5.0
+
+
+class MoveAndSettle(BoomTask):
+    """Move from a start pose to a target pose on a minimum-jerk operator profile, and stop the ring-down fast.
+
+    The operator's commands go from the start's trimmed commands to the target's (both static equilibria) on a
+    minimum-jerk profile over [move_start_s, move_start_s + move_duration_s], then hold the target's; the policy
+    adds stroke corrections. The target is fixed per environment (``target_inclinations_rad``, the inclinometer
+    readings at the target's equilibrium), so observations stay the sensors only.
+    Reward (in [0, 1]): ``r = tol(max_i |incl_i - target_i|; bounds ±pose_tolerance_rad, margin=pose_margin_rad)
+    * tol(|v5|; margin=speed_margin_m_s) * (4 + r_u) / 5`` (gaussian tolerances, 0.1 at the margin), v5 the link 5
+    tip velocity (m/s) and ``r_u`` the effort term of `DampLongSpan`.
+    """
+
+    def __init__(self, start_config: str = "long-span", target_delta_deg=(2.0, 0.0, 0.0, 0.0, 0.0),
+                 target_angles_deg=None, move_start_s: float = 0.5, move_duration_s: float = 4.0,
+                 pose_tolerance_rad: float = np.radians(0.05), pose_margin_rad: float = np.radians(1.0),
+                 speed_margin_m_s: float = 0.1, **kwargs):
+        super().__init__(**kwargs)
+        self.start_config = start_config
+        self.target_delta_deg = None if target_delta_deg is None else np.asarray(target_delta_deg, dtype=float)
+        self.target_angles_deg = None if target_angles_deg is None else np.asarray(target_angles_deg, dtype=float)
+        self.move_start_s = float(move_start_s)
+        self.move_duration_s = float(move_duration_s)
+        self.pose_tolerance_rad = float(pose_tolerance_rad)
+        self.pose_margin_rad = float(pose_margin_rad)
+        self.speed_margin_m_s = float(speed_margin_m_s)
+        self.target_inclinations_rad = None
+        self._plan_for = None
+        self._u = None
+
+    def _plan(self, physics: Physics) -> None:
+        """Trimmed commands and inclinometer readings of the target (solved once per physics)."""
+        if self._plan_for is physics.boom_physics:
+            return
+        boom = physics.boom
+        q0 = boom.angles(self.start_config)
+        q1 = np.radians(self.target_angles_deg) if self.target_angles_deg is not None \
+            else q0 + np.radians(self.target_delta_deg)
+        physics.set_configuration(angles_rad=q1)
+        self.target_angles_rad = q1
+        self.target_inclinations_rad = physics.inclinations()
+        self._u_target = physics.stroke_commands()
+        self._plan_for = physics.boom_physics
+
+    def start_configuration(self, physics: Physics) -> None:
+        self._plan(physics)
+        physics.set_configuration(self.start_config)
+        self._u_start = physics.stroke_commands()
+        self._u = self._u_start.copy()
+
+    def operator_commands(self, t_s: float) -> np.ndarray:
+        s = _smoothstep5((t_s - self.move_start_s) / self.move_duration_s)
+        np.subtract(self._u_target, self._u_start, out=self._u)
+        self._u *= s
+        self._u += self._u_start
+        return self._u
+
+    def get_reward(self, physics: Physics) -> float:
+        err = float(np.max(np.abs(physics.inclinations() - self.target_inclinations_rad)))
+        tol = self.pose_tolerance_rad
+        r_pose = rewards.tolerance(err, bounds=(-tol, tol), margin=self.pose_margin_rad)
+        speed = float(np.linalg.norm(physics.tip_velocity(physics.boom.n_links)))
+        r_still = rewards.tolerance(speed, bounds=(0.0, 0.0), margin=self.speed_margin_m_s)
+        return float(r_pose) * float(r_still) * (4.0 + self.effort_reward()) / 5.0
+
+
+# ---------------------------------------------------------------------- the registry
+def _environment(task_cls, boom, time_limit, control_timestep, random, environment_kwargs, setup=None, **options):
+    boom = boom if isinstance(boom, Boom) else load_boom(boom)
+    dt = boom.simulation.timestep_s
+    n_sub = int(round(control_timestep / dt))
+    physics = Physics.from_boom(boom, damping_update_steps=n_sub, stiffness_update_steps=max(20, n_sub))
+    if setup is not None:
+        options = setup(physics, options)
+    task = task_cls(control_timestep_s=control_timestep, random=random, **options)
+    return control.Environment(physics, task, time_limit=time_limit, control_timestep=control_timestep,
+                               **(environment_kwargs or {}))
+
+
+def resonant_stroke_frequency_hz(physics: Physics, config: str = "long-span") -> float:
+    """The first natural frequency at ``config`` (`boompump.modal`), or the pump's maximum if it is lower, Hz."""
+    from boompump.modal import modes
+    from boompump.pump import config as pump_config
+    from boompump.pump import oil_side
+
+    physics.set_configuration(config)
+    f1 = float(modes(physics.boom_physics, 1).frequencies_hz[0])
+    return min(f1, oil_side.max_stroke_frequency_hz(pump_config.load_pump()))
+
+
+@SUITE.add("benchmarking")
+def damp_long_span(time_limit=DEFAULT_TIME_LIMIT_S, random=None, environment_kwargs=None, boom=None,
+                   control_timestep=DEFAULT_CONTROL_TIMESTEP_S, **options):
+    """Long span, pumping at resonance (stroke frequency = first natural frequency, or the pump's max below it).
+
+    Options: those of `DampLongSpan` and `BoomTask` (``pump_frequency_hz`` overrides the resonant frequency).
+    """
+    def setup(physics, opts):
+        if opts.get("pump_frequency_hz") is None:
+            opts = dict(opts, pump_frequency_hz=resonant_stroke_frequency_hz(physics, opts.get("config", "long-span")))
+        return opts
+
+    return _environment(DampLongSpan, boom, time_limit, control_timestep, random, environment_kwargs, setup, **options)
+
+
+@SUITE.add("benchmarking")
+def move_and_settle(time_limit=DEFAULT_TIME_LIMIT_S, random=None, environment_kwargs=None, boom=None,
+                    control_timestep=DEFAULT_CONTROL_TIMESTEP_S, **options):
+    """Long span raised by 2° on joint 0 in 4 s (the paper's Fig. 3a movement), then settle; pump stopped.
+
+    Options: those of `MoveAndSettle` and `BoomTask`.
+    """
+    return _environment(MoveAndSettle, boom, time_limit, control_timestep, random, environment_kwargs, **options)
