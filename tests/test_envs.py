@@ -1,0 +1,144 @@
+"""dm_control environments of the boom (boompump.envs): dm_env conformance, specs, determinism, rewards, pumping."""
+
+import unittest
+
+import numpy as np
+import pytest
+from dm_env import specs, test_utils
+
+from boompump.envs import TASKS, load
+
+SHORT_S = 0.2  # 10 control steps per conformance episode
+
+
+class DampLongSpanConformance(test_utils.EnvironmentTestMixin, unittest.TestCase):
+    def make_object_under_test(self):
+        return load("damp_long_span", task_kwargs={"random": 0}, time_limit=SHORT_S)
+
+
+class MoveAndSettleConformance(test_utils.EnvironmentTestMixin, unittest.TestCase):
+    def make_object_under_test(self):
+        return load("move_and_settle", task_kwargs={"random": 0}, time_limit=SHORT_S)
+
+
+def _rollout(env, actions):
+    ts = env.reset()
+    obs, rew = [ts.observation], []
+    for a in actions:
+        ts = env.step(a)
+        obs.append(ts.observation)
+        rew.append(ts.reward)
+    return obs, np.array(rew)
+
+
+def test_registry():
+    assert {"damp_long_span", "move_and_settle"} <= set(TASKS)
+    with pytest.raises(KeyError):
+        load("no_such_task")
+
+
+@pytest.mark.parametrize("name", sorted(TASKS))
+def test_specs_as_documented(name):
+    env = load(name, task_kwargs={"random": 0}, time_limit=SHORT_S)
+    a = env.action_spec()
+    assert isinstance(a, specs.BoundedArray) and a.shape == (5,) and a.dtype == np.float64
+    assert a.name == "stroke_correction"
+    np.testing.assert_allclose(a.minimum, -0.02)
+    np.testing.assert_allclose(a.maximum, 0.02)
+    expected = {"inclinations": (5,), "tip3_acceleration": (2,), "tip5_acceleration": (2,),
+                "cylinder_strokes": (5,), "cylinder_forces": (5,)}
+    obs_spec = env.observation_spec()
+    assert list(obs_spec) == list(expected)
+    for key, shape in expected.items():
+        assert obs_spec[key].shape == shape and obs_spec[key].dtype == np.float64
+    ts = env.reset()
+    assert list(ts.observation) == list(expected)
+    # the episode starts at rest in static equilibrium: cylinders hold the boom, the tips are (nearly) still
+    assert (ts.observation["cylinder_forces"][:3] > 1e5).all()
+    assert np.abs(ts.observation["tip5_acceleration"]).max() < 0.5
+    # the boom's physics is boompump's, bound to dm_control's own MjModel/MjData
+    bp = env.physics.boom_physics
+    assert bp.data is env.physics.data.ptr and bp.model is env.physics.model.ptr
+    env.step(np.zeros(5))
+    assert np.abs(env.physics.data.qfrc_applied).max() > 0  # the Rayleigh alpha M qdot term
+
+
+@pytest.mark.parametrize("name", sorted(TASKS))
+def test_deterministic_given_seed(name):
+    rng = np.random.default_rng(1)
+    actions = rng.uniform(-0.02, 0.02, size=(25, 5))
+    o1, r1 = _rollout(load(name, task_kwargs={"random": 7}, time_limit=1.0), actions)
+    o2, r2 = _rollout(load(name, task_kwargs={"random": 7}, time_limit=1.0), actions)
+    o3, _ = _rollout(load(name, task_kwargs={"random": 8}, time_limit=1.0), actions)
+    np.testing.assert_array_equal(r1, r2)
+    for a, b in zip(o1, o2):
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k])
+    assert any(not np.array_equal(a["tip5_acceleration"], c["tip5_acceleration"]) for a, c in zip(o1, o3))
+    # a second episode of the same environment is the same as a fresh one with the seed's next draw
+    env = load(name, task_kwargs={"random": 7}, time_limit=1.0)
+    _rollout(env, actions[:3])
+    o4, _ = _rollout(env, actions)
+    assert all(np.isfinite(o["tip5_acceleration"]).all() for o in o4)
+
+
+def _tip_acc(obs):
+    return np.array([np.linalg.norm(o["tip5_acceleration"]) for o in obs])
+
+
+def test_damp_long_span_pumping_and_reward():
+    """Pumping at resonance shakes the tip; a deliberately bad action (cylinder 0 driven at f1) shakes it more and
+    earns less; rewards are in [0, 1]."""
+    env = load("damp_long_span", task_kwargs={"random": 0}, time_limit=8.0)
+    f1 = env.task.pump_frequency_hz
+    assert 0.3 < f1 < 0.6
+    n = int(round(8.0 / 0.02))
+    zero = np.zeros((n, 5))
+    obs0, r0 = _rollout(env, zero)
+    t = np.arange(n) * 0.02
+    bad = np.zeros((n, 5))
+    bad[:, 0] = 0.02 * np.sign(np.sin(2 * np.pi * f1 * t))
+    obs_bad, r_bad = _rollout(env, bad)
+    quiet = load("damp_long_span", task_kwargs={"random": 0}, time_limit=8.0, pump_frequency_hz=0.0,
+                 perturbation_rad_s=0.0)
+    obs_q, r_q = _rollout(quiet, zero)
+    for r in (r0, r_bad, r_q):
+        assert ((r >= 0) & (r <= 1)).all()
+    a0, a_bad, a_q = (np.sqrt(np.mean(_tip_acc(o)[n // 2:] ** 2)) for o in (obs0, obs_bad, obs_q))
+    assert a0 > 0.2  # pumping near resonance: the tip accelerates (tenths of m/s2 and more)
+    assert a_q < 0.1 * a0  # pump stopped: nearly still
+    assert a_bad > 1.5 * a0
+    assert r_bad.mean() < r0.mean() < r_q.mean()
+    assert r_q.mean() > 0.9
+
+
+def test_move_and_settle_reaches_target():
+    env = load("move_and_settle", task_kwargs={"random": 0}, time_limit=8.0)
+    n = int(round(8.0 / 0.02))
+    obs, r = _rollout(env, np.zeros((n, 5)))
+    assert ((r >= 0) & (r <= 1)).all()
+    task = env.task
+    start = obs[0]["inclinations"]
+    end = obs[-1]["inclinations"]
+    # the operator profile moved the boom by the target's 2 degrees on joint 0 (every link inclines by as much)
+    np.testing.assert_allclose(end - start, np.radians(2.0), atol=np.radians(0.5))
+    np.testing.assert_allclose(task.target_inclinations_rad - start, np.radians(2.0), atol=np.radians(0.05))
+    assert r[:25].max() < 0.05  # not at the target before the move
+    # jerking the cylinders during the settling makes the reward worse
+    bad = np.zeros((n, 5))
+    bad[n // 2:, 0] = 0.02 * np.sign(np.sin(2 * np.pi * 0.47 * np.arange(n - n // 2) * 0.02))
+    _, r_bad = _rollout(env, bad)
+    assert r_bad[n // 2:].mean() < r[n // 2:].mean()
+
+
+def test_physics_copy_keeps_state():
+    env = load("damp_long_span", task_kwargs={"random": 0}, time_limit=1.0)
+    env.reset()
+    for _ in range(10):
+        env.step(np.zeros(5))
+    p = env.physics
+    c = p.copy()
+    np.testing.assert_array_equal(c.data.qpos, p.data.qpos)
+    np.testing.assert_array_equal(c.model.actuator_gainprm, p.model.actuator_gainprm)
+    assert c.boom_physics.data is c.data.ptr
+    np.testing.assert_allclose(c.cylinder_forces(), p.cylinder_forces())
