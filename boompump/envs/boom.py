@@ -345,7 +345,8 @@ class MoveAndSettle(BoomTask):
         self.pose_tolerance_rad = float(pose_tolerance_rad)
         self.pose_margin_rad = float(pose_margin_rad)
         self.speed_margin_m_s = float(speed_margin_m_s)
-        self.target_inclinations_rad = None
+        self.target_angles_rad = None  # main joint angles of the target, rad
+        self.target_inclinations_rad = None  # inclinometer readings at the target's equilibrium, rad
         self._plan_for = None
         self._u = None
 
