@@ -57,7 +57,7 @@ class Results:
         return float(self.time_s[-1] / self.wall_time_s) if self.wall_time_s > 0 and len(self.time_s) else 0.0
 
 
-def _smoothstep5(u: float) -> float:
+def minimum_jerk(u: float) -> float:
     """Minimum-jerk profile 0..1 (zero velocity and acceleration at both ends)."""
     if u <= 0.0:
         return 0.0
@@ -177,7 +177,7 @@ class CoSimulation:
         for start, dur, u0, u1 in self._plan:
             if t < start:
                 break
-            s = _smoothstep5((t - start) / dur)
+            s = minimum_jerk((t - start) / dur)
             np.subtract(u1, u0, out=u)
             u *= s
             u += u0

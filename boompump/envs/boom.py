@@ -41,7 +41,7 @@ from dm_control.utils import containers, rewards
 from dm_env import specs
 
 from boompump.boomfile import Boom, load_boom
-from boompump.cosim import _smoothstep5
+from boompump.cosim import minimum_jerk
 from boompump.coupling import PipeCoupling
 from boompump.errors import SimulationDiverged
 from boompump.mjcf import build_spec
@@ -371,7 +371,7 @@ class MoveAndSettle(BoomTask):
         self._u = self._u_start.copy()
 
     def operator_commands(self, t_s: float) -> np.ndarray:
-        s = _smoothstep5((t_s - self.move_start_s) / self.move_duration_s)
+        s = minimum_jerk((t_s - self.move_start_s) / self.move_duration_s)
         np.subtract(self._u_target, self._u_start, out=self._u)
         self._u *= s
         self._u += self._u_start
