@@ -4,9 +4,12 @@ Frames are taken at the clip's rate (every 1/fps of simulated time, at the neare
 co-simulation's ``on_frame`` hook, so the physics runs at its own step and is never slowed or changed by the
 rendering. Each frame is drawn from a separate render model and MjData:
 
-* ``magnify`` K: the elastic hinge angles (`BoomPhysics.flex_dofs`) of the display copy of qpos are multiplied by
-  K, the main joints left as they are, and the pose is rebuilt with ``mj_fwdPosition`` (kinematics, tendons,
-  cameras): the rigid motion stays true, the deflection of each link is K times larger; the clip says so.
+* ``magnify`` K: in a display copy of qpos the elastic hinge angles (`BoomPhysics.flex_dofs`) are scaled by K, the
+  main joints left as they are, and the pose is rebuilt with ``mj_fwdPosition`` (kinematics, tendons, cameras):
+  the rigid motion stays true, the deflection of each link is K times larger; the clip says so. By default
+  (``magnify_about="static"``) what is scaled is the deflection beyond the static sag of the start pose,
+  q_flex_static + K (q_flex - q_flex_static): scaling the whole angle (``"rigid"``) also scales the gravity sag
+  (about 0.3 degrees per hinge at long span), which at K = 50 curls the boom into the ground.
 * ``pipe_pressure``: the pipe geoms of the render model are coloured by the concrete pressure along the line,
   P(s) = P_in - (P_in - rho g h) s / L - rho g (z_hi(s) - z_0) (linear friction drop to zero gauge pressure at
   the outlet, the static column on top).
@@ -78,6 +81,7 @@ class ClipOptions:
     magnify: float = 1.0
     overlay: bool = True
     pipe_pressure: bool = False
+    magnify_about: str = "static"  # or "rigid": scale the whole elastic angle, gravity sag included
 
     def check(self, model: mujoco.MjModel) -> None:
         fmt = self.out.suffix.lower()
@@ -94,6 +98,8 @@ class ClipOptions:
             raise InputError(f"--fps: must be a positive number of frames per second (at most 240), got {self.fps}")
         if not (math.isfinite(self.magnify) and self.magnify > 0):
             raise InputError(f"--magnify: must be a positive factor, got {self.magnify}")
+        if self.magnify_about not in ("static", "rigid"):
+            raise InputError(f"--magnify-about: static or rigid, got {self.magnify_about!r}")
         if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, self.camera) < 0:
             names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
             raise InputError(f"--camera: no camera {self.camera!r} in the model (cameras: {', '.join(names)})")
@@ -177,12 +183,16 @@ class FrameRenderer:
         m = physics.model
         options.check(m)
         self.model = m.__copy__()  # geom colours of the pipe are changed here only
+        # llvmpipe (EGL on a CPU) spends most of a frame on shadows and 4x multisampling: 1280x720 goes from
+        # 425 ms to 115 ms a frame without shadows at 2x (the ground shadow adds nothing to a side view).
+        self.model.vis.quality.offsamples = 2
         self.data = mujoco.MjData(self.model)
         w, h = options.width, options.height
         self._gl, self.backend = _gl_context(w, h)
         self._ctx = mujoco.MjrContext(self.model, mujoco.mjtFontScale.mjFONTSCALE_150)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._ctx)
         self._scene = mujoco.MjvScene(self.model, maxgeom=2000)
+        self._scene.flags[mujoco.mjtRndFlag.mjRND_SHADOW] = 0
         self._vopt = mujoco.MjvOption()
         self._cam = mujoco.MjvCamera()
         self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
@@ -191,6 +201,10 @@ class FrameRenderer:
         self._rgb = np.zeros((h, w, 3), dtype=np.uint8)
         self._qpos = np.zeros(m.nq)
         self._flex_qadr = np.array([m.jnt_qposadr[m.dof_jntid[v]] for v in physics.flex_dofs], dtype=int)
+        # the static sag of the start pose (the co-simulation starts in its trimmed equilibrium)
+        self._flex_static = physics.data.qpos[self._flex_qadr].copy() if options.magnify_about == "static" \
+            else np.zeros(len(self._flex_qadr))
+        self._flex = np.zeros(len(self._flex_qadr))
         # pipe geoms in flow order (one per piece, as the coupling's pipe points 2..)
         self._pipe_geoms = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"{mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b)}_pipe")
                                      for b in sim.coupling.piece_bodies], dtype=int)
@@ -238,8 +252,13 @@ class FrameRenderer:
         src = self.sim.physics.data
         q = self._qpos
         np.copyto(q, src.qpos)
-        if self.opt.magnify != 1.0:
-            q[self._flex_qadr] *= self.opt.magnify
+        if self.opt.magnify != 1.0:  # q_static + K (q - q_static)
+            f = self._flex
+            np.take(q, self._flex_qadr, out=f)
+            f -= self._flex_static
+            f *= self.opt.magnify
+            f += self._flex_static
+            q[self._flex_qadr] = f
         np.copyto(d.qpos, q)
         d.time = src.time
         mujoco.mj_fwdPosition(m, d)
@@ -263,7 +282,7 @@ class FrameRenderer:
             f"t = {t:6.2f} s",
             f"pump {self.stroke_frequency_hz(t):.2f} strokes/s",
             f"inlet {sim.pump.inlet_pressure_pa() / 1e5:5.1f} bar",
-            f"tip accel {math.hypot(a[0], a[1]):5.2f} m/s²",
+            f"tip accel {math.hypot(a[0], a[1]):5.2f} m/s^2",
         ]
         if self.opt.magnify != 1.0:
             lines.append(f"deflection x {self.opt.magnify:g}")
@@ -346,7 +365,7 @@ def run_with_clip(sim, options: ClipOptions, progress=None):
 def render(scenario=None, *, config: str | None = None, pump_frequency_hz: float | None = None,
            duration_s: float | None = None, out="clip.mp4", width: int = 1280, height: int = 720, fps: float = 30.0,
            camera: str = "side", magnify: float = 1.0, overlay: bool = True, pipe_pressure: bool = False,
-           progress: bool | None = None) -> Path:
+           magnify_about: str = "static", progress: bool | None = None) -> Path:
     """Co-simulate a scenario and write a clip of it; returns the clip's path.
 
     Parameters
@@ -365,12 +384,15 @@ def render(scenario=None, *, config: str | None = None, pump_frequency_hz: float
     camera : str
         A camera of the model: ``side`` (whole boom) or ``tip`` (tracks the tip).
     magnify : float
-        Factor on the elastic deflection of each link (the rigid motion stays true).
+        Factor on the elastic deflection of each link (the rigid motion stays true); ``magnify_about`` "static"
+        (default) scales the deflection beyond the start pose's static sag, "rigid" the whole elastic angle.
+    pipe_pressure : bool
+        Colour the pipe by concrete pressure (blue 0 .. red 100 bar).
     """
     from boompump.cosim import CoSimulation
 
     sc = _scenario(scenario, config, pump_frequency_hz, duration_s)
-    options = ClipOptions(Path(out), width, height, fps, camera, float(magnify), overlay, pipe_pressure)
+    options = ClipOptions(Path(out), width, height, fps, camera, float(magnify), overlay, pipe_pressure, magnify_about)
     sim = CoSimulation(sc)
     _, info = run_with_clip(sim, options, progress)
     return Path(info["clip"])

@@ -32,8 +32,17 @@ def _run(args) -> int:
         scenario = dataclasses.replace(scenario, boom=args.boom)
     sim = CoSimulation(scenario)
     show = (not args.json) and sys.stderr.isatty()
-    results = sim.run(progress=show)
+    clip = None
+    if args.clip:
+        from boompump.render import run_with_clip
+        from boompump.render_cmd import _clip_options
+
+        results, clip = run_with_clip(sim, _clip_options(args, args.clip), progress=show)
+    else:
+        results = sim.run(progress=show)
     summary = write_results(results, args.out)
+    if clip is not None:
+        summary = {**summary, "clip": clip}
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -42,6 +51,8 @@ def _run(args) -> int:
         print(f"  tip acceleration RMS {summary['tip_acceleration_rms_m_s2']:.3f} m/s², peak "
               f"{summary['tip_acceleration_peak_m_s2']:.3f} m/s², dominant {summary['dominant_frequency_hz']:.3f} Hz")
         print(f"  max cylinder force {summary['max_cylinder_force_n'] / 1e3:.0f} kN; results in {args.out}/")
+        if clip is not None:
+            print(f"  clip {clip['clip']}: {clip['frames']} frames at {clip['fps']:g} fps")
     if results.status != "complete":
         print(f"boompump simulate: {results.status}; the results up to then are in {args.out}/", file=sys.stderr)
         return 1
@@ -59,4 +70,8 @@ def register(sub) -> None:
     p.add_argument("--boom", metavar="FILE", help="boom file (default: the scenario's, or boom40)")
     p.add_argument("--out", metavar="DIR", default="out", help="output folder (default ./out)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
+    p.add_argument("--clip", metavar="FILE", help="also render a clip of the run (.mp4 or .gif; see `boompump render`)")
+    from boompump.render_cmd import add_clip_arguments
+
+    add_clip_arguments(p)
     p.set_defaults(func=_run)

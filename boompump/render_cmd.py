@@ -1,0 +1,68 @@
+"""The `boompump render` command: co-simulate a scenario offscreen and write a clip (MP4 or GIF)."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+
+def _clip_options(args, out):
+    from boompump.render import ClipOptions
+
+    return ClipOptions(Path(out), args.width, args.height, args.fps, args.camera, args.magnify, True,
+                       args.pipe_pressure, args.magnify_about)
+
+
+def add_clip_arguments(p) -> None:
+    """Options shared by `render` and `simulate --clip`."""
+    p.add_argument("--width", metavar="W", type=int, default=1280, help="pixels (default 1280, at most 1280)")
+    p.add_argument("--height", metavar="H", type=int, default=720, help="pixels (default 720, at most 720)")
+    p.add_argument("--fps", metavar="F", type=float, default=30.0, help="frames per simulated second (default 30)")
+    p.add_argument("--camera", metavar="NAME", default="side", help="model camera: side (default) or tip")
+    p.add_argument("--magnify", metavar="K", type=float, default=1.0,
+                   help="scale the elastic deflection of each link by K (default 1; e.g. 50 to see the vibration)")
+    p.add_argument("--magnify-about", choices=("static", "rigid"), default="static",
+                   help="scale the deflection beyond the start pose's static sag (default) or the whole elastic angle")
+    p.add_argument("--pipe-pressure", action="store_true", help="colour the pipe by concrete pressure")
+
+
+def _run(args) -> int:
+    from boompump.cosim import CoSimulation
+    from boompump.render import _scenario, run_with_clip
+
+    scenario = _scenario(args.scenario, args.config, args.pump_frequency, args.duration)
+    options = _clip_options(args, args.out)
+    sim = CoSimulation(scenario)
+    options.check(sim.physics.model)  # before the run: bad input fails fast
+    show = (not args.json) and sys.stderr.isatty()
+    t0 = time.perf_counter()
+    results, info = run_with_clip(sim, options, progress=show)
+    info.update(scenario=scenario.name, status=results.status, simulated_time_s=round(float(results.time_s[-1]), 3),
+                wall_time_s=round(time.perf_counter() - t0, 3))
+    if args.json:
+        print(json.dumps(info, indent=2))
+    else:
+        print(f"{info['clip']}: {info['frames']} frames {options.width}x{options.height} at {options.fps:g} fps "
+              f"({info['camera']} camera{f', deflection x {options.magnify:g}' if options.magnify != 1 else ''}); "
+              f"rendered at {info['render_frames_per_s']} frames/s of wall time")
+    if results.status != "complete":
+        print(f"boompump render: {results.status}; the clip up to then is in {info['clip']}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("render", help="offscreen clip (MP4/GIF) of a co-simulation",
+                       description="Co-simulate a scenario and render it offscreen (MUJOCO_GL=egl by default, osmesa "
+                                   "as a fallback) into an H.264 MP4 or a GIF, with an overlay of time, pump stroke "
+                                   "frequency, inlet pressure and tip acceleration.")
+    p.add_argument("--scenario", metavar="FILE|NAME", help="scenario file (TOML) or a built-in scenario name")
+    p.add_argument("--config", metavar="NAME", help="configuration for steady pumping (default: long-span)")
+    p.add_argument("--pump-frequency", metavar="HZ", type=float, help="stroke frequency for steady pumping (default 0.40)")
+    p.add_argument("--duration", metavar="S", type=float, help="simulated time, s (default: the scenario's, or 10)")
+    p.add_argument("--out", metavar="FILE", default="clip.mp4", help="clip.mp4 (H.264) or clip.gif (default clip.mp4)")
+    add_clip_arguments(p)
+    p.add_argument("--json", action="store_true", help="print what was written as JSON (no progress bar)")
+    p.set_defaults(func=_run)
