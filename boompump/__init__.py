@@ -5,3 +5,10 @@ Subpackages: ``boompump.pump`` (the concrete pump, top-level folder pump/), ``bo
 """
 
 __version__ = "0.1.0"
+
+
+def render(*args, **kwargs):
+    """Render an offscreen clip of a co-simulation: see `boompump.clips.render` (needs the ``render`` extra)."""
+    from boompump.clips import render as _render
+
+    return _render(*args, **kwargs)

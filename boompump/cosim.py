@@ -187,7 +187,7 @@ class CoSimulation:
     def run(self, progress: bool | None = None, on_frame=None, frame_every_s: float | None = None) -> Results:
         """Run the scenario. ``on_frame(t)``, if given, is called at the coupling instant nearest each multiple of
         ``frame_every_s`` (the state is the boom's and the pump's at t; it must not change them): the clip hook of
-        `boompump.render`, which reads the state without slowing the physics. Without it the loop is unchanged."""
+        `boompump.clips`, which reads the state without slowing the physics. Without it the loop is unchanged."""
         sc = self.scenario
         physics, coupling, pump = self.physics, self.coupling, self.pump
         m, d = physics.model, physics.data

@@ -9,7 +9,7 @@ from pathlib import Path
 
 
 def _clip_options(args, out):
-    from boompump.render import ClipOptions
+    from boompump.clips import ClipOptions
 
     return ClipOptions(Path(out), args.width, args.height, args.fps, args.camera, args.magnify, True,
                        args.pipe_pressure, args.magnify_about)
@@ -30,7 +30,7 @@ def add_clip_arguments(p) -> None:
 
 def _run(args) -> int:
     from boompump.cosim import CoSimulation
-    from boompump.render import _scenario, run_with_clip
+    from boompump.clips import _scenario, run_with_clip
 
     scenario = _scenario(args.scenario, args.config, args.pump_frequency, args.duration)
     options = _clip_options(args, args.out)

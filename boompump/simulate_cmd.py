@@ -34,7 +34,7 @@ def _run(args) -> int:
     show = (not args.json) and sys.stderr.isatty()
     clip = None
     if args.clip:
-        from boompump.render import run_with_clip
+        from boompump.clips import run_with_clip
         from boompump.render_cmd import _clip_options
 
         results, clip = run_with_clip(sim, _clip_options(args, args.clip), progress=show)

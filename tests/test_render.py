@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from boompump.cosim import CoSimulation
-from boompump.render import ClipOptions, FrameRenderer, render
+from boompump.clips import ClipOptions, FrameRenderer, render
 from boompump.scenario import pumping_scenario
 
 W, H = 320, 180
