@@ -101,7 +101,7 @@ def build_spec(boom: Boom, gain_angles_rad=None) -> mujoco.MjSpec:
                     type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
     world.add_geom(name="ground", default=visual, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[80.0, 30.0, 0.1],
                    material="ground", rgba=[1.0, 1.0, 1.0, 1.0])
-    world.add_camera(name="side", pos=[17.0, -62.0, 16.0], xyaxes=[1.0, 0.0, 0.0, 0.0, 0.05, 1.0], fovy=45.0)
+    world.add_camera(name="side", pos=[18.0, -50.0, 12.0], xyaxes=[1.0, 0.0, 0.0, 0.0, 0.05, 1.0], fovy=45.0)
     # Truck and turret (visual only; the turret top is the boom's fixed base).
     h = boom.base_height_m
     world.add_geom(name="truck_chassis", default=visual, type=mujoco.mjtGeom.mjGEOM_BOX,

@@ -53,7 +53,7 @@
     <geom name="wheel1" class="visual" size="0.55 1.3" pos="-1 0 0.55" quat="0.707107 0.707107 0 0" type="cylinder" rgba="0.1 0.1 0.1 1"/>
     <geom name="wheel2" class="visual" size="0.55 1.3" pos="0.6 0 0.55" quat="0.707107 0.707107 0 0" type="cylinder" rgba="0.1 0.1 0.1 1"/>
     <geom name="wheel3" class="visual" size="0.55 1.3" pos="2.2 0 0.55" quat="0.707107 0.707107 0 0" type="cylinder" rgba="0.1 0.1 0.1 1"/>
-    <camera name="side" quat="0.724547 0.689225 0 0" pos="17 -62 16"/>
+    <camera name="side" quat="0.724547 0.689225 0 0" pos="18 -50 12"/>
     <light name="sun" pos="15 -30 60" dir="0 0.447214 -0.894427" type="directional"/>
     <body name="turret" pos="0 0 3.9">
       <geom name="turret_column" class="visual" size="0.7 1.125" pos="0 0 -1.125" type="cylinder"/>
