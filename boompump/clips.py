@@ -399,16 +399,6 @@ def render(scenario=None, *, config: str | None = None, pump_frequency_hz: float
 
 
 def _scenario(scenario, config, pump_frequency_hz, duration_s):
-    from boompump.scenario import Scenario, load_scenario, pumping_scenario
+    from boompump.scenario import scenario_from_options
 
-    if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
-        raise InputError(f"--duration: must be a positive number of seconds, got {duration_s}")
-    if scenario is not None:
-        if config is not None or pump_frequency_hz is not None:
-            raise InputError("--scenario: give either --scenario or --config/--pump-frequency, not both")
-        sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-        return dataclasses.replace(sc, duration_s=duration_s) if duration_s is not None else sc
-    f = 0.40 if pump_frequency_hz is None else pump_frequency_hz
-    if not (math.isfinite(f) and f > 0):
-        raise InputError(f"--pump-frequency: must be a positive number of Hz, got {f}")
-    return pumping_scenario(config, f, duration_s or 10.0)
+    return scenario_from_options(scenario, config, pump_frequency_hz, duration_s, default_duration_s=10.0)

@@ -58,10 +58,9 @@ def register(sub) -> None:
                        description="Co-simulate a scenario and render it offscreen (MUJOCO_GL=egl by default, osmesa "
                                    "as a fallback) into an H.264 MP4 or a GIF, with an overlay of time, pump stroke "
                                    "frequency, inlet pressure and tip acceleration.")
-    p.add_argument("--scenario", metavar="FILE|NAME", help="scenario file (TOML) or a built-in scenario name")
-    p.add_argument("--config", metavar="NAME", help="configuration for steady pumping (default: long-span)")
-    p.add_argument("--pump-frequency", metavar="HZ", type=float, help="stroke frequency for steady pumping (default 0.40)")
-    p.add_argument("--duration", metavar="S", type=float, help="simulated time, s (default: the scenario's, or 10)")
+    from boompump.simulate_cmd import add_scenario_arguments
+
+    add_scenario_arguments(p, default_duration_s=10.0)
     p.add_argument("--out", metavar="FILE", default="clip.mp4", help="clip.mp4 (H.264) or clip.gif (default clip.mp4)")
     add_clip_arguments(p)
     p.add_argument("--json", action="store_true", help="print what was written as JSON (no progress bar)")

@@ -26,6 +26,7 @@ hold the start and target poses in static equilibrium (so a movement ends at res
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -173,3 +174,19 @@ def pumping_scenario(config: str | None, frequency_hz: float, duration_s: float)
     text = (f'name = "pumping"\nconfig = "{config or ""}"\nduration_s = {duration_s!r}\n'
             f"[pump]\nstroke_frequency_hz = {frequency_hz!r}\nramp_s = 5.0\n")
     return parse_scenario(tomllib.loads(text), source=text)
+
+
+def scenario_from_options(scenario=None, config: str | None = None, pump_frequency_hz: float | None = None,
+                          duration_s: float | None = None, default_duration_s: float = 60.0) -> Scenario:
+    """The scenario a command line asks for: a file or built-in name, or steady pumping in a configuration."""
+    if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
+        raise InputError(f"--duration: must be a positive number of seconds, got {duration_s}")
+    if scenario is not None:
+        if config is not None or pump_frequency_hz is not None:
+            raise InputError("--scenario: give either --scenario or --config/--pump-frequency, not both")
+        sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+        return dataclasses.replace(sc, duration_s=duration_s) if duration_s is not None else sc
+    f = 0.40 if pump_frequency_hz is None else pump_frequency_hz
+    if not (math.isfinite(f) and f > 0):
+        raise InputError(f"--pump-frequency: must be a positive number of Hz, got {f}")
+    return pumping_scenario(config, f, duration_s or default_duration_s)

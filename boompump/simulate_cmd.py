@@ -4,30 +4,16 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import sys
 
-from boompump.errors import InputError
 
 
 def _run(args) -> int:
     from boompump.cosim import CoSimulation
     from boompump.results import write_results
-    from boompump.scenario import load_scenario, pumping_scenario
+    from boompump.scenario import scenario_from_options
 
-    if args.scenario and (args.config or args.pump_frequency is not None):
-        raise InputError("--scenario: give either --scenario or --config/--pump-frequency, not both")
-    if args.duration is not None and not (math.isfinite(args.duration) and args.duration > 0):
-        raise InputError(f"--duration: must be a positive number of seconds, got {args.duration}")
-    if args.scenario:
-        scenario = load_scenario(args.scenario)
-        if args.duration is not None:
-            scenario = dataclasses.replace(scenario, duration_s=args.duration)
-    else:
-        f = 0.40 if args.pump_frequency is None else args.pump_frequency
-        if not (math.isfinite(f) and f > 0):
-            raise InputError(f"--pump-frequency: must be a positive number of Hz, got {f}")
-        scenario = pumping_scenario(args.config, f, args.duration or 60.0)
+    scenario = scenario_from_options(args.scenario, args.config, args.pump_frequency, args.duration, 60.0)
     if args.boom:
         scenario = dataclasses.replace(scenario, boom=args.boom)
     sim = CoSimulation(scenario)
@@ -59,14 +45,20 @@ def _run(args) -> int:
     return 0
 
 
+def add_scenario_arguments(p, default_duration_s: float) -> None:
+    """--scenario | --config/--pump-frequency, --duration: shared by `simulate` and `render`."""
+    p.add_argument("--scenario", metavar="FILE|NAME", help="scenario file (TOML) or a built-in scenario name")
+    p.add_argument("--config", metavar="NAME", help="configuration for steady pumping (default: long-span)")
+    p.add_argument("--pump-frequency", metavar="HZ", type=float, help="stroke frequency for steady pumping (default 0.40)")
+    p.add_argument("--duration", metavar="S", type=float,
+                   help=f"simulated time, s (default: the scenario's, or {default_duration_s:g})")
+
+
 def register(sub) -> None:
     p = sub.add_parser("simulate", help="boom/pump co-simulation of a scenario",
                        description="Co-simulate the boom (MuJoCo) and the pump, writing results.nc, summary.json "
                                    "and plots into --out. Built-in scenarios: movement, pumping, moving-pumping.")
-    p.add_argument("--scenario", metavar="FILE", help="scenario file (TOML) or a built-in scenario name")
-    p.add_argument("--config", metavar="NAME", help="configuration for steady pumping (default: long-span)")
-    p.add_argument("--pump-frequency", metavar="HZ", type=float, help="stroke frequency for steady pumping (default 0.40)")
-    p.add_argument("--duration", metavar="S", type=float, help="simulated time, s (default: the scenario's, or 60)")
+    add_scenario_arguments(p, default_duration_s=60.0)
     p.add_argument("--boom", metavar="FILE", help="boom file (default: the scenario's, or boom40)")
     p.add_argument("--out", metavar="DIR", default="out", help="output folder (default ./out)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
