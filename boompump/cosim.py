@@ -118,7 +118,8 @@ class CoSimulation:
         angles = list(scenario.angles_deg) if scenario.angles_deg is not None else None
         self.physics = BoomPhysics(boom, scenario.config, angles_deg=angles,
                                    damping_update_steps=self.steps_per_coupling,
-                                   stiffness_update_steps=max(20, self.steps_per_coupling))
+                                   # the oil stiffness follows the valve set-point, which moves slowly: 10 Hz
+                                   stiffness_update_steps=max(100, self.steps_per_coupling))
         self.start_angles_rad = self.physics.target_angles_rad.copy()
         self.start_commands = self.physics.data.ctrl.copy()
         self._plan_movements()
