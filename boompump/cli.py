@@ -18,6 +18,7 @@ COMMAND_MODULES = (
     "boompump.commands",
     "boompump.simulate_cmd",
     "boompump.render_cmd",
+    "boompump.sweep_cmd",
     "boompump.pump.cli",
 )
 
