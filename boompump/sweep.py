@@ -781,7 +781,8 @@ def plot_resonance_map(results: SweepResults, path, threshold_m_s2: float, quant
         ax.set_yticks(y, [c.label for c in spec.configurations])
     ax.set_title(f"resonance map ({spec.engine} engine): harmonic n of the stroke meets mode k at f = f_k / n",
                  fontsize=9)
-    ax.legend(fontsize=7, loc="upper left", ncol=3, framealpha=0.6)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, loc="upper left", ncol=3, framealpha=0.6)
     safe, lo, hi = safe_band(results, threshold_m_s2)
     dy = _step(y) if len(y) > 1 else 1.0
     for ci in range(nc_):

@@ -1,0 +1,235 @@
+"""Sweeps: grid validation, the linear engine's factorisation, linear vs time engine, resume after a kill,
+failed points, the labelled grid file and plots, the command line, and a Dask cluster."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+from boompump import sweep
+from boompump.boomfile import load_boom
+from boompump.cli import main
+from boompump.coupling import PipeCoupling
+from boompump.errors import InputError, SimulationDiverged
+from boompump.linear_response import harmonic_response
+from boompump.physics import BoomPhysics
+from boompump.pump import concrete_side
+from boompump.pump.config import load_pump
+from boompump.pump.model import Pump
+
+
+# ------------------------------------------------------------------------------------------------ the grid
+@pytest.mark.parametrize("kwargs, message", [
+    ({"configs": "long-span", "frequencies": "0.2:0.6:0.1"}, "beyond the pump's maximum stroke frequency"),
+    ({"configs": "long-span", "frequencies": "0.2:0.4"}, "START:STOP:STEP"),
+    ({"configs": "long-span", "frequencies": "0.4:0.2:0.1"}, "START <= STOP"),
+    ({"configs": "nowhere", "frequencies": "0.2:0.4:0.1"}, "unknown configuration 'nowhere'"),
+    ({"family": "joint0:0:95:4", "frequencies": "0.2:0.4:0.1"}, "outside its limits [-5.0, 90.0] deg"),
+    ({"family": "reach:0:1.5:4", "frequencies": "0.2:0.4:0.1"}, "within [0, 1]"),
+    ({"family": "elbow:0:1:4", "frequencies": "0.2:0.4:0.1"}, "unknown parameter 'elbow'"),
+    ({"family": "reach:0:1:1", "frequencies": "0.2:0.4:0.1"}, "N must be an integer from 2"),
+    ({"configs": "long-span", "family": "reach:0:1:3"}, "exactly one"),
+    ({"configs": "long-span", "engine": "fem"}, "--engine"),
+])
+def test_bad_grids_are_one_line_input_errors(kwargs, message):
+    with pytest.raises(InputError) as exc:
+        sweep.make_spec(**kwargs)
+    assert message in str(exc.value) and "\n" not in str(exc.value)
+
+
+def test_families_interpolate_reach_and_vary_one_joint():
+    boom = load_boom()
+    spec = sweep.make_spec(family="reach:0:1:5", frequencies="0.3:0.4:0.05")
+    q0, q1 = np.degrees(boom.configurations["m-fold"]), np.degrees(boom.configurations["long-span"])
+    np.testing.assert_allclose(spec.configurations[0].angles_deg, q0)
+    np.testing.assert_allclose(spec.configurations[-1].angles_deg, q1)
+    np.testing.assert_allclose(spec.configurations[2].angles_deg, 0.5 * (q0 + q1))
+    assert spec.frequencies_hz == (0.3, 0.35, 0.4)
+    spec = sweep.make_spec(family="joint0:0:85:10", frequencies="0.3:0.3:0.1")
+    assert [c.angles_deg[0] for c in spec.configurations] == pytest.approx(np.linspace(0, 85, 10))
+    assert all(c.angles_deg[1:] == (0.0,) * 4 for c in spec.configurations)
+
+
+# ------------------------------------------------------------------------------------------------ linear engine
+def test_pipe_forces_are_three_signals_times_three_patterns():
+    """The factorisation the linear engine rests on, against PipelineForces itself (high-reach: head 42 m)."""
+    p = BoomPhysics(load_boom(), "high-reach")
+    c = PipeCoupling(p, load_pump())
+    patterns = sweep.force_patterns(c)
+    pp = c.pump_params
+    rho, g = pp.concrete_density_kg_m3, pp.gravity_m_s2
+    for pin, v, a in ((60e5, 2.0, 0.5), (10e5, -0.3, -4.0), (0.0, 0.0, 0.0)):
+        f, _, _ = c.forces.update(c.update_path(), pin, v, a)
+        fr = concrete_side.friction_gradient_pa_m(v, pp.friction_k1_pa_m, pp.friction_k2_pa_s_m2,
+                                                  pp.yield_regularisation_m_s)
+        sig = (fr, pin - rho * g * c.head_m() + rho * v * v, fr + rho * a)
+        np.testing.assert_allclose(np.tensordot(sig, patterns, 1), f, atol=1e-9 * max(1.0, np.abs(f).max()))
+
+
+@pytest.mark.parametrize("config", ["long-span", "m-fold"])
+def test_linear_point_at_the_exact_head_equals_harmonic_response(config):
+    """Modal superposition of the factored model == linear_response's direct solve, to rounding."""
+    boom = load_boom()
+    p = BoomPhysics(boom, config)
+    c = PipeCoupling(p, load_pump())
+    f = 0.45
+    ref = harmonic_response(p, c, Pump(c.pump_params, stroke_frequency_hz=f), f)
+    model = sweep.configuration_model(boom, np.degrees(boom.angles(config)))
+    r = sweep.linear_point(model, sweep.pump_spectrum(f, model.head_m, pump_params=c.pump_params))
+    assert r["tip5_acceleration_rms"] == pytest.approx(ref.rms_m_s2, rel=1e-6)
+    assert r["stroke_frequency_measured"] == pytest.approx(ref.stroke_frequency_hz, rel=1e-9)
+    assert r["tip5_acceleration_peak"] >= r["tip5_acceleration_rms"]
+
+
+@pytest.mark.parametrize("config", ["long-span", "high-reach", "m-fold"])
+def test_head_interpolated_spectrum_within_2_percent(config):
+    """The one approximation of the sweep's linear engine: spectra on a 10 m head grid, interpolated."""
+    boom = load_boom()
+    model = sweep.configuration_model(boom, np.degrees(boom.angles(config)))
+    params = sweep._pump_params()
+    for f in (0.40, 0.45):
+        exact = sweep.linear_point(model, sweep.pump_spectrum(f, model.head_m, pump_params=params))
+        table = {h: sweep.pump_spectrum(f, h, pump_params=params) for h in sweep.head_nodes(model.head_m)}
+        approx = sweep.linear_point(model, sweep.interpolate_spectrum(table, model.head_m))
+        assert approx["tip5_acceleration_rms"] == pytest.approx(exact["tip5_acceleration_rms"], rel=0.02)
+
+
+@pytest.mark.slow
+def test_linear_and_time_engines_agree_within_15_percent(tmp_path):
+    """Long-span and high-reach at 0.40, 0.435 and 0.47 Hz: the long-span resonance (f1 = 0.47 Hz) and off-resonance."""
+    kw = dict(configs="long-span,high-reach", frequencies="0.40:0.47:0.035")
+    lin = sweep.run_sweep(sweep.make_spec(engine="linear", **kw), tmp_path / "lin", workers=2)
+    tim = sweep.run_sweep(sweep.make_spec(engine="time", duration_s=110.0, **kw), tmp_path / "time", workers=2)
+    a_lin, a_time = lin.values["tip5_acceleration_rms"], tim.values["tip5_acceleration_rms"]
+    print(np.round(a_lin, 3), np.round(a_time, 3))
+    assert not lin.errors and not tim.errors
+    assert a_time[0, 2] > 2 * a_time[0, 0]  # the resonant point is one
+    np.testing.assert_allclose(a_lin, a_time, rtol=0.15)
+    np.testing.assert_allclose(lin.natural_frequencies_hz[:, :2], tim.natural_frequencies_hz[:, :2], rtol=1e-6)
+
+
+# ------------------------------------------------------------------------------------------------ running
+def test_rerun_loads_every_point_and_gives_the_same_grid(tmp_path):
+    spec = sweep.make_spec(configs="long-span,m-fold", frequencies="0.40:0.44:0.02")
+    first = sweep.run_sweep(spec, tmp_path, workers=1)
+    assert first.computed == 6 and len(list((tmp_path / "points").glob("*.json"))) == 6
+    again = sweep.run_sweep(spec, tmp_path, workers=1)
+    assert again.computed == 0
+    for q in sweep.QUANTITIES:
+        np.testing.assert_array_equal(first.values[q], again.values[q])
+    other = sweep.run_sweep(sweep.make_spec(configs="long-span,m-fold", frequencies="0.40:0.46:0.02"), tmp_path,
+                            workers=1)
+    assert other.computed == 2  # only the new frequency
+
+
+def test_a_failed_point_is_recorded_and_the_others_finish(tmp_path, monkeypatch):
+    from boompump.cosim import CoSimulation
+
+    real_run = CoSimulation.run
+
+    def run(self, progress=None, **kw):
+        if self.scenario.pump.stroke_frequency_hz == 0.42:
+            raise SimulationDiverged(12.0, "non-finite state")
+        return real_run(self, progress, **kw)
+
+    monkeypatch.setattr(CoSimulation, "run", run)
+    monkeypatch.setattr(sweep, "STEADY_WINDOW_S", 4.0)
+    spec = sweep.make_spec(configs="long-span", frequencies="0.40:0.44:0.02", engine="time", duration_s=60.0)
+    spec = dataclasses.replace(spec, duration_s=8.0)  # short runs: the failure handling is the point here
+    res = sweep.run_sweep(spec, tmp_path, workers=1)
+    assert list(res.errors) == [(0, 1)] and "diverged" in res.errors[0, 1]
+    assert np.isfinite(res.values["tip5_acceleration_rms"][0, [0, 2]]).all()
+    assert np.isnan(res.values["tip5_acceleration_rms"][0, 1])
+    summary = sweep.write_sweep(res, tmp_path)
+    assert summary["failed"] == 1 and "long-span@0.42" in summary["errors"]
+
+
+def _sweep_argv(out, workers=1):
+    return [sys.executable, "-m", "boompump", "sweep", "--configs", "long-span,high-reach", "--frequencies",
+            "0.40:0.43:0.01", "--engine", "time", "--duration", "60", "--workers", str(workers), "--out", str(out),
+            "--json"]
+
+
+@pytest.mark.slow
+def test_killed_sweep_resumes_without_recomputing_and_matches_an_uninterrupted_run(tmp_path):
+    killed = tmp_path / "killed"
+    proc = subprocess.Popen(_sweep_argv(killed), start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.time() + 100
+    while time.time() < deadline and len(list((killed / "points").glob("*.json"))) < 2:
+        time.sleep(0.1)
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done = sorted(p.name for p in (killed / "points").glob("*.json"))
+    assert 2 <= len(done) < 8, done
+    mtimes = {p: (killed / "points" / p).stat().st_mtime_ns for p in done}
+    out = subprocess.run(_sweep_argv(killed, workers=2), capture_output=True, text=True, check=True)
+    summary = json.loads(out.stdout)
+    assert summary["loaded"] == len(done) and summary["computed"] == 8 - len(done)
+    assert all((killed / "points" / p).stat().st_mtime_ns == t for p, t in mtimes.items())  # none recomputed
+    whole = tmp_path / "whole"
+    subprocess.run(_sweep_argv(whole, workers=2), capture_output=True, text=True, check=True)
+    a, b = sweep.read_sweep(killed / "sweep.nc"), sweep.read_sweep(whole / "sweep.nc")
+    for q in sweep.QUANTITIES:
+        np.testing.assert_array_equal(a[q], b[q])
+
+
+# ------------------------------------------------------------------------------------------------ results and CLI
+def test_cli_writes_a_labelled_grid_and_the_map(tmp_path, capsys):
+    out = tmp_path / "s"
+    rc = main(["sweep", "--family", "reach:0:1:3", "--frequencies", "0.40:0.46:0.03", "--out", str(out),
+               "--workers", "1", "--threshold", "2.0", "--json"])
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["points"] == 9 and summary["computed"] == 9 and summary["failed"] == 0
+    nc = sweep.read_sweep(out / "sweep.nc")
+    assert nc["labels"] == ["reach=0", "reach=0.5", "reach=1"]
+    assert nc["tip5_acceleration_rms"].shape == (3, 3)
+    assert nc["units"]["tip5_acceleration_rms"] == "m s-2" and nc["units"]["max_cylinder_force_amplitude"] == "N"
+    assert nc["units"]["frequency"] == "Hz" and nc["natural_frequency"].shape == (3, sweep.N_MODES)
+    assert nc["attrs"]["engine"] == "linear" and nc["attrs"]["boom_toml"] == load_boom().source
+    assert nc["attrs"]["threshold_m_s2"] == 2.0
+    safe = nc["tip5_acceleration_rms"] < 2.0
+    np.testing.assert_array_equal(nc["safe"].astype(bool), safe)
+    assert (out / "resonance_map.png").stat().st_size > 10_000
+    # named configurations; the long-span row's largest response is at its first natural frequency
+    rc = main(["sweep", "--configs", "long-span,high-reach", "--frequencies", "0.44:0.50:0.01", "--out",
+               str(tmp_path / "n"), "--workers", "1", "--json"])
+    assert rc == 0
+    nc = sweep.read_sweep(tmp_path / "n" / "sweep.nc")
+    row = nc["tip5_acceleration_rms"][0]
+    assert abs(nc["frequency"][np.argmax(row)] - nc["natural_frequency"][0, 0]) <= 0.01
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--configs", "long-span", "--frequencies", "0.2:0.9:0.1"], "beyond the pump's maximum"),
+    (["--family", "joint1:-100:0:3"], "outside its limits"),
+    (["--configs", "long-span", "--workers", "0"], "--workers: must be at least 1"),
+    (["--configs", "long-span", "--threshold", "-1"], "--threshold"),
+    (["--configs", "long-span", "--engine", "time", "--duration", "10"], "--duration"),
+])
+def test_cli_errors_are_one_line_exit_2(argv, message, tmp_path, capsys):
+    assert main(["sweep", *argv, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+# ------------------------------------------------------------------------------------------------ Dask
+def test_dask_local_cluster_gives_the_same_grid(tmp_path):
+    distributed = pytest.importorskip("distributed", reason="dask.distributed not installed "
+                                                            "(pip install 'boompump[cluster]')")
+    spec = sweep.make_spec(configs="long-span,m-fold", frequencies="0.40:0.44:0.02")
+    local = sweep.run_sweep(spec, tmp_path / "local", workers=1)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        remote = sweep.run_sweep(spec, tmp_path / "dask", scheduler=cluster.scheduler_address)
+    assert remote.computed == 6
+    for q in sweep.QUANTITIES:
+        np.testing.assert_array_equal(local.values[q], remote.values[q])
