@@ -585,6 +585,9 @@ def _map(fn, arg_list, workers, scheduler) -> list:
     return [out[i] for i in range(len(arg_list))]
 
 
+_BLAS_THREADS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS")
+
+
 def _imap(tasks, workers, scheduler):
     """Yield (task, result) as tasks finish: inline (one worker), a process pool, or a Dask cluster."""
     if not tasks:
@@ -600,8 +603,21 @@ def _imap(tasks, workers, scheduler):
     import multiprocessing as mp
     from concurrent.futures import ProcessPoolExecutor, as_completed
 
-    with ProcessPoolExecutor(n, mp_context=mp.get_context("fork")) as pool:
+    # One BLAS thread per worker: with the default (a thread per core) two workers on two cores oversubscribe
+    # and the time engine scaled 1.3x instead of 1.8x from 1 to 2 workers. The variables are read when a fresh
+    # interpreter loads OpenBLAS, hence spawned (not forked) workers; the parent's environment is restored.
+    saved = {k: os.environ.get(k) for k in _BLAS_THREADS}
+    os.environ.update({k: "1" for k in _BLAS_THREADS})
+    try:
+        pool = ProcessPoolExecutor(n, mp_context=mp.get_context("spawn"))
         futures = {pool.submit(t[2], *t[3]): t for t in tasks}
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    with pool:
         try:
             for fut in as_completed(futures):
                 yield futures[fut], fut.result()
