@@ -845,7 +845,7 @@ def write_sweep(results: SweepResults, out_dir, threshold_m_s2: float = 1.0) -> 
             "label": c.label, "natural_frequencies_hz": [x for x in results.natural_frequencies_hz[ci].tolist()],
             "max_tip5_acceleration_rms_m_s2": float(np.nanmax(a[ci])) if np.isfinite(a[ci]).any() else None,
             "at_frequency_hz": spec.frequencies_hz[int(np.nanargmax(a[ci]))] if np.isfinite(a[ci]).any() else None,
-            "safe_band_hz": [lo[ci], hi[ci]] if np.isfinite(lo[ci]) else None,
+            "safe_band_hz": [float(lo[ci]), float(hi[ci])] if np.isfinite(lo[ci]) else None,
         } for ci, c in enumerate(spec.configurations)],
         "errors": {f"{spec.configurations[c].label}@{spec.frequencies_hz[f]:g}": e for (c, f), e in results.errors.items()},
         "files": ["sweep.nc", "resonance_map.png", "summary.json", "points/"],
