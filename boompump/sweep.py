@@ -424,6 +424,8 @@ def time_point(boom_path: str, conf: Configuration, frequency_hz: float, duratio
         res = CoSimulation(sc).run(progress=False)
     except (InputError, SimulationDiverged) as exc:
         return {"error": str(exc)}
+    if res.status == "interrupted":  # Ctrl-C: not a result of the point; never persist it as one
+        raise KeyboardInterrupt
     if res.status != "complete":
         return {"error": res.status}
     w = res.time_s >= res.time_s[-1] - STEADY_WINDOW_S
