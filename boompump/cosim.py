@@ -32,6 +32,7 @@ from boompump.boomfile import Boom, load_boom
 from boompump.coupling import PipeCoupling
 from boompump.errors import InputError, SimulationDiverged
 from boompump.physics import BoomPhysics
+from boompump.progress import ProgressBar
 from boompump.scenario import Scenario
 
 TIP_LINKS = (3, 5)
@@ -64,34 +65,6 @@ def minimum_jerk(u: float) -> float:
     if u >= 1.0:
         return 1.0
     return u * u * u * (10.0 + u * (-15.0 + 6.0 * u))
-
-
-class _Progress:
-    def __init__(self, total_s: float, enabled: bool):
-        self.total = total_s
-        self.enabled = enabled
-        self.last = 0.0
-        self.t0 = time.perf_counter()
-
-    def update(self, t: float) -> None:
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if now - self.last < 0.2 and t < self.total:
-            return
-        self.last = now
-        frac = min(t / self.total, 1.0)
-        wall = now - self.t0
-        eta = wall * (1 - frac) / frac if frac > 0 else float("nan")
-        bar = "#" * int(30 * frac)
-        sys.stderr.write(f"\r  [{bar:<30}] {100 * frac:5.1f} %  t = {t:7.2f} / {self.total:.1f} s  "
-                         f"{t / wall if wall > 0 else 0:6.1f}x real time  ETA {eta:5.1f} s ")
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
 
 
 class CoSimulation:
@@ -258,7 +231,9 @@ class CoSimulation:
         hi = np.array([boom.joints[j].limits_rad[1] for j in cyl_idx]) + math.radians(3.0)
         sched = sc.pump
         show = sys.stderr.isatty() if progress is None else progress
-        bar = _Progress(sc.duration_s, show)
+        total = sc.duration_s
+        bar = ProgressBar(total, show, lambda t, rate, eta: f"{100 * t / total:5.1f} %  t = {t:7.2f} / {total:.1f} s  "
+                                                            f"{rate:6.1f}x real time  ETA {eta:5.1f} s")
         status = "complete"
         Tc = sc.coupling_step_s
         K = self.steps_per_coupling

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import tempfile
 import tomllib
+from contextlib import contextmanager
 from pathlib import Path
 
 from boompump.errors import InputError
@@ -61,3 +62,42 @@ def read_toml(path: Path, option: str, what: str, hint: str = "") -> tuple[str, 
         return text, tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise InputError(f"{path.name}: malformed TOML: {exc}") from None
+
+
+@contextmanager
+def atomic_netcdf(path):
+    """A netCDF file (classic, 64-bit offset, scipy's writer) written under a temporary name and renamed into
+    place when the block ends without an error; on an error nothing is left behind."""
+    from scipy.io import netcdf_file
+
+    path = Path(path)
+    fd, tmp = _tmp_for(path)
+    os.close(fd)
+    try:
+        nc = netcdf_file(tmp, "w", version=2)
+        yield nc
+        nc.flush()
+        nc.close()
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def read_netcdf(path) -> dict:
+    """A netCDF file back as {variable: array, 'units': {variable: str}, 'attrs': {name: value}} (copies)."""
+    from scipy.io import netcdf_file
+
+    def text(v):
+        return v.decode() if isinstance(v, bytes) else v
+
+    with netcdf_file(path, "r", mmap=False) as nc:
+        out = {name: _copy(var) for name, var in nc.variables.items()}
+        out["units"] = {name: text(getattr(var, "units", "")) for name, var in nc.variables.items()}
+        out["attrs"] = {k: text(v) for k, v in nc._attributes.items()}
+    return out
+
+
+def _copy(var):
+    import numpy as np
+
+    return np.array(var[:])

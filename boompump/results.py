@@ -11,15 +11,13 @@ complete; a diverged or interrupted run is still written, with its ``status`` sa
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
-from scipy.io import netcdf_file
 
 import boompump
-from boompump.io import atomic_save_figure, atomic_write_text
+from boompump.io import atomic_netcdf, atomic_save_figure, atomic_write_text
+from boompump.io import read_netcdf as read_netcdf_file
 
 _DIMS = {1: ("time",), 2: ("time", "{}"), 3: ("time", "{}", "xz")}
 
@@ -74,13 +72,7 @@ def summary(results) -> dict:
 
 
 def write_netcdf(results, path) -> None:
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=path.parent)
-    os.close(fd)
-    tmp = Path(tmp)
-    try:
-        nc = netcdf_file(tmp, "w", version=2)
+    with atomic_netcdf(path) as nc:
         nc.title = f"boompump co-simulation: {results.scenario.name} on {results.boom.name}"
         nc.institution = "boompump"
         nc.source = f"boompump {boompump.__version__}"
@@ -116,21 +108,11 @@ def write_netcdf(results, path) -> None:
             v[:] = values
             v.units = results.units[name]
             v.long_name = results.descriptions[name]
-        nc.flush()
-        nc.close()
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 def read_netcdf(path) -> dict:
     """Read a results file back: {'time': ..., name: array, 'attrs': {...}, 'units': {...}} (copies)."""
-    with netcdf_file(path, "r", mmap=False) as nc:
-        out = {name: np.array(var[:]) for name, var in nc.variables.items()}
-        out["units"] = {name: var.units.decode() if isinstance(var.units, bytes) else var.units
-                        for name, var in nc.variables.items()}
-        out["attrs"] = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in nc._attributes.items()}
-    return out
+    return read_netcdf_file(path)
 
 
 def plot_results(results, out_dir) -> list[Path]:

@@ -42,7 +42,6 @@ import hashlib
 import json
 import math
 import os
-import sys
 import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -52,6 +51,8 @@ import numpy as np
 
 from boompump.boomfile import Boom, check_angles, load_boom, resolve_boom_path
 from boompump.errors import InputError, SimulationDiverged
+from boompump.io import atomic_netcdf, read_netcdf
+from boompump.progress import ProgressBar
 
 HEAD_STEP_M = 10.0  # spacing of the heads at which the linear engine computes the pump spectra, m
 STEADY_WINDOW_S = 40.0  # the time engine's steady window: the last 40 s
@@ -453,37 +454,6 @@ def _spectrum_task(boom_path: str, frequency_hz: float, head_m: float) -> PumpSp
 
 
 # ------------------------------------------------------------------------------------------------ running
-class _Progress:
-    """Points done, rate and ETA on stderr (a TTY only)."""
-
-    def __init__(self, total: int, done: int, enabled: bool):
-        self.total, self.done0, self.done = total, done, done
-        self.enabled = enabled and total > 0
-        self.t0 = time.perf_counter()
-        self.last = 0.0
-
-    def update(self, n: int) -> None:
-        self.done += n
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if now - self.last < 0.2 and self.done < self.total:
-            return
-        self.last = now
-        wall = now - self.t0
-        rate = (self.done - self.done0) / wall if wall > 0 else 0.0
-        eta = (self.total - self.done) / rate if rate > 0 else float("nan")
-        frac = self.done / self.total
-        sys.stderr.write(f"\r  [{'#' * int(30 * frac):<30}] {self.done}/{self.total} points  {rate:7.1f} points/s  "
-                         f"ETA {eta:6.1f} s ")
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
-            sys.stderr.flush()
-
-
 def _point_path(out_dir: Path, spec: SweepSpec, ci: int, fi: int) -> Path:
     return out_dir / "points" / f"c{ci:04d}-f{fi:05d}-{spec.point_key(ci, fi)}.json"
 
@@ -525,7 +495,9 @@ def run_sweep(spec: SweepSpec, out_dir, workers: int | None = None, scheduler: s
                 missing.setdefault(ci, []).append(fi)
             else:
                 records[ci, fi] = rec
-    bar = _Progress(spec.n_points, len(records), progress)
+    total = spec.n_points
+    bar = ProgressBar(total, progress, lambda done, rate, eta: f"{int(done)}/{total} points  {rate:7.1f} points/s  "
+                                                               f"ETA {eta:6.1f} s", start=len(records))
     computed = 0
 
     def store(ci: int, fis: list[int], recs: list[dict]) -> None:
@@ -536,7 +508,7 @@ def run_sweep(spec: SweepSpec, out_dir, workers: int | None = None, scheduler: s
             atomic_write_text(_point_path(out_dir, spec, ci, fi), json.dumps(r, indent=1))
             records[ci, fi] = json.loads(json.dumps(r))  # exactly what a rerun reads back
             computed += 1
-        bar.update(len(fis))
+        bar.update(bar.done + len(fis))
 
     tasks = []  # (ci, fis, function, args)
     if missing and spec.engine == "linear":
@@ -671,16 +643,11 @@ def safe_band(results: SweepResults, threshold_m_s2: float) -> tuple[np.ndarray,
 def write_netcdf(results: SweepResults, path, threshold_m_s2: float) -> None:
     """The labelled grid (configuration × frequency), self-describing: units, long names, the inputs as attributes."""
     import boompump
-    from scipy.io import netcdf_file
 
     spec = results.spec
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.part")
     nc_, nf = len(spec.configurations), len(spec.frequencies_hz)
     safe, lo, hi = safe_band(results, threshold_m_s2)
-    try:
-        nc = netcdf_file(tmp, "w", version=2)
+    with atomic_netcdf(path) as nc:
         nc.title = f"boompump sweep: stroke frequency x configuration ({spec.engine} engine)"
         nc.source = f"boompump {boompump.__version__}"
         nc.engine = spec.engine
@@ -733,22 +700,11 @@ def write_netcdf(results: SweepResults, path, threshold_m_s2: float) -> None:
             v = nc.createVariable(name, "f8", ("configuration",))
             v[:] = arr
             v.units, v.long_name = "Hz", f"{what} end of the widest contiguous safe stroke-frequency band"
-        nc.flush()
-        nc.close()
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
 
 
 def read_sweep(path) -> dict:
-    """A sweep file back as {name: array, 'attrs': {...}, 'labels': [...]} (copies)."""
-    from scipy.io import netcdf_file
-
-    with netcdf_file(path, "r", mmap=False) as nc:
-        out = {name: np.array(var[:]) for name, var in nc.variables.items()}
-        out["attrs"] = {k: (v.decode() if isinstance(v, bytes) else v) for k, v in nc._attributes.items()}
-        out["units"] = {n: (getattr(v, "units", b"") or b"").decode() if isinstance(getattr(v, "units", ""), bytes)
-                        else getattr(v, "units", "") for n, v in nc.variables.items()}
+    """A sweep file back as {name: array, 'attrs': {...}, 'units': {...}, 'labels': [...]} (copies)."""
+    out = read_netcdf(path)
     out["labels"] = [b"".join(row).decode().strip() for row in out.pop("configuration_label")]
     return out
 
