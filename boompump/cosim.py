@@ -238,7 +238,6 @@ class CoSimulation:
         Tc = sc.coupling_step_s
         K = self.steps_per_coupling
         sample = 0
-        t = 0.0
         wall0 = time.perf_counter()
         mujoco.mj_forward(m, d)
 

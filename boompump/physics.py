@@ -246,36 +246,21 @@ class BoomPhysics:
         in between (MuJoCo keeps ``qfrc_applied``); runs of steps between updates go to MuJoCo in one call.
         """
         m, d = self.model, self.data
+        every = self.damping_update_steps
         while n > 0:
-            chunk = min(n, self.begin_chunk())
+            phase = self._step_count % every
+            if phase == 0:
+                if self._step_count % self.stiffness_update_steps == 0:
+                    self.refresh_cylinder_stiffness()
+                if self.alpha_per_s:
+                    mujoco.mj_mulM(m, d, self._mv, self._qvel)
+                    np.multiply(self._mv, -self.alpha_per_s, out=self._qfrc)
+            chunk = min(n, every - phase)
             mujoco.mj_step(m, d, chunk)
-            self.end_chunk(chunk, check=False)
+            self._step_count += chunk
             n -= chunk
-        self.end_chunk(0)
-
-    def begin_chunk(self) -> int:
-        """The Python side of a run of steps: refresh the α M q̇ force (and the oil stiffness) when due.
-
-        Returns how many steps may follow before the next refresh; a caller may then advance with a bare
-        ``mujoco.mj_step(model, data, k)`` (k up to that many, e.g. in a worker thread) and call `end_chunk(k)`.
-        """
-        count, every = self._step_count, self.damping_update_steps
-        phase = count % every
-        if phase == 0:
-            if count % self.stiffness_update_steps == 0:
-                self.refresh_cylinder_stiffness()
-            if self.alpha_per_s:
-                mujoco.mj_mulM(self.model, self.data, self._mv, self._qvel)
-                np.multiply(self._mv, -self.alpha_per_s, out=self._qfrc)
-        return every - phase
-
-    def end_chunk(self, n: int, check: bool = True) -> None:
-        """Count n steps taken by `mujoco.mj_step`; with check, stop on a diverged state (`SimulationDiverged`)."""
-        self._step_count += n
-        if check:
-            d = self.data
-            if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not math.isfinite(d.qvel[0] + d.qvel[-1] + d.qacc.sum()):
-                raise SimulationDiverged(d.time, "non-finite accelerations or velocities (MuJoCo reset the state)")
+        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not math.isfinite(d.qvel[0] + d.qvel[-1] + d.qacc.sum()):
+            raise SimulationDiverged(d.time, "non-finite accelerations or velocities (MuJoCo reset the state)")
 
     # ------------------------------------------------------------------------------------
     # Named read-outs
