@@ -100,7 +100,7 @@ class CoSimulation:
         from boompump.pump import oil_side
         from boompump.pump.model import Pump
 
-        self.coupling = PipeCoupling(self.physics, pump_config.load_pump())
+        self.coupling = PipeCoupling(self.physics, pump_config.load_pump(scenario.pump_file))
         params = self.coupling.pump_params
         self.pump = None
         self._q_nominal = 0.0

@@ -86,6 +86,7 @@ class Scenario:
     pump: PumpSchedule | None
     movements: tuple[Movement, ...] = field(default_factory=tuple)
     source: str = ""
+    pump_file: str | None = None  # pump parameter file (TOML overrides of the defaults); None: the defaults
 
     @property
     def pumping(self) -> bool:
