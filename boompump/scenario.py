@@ -9,6 +9,8 @@ A scenario file::
     pipe_filled = true         # optional: override the boom file
     coupling_step_s = 0.02     # pump/boom exchange interval (a multiple of the boom's time step)
     sample_rate_hz = 50.0      # output sampling (its interval a multiple of the coupling step)
+    pump_file = "high-output"  # optional: pump parameter file (TOML overrides of pump/defaults.toml; a relative
+                               # path is relative to this file) or a shipped name (high-output); default: defaults
 
     [pump]                     # omit for no pumping (line full, pump stopped)
     stroke_frequency_hz = 0.40 # or oil_flow_m3_s = ..., or profile = [[t_s, f_hz], ...]
@@ -93,7 +95,40 @@ class Scenario:
         return self.pump is not None
 
 
-def parse_scenario(data: dict, name: str = "scenario", source: str = "") -> Scenario:
+def builtin_pumps() -> dict[str, Path]:
+    """Pump parameter files shipped in pump/ (besides the defaults): name -> path."""
+    from importlib import resources
+
+    root = Path(str(resources.files("boompump.pump")))
+    return {p.stem: p for p in sorted(root.glob("*.toml")) if p.name != "defaults.toml"}
+
+
+def resolve_pump_file(value, option: str, base_dir=None) -> str:
+    """A pump parameter file given as a path (relative to ``base_dir`` if given) or a shipped name (high-output),
+    loaded and validated here: its absolute path, or one `InputError` line naming ``option``."""
+    from boompump.pump.config import load_pump
+
+    if not isinstance(value, (str, Path)) or not str(value).strip():
+        raise InputError(f"{option}: must be a pump parameter file (TOML) or a shipped name, got {value!r}")
+    p = Path(value).expanduser()
+    if not p.is_absolute() and base_dir is not None:
+        p = Path(base_dir) / p
+    shipped = builtin_pumps()
+    if not p.exists() and not Path(value).suffix and str(value) in shipped:
+        p = shipped[str(value)]
+    if not p.is_file():
+        raise InputError(f"{option}: no such pump parameter file {str(value)!r}"
+                         + (f" (shipped: {', '.join(shipped)})" if shipped else ""))
+    try:
+        load_pump(p)
+    except InputError as exc:
+        raise InputError(f"{option}: {exc}") from None
+    return str(p.resolve())
+
+
+def parse_scenario(data: dict, name: str = "scenario", source: str = "", base_dir=None) -> Scenario:
+    """A validated `Scenario` from a scenario file's data; ``base_dir`` is the file's folder (relative pump_file
+    paths are resolved against it; default: the working directory)."""
     top = _Table(data, "")
     name = top.string("name", name)
     boom = top.string("boom", "") or None
@@ -111,6 +146,9 @@ def parse_scenario(data: dict, name: str = "scenario", source: str = "") -> Scen
         raise InputError(f"pipe_filled: must be true or false, got {filled!r}")
     coupling = top.number("coupling_step_s", 0.02, positive=True)
     rate = top.number("sample_rate_hz", 50.0, positive=True)
+    pump_file = top.raw("pump_file", None)
+    if pump_file is not None:
+        pump_file = resolve_pump_file(pump_file, "pump_file", base_dir)
     pump = None
     pt = top.table("pump", None)
     if pt is not None:
@@ -150,7 +188,8 @@ def parse_scenario(data: dict, name: str = "scenario", source: str = "") -> Scen
             raise InputError(f"movements: movement starting at {b.start_s:g} s overlaps the previous one "
                              f"(ends at {a.start_s + a.duration_s:g} s)")
     top.done()
-    return Scenario(name, boom, config, angles, duration, filled, coupling, rate, pump, tuple(movements), source)
+    return Scenario(name, boom, config, angles, duration, filled, coupling, rate, pump, tuple(movements), source,
+                    pump_file)
 
 
 def builtin_scenarios() -> dict[str, Path]:
@@ -165,7 +204,7 @@ def load_scenario(path_or_name: str | Path) -> Scenario:
     p = builtins.get(str(path_or_name), Path(path_or_name))
     text, data = read_toml(p, "--scenario", "scenario file", f" (built-in: {', '.join(builtins)})")
     try:
-        return parse_scenario(data, name=p.name.split(".")[0], source=text)
+        return parse_scenario(data, name=p.name.split(".")[0], source=text, base_dir=p.parent)
     except InputError as exc:
         raise InputError(f"{p.name}: {exc}") from None
 
@@ -178,16 +217,31 @@ def pumping_scenario(config: str | None, frequency_hz: float, duration_s: float)
 
 
 def scenario_from_options(scenario=None, config: str | None = None, pump_frequency_hz: float | None = None,
-                          duration_s: float | None = None, default_duration_s: float = 60.0) -> Scenario:
-    """The scenario a command line asks for: a file or built-in name, or steady pumping in a configuration."""
+                          duration_s: float | None = None, default_duration_s: float = 60.0,
+                          pump_file: str | None = None) -> Scenario:
+    """The scenario a command line asks for: a file or built-in name, or steady pumping in a configuration;
+    ``pump_file`` (--pump: a pump parameter file or a shipped name) replaces the scenario's."""
     if duration_s is not None and not (math.isfinite(duration_s) and duration_s > 0):
         raise InputError(f"--duration: must be a positive number of seconds, got {duration_s}")
+    if pump_file is not None:
+        pump_file = resolve_pump_file(pump_file, "--pump")
     if scenario is not None:
         if config is not None or pump_frequency_hz is not None:
             raise InputError("--scenario: give either --scenario or --config/--pump-frequency, not both")
         sc = scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
-        return dataclasses.replace(sc, duration_s=duration_s) if duration_s is not None else sc
+        if duration_s is not None:
+            sc = dataclasses.replace(sc, duration_s=duration_s)
+        return dataclasses.replace(sc, pump_file=pump_file) if pump_file is not None else sc
     f = 0.40 if pump_frequency_hz is None else pump_frequency_hz
     if not (math.isfinite(f) and f > 0):
         raise InputError(f"--pump-frequency: must be a positive number of Hz, got {f}")
-    return pumping_scenario(config, f, duration_s or default_duration_s)
+    from boompump.pump.config import load_pump
+    from boompump.pump.oil_side import max_stroke_frequency_hz
+
+    f_max = max_stroke_frequency_hz(load_pump(pump_file))
+    if f > f_max * (1.0 + 1e-12):
+        raise InputError(f"--pump-frequency: {f:g} Hz is beyond the pump's maximum stroke frequency {f_max:.3f} Hz"
+                         + (" (--pump FILE: a pump with a higher rating, e.g. --pump high-output)"
+                            if pump_file is None else ""))
+    sc = pumping_scenario(config, f, duration_s or default_duration_s)
+    return dataclasses.replace(sc, pump_file=pump_file) if pump_file is not None else sc

@@ -13,7 +13,8 @@ def _run(args) -> int:
     from boompump.results import write_results
     from boompump.scenario import scenario_from_options
 
-    scenario = scenario_from_options(args.scenario, args.config, args.pump_frequency, args.duration, 60.0)
+    scenario = scenario_from_options(args.scenario, args.config, args.pump_frequency, args.duration, 60.0,
+                                     pump_file=args.pump)
     if args.boom:
         scenario = dataclasses.replace(scenario, boom=args.boom)
     sim = CoSimulation(scenario)
@@ -60,6 +61,9 @@ def register(sub) -> None:
                                    "and plots into --out. Built-in scenarios: movement, pumping, moving-pumping.")
     add_scenario_arguments(p, default_duration_s=60.0)
     p.add_argument("--boom", metavar="FILE", help="boom file (default: the scenario's, or boom40)")
+    p.add_argument("--pump", metavar="FILE|NAME",
+                   help="pump parameter file (TOML overrides of pump/defaults.toml) or a shipped name (high-output); "
+                        "default: the scenario's pump_file, or the defaults")
     p.add_argument("--out", metavar="DIR", default="out", help="output folder (default ./out)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
     p.add_argument("--clip", metavar="FILE", help="also render a clip of the run (.mp4 or .gif; see `boompump render`)")

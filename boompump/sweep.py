@@ -87,18 +87,23 @@ class SweepSpec:
     duration_s: float = 110.0
     family: str | None = None  # "reach" or a joint name, when the configurations are a family
     boom_source: str = field(default="", repr=False)
+    pump_file: str | None = None  # pump parameter file (absolute path); None: pump/defaults.toml
+    pump_source: str = field(default="", repr=False)  # its text (part of every point's hash)
 
     @property
     def n_points(self) -> int:
         return len(self.configurations) * len(self.frequencies_hz)
 
     def point_key(self, ci: int, fi: int) -> str:
-        """Hash of what defines point (ci, fi): the boom file, the pose, the frequency, the engine (and duration)."""
+        """Hash of what defines point (ci, fi): the boom file, the pump file (its content), the pose, the frequency,
+        the engine (and duration). Without a pump file the hash is the one of the sweeps before pump files."""
         c = self.configurations[ci]
         spec = {"boom": hashlib.sha256(self.boom_source.encode()).hexdigest(), "angles_deg": list(c.angles_deg),
                 "frequency_hz": self.frequencies_hz[fi], "engine": self.engine,
                 "duration_s": self.duration_s if self.engine == "time" else None, "n_harmonics": N_HARMONICS,
                 "head_step_m": HEAD_STEP_M if self.engine == "linear" else None}
+        if self.pump_file is not None:
+            spec["pump"] = hashlib.sha256(self.pump_source.encode()).hexdigest()
         return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -115,7 +120,7 @@ def _numbers(text: str, option: str, n: int, form: str) -> list[float]:
     return vals
 
 
-def parse_frequencies(text: str, max_hz: float) -> tuple[float, ...]:
+def parse_frequencies(text: str, max_hz: float, hint: str = "") -> tuple[float, ...]:
     """``START:STOP:STEP`` (Hz, STOP included) -> frequencies, each positive and at most the pump's maximum."""
     start, stop, step = _numbers(text, "--frequencies", 3, "START:STOP:STEP in Hz")
     if start <= 0 or stop < start or step <= 0:
@@ -125,7 +130,8 @@ def parse_frequencies(text: str, max_hz: float) -> tuple[float, ...]:
         raise InputError(f"--frequencies: {n} frequencies is too many (at most 100000)")
     f = tuple(round(start + i * step, 9) for i in range(n))
     if f[-1] > max_hz * (1 + 1e-12):
-        raise InputError(f"--frequencies: {f[-1]:g} Hz is beyond the pump's maximum stroke frequency {max_hz:.3f} Hz")
+        raise InputError(f"--frequencies: {f[-1]:g} Hz is beyond the pump's maximum stroke frequency {max_hz:.3f} Hz"
+                         + hint)
     return f
 
 
@@ -183,10 +189,12 @@ def family_configurations(boom: Boom, text: str) -> tuple[str, tuple[Configurati
 
 
 def make_spec(boom_path=None, configs: str | None = None, family: str | None = None, frequencies: str = "0.2:0.5:0.01",
-              engine: str = "linear", duration_s: float | None = None) -> SweepSpec:
-    """Validate a sweep's inputs (the command line's), one `InputError` line per problem."""
+              engine: str = "linear", duration_s: float | None = None, pump_file: str | None = None) -> SweepSpec:
+    """Validate a sweep's inputs (the command line's), one `InputError` line per problem. ``pump_file`` (--pump):
+    a pump parameter file or a shipped name (high-output); its maximum stroke frequency bounds the frequencies."""
     from boompump.pump import config as pump_config
     from boompump.pump import oil_side
+    from boompump.scenario import resolve_pump_file
 
     if engine not in ("linear", "time"):
         raise InputError(f"--engine: must be linear or time, got {engine!r}")
@@ -198,13 +206,18 @@ def make_spec(boom_path=None, configs: str | None = None, family: str | None = N
         fam, confs = None, named_configurations(boom, configs)
     else:
         fam, confs = family_configurations(boom, family)
-    freqs = parse_frequencies(frequencies, oil_side.max_stroke_frequency_hz(pump_config.load_pump()))
+    pump_source = ""
+    if pump_file is not None:
+        pump_file = resolve_pump_file(pump_file, "--pump")
+        pump_source = Path(pump_file).read_text(encoding="utf-8")
+    hint = " (--pump FILE: a pump with a higher rating, e.g. --pump high-output)" if pump_file is None else ""
+    freqs = parse_frequencies(frequencies, oil_side.max_stroke_frequency_hz(pump_config.load_pump(pump_file)), hint)
     if duration_s is None:
         duration_s = 110.0
     if not (math.isfinite(duration_s) and STEADY_WINDOW_S + 20.0 <= duration_s <= 3600.0):
         raise InputError(f"--duration: must be from {STEADY_WINDOW_S + 20:g} to 3600 s (the steady window is the last "
                          f"{STEADY_WINDOW_S:g} s), got {duration_s:g}")
-    return SweepSpec(str(path), confs, freqs, engine, float(duration_s), fam, boom.source)
+    return SweepSpec(str(path), confs, freqs, engine, float(duration_s), fam, boom.source, pump_file, pump_source)
 
 
 # ------------------------------------------------------------------------------------------------ linear engine
@@ -270,24 +283,25 @@ def head_nodes(head_m: float) -> tuple[float, float]:
     return lo, lo + HEAD_STEP_M
 
 
-def pipe_head_m(boom: Boom, angles_deg) -> float:
+def pipe_head_m(boom: Boom, angles_deg, pump_file: str | None = None) -> float:
     """Static head of the pipe path at a pose's equilibrium, m."""
     from boompump.coupling import PipeCoupling
     from boompump.physics import BoomPhysics
     from boompump.pump.config import load_pump
 
-    c = PipeCoupling(BoomPhysics(boom, angles_deg=list(angles_deg)), load_pump())
+    c = PipeCoupling(BoomPhysics(boom, angles_deg=list(angles_deg)), load_pump(pump_file))
     c.update_path()
     return c.head_m()
 
 
-def _pump_params(boom_path=None):
-    """The pump's parameters with the pipeline length of the boom's path (the same for every pose)."""
+def _pump_params(boom_path=None, pump_file: str | None = None):
+    """The pump's parameters (pump/defaults.toml, or the pump file's overrides of them) with the pipeline length of
+    the boom's path (the same for every pose)."""
     from boompump.coupling import PipeCoupling
     from boompump.physics import BoomPhysics
     from boompump.pump.config import load_pump
 
-    return PipeCoupling(BoomPhysics(load_boom(boom_path)), load_pump()).pump_params
+    return PipeCoupling(BoomPhysics(load_boom(boom_path)), load_pump(pump_file)).pump_params
 
 
 def force_patterns(coupling) -> np.ndarray:
@@ -397,11 +411,14 @@ def linear_point(model: ConfigurationModel, spectrum: PumpSpectrum, E: np.ndarra
     }
 
 
-def _linear_row(boom_path: str, conf: Configuration, spectra: list[dict], indices: list[int]) -> list[dict]:
+def _linear_row(boom_path: str, conf: Configuration, spectra: list[dict], indices: list[int],
+                pump_file: str | None = None) -> list[dict]:
     """Worker task of the linear engine: one configuration's set-up, then its missing frequencies."""
+    from boompump.pump.config import load_pump
+
     boom = load_boom(boom_path)
     try:
-        model = configuration_model(boom, conf.angles_deg)
+        model = configuration_model(boom, conf.angles_deg, load_pump(pump_file))
     except (InputError, SimulationDiverged) as exc:
         return [{"error": str(exc)} for _ in indices]
     out = []
@@ -413,15 +430,17 @@ def _linear_row(boom_path: str, conf: Configuration, spectra: list[dict], indice
 
 
 # ------------------------------------------------------------------------------------------------ time engine
-def time_point(boom_path: str, conf: Configuration, frequency_hz: float, duration_s: float) -> dict:
-    """Worker task of the time engine: the full co-simulation of steady pumping at one point."""
+def time_point(boom_path: str, conf: Configuration, frequency_hz: float, duration_s: float,
+               pump_file: str | None = None) -> dict:
+    """Worker task of the time engine: the full co-simulation of steady pumping at one point (with the pump of
+    ``pump_file``, None: the defaults)."""
     from boompump.analysis import stroke_frequency_hz
     from boompump.cosim import CoSimulation
     from boompump.scenario import pumping_scenario
 
     try:
         sc = replace(pumping_scenario(None, frequency_hz, duration_s), config=None, angles_deg=tuple(conf.angles_deg),
-                     boom=boom_path)
+                     boom=boom_path, pump_file=pump_file)
         res = CoSimulation(sc).run(progress=False)
     except (InputError, SimulationDiverged) as exc:
         return {"error": str(exc)}
@@ -445,12 +464,12 @@ def time_point(boom_path: str, conf: Configuration, frequency_hz: float, duratio
     return out
 
 
-def _time_task(boom_path, conf, frequency_hz, duration_s):
-    return [time_point(boom_path, conf, frequency_hz, duration_s)]
+def _time_task(boom_path, conf, frequency_hz, duration_s, pump_file=None):
+    return [time_point(boom_path, conf, frequency_hz, duration_s, pump_file)]
 
 
-def _spectrum_task(boom_path: str, frequency_hz: float, head_m: float) -> PumpSpectrum:
-    return pump_spectrum(frequency_hz, head_m, pump_params=_pump_params(boom_path))
+def _spectrum_task(boom_path: str, frequency_hz: float, head_m: float, pump_file: str | None = None) -> PumpSpectrum:
+    return pump_spectrum(frequency_hz, head_m, pump_params=_pump_params(boom_path, pump_file))
 
 
 # ------------------------------------------------------------------------------------------------ running
@@ -513,20 +532,23 @@ def run_sweep(spec: SweepSpec, out_dir, workers: int | None = None, scheduler: s
     tasks = []  # (ci, fis, function, args)
     if missing and spec.engine == "linear":
         boom = load_boom(spec.boom_path)
-        nodes = sorted({n for ci in missing for n in head_nodes(pipe_head_m(boom, spec.configurations[ci].angles_deg))})
+        nodes = sorted({n for ci in missing
+                        for n in head_nodes(pipe_head_m(boom, spec.configurations[ci].angles_deg, spec.pump_file))})
         freq_needed = sorted({fi for fis in missing.values() for fi in fis})
         jobs = [(fi, h) for fi in freq_needed for h in nodes]
-        got = _map(_spectrum_task, [(spec.boom_path, spec.frequencies_hz[fi], h) for fi, h in jobs], workers, scheduler)
+        got = _map(_spectrum_task, [(spec.boom_path, spec.frequencies_hz[fi], h, spec.pump_file) for fi, h in jobs],
+                   workers, scheduler)
         tables: dict[int, dict[float, PumpSpectrum]] = {}
         for (fi, h), sp in zip(jobs, got):
             tables.setdefault(fi, {})[h] = sp
         for ci, fis in missing.items():
-            tasks.append((ci, fis, _linear_row, (spec.boom_path, spec.configurations[ci], [tables[f] for f in fis], fis)))
+            tasks.append((ci, fis, _linear_row, (spec.boom_path, spec.configurations[ci], [tables[f] for f in fis], fis,
+                                                  spec.pump_file)))
     else:
         for ci, fis in missing.items():
             for fi in fis:
                 tasks.append((ci, [fi], _time_task, (spec.boom_path, spec.configurations[ci], spec.frequencies_hz[fi],
-                                                      spec.duration_s)))
+                                                      spec.duration_s, spec.pump_file)))
     try:
         for (ci, fis, _, _), recs in _imap(tasks, workers, scheduler):
             store(ci, fis, recs)
@@ -642,7 +664,10 @@ def safe_band(results: SweepResults, threshold_m_s2: float) -> tuple[np.ndarray,
 
 def write_netcdf(results: SweepResults, path, threshold_m_s2: float) -> None:
     """The labelled grid (configuration × frequency), self-describing: units, long names, the inputs as attributes."""
+    import dataclasses
+
     import boompump
+    from boompump.pump import oil_side
 
     spec = results.spec
     nc_, nf = len(spec.configurations), len(spec.frequencies_hz)
@@ -653,6 +678,13 @@ def write_netcdf(results: SweepResults, path, threshold_m_s2: float) -> None:
         nc.engine = spec.engine
         nc.boom_file = spec.boom_path
         nc.boom_toml = spec.boom_source
+        params = _pump_params(spec.boom_path, spec.pump_file)
+        nc.pump_file = spec.pump_file or ""
+        # the pump file's overrides ("": pump/defaults.toml as shipped); classic netCDF text is ASCII: other
+        # characters as \\u escapes
+        nc.pump_toml = spec.pump_source.encode("ascii", "backslashreplace").decode("ascii")
+        nc.pump_parameters = json.dumps(dataclasses.asdict(params))  # every parameter used (SI; pipeline: the boom's)
+        nc.max_stroke_frequency_hz = np.float64(oil_side.max_stroke_frequency_hz(params))
         nc.family = spec.family or ""
         nc.duration_s = spec.duration_s if spec.engine == "time" else np.nan
         nc.steady_window_s = STEADY_WINDOW_S if spec.engine == "time" else np.nan
@@ -797,7 +829,7 @@ def write_sweep(results: SweepResults, out_dir, threshold_m_s2: float = 1.0) -> 
     summary = {
         "engine": spec.engine, "points": spec.n_points, "computed": results.computed,
         "loaded": spec.n_points - results.computed, "failed": len(results.errors),
-        "wall_time_s": results.wall_time_s, "threshold_m_s2": threshold_m_s2,
+        "wall_time_s": results.wall_time_s, "threshold_m_s2": threshold_m_s2, "pump_file": spec.pump_file,
         "frequencies_hz": [spec.frequencies_hz[0], spec.frequencies_hz[-1], len(spec.frequencies_hz)],
         "configurations": [{
             "label": c.label, "natural_frequencies_hz": [x for x in results.natural_frequencies_hz[ci].tolist()],

@@ -10,7 +10,7 @@ def _run(args) -> int:
     from boompump.errors import InputError
     from boompump.sweep import make_spec, run_sweep, write_sweep
 
-    spec = make_spec(args.boom, args.configs, args.family, args.frequencies, args.engine, args.duration)
+    spec = make_spec(args.boom, args.configs, args.family, args.frequencies, args.engine, args.duration, args.pump)
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers: must be at least 1, got {args.workers}")
     if args.workers is not None and args.scheduler is not None:
@@ -42,12 +42,15 @@ def register(sub) -> None:
                                    "sweep.nc (the labelled grid), resonance_map.png and summary.json into --out; "
                                    "each finished point is kept in --out/points/, so a rerun resumes.")
     p.add_argument("--boom", metavar="FILE", help="boom file (default boom40)")
+    p.add_argument("--pump", metavar="FILE|NAME",
+                   help="pump parameter file (TOML overrides of pump/defaults.toml) or a shipped name: high-output "
+                        "(a what-if rating up to 0.828 Hz); default: the defaults (up to 0.509 Hz)")
     g = p.add_mutually_exclusive_group(required=True)
     g.add_argument("--configs", metavar="A,B,...", help="named configurations, e.g. long-span,high-reach,m-fold")
     g.add_argument("--family", metavar="NAME:START:STOP:N",
                    help="one-parameter family: reach:0:1:9 (m-fold to long-span) or joint0:0:85:10 (deg)")
     p.add_argument("--frequencies", metavar="START:STOP:STEP", default="0.2:0.5:0.01",
-                   help="stroke frequencies, Hz (default 0.2:0.5:0.01; at most the pump's maximum)")
+                   help="stroke frequencies, Hz (default 0.2:0.5:0.01; at most the pump's maximum stroke frequency)")
     p.add_argument("--engine", choices=("linear", "time"), default="linear",
                    help="linear: linearised boom x pump spectrum (fast); time: full co-simulation (default linear)")
     p.add_argument("--duration", metavar="S", type=float, help="time engine: simulated time per point (default 110 s)")

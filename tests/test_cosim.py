@@ -148,3 +148,39 @@ def test_simulate_bad_input(argv, message, tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2, proc.stderr
     assert message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+# ------------------------------------------------------------------------------------------------ pump_file key
+def test_scenario_pump_file_relative_to_the_scenario_file_or_a_shipped_name(tmp_path):
+    from boompump.errors import InputError
+
+    (tmp_path / "pumps").mkdir()
+    (tmp_path / "pumps" / "big.toml").write_text("[delivery]\nmax_output_m3_per_h = 250.0\n")
+    sc_file = tmp_path / "run.scenario.toml"
+    sc_file.write_text('duration_s = 1.0\npump_file = "pumps/big.toml"\n[pump]\nstroke_frequency_hz = 0.7\n')
+    sc = load_scenario(sc_file)
+    assert sc.pump_file == str((tmp_path / "pumps" / "big.toml").resolve())
+    assert CoSimulation(sc).coupling.pump_params.max_output_m3_per_h == 250.0  # 0.7 Hz: within its rating
+    shipped = parse_scenario({"duration_s": 1.0, "pump_file": "high-output"})
+    assert shipped.pump_file.endswith("high-output.toml") and load_pump(shipped.pump_file).max_output_m3_per_h == 260
+    assert parse_scenario({"duration_s": 1.0}).pump_file is None
+    for value, message in (("pumps/none.toml", "pump_file: no such pump parameter file 'pumps/none.toml'"),
+                           (3, "pump_file: must be a pump parameter file")):
+        sc_file.write_text(f"duration_s = 1.0\npump_file = {json.dumps(value)}\n")
+        with pytest.raises(InputError) as exc:
+            load_scenario(sc_file)
+        assert str(exc.value).startswith(f"run.scenario.toml: {message}") and "\n" not in str(exc.value)
+    (tmp_path / "pumps" / "bad.toml").write_text("[delivery]\nbore = 0.2\n")
+    sc_file.write_text('duration_s = 1.0\npump_file = "pumps/bad.toml"\n')
+    with pytest.raises(InputError, match=r"^run.scenario.toml: pump_file: .*unknown pump parameter delivery.bore$"):
+        load_scenario(sc_file)
+
+
+def test_simulate_scenario_with_a_bad_pump_file_is_one_line_exit_2(tmp_path, capsys):
+    from boompump.cli import main
+
+    sc_file = tmp_path / "s.scenario.toml"
+    sc_file.write_text('duration_s = 1.0\npump_file = "missing.toml"\n')
+    assert main(["simulate", "--scenario", str(sc_file), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "pump_file: no such pump parameter file 'missing.toml'" in err and err.count("\n") == 1

@@ -4,6 +4,7 @@ failed points, the labelled grid file and plots, the command line, and a Dask cl
 from __future__ import annotations
 
 import dataclasses
+import hashlib
 import json
 import os
 import signal
@@ -233,3 +234,94 @@ def test_dask_local_cluster_gives_the_same_grid(tmp_path):
     assert remote.computed == 6
     for q in sweep.QUANTITIES:
         np.testing.assert_array_equal(local.values[q], remote.values[q])
+
+
+# ------------------------------------------------------------------------------------------------ the pump file
+def test_a_higher_rated_pump_file_lets_the_sweep_go_beyond_the_defaults_maximum(tmp_path, capsys):
+    """The defaults stop at 0.509 Hz; the shipped what-if pump (high-output, up to 0.828 Hz) sweeps to 0.8 Hz, and
+    sweep.nc records the pump it used."""
+    with pytest.raises(InputError, match="beyond the pump's maximum stroke frequency 0.509 Hz"):
+        sweep.make_spec(configs="long-span", frequencies="0.50:0.52:0.01")
+    spec = sweep.make_spec(configs="long-span", frequencies="0.60:0.82:0.01", pump_file="high-output")
+    assert spec.frequencies_hz[-1] == 0.82 and spec.pump_file.endswith("high-output.toml")
+    with pytest.raises(InputError, match="maximum stroke frequency 0.828 Hz"):
+        sweep.make_spec(configs="long-span", frequencies="0.80:0.83:0.01", pump_file="high-output")
+    out = tmp_path / "s"
+    rc = main(["sweep", "--configs", "long-span,m-fold", "--frequencies", "0.70:0.80:0.05", "--pump", "high-output",
+               "--out", str(out), "--workers", "1", "--json"])
+    assert rc == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert summary["failed"] == 0 and summary["pump_file"] == spec.pump_file
+    nc = sweep.read_sweep(out / "sweep.nc")
+    assert nc["attrs"]["pump_file"] == spec.pump_file
+    assert "max_output_m3_per_h = 260.0" in nc["attrs"]["pump_toml"]
+    used = json.loads(nc["attrs"]["pump_parameters"])
+    assert used["max_output_m3_per_h"] == 260.0 and used["pipeline_length_m"] == pytest.approx(43.7, abs=0.1)
+    assert nc["attrs"]["max_stroke_frequency_hz"] == pytest.approx(0.8278, abs=1e-4)
+    # the linear engine's pump ran at the asked rhythm (its measured stroke frequency), 0.8 Hz included
+    np.testing.assert_allclose(nc["stroke_frequency_measured"], np.broadcast_to([0.70, 0.75, 0.80], (2, 3)),
+                               rtol=0.02)
+
+
+def test_time_engine_with_the_pump_file_at_0_8_hz():
+    """One time-engine point at 0.8 Hz with high-output (60 s): no failure, the stroke rhythm within 2 %."""
+    spec = sweep.make_spec(configs="long-span", frequencies="0.8:0.8:0.1", engine="time", duration_s=60.0,
+                           pump_file="high-output")
+    r = sweep.time_point(spec.boom_path, spec.configurations[0], 0.8, 60.0, spec.pump_file)
+    assert "error" not in r, r
+    assert r["stroke_frequency_measured"] == pytest.approx(0.8, rel=0.02)
+    assert np.isfinite(r["tip5_acceleration_rms"]) and r["tip5_acceleration_rms"] > 0
+
+
+def test_simulate_goes_beyond_the_defaults_maximum_with_a_pump_file(tmp_path, capsys):
+    assert main(["simulate", "--pump-frequency", "0.7", "--duration", "2", "--out", str(tmp_path / "d")]) == 2
+    err = capsys.readouterr().err
+    assert "--pump-frequency: 0.7 Hz is beyond the pump's maximum stroke frequency 0.509 Hz" in err
+    assert err.count("\n") == 1
+    rc = main(["simulate", "--pump", "high-output", "--pump-frequency", "0.7", "--duration", "2", "--out",
+               str(tmp_path / "h"), "--json"])
+    assert rc == 0
+    assert json.loads(capsys.readouterr().out)["simulated_time_s"] == pytest.approx(2.0)
+
+
+@pytest.mark.parametrize("content, message", [
+    (None, "--pump: no such pump parameter file"),
+    ("[delivery]\nmax_output = 300.0\n", "--pump: pump.toml: unknown pump parameter delivery.max_output"),
+    ("[delivery]\nmax_output_m3_per_h = -1.0\n", "--pump: delivery.max_output_m3_per_h must be in (0, 1000]"),
+    ("[delivery\n", "--pump: pump parameter file"),
+])
+@pytest.mark.parametrize("command", ["sweep", "simulate"])
+def test_a_bad_pump_file_is_one_line_exit_2(command, content, message, tmp_path, capsys):
+    path = tmp_path / "pump.toml"
+    if content is not None:
+        path.write_text(content)
+    argv = (["sweep", "--configs", "long-span", "--frequencies", "0.4:0.4:0.1"] if command == "sweep"
+            else ["simulate", "--duration", "1"])
+    assert main([*argv, "--pump", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert message.replace("pump.toml", str(path)) in err and err.count("\n") == 1, err
+
+
+def test_the_point_hash_changes_with_the_pump_file_content(tmp_path):
+    kw = dict(configs="long-span", frequencies="0.40:0.42:0.02")
+    default = sweep.make_spec(**kw)
+    shipped = sweep.make_spec(pump_file="high-output", **kw)
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    a.write_text("[delivery]\nmax_output_m3_per_h = 200.0\n")
+    b.write_text("[delivery]\nmax_output_m3_per_h = 210.0\n")
+    spec_a, spec_b = sweep.make_spec(pump_file=str(a), **kw), sweep.make_spec(pump_file=str(b), **kw)
+    keys = {s.point_key(0, 0) for s in (default, shipped, spec_a, spec_b)}
+    assert len(keys) == 4
+    assert sweep.make_spec(pump_file=str(a), **kw).point_key(0, 1) == spec_a.point_key(0, 1)  # deterministic
+    # without a pump file the hash is the one of the sweeps before pump files (their point files stay valid)
+    c = default.configurations[0]
+    old = {"boom": hashlib.sha256(default.boom_source.encode()).hexdigest(), "angles_deg": list(c.angles_deg),
+           "frequency_hz": 0.40, "engine": "linear", "duration_s": None, "n_harmonics": sweep.N_HARMONICS,
+           "head_step_m": sweep.HEAD_STEP_M}
+    assert default.point_key(0, 0) == hashlib.sha256(json.dumps(old, sort_keys=True).encode()).hexdigest()[:16]
+    # the same file edited in place: a rerun in the same folder recomputes every point
+    first = sweep.run_sweep(spec_a, tmp_path / "out", workers=1)
+    assert first.computed == 2
+    assert sweep.run_sweep(sweep.make_spec(pump_file=str(a), **kw), tmp_path / "out", workers=1).computed == 0
+    a.write_text("[delivery]\nmax_output_m3_per_h = 200.0\nreplenishment = 0.85\n")
+    assert sweep.run_sweep(sweep.make_spec(pump_file=str(a), **kw), tmp_path / "out", workers=1).computed == 2
