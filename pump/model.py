@@ -441,6 +441,11 @@ class Pump:
         # typed in ~0.1 us, a 54-float tuple in ~1 us).
         self._kernel_k = np.array(self._k) if JIT_ACTIVE else self._k
         self.reset()
+        if JIT_ACTIVE and not advance_kernel.signatures:
+            # Compile (or load from numba's cache) now, once per process, rather than inside the first advance:
+            # a side-effect-free call (the state is an immutable tuple, the result is dropped).
+            advance_kernel(self._kernel_k, self._state, 1e-6, 0.0, self.oil_flow_m3_s, self._p_in, self._a_col,
+                           self._h_ad, self._relief)
 
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
