@@ -9,7 +9,9 @@ linear engine (one core, in-process, no file I/O):
   * the whole `run_sweep` of that grid with 1 worker (set-up, pool-free, point files included), points/s.
 time engine: `run_sweep` of --time-points points (long-span, from 0.40 Hz) with 1 and with 2 worker processes,
 points/s each and the ratio (the worker scaling); and the machine's ceiling for that ratio: one point alone
-against two identical points in two processes at once.
+against two identical points in two processes at once. The load average (1 min) is printed before and after the
+time-engine part: the 2-core VM is shared, and with other work running both the ratio and the ceiling drop (e.g.
+0.98x and 1.11x at a load of 2.2-3.8, against 1.40x and 1.46x on a quiet machine).
 """
 
 from __future__ import annotations
@@ -63,6 +65,7 @@ def main() -> int:
     hi = 0.40 + step * (args.time_points - 1)
     tspec = sweep.make_spec(configs="long-span", frequencies=f"0.40:{hi:.2f}:{step}", engine="time",
                             duration_s=args.duration)
+    print(f"time:   load average before: {os.getloadavg()[0]:.2f} (other processes on the {os.cpu_count()} cores)")
     rates = {}
     for w in (1, 2):
         with tempfile.TemporaryDirectory() as d:
@@ -81,6 +84,7 @@ def main() -> int:
     both = max(float(p.communicate()[0]) for p in pair)
     print(f"time:   ceiling of this machine: one point alone {alone:.2f} s, two at once {both:.2f} s each -> "
           f"{2 * alone / both:.2f}x at most from 2 processes")
+    print(f"time:   load average after: {os.getloadavg()[0]:.2f}")
     return 0
 
 
