@@ -67,7 +67,7 @@ def head_kernel(points):
             return 0.0
         if z > zmax:
             zmax = z
-    h = zmax - z0
+    h = float(zmax - z0)  # a Python float also when run uncompiled (numpy scalars slow the pump's loop)
     return h if h > 0.0 else 0.0
 
 
