@@ -1,0 +1,123 @@
+"""LQG: LQR state feedback with a Kalman-filter state estimator, designed with python-control on the linear model.
+
+Design (`design_lqg`), on the boom's `Linearization` at one configuration (`boompump.linear_model`), sampled at the
+controller's rate with a zero-order hold (x[n+1] = A x + B_u u + B_w w, y = C x + v):
+
+1. **Regulator** (`control.dlqr`): minimise Σ xᵀQx + uᵀRu with Q weighting the first ``n_modes`` structural modes by
+   their tip-5 vertical acceleration (each mode's pair of real modal coordinates, scaled by the tip acceleration it
+   produces, m/s²), and R = ρ I / (1 mm)², ρ the one tuning knob (``effort``): the modes the pump excites are
+   penalised by what the operator feels and the report measures, and the commands by stroke.
+2. **Estimator** (`control.dlqe`): the state is augmented with one random-walk bias per inclinometer, force and
+   stroke sensor (b[n+1] = b[n] + η), so static offsets (the pose, the pump's mean load, a mass error) are absorbed
+   by the biases and never reach the regulator; the biases are always observable when the plant has no pole at
+   z = 1. Process noise: the three pump disturbance signals (through B_w, standard deviations ``disturbance_std``)
+   and the bias walks (``bias_bandwidth_hz``: about the estimator's corner for the offsets, well below f1);
+   measurement noise: the sensors' (`SensorNoise`).
+3. **Controller**: x̂[n+1] = A x̂ + B_u u_applied + L (y − y_ref − C x̂), u = −K x̂ (predictor form of `dlqe`; the
+   correction at sample n uses the measurements up to n − 1, which leaves the sample period for computing it).
+"""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+
+from boompump.linear_model import Linearization, modal_basis
+from boompump.controllers.base import DEFAULT_SAMPLE_TIME_S, LinearController, SensorNoise, discrete_plant
+
+# Per-sample standard deviations of the pump's disturbance signals (friction gradient Pa/m, dynamic pressure Pa,
+# pressure gradient Pa/m): the size of their stroke-to-stroke swings in `boompump.pump` at the default flow.
+DEFAULT_DISTURBANCE_STD = (2.0e3, 5.0e5, 2.0e3)
+BIASED_GROUPS = ("inclination", "cylinder_force", "cylinder_stroke")
+
+
+def _bias_selection(lin: Linearization) -> np.ndarray:
+    """Indices of the sensors that get a bias state (all but the accelerometers)."""
+    return np.array([i for i, n in enumerate(lin.output_names) if "acceleration" not in n])
+
+
+def regulator_weight(lin: Linearization, n_modes: int, tip_output: str = "link5_tip_acceleration") -> np.ndarray:
+    """State weight Q of the first ``n_modes`` modes by their tip acceleration (see the module doc)."""
+    T, _ = modal_basis(lin.A, n_modes)
+    Ti = np.linalg.inv(T)
+    c_tip = lin.C[[i for i, n in enumerate(lin.output_names) if n.startswith(tip_output)]]
+    Q = np.zeros((lin.A.shape[0],) * 2)
+    for k in range(n_modes):
+        rows = Ti[2 * k : 2 * k + 2]
+        scale = np.linalg.norm(c_tip @ T[:, 2 * k : 2 * k + 2])
+        Q += scale**2 * rows.T @ rows
+    return 0.5 * (Q + Q.T)
+
+
+def design_lqg(lin: Linearization, sample_time_s: float = DEFAULT_SAMPLE_TIME_S, effort: float = 1e-2,
+               n_modes: int = 3, noise: SensorNoise = SensorNoise(), disturbance_std=DEFAULT_DISTURBANCE_STD,
+               bias_bandwidth_hz: float = 0.03, modal_noise: float = 0.0, accelerometer_weight: float = 1.0,
+               rolloff_hz: float = 2.0, name: str = "lqg") -> LinearController:
+    """An LQG controller for the boom at ``lin``'s configuration (see the module doc for the method)."""
+    A, Bu, Bw, C, _, _ = discrete_plant(lin, sample_time_s)
+    nx, nu = Bu.shape
+    # roll-off: a first-order low-pass on every command (inside the controller), so its gain falls above rolloff_hz
+    a = np.exp(-2 * np.pi * rolloff_hz * sample_time_s) if rolloff_hz else 0.0
+    Ar = np.block([[A, Bu], [np.zeros((nu, nx)), a * np.eye(nu)]])
+    Br = np.vstack([np.zeros((nx, nu)), (1 - a) * np.eye(nu)])
+    Qx = regulator_weight(lin, n_modes)
+    Q = np.zeros((nx + nu,) * 2)
+    Q[:nx, :nx] = Qx
+    R = effort * np.eye(nu) / 1e-3**2
+    K, _, _ = control.dlqr(Ar, Br, Q, R)
+    Kx, Kf = K[:, :nx], K[:, nx:]
+    # estimator on the bias-augmented state
+    sel = _bias_selection(lin)
+    ny, nb = C.shape[0], len(sel)
+    Aa = np.block([[A, np.zeros((nx, nb))], [np.zeros((nb, nx)), np.eye(nb)]])
+    E = np.zeros((ny, nb))
+    E[sel, np.arange(nb)] = 1.0
+    Ca = np.hstack([C, E])
+    v_std = _noise_std(lin, noise)
+    # a random walk seen through white noise of std σ_v has the Kalman corner ω ≈ σ_b / (σ_v T): set σ_b from it
+    b_std = v_std[sel] * 2 * np.pi * bias_bandwidth_hz * sample_time_s
+    # fictitious process noise along the first n_modes modes (their real modal directions, discrete-time):
+    # makes the estimator of the modes the regulator acts on fast, and leaves the higher modes to the model
+    T, _ = modal_basis(lin.A, n_modes)
+    Tm = T[:, : 2 * n_modes] / np.linalg.norm(T[:, : 2 * n_modes], axis=0)
+    c_tip = lin.C[lin.output_names.index("link5_tip_acceleration_z_m_s2")]
+    m_std = modal_noise * noise.acceleration_m_s2 * sample_time_s / np.maximum(np.abs(c_tip @ Tm), 1e-12)
+    nw = Bw.shape[1]
+    G = np.block([[Bw, Tm, np.zeros((nx, nb))], [np.zeros((nb, nw + 2 * n_modes)), np.eye(nb)]])
+    QN = np.diag(np.r_[np.asarray(disturbance_std, float) ** 2, m_std**2, b_std**2])
+    acc = np.array(["acceleration" in n for n in lin.output_names])
+    RN = np.diag(np.where(acc, v_std**2 / max(accelerometer_weight, 1e-12) ** 2, v_std**2))
+    L, _, _ = control.dlqe(Aa, G, Ca, QN, RN)
+    Ka = np.hstack([Kx, np.zeros((nu, nb))])
+    Ba = np.vstack([Bu, np.zeros((nb, nu))])
+    ne = nx + nb
+    # controller state (estimate, filtered command f): f+ = a f − (1 − a) (K_x x̂ + K_f f), u = f
+    Ac = np.block([[Aa - L @ Ca, np.zeros((ne, nu))], [-(1 - a) * Ka, a * np.eye(nu) - (1 - a) * Kf]])
+    By = np.vstack([L, np.zeros((nu, ny))])
+    Bc = np.vstack([Ba, np.zeros((nu, nu))])
+    Cc = np.hstack([np.zeros((nu, ne)), np.eye(nu)])
+    return LinearController(
+        name=name, sample_time_s=sample_time_s, A=Ac, B_y=By, B_u=Bc, C=Cc, D_y=np.zeros((nu, ny)),
+        y_ref=lin.y0.copy(), sensor_names=lin.output_names,
+        description=f"LQG (LQR on modes 1-{n_modes} by tip acceleration, effort {effort:g}; Kalman filter with "
+                    f"sensor biases), {1 / sample_time_s:g} Hz",
+        info={"effort": effort, "n_modes": n_modes, "regulator_poles": np.linalg.eigvals(Ar - Br @ K),
+              "estimator_poles": np.linalg.eigvals(Aa - L @ Ca)},
+    )
+
+
+def _noise_std(lin: Linearization, noise: SensorNoise) -> np.ndarray:
+    """Per-sensor noise standard deviations from the output names (pressure noise times each piston area)."""
+    areas = dict(lin.piston_areas_m2)
+    s = np.zeros(len(lin.output_names))
+    for i, n in enumerate(lin.output_names):
+        if n.endswith("_inclination_rad"):
+            s[i] = noise.inclination_rad
+        elif n.endswith("_force_n"):
+            s[i] = noise.pressure_pa * areas[n.split("_")[0]]
+        elif n.endswith("_stroke_m"):
+            s[i] = noise.stroke_m
+        else:
+            s[i] = noise.acceleration_m_s2
+    return np.maximum(s, 1e-12)
+
