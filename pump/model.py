@@ -489,9 +489,11 @@ class Pump:
         5. Positions y' = y + h v' (implicit Euler overall: unconditionally stable for the stiff modes),
            then the changeover logic.
         """
+        if JIT_ACTIVE:  # numba would compile another version for a Python int (int64)
+            dt_s, head_m = float(dt_s), float(head_m)
         self._state, self._p_in, self._a_col, self._h_ad, self._relief = advance_kernel(
-            self._kernel_k, self._state, float(dt_s), float(head_m), self.oil_flow_m3_s, self._p_in, self._a_col,
-            self._h_ad, self._relief)
+            self._kernel_k, self._state, dt_s, head_m, self.oil_flow_m3_s, self._p_in, self._a_col, self._h_ad,
+            self._relief)
 
     # ------------------------------------------------------------------ read-outs
     def time_s(self) -> float:
