@@ -70,7 +70,12 @@ def minimum_jerk(u: float) -> float:
 class CoSimulation:
     """The boom (MuJoCo) and the pump (Python) of a scenario, coupled through the pipe forces."""
 
-    def __init__(self, scenario: Scenario, boom: Boom | None = None, controller=None):
+    def __init__(self, scenario: Scenario, boom: Boom | None = None, controller=None, noise="default",
+                 limits=None):
+        """``controller``: a controller of `boompump.controllers` (it sees only the sensor vector of
+        `boompump.sensors`, at its own sample time, and returns stroke-command corrections added to the operator's);
+        ``noise``: its `SensorNoise` ("default": the realistic defaults; None: noiseless); ``limits``: its
+        `ActuatorLimits` (None: the defaults)."""
         self.scenario = scenario
         boom = boom or load_boom(scenario.boom)
         if scenario.pipe_filled is not None:
@@ -114,6 +119,22 @@ class CoSimulation:
             self._flow_for = lambda f: oil_side.oil_flow_for_stroke_frequency(params, f)
         self.pump = Pump(params, oil_flow_m3_s=0.0)
         self.controller = controller
+        self.control_loop = None
+        if controller is not None:
+            from boompump.controllers.base import ActuatorLimits, ControlLoop, SensorNoise
+            from boompump.sensors import SensorBus
+
+            period = controller.sample_time_s / dt
+            p = int(round(period))
+            K = self.steps_per_coupling
+            if p < 1 or abs(period - p) > 1e-6 or (K % p and p % K):
+                raise InputError(f"controller sample time: must be a multiple or a divisor of the coupling step "
+                                 f"({scenario.coupling_step_s:g} s) in boom steps ({dt:g} s), got "
+                                 f"{controller.sample_time_s:g} s")
+            self.control_steps = p
+            self.control_loop = ControlLoop(controller, SensorBus(self.physics), self.physics,
+                                            SensorNoise() if noise == "default" else noise,
+                                            limits if limits is not None else ActuatorLimits())
 
     # ------------------------------------------------------------------ movements
     def _plan_movements(self) -> None:
@@ -191,6 +212,7 @@ class CoSimulation:
             "head": np.zeros(n_samples),
             "pipe_force_on_link": np.zeros((n_samples, nl, 2)),
             "pipe_path": np.zeros((n_samples, coupling._points.shape[0], 2)),
+            "control_correction": np.zeros((n_samples, nj)),
         }
         units = {
             "tip3_acceleration": "m s-2", "tip5_acceleration": "m s-2", "tip3_position": "m", "tip5_position": "m",
@@ -198,7 +220,7 @@ class CoSimulation:
             "cylinder_force": "N", "cylinder_pressure": "Pa", "pump_inlet_pressure": "Pa",
             "pump_concrete_flow": "m3 s-1", "pump_oil_flow": "m3 s-1", "pump_chamber_pressure": "Pa",
             "pump_piston_position": "m", "pump_s_valve": "1", "head": "m", "pipe_force_on_link": "N",
-            "pipe_path": "m",
+            "pipe_path": "m", "control_correction": "m",
         }
         desc = {
             "tip3_acceleration": "world-frame (x, z) acceleration of the tip of link 3 (accelerometer site), gravity removed",
@@ -215,6 +237,7 @@ class CoSimulation:
             "head": "static head: highest pipe point above the pump outlet",
             "pipe_force_on_link": "resultant pipe force (x, z) on each link",
             "pipe_path": "pipe points (x, z), pump outlet first",
+            "control_correction": "the controller's stroke-command corrections as applied (zero without a controller)",
         }
         link_of_body = np.full(m.nbody, -1)
         for i, link in enumerate(boom.links):
@@ -267,6 +290,8 @@ class CoSimulation:
             rec["head"][i] = coupling.head_m()
             np.dot(link_scatter, f_pipe, out=rec["pipe_force_on_link"][i])
             np.copyto(rec["pipe_path"][i], points)
+            if loop is not None:
+                np.copyto(rec["control_correction"][i], loop.correction)
 
         def derive(n: int) -> None:
             """Named boom signals from the raw sensor rows."""
@@ -304,11 +329,18 @@ class CoSimulation:
             qvel = d.qvel
             q_flow = -1.0
             frame_i, frame_k = 0, 0 if on_frame is not None else -1
+            loop = self.control_loop
+            P = self.control_steps if loop is not None else K
+            sub = K // P if P < K else 1  # controller samples per coupling step
+            u_cmd = np.zeros(len(actuators))
             for k in range(n_couple + 1):
                 t = k * Tc
                 u = self.commands_at(t)
-                if self.controller is not None:
-                    u = u + self.controller(t, physics)
+                if loop is not None and (k * K) % P == 0:
+                    loop.update(u)  # sensors as of the last physics step (1 ms acquisition latency)
+                if loop is not None:
+                    np.add(u, loop.correction, out=u_cmd)
+                    u = u_cmd
                 np.clip(u, u_lo, u_hi, out=u)
                 d.ctrl[actuators] = u
                 coupling.update_path()
@@ -332,7 +364,17 @@ class CoSimulation:
                 pump.advance(Tc, head)  # the pump first, with the boom's head at t_k ...
                 coupling.compute(pump)
                 coupling.write_xfrc()  # ... then the boom, with the pump's forces at t_k + T_c
-                physics.step(K)
+                if sub > 1:
+                    u_op = self.commands_at(t)  # the operator's command holds over the coupling step
+                    physics.step(P)
+                    for _ in range(sub - 1):
+                        loop.update(u_op)
+                        np.add(u_op, loop.correction, out=u_cmd)
+                        np.clip(u_cmd, u_lo, u_hi, out=u_cmd)
+                        d.ctrl[actuators] = u_cmd
+                        physics.step(P)
+                else:
+                    physics.step(K)
                 np.take(d.qpos, main_dofs, out=q_main)
                 if not math.isfinite(qvel.sum()) or (q_main < lo).any() or (q_main > hi).any():
                     bad = "non-finite state" if not math.isfinite(qvel.sum()) else "a main joint went past its limit"

@@ -36,61 +36,47 @@ def _bias_selection(lin: Linearization) -> np.ndarray:
     return np.array([i for i, n in enumerate(lin.output_names) if "acceleration" not in n])
 
 
-def regulator_weight(lin: Linearization, n_modes: int, tip_output: str = "link5_tip_acceleration") -> np.ndarray:
-    """State weight Q of the first ``n_modes`` modes by their tip acceleration (see the module doc)."""
+def regulator_weight(lin: Linearization, n_modes: int, tip_output: str = "link5_tip_acceleration",
+                     power: float = 1.0) -> np.ndarray:
+    """State weight Q of the first ``n_modes`` modes by their tip acceleration (see the module doc), times
+    (ω_1/ω_k)^(2 power): power 1 weighs the tip velocity, 2 the tip displacement, 0 the acceleration."""
     T, _ = modal_basis(lin.A, n_modes)
+    lam = np.linalg.eigvals(lin.A)
+    wk = np.sort(np.abs(lam[lam.imag > 1e-9]))[:n_modes]
     Ti = np.linalg.inv(T)
     c_tip = lin.C[[i for i, n in enumerate(lin.output_names) if n.startswith(tip_output)]]
     Q = np.zeros((lin.A.shape[0],) * 2)
     for k in range(n_modes):
         rows = Ti[2 * k : 2 * k + 2]
-        scale = np.linalg.norm(c_tip @ T[:, 2 * k : 2 * k + 2])
+        scale = np.linalg.norm(c_tip @ T[:, 2 * k : 2 * k + 2]) * (wk[0] / wk[k]) ** power
         Q += scale**2 * rows.T @ rows
     return 0.5 * (Q + Q.T)
 
 
-def design_lqg(lin: Linearization, sample_time_s: float = DEFAULT_SAMPLE_TIME_S, effort: float = 1e-2,
+def design_lqg(lin: Linearization, sample_time_s: float = DEFAULT_SAMPLE_TIME_S, effort: float = 1.0,
                n_modes: int = 3, noise: SensorNoise = SensorNoise(), disturbance_std=DEFAULT_DISTURBANCE_STD,
-               bias_bandwidth_hz: float = 0.03, modal_noise: float = 0.0, accelerometer_weight: float = 1.0,
-               rolloff_hz: float = 2.0, name: str = "lqg") -> LinearController:
-    """An LQG controller for the boom at ``lin``'s configuration (see the module doc for the method)."""
+               bias_bandwidth_hz: float = 0.03, accelerometer_weight: float = 0.01, rolloff_hz: float = 4.0,
+               weight_power: float = 0.0, name: str = "lqg") -> LinearController:
+    """An LQG controller for the boom at ``lin``'s configuration (see the module doc for the method).
+
+    The defaults are the robust choice of the design study in docs/control.md: they keep every named configuration
+    stable, with the pipe empty and with ±30 % mass and stiffness errors, at ζ1 ≥ 15 %.
+    """
     A, Bu, Bw, C, _, _ = discrete_plant(lin, sample_time_s)
     nx, nu = Bu.shape
     # roll-off: a first-order low-pass on every command (inside the controller), so its gain falls above rolloff_hz
     a = np.exp(-2 * np.pi * rolloff_hz * sample_time_s) if rolloff_hz else 0.0
     Ar = np.block([[A, Bu], [np.zeros((nu, nx)), a * np.eye(nu)]])
     Br = np.vstack([np.zeros((nx, nu)), (1 - a) * np.eye(nu)])
-    Qx = regulator_weight(lin, n_modes)
     Q = np.zeros((nx + nu,) * 2)
-    Q[:nx, :nx] = Qx
+    Q[:nx, :nx] = regulator_weight(lin, n_modes, power=weight_power)
     R = effort * np.eye(nu) / 1e-3**2
     K, _, _ = control.dlqr(Ar, Br, Q, R)
     Kx, Kf = K[:, :nx], K[:, nx:]
-    # estimator on the bias-augmented state
-    sel = _bias_selection(lin)
-    ny, nb = C.shape[0], len(sel)
-    Aa = np.block([[A, np.zeros((nx, nb))], [np.zeros((nb, nx)), np.eye(nb)]])
-    E = np.zeros((ny, nb))
-    E[sel, np.arange(nb)] = 1.0
-    Ca = np.hstack([C, E])
-    v_std = _noise_std(lin, noise)
-    # a random walk seen through white noise of std σ_v has the Kalman corner ω ≈ σ_b / (σ_v T): set σ_b from it
-    b_std = v_std[sel] * 2 * np.pi * bias_bandwidth_hz * sample_time_s
-    # fictitious process noise along the first n_modes modes (their real modal directions, discrete-time):
-    # makes the estimator of the modes the regulator acts on fast, and leaves the higher modes to the model
-    T, _ = modal_basis(lin.A, n_modes)
-    Tm = T[:, : 2 * n_modes] / np.linalg.norm(T[:, : 2 * n_modes], axis=0)
-    c_tip = lin.C[lin.output_names.index("link5_tip_acceleration_z_m_s2")]
-    m_std = modal_noise * noise.acceleration_m_s2 * sample_time_s / np.maximum(np.abs(c_tip @ Tm), 1e-12)
-    nw = Bw.shape[1]
-    G = np.block([[Bw, Tm, np.zeros((nx, nb))], [np.zeros((nb, nw + 2 * n_modes)), np.eye(nb)]])
-    QN = np.diag(np.r_[np.asarray(disturbance_std, float) ** 2, m_std**2, b_std**2])
-    acc = np.array(["acceleration" in n for n in lin.output_names])
-    RN = np.diag(np.where(acc, v_std**2 / max(accelerometer_weight, 1e-12) ** 2, v_std**2))
-    L, _, _ = control.dlqe(Aa, G, Ca, QN, RN)
-    Ka = np.hstack([Kx, np.zeros((nu, nb))])
-    Ba = np.vstack([Bu, np.zeros((nb, nu))])
-    ne = nx + nb
+    Aa, Ba, Ca, L = bias_kalman(lin, A, Bu, Bw, C, sample_time_s, noise, disturbance_std, bias_bandwidth_hz,
+                                accelerometer_weight)
+    ne, ny = Aa.shape[0], C.shape[0]
+    Ka = np.hstack([Kx, np.zeros((nu, ne - nx))])
     # controller state (estimate, filtered command f): f+ = a f − (1 − a) (K_x x̂ + K_f f), u = f
     Ac = np.block([[Aa - L @ Ca, np.zeros((ne, nu))], [-(1 - a) * Ka, a * np.eye(nu) - (1 - a) * Kf]])
     By = np.vstack([L, np.zeros((nu, ny))])
@@ -99,11 +85,35 @@ def design_lqg(lin: Linearization, sample_time_s: float = DEFAULT_SAMPLE_TIME_S,
     return LinearController(
         name=name, sample_time_s=sample_time_s, A=Ac, B_y=By, B_u=Bc, C=Cc, D_y=np.zeros((nu, ny)),
         y_ref=lin.y0.copy(), sensor_names=lin.output_names,
-        description=f"LQG (LQR on modes 1-{n_modes} by tip acceleration, effort {effort:g}; Kalman filter with "
-                    f"sensor biases), {1 / sample_time_s:g} Hz",
+        description=f"LQG (LQR on modes 1-{n_modes} by tip acceleration, effort {effort:g}, roll-off "
+                    f"{rolloff_hz:g} Hz; Kalman filter with sensor biases), {1 / sample_time_s:g} Hz",
         info={"effort": effort, "n_modes": n_modes, "regulator_poles": np.linalg.eigvals(Ar - Br @ K),
               "estimator_poles": np.linalg.eigvals(Aa - L @ Ca)},
     )
+
+
+def bias_kalman(lin: Linearization, A, Bu, Bw, C, sample_time_s: float, noise: SensorNoise, disturbance_std,
+                bias_bandwidth_hz: float, accelerometer_weight: float):
+    """Steady Kalman predictor (`control.dlqe`) of the model (A, B_u, B_w, C) augmented with one random-walk bias per
+    inclinometer, force and stroke sensor; returns (A_a, B_a, C_a, L). ``accelerometer_weight`` < 1 trusts the
+    accelerometers less than their noise says (they see the high modes the model is least sure of)."""
+    nx, nu = Bu.shape
+    sel = _bias_selection(lin)
+    ny, nb = C.shape[0], len(sel)
+    Aa = np.block([[A, np.zeros((nx, nb))], [np.zeros((nb, nx)), np.eye(nb)]])
+    E = np.zeros((ny, nb))
+    E[sel, np.arange(nb)] = 1.0
+    Ca = np.hstack([C, E])
+    v_std = _noise_std(lin, noise)
+    # a random walk seen through white noise of std σ_v has the Kalman corner ω ≈ σ_b / (σ_v T): σ_b from it
+    b_std = v_std[sel] * 2 * np.pi * bias_bandwidth_hz * sample_time_s
+    nw = Bw.shape[1]
+    G = np.block([[Bw, np.zeros((nx, nb))], [np.zeros((nb, nw)), np.eye(nb)]])
+    QN = np.diag(np.r_[np.asarray(disturbance_std, float) ** 2, b_std**2])
+    acc = np.array(["acceleration" in n for n in lin.output_names])
+    RN = np.diag(np.where(acc, v_std**2 / max(accelerometer_weight, 1e-12) ** 2, v_std**2))
+    L, _, _ = control.dlqe(Aa, G, Ca, QN, RN)
+    return Aa, np.vstack([Bu, np.zeros((nb, nu))]), Ca, L
 
 
 def _noise_std(lin: Linearization, noise: SensorNoise) -> np.ndarray:

@@ -1,0 +1,88 @@
+"""Gain scheduling across configurations: designs at a grid of poses, interpolated as the boom moves.
+
+Every design of one boom by one method has the same state coordinates (the LQG's are the physical joint angles,
+rates, valve states, sensor biases and filtered commands; the decentralised filters' are per cylinder), so the
+controllers at the grid poses can be blended matrix by matrix. The scheduling variable is the measured cylinder
+strokes (stroke transducers: no simulator state), normalised by each cylinder's full stroke; the weights are
+inverse-distance (Shepard) weights w_i ∝ 1/d_i², exactly 1 at a grid pose. The blended matrices are recomputed
+only when the weights move by more than ``tolerance`` (a pose change of about a millimetre of stroke), so a
+stationary boom runs one fixed linear controller.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from boompump.controllers.base import LinearController
+
+_FIELDS = ("A", "B_y", "B_u", "C", "D_y", "y_ref")
+
+
+class Scheduled(LinearController):
+    """A `LinearController` whose matrices are blended from designs at grid poses (see the module doc)."""
+
+    def __init__(self, designs: list[LinearController], strokes_m: np.ndarray, full_stroke_m: np.ndarray,
+                 stroke_index: np.ndarray, poses: list[str], tolerance: float = 1e-3):
+        if len(designs) != len(strokes_m):
+            raise ValueError("Scheduled: one stroke vector per design")
+        ref = designs[0]
+        for d in designs[1:]:
+            if d.A.shape != ref.A.shape or d.sample_time_s != ref.sample_time_s or d.sensor_names != ref.sensor_names:
+                raise ValueError("Scheduled: the designs must share their structure, sample time and sensors")
+        self.designs = designs
+        self.poses = list(poses)
+        self._nodes = np.asarray(strokes_m, float) / np.asarray(full_stroke_m, float)
+        self._scale = np.asarray(full_stroke_m, float)
+        self._stroke_index = np.asarray(stroke_index, int)
+        self._stack = {f: np.stack([getattr(d, f) for d in designs]) for f in _FIELDS}
+        self.tolerance = tolerance
+        super().__init__(name=f"scheduled {ref.name}", sample_time_s=ref.sample_time_s,
+                         **{f: getattr(ref, f).copy() for f in _FIELDS}, sensor_names=ref.sensor_names,
+                         description=f"{ref.description}; scheduled over {', '.join(self.poses)} "
+                                     f"(inverse-distance blend on the measured strokes)",
+                         info={"poses": self.poses})
+        self.weights = np.zeros(len(designs))
+        self.weights[0] = 1.0
+
+    def weights_for(self, y: np.ndarray) -> np.ndarray:
+        s = np.asarray(y)[self._stroke_index] / self._scale
+        d2 = ((self._nodes - s) ** 2).sum(axis=1)
+        if d2.min() < 1e-12:
+            w = (d2 == d2.min()).astype(float)
+        else:
+            w = 1.0 / d2
+        return w / w.sum()
+
+    def schedule(self, y: np.ndarray) -> None:
+        """Blend the matrices for the pose the measurement ``y`` shows (if it moved)."""
+        w = self.weights_for(y)
+        if np.abs(w - self.weights).max() <= self.tolerance:
+            return
+        self.weights = w
+        for f in _FIELDS:
+            np.tensordot(w, self._stack[f], axes=1, out=getattr(self, f))
+
+    def reset(self, y=None) -> None:
+        if y is not None:
+            self.weights[:] = -1.0  # force a blend
+            self.schedule(y)
+        super().reset(y)
+
+    def output(self, y: np.ndarray) -> np.ndarray:
+        self.schedule(y)
+        return super().output(y)
+
+
+def schedule(design, boom, poses: list[str], **design_kwargs) -> Scheduled:
+    """Design with ``design(lin, **design_kwargs)`` at each named pose and schedule the results."""
+    from boompump.linear_model import linear_model
+
+    designs, strokes = [], []
+    for pose in poses:
+        lin = linear_model(pose, boom=boom)
+        c = design(lin, **design_kwargs)
+        designs.append(c)
+        strokes.append(lin.y0[[i for i, n in enumerate(lin.output_names) if n.endswith("_stroke_m")]])
+    idx = np.array([i for i, n in enumerate(designs[0].sensor_names) if n.endswith("_stroke_m")])
+    full = np.array([j.cylinder.stroke_m for j in boom.joints if j.cylinder is not None])
+    return Scheduled(designs, np.array(strokes), full, idx, poses)
