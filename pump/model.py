@@ -7,7 +7,8 @@ piston contact (in contact, or separated by a gap in m), the S-valve/direction-v
 Integration (see `Pump.advance` and docs/pump.md): each `advance(dt)` is split into n = ceil(dt / internal_step_s)
 equal steps h of a linearly implicit Euler scheme of eqs. (6)-(8) with the pistons' two velocities solved
 together, exact LuGre bristles, implicit end-of-stroke cushions and a tracked column/piston gap. The loop is
-written out with local Python floats (no helper calls, no numpy, no allocation beyond one state tuple per call).
+written out with local Python floats (no helper calls, no numpy, no allocation beyond one state tuple per call) in
+one module-level function, `advance_kernel`, compiled by numba when it is available (`boompump.pump._jit`).
 """
 
 from __future__ import annotations
