@@ -77,19 +77,27 @@ def design_lqg(lin: Linearization, sample_time_s: float = DEFAULT_SAMPLE_TIME_S,
                                 accelerometer_weight)
     ne, ny = Aa.shape[0], C.shape[0]
     Ka = np.hstack([Kx, np.zeros((nu, ne - nx))])
-    # controller state (estimate, filtered command f): f+ = a f − (1 − a) (K_x x̂ + K_f f), u = f
-    Ac = np.block([[Aa - L @ Ca, np.zeros((ne, nu))], [-(1 - a) * Ka, a * np.eye(nu) - (1 - a) * Kf]])
-    By = np.vstack([L, np.zeros((nu, ny))])
-    Bc = np.vstack([Ba, np.zeros((nu, nu))])
-    Cc = np.hstack([np.zeros((nu, ne)), np.eye(nu)])
+    Ac, By, Bc, Cc = lqg_matrices(Aa, Ba, Ca, L, Ka, Kf, a)
     return LinearController(
         name=name, sample_time_s=sample_time_s, A=Ac, B_y=By, B_u=Bc, C=Cc, D_y=np.zeros((nu, ny)),
         y_ref=lin.y0.copy(), sensor_names=lin.output_names,
         description=f"LQG (LQR on modes 1-{n_modes} by tip acceleration, effort {effort:g}, roll-off "
                     f"{rolloff_hz:g} Hz; Kalman filter with sensor biases), {1 / sample_time_s:g} Hz",
         info={"effort": effort, "n_modes": n_modes, "regulator_poles": np.linalg.eigvals(Ar - Br @ K),
-              "estimator_poles": np.linalg.eigvals(Aa - L @ Ca)},
+              "estimator_poles": np.linalg.eigvals(Aa - L @ Ca),
+              "parts": {"Aa": Aa, "Ba": Ba, "Ca": Ca, "L": L, "Ka": Ka, "Kf": Kf, "rolloff_pole": a}},
     )
+
+
+def lqg_matrices(Aa, Ba, Ca, L, Ka, Kf, a):
+    """The controller's (A_c, B_y, B_u, C) from its parts: state (estimate x̂, filtered command f),
+    x̂+ = (A_a − L C_a) x̂ + B_a u_applied + L e,  f+ = a f − (1 − a)(K_a x̂ + K_f f),  u = f."""
+    ne, nu, ny = Aa.shape[0], Ba.shape[1], Ca.shape[0]
+    Ac = np.block([[Aa - L @ Ca, np.zeros((ne, nu))], [-(1 - a) * Ka, a * np.eye(nu) - (1 - a) * Kf]])
+    By = np.vstack([L, np.zeros((nu, ny))])
+    Bc = np.vstack([Ba, np.zeros((nu, nu))])
+    Cc = np.hstack([np.zeros((nu, ne)), np.eye(nu)])
+    return Ac, By, Bc, Cc
 
 
 def bias_kalman(lin: Linearization, A, Bu, Bw, C, sample_time_s: float, noise: SensorNoise, disturbance_std,

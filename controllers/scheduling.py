@@ -2,7 +2,11 @@
 
 Every design of one boom by one method has the same state coordinates (the LQG's are the physical joint angles,
 rates, valve states, sensor biases and filtered commands; the decentralised filters' are per cylinder), so the
-controllers at the grid poses can be blended matrix by matrix. The scheduling variable is the measured cylinder
+controllers at the grid poses can be blended. An LQG is blended by its parts, the plant model (A, B, C) its
+estimator predicts with, the Kalman gain L and the regulator gains K, and then re-formed (`lqg_matrices`): the
+blend is an estimator of an interpolated plant with interpolated gains. (Blending the finished controller
+matrices instead is not the same: A_c = A − L C is a product, and that blend was unstable half-way between the
+named poses.) Other designs, linear in their gains, are blended matrix by matrix. The scheduling variable is the measured cylinder
 strokes (stroke transducers: no simulator state), normalised by each cylinder's full stroke; the weights are
 inverse-distance (Shepard) weights w_i ∝ 1/d_i², exactly 1 at a grid pose. The blended matrices are recomputed
 only when the weights move by more than ``tolerance`` (a pose change of about a millimetre of stroke), so a
@@ -35,6 +39,10 @@ class Scheduled(LinearController):
         self._scale = np.asarray(full_stroke_m, float)
         self._stroke_index = np.asarray(stroke_index, int)
         self._stack = {f: np.stack([getattr(d, f) for d in designs]) for f in _FIELDS}
+        self._parts = None
+        if all("parts" in d.info for d in designs):
+            keys = designs[0].info["parts"]
+            self._parts = {k: np.stack([np.asarray(d.info["parts"][k], float) for d in designs]) for k in keys}
         self.tolerance = tolerance
         super().__init__(name=f"scheduled {ref.name}", sample_time_s=ref.sample_time_s,
                          **{f: getattr(ref, f).copy() for f in _FIELDS}, sensor_names=ref.sensor_names,
@@ -59,8 +67,17 @@ class Scheduled(LinearController):
         if np.abs(w - self.weights).max() <= self.tolerance:
             return
         self.weights = w
+        if self._parts is not None:
+            from boompump.controllers.lqg import lqg_matrices
+
+            p = {k: np.tensordot(w, v, axes=1) for k, v in self._parts.items()}
+            mats = lqg_matrices(p["Aa"], p["Ba"], p["Ca"], p["L"], p["Ka"], p["Kf"], float(p["rolloff_pole"]))
+            for f, value in zip(("A", "B_y", "B_u", "C"), mats):
+                getattr(self, f)[...] = value
+            self.y_ref[...] = np.tensordot(w, self._stack["y_ref"], axes=1)
+            return
         for f in _FIELDS:
-            np.tensordot(w, self._stack[f], axes=1, out=getattr(self, f))
+            getattr(self, f)[...] = np.tensordot(w, self._stack[f], axes=1)
 
     def reset(self, y=None) -> None:
         if y is not None:
