@@ -173,3 +173,32 @@ def test_zero_length_segment_falls_back_to_the_general_path(deflected):
     finally:
         c._points[:] = saved
         c.jit = jit
+
+
+def test_coupling_step_does_not_allocate(deflected):
+    """exchange and the loop's four calls (compiled or numpy) keep no growing state and allocate no Python-level
+    arrays (what tracemalloc sees; the kernels themselves only write into the buffers they are given)."""
+    import tracemalloc
+
+    c, pump = deflected.coupling, deflected.pump
+
+    def step():
+        c.exchange(pump)
+        c.update_path()
+        c.head_m()
+        c.compute(pump)
+        c.write_xfrc()
+
+    for _ in range(100):
+        step()
+    tracemalloc.start()
+    try:
+        step()  # first call under tracing (interpreter caches)
+        c0, _ = tracemalloc.get_traced_memory()
+        tracemalloc.reset_peak()
+        for _ in range(3000):
+            step()
+        c1, peak = tracemalloc.get_traced_memory()
+    finally:
+        tracemalloc.stop()
+    assert c1 - c0 < 4000 and peak - c0 < 4000, (c1 - c0, peak - c0)
