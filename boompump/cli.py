@@ -17,6 +17,7 @@ from boompump.errors import InputError
 COMMAND_MODULES = (
     "boompump.commands",
     "boompump.simulate_cmd",
+    "boompump.control_eval_cmd",
     "boompump.render_cmd",
     "boompump.sweep_cmd",
     "boompump.pump.cli",
