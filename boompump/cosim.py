@@ -118,6 +118,11 @@ class CoSimulation:
                 self._q_nominal = oil_side.oil_flow_for_stroke_frequency(params, f)
             self._flow_for = lambda f: oil_side.oil_flow_for_stroke_frequency(params, f)
         self.pump = Pump(params, oil_flow_m3_s=0.0)
+        if controller is None and scenario.controller is not None:
+            from boompump.controllers import make_controller
+
+            name, cparams = scenario.controller
+            controller = make_controller(name, boom, scenario.config or boom.default_config, **dict(cparams))
         self.controller = controller
         self.control_loop = None
         if controller is not None:

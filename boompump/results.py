@@ -85,7 +85,7 @@ def write_netcdf(results, path) -> None:
         nc.createDimension("time", n)
         nc.createDimension("xz", 2)
         extra = {"inclination": "link", "joint_angle": "joint", "cylinder_stroke": "joint",
-                 "cylinder_stroke_command": "joint", "cylinder_force": "joint", "cylinder_pressure": "joint",
+                 "cylinder_stroke_command": "joint", "control_correction": "joint", "cylinder_force": "joint", "cylinder_pressure": "joint",
                  "pump_chamber_pressure": "chamber", "pump_piston_position": "piston", "pipe_force_on_link": "link",
                  "pipe_path": "pipe_point", "tip3_acceleration": "xz", "tip5_acceleration": "xz",
                  "tip3_position": "xz", "tip5_position": "xz"}

@@ -89,6 +89,7 @@ class Scenario:
     movements: tuple[Movement, ...] = field(default_factory=tuple)
     source: str = ""
     pump_file: str | None = None  # pump parameter file (TOML overrides of the defaults); None: the defaults
+    controller: tuple[str, tuple[tuple[str, object], ...]] | None = None  # (name, parameters) of [controller]
 
     @property
     def pumping(self) -> bool:
@@ -187,9 +188,30 @@ def parse_scenario(data: dict, name: str = "scenario", source: str = "", base_di
         if b.start_s < a.start_s + a.duration_s:
             raise InputError(f"movements: movement starting at {b.start_s:g} s overlaps the previous one "
                              f"(ends at {a.start_s + a.duration_s:g} s)")
+    controller = None
+    ct = top.table("controller", None)
+    if ct is not None:
+        from boompump.controllers import CONTROLLERS
+
+        cname = ct.string("name")
+        if cname not in CONTROLLERS:
+            raise InputError(f"controller.name: must be one of {', '.join(CONTROLLERS)}, got {cname!r}")
+        params = {}
+        for key in list(ct.data):
+            if key == "name":
+                continue
+            value = ct.raw(key)
+            if isinstance(value, bool) or not isinstance(value, (int, float, bool)):
+                if not isinstance(value, bool):
+                    raise InputError(f"controller.{key}: must be a number or true/false, got {value!r}")
+            elif not math.isfinite(value):
+                raise InputError(f"controller.{key}: must be finite, got {value!r}")
+            params[key] = value
+        ct.done()
+        controller = (cname, tuple(sorted(params.items())))
     top.done()
     return Scenario(name, boom, config, angles, duration, filled, coupling, rate, pump, tuple(movements), source,
-                    pump_file)
+                    pump_file, controller)
 
 
 def builtin_scenarios() -> dict[str, Path]:

@@ -213,3 +213,21 @@ def test_control_eval_cli_bad_input():
     r = subprocess.run([sys.executable, "-m", "boompump", "control-eval", "--controller", "pid"],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr
+
+
+def test_scenario_file_names_a_controller(tmp_path):
+    from boompump.cosim import CoSimulation
+    from boompump.scenario import load_scenario
+
+    f = tmp_path / "controlled.toml"
+    f.write_text('name = "controlled"\nconfig = "long-span"\nduration_s = 4.0\n[pump]\nstroke_frequency_hz = 0.47\n'
+                 '[controller]\nname = "lqg"\nscheduled = false\nsample_rate_hz = 50.0\n')
+    sc = load_scenario(f)
+    assert sc.controller == ("lqg", (("sample_rate_hz", 50.0), ("scheduled", False)))
+    sim = CoSimulation(sc)
+    assert sim.controller.sample_time_s == 0.02 and sim.control_steps == 20
+    res = sim.run(progress=False)
+    assert res.status == "complete" and sim.control_loop.samples == 201
+    f.write_text('name = "x"\nduration_s = 4.0\n[controller]\nname = "lqg"\neffort = "high"\n')
+    with pytest.raises(Exception, match="controller.effort"):
+        load_scenario(f)
