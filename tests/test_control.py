@@ -231,3 +231,17 @@ def test_scenario_file_names_a_controller(tmp_path):
     f.write_text('name = "x"\nduration_s = 4.0\n[controller]\nname = "lqg"\neffort = "high"\n')
     with pytest.raises(Exception, match="controller.effort"):
         load_scenario(f)
+
+
+def test_stroke_frequency_selector_leaves_the_resonant_band(boom40):
+    from boompump.controllers.pump_side import select_stroke_frequency
+
+    c = select_stroke_frequency(boom40, "long-span", 0.47, threshold_m_s2=1.0, step_hz=0.02, low_hz=0.3)
+    asked = float(np.interp(0.47, c.frequencies_hz, c.tip_acceleration_rms_m_s2))
+    assert asked > 1.0  # f1 = 0.47 Hz is resonant
+    assert c.chosen_hz != 0.47 and c.predicted_rms_m_s2 <= 1.0 < asked
+    # nearest safe frequency: nothing safe lies closer to the asked one
+    safe = c.frequencies_hz[c.tip_acceleration_rms_m_s2 <= 1.0]
+    assert abs(c.chosen_hz - 0.47) == pytest.approx(np.abs(safe - 0.47).min())
+    with pytest.raises(Exception, match="stroke frequency"):
+        select_stroke_frequency(boom40, "long-span", 0.9)
