@@ -15,6 +15,7 @@ SHORT = {
     "01_boom_and_modes": "COUNT = 3",
     "02_pump": "DURATION_S = 6.0\nHEAD_M = 20.0",
     "03_cosim_fig11": "DURATION_S = 12.0\nSTEADY_FROM_S = 6.0",
+    "04_control": "DURATION = 20.0",
     "05_sweep": "FAMILY = 'reach:0:1:3'\nFREQUENCIES = '0.44:0.48:0.02'\nTHRESHOLD_M_S2 = 1.5\nCHECK_DURATION_S = 60.0",
 }
 
