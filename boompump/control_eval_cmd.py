@@ -14,8 +14,12 @@ def _run(args) -> int:
 
     if args.duration is not None and not (args.duration >= 20.0):
         raise InputError(f"--duration: must be at least 20 s (the steady state is the second half), got {args.duration}")
-    result = evaluate(args.controller, args.config, args.pump_frequency, args.resonant,
-                      args.duration or 60.0, pipe_filled=False if args.empty else None)
+    import warnings
+
+    with warnings.catch_warnings():  # Riccati solvers' conditioning notes and the decay fit's trial points
+        warnings.simplefilter("ignore")
+        result = evaluate(args.controller, args.config, args.pump_frequency, args.resonant,
+                          args.duration or 60.0, pipe_filled=False if args.empty else None)
     rep = result["report"]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
