@@ -12,3 +12,11 @@ def render(*args, **kwargs):
     from boompump.clips import render as _render
 
     return _render(*args, **kwargs)
+
+
+def linearize(*args, **kwargs):
+    """The boom about a configuration's static equilibrium as a python-control StateSpace: see
+    `boompump.linear_model.linearize`."""
+    from boompump.linear_model import linearize as _linearize
+
+    return _linearize(*args, **kwargs)
