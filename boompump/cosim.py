@@ -58,6 +58,16 @@ class Results:
         return float(self.time_s[-1] / self.wall_time_s) if self.wall_time_s > 0 and len(self.time_s) else 0.0
 
 
+class _Scatter:
+    """``target[index] = value`` behind a slice-assignment interface (for non-contiguous actuator indices)."""
+
+    def __init__(self, target, index):
+        self.target, self.index = target, index
+
+    def __setitem__(self, key, value):
+        self.target[self.index] = value
+
+
 def minimum_jerk(u: float) -> float:
     """Minimum-jerk profile 0..1 (zero velocity and acceleration at both ends)."""
     if u <= 0.0:
@@ -281,9 +291,14 @@ class CoSimulation:
         f_pipe = coupling.forces.forces_n
         points = coupling._points
 
-        def record(i: int) -> None:  # raw copies only; named signals are derived after the run
+        def record_sensors() -> None:
+            """The boom's sensors at the sample instant t_k: called inside the first physics step after t_k, where
+            MuJoCo has computed them for the state at t_k with the controls and pipe forces of the step."""
+            i = sample
             np.copyto(raw_sensor[i], sensordata)
             np.take(site_xpos, tips, axis=0, out=raw_tips[i])
+
+        def record(i: int) -> None:  # raw copies only; named signals are derived after the run
             np.take(qpos, main_dofs, out=rec["joint_angle"][i])
             np.take(ctrl, actuators, out=rec["cylinder_stroke_command"][i])
             rec["pump_inlet_pressure"][i] = pump.inlet_pressure_pa()
@@ -338,6 +353,11 @@ class CoSimulation:
             P = self.control_steps if loop is not None else K
             sub = K // P if P < K else 1  # controller samples per coupling step
             u_cmd = np.zeros(len(actuators))
+            # the cylinders' controls as a view when they are contiguous (they are in generated models)
+            a0 = int(actuators[0])
+            contiguous = np.array_equal(actuators, np.arange(a0, a0 + len(actuators)))
+            ctrl_act = d.ctrl[a0 : a0 + len(actuators)] if contiguous else _Scatter(d.ctrl, actuators)
+            check_every = max(1, int(round(0.1 / Tc)))  # divergence checks every 0.1 s of simulated time
             for k in range(n_couple + 1):
                 t = k * Tc
                 u = self.commands_at(t)
@@ -346,19 +366,25 @@ class CoSimulation:
                 if loop is not None:
                     np.add(u, loop.correction, out=u_cmd)
                     u = u_cmd
-                np.clip(u, u_lo, u_hi, out=u)
-                d.ctrl[actuators] = u
+                np.maximum(u, u_lo, out=u)  # (np.clip's wrapper costs several µs per call)
+                np.minimum(u, u_hi, out=u)
+                ctrl_act[:] = u
                 coupling.update_path()
                 head = coupling.head_m()
-                if k % self.couplings_per_sample == 0 and sample < n_samples:
-                    mujoco.mj_forward(m, d)
-                    record(sample)
-                    sample += 1
+                sampling = k % self.couplings_per_sample == 0 and sample < n_samples
+                if sampling:
+                    record(sample)  # the sensors follow inside the next step (record_sensors)
+                if k == frame_k:
+                    mujoco.mj_forward(m, d)  # the clip's frame sees the kinematics of t exactly
                 while k == frame_k:  # several frames per coupling step repeat the state
                     on_frame(t)
                     frame_i += 1
                     frame_k = int(round(frame_i * frame_every_s / Tc))
                 if k == n_couple:
+                    if sampling:  # no step follows: the last sample's sensors from a forward pass
+                        mujoco.mj_forward(m, d)
+                        record_sensors()
+                        sample += 1
                     break
                 if sched is not None:
                     q = (self._q_nominal if sched.profile is None else self._flow_for(sched.frequency_at(t, 0.0))) \
@@ -369,17 +395,24 @@ class CoSimulation:
                 pump.advance(Tc, head)  # the pump first, with the boom's head at t_k ...
                 coupling.compute(pump)
                 coupling.write_xfrc()  # ... then the boom, with the pump's forces at t_k + T_c
+                after = record_sensors if sampling else None
                 if sub > 1:
                     u_op = self.commands_at(t)  # the operator's command holds over the coupling step
-                    physics.step(P)
+                    physics.step(P, after)
                     for _ in range(sub - 1):
                         loop.update(u_op)
                         np.add(u_op, loop.correction, out=u_cmd)
-                        np.clip(u_cmd, u_lo, u_hi, out=u_cmd)
-                        d.ctrl[actuators] = u_cmd
+                        np.maximum(u_cmd, u_lo, out=u_cmd)
+                        np.minimum(u_cmd, u_hi, out=u_cmd)
+                        ctrl_act[:] = u_cmd
                         physics.step(P)
                 else:
-                    physics.step(K)
+                    physics.step(K, after)
+                if sampling:
+                    sample += 1
+                if k % check_every:
+                    bar.update((k + 1) * Tc)
+                    continue
                 np.take(d.qpos, main_dofs, out=q_main)
                 if not math.isfinite(qvel.sum()) or (q_main < lo).any() or (q_main > hi).any():
                     bad = "non-finite state" if not math.isfinite(qvel.sum()) else "a main joint went past its limit"
