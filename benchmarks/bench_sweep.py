@@ -61,7 +61,7 @@ def main() -> int:
         wall = time.perf_counter() - t0
     print(f"linear: whole run_sweep of {spec.n_points} points, 1 worker: {wall:.1f} s = {spec.n_points / wall:,.0f} "
           f"points/s (set-up and point files included)")
-    step = 0.01
+    step = 0.005  # up to 0.40 + 0.005 (N - 1): 21 points stay within the default pump's 0.509 Hz
     hi = 0.40 + step * (args.time_points - 1)
     tspec = sweep.make_spec(configs="long-span", frequencies=f"0.40:{hi:.2f}:{step}", engine="time",
                             duration_s=args.duration)
