@@ -100,7 +100,12 @@ def evaluate(controller_name: str, config: str | None = None, pump_frequency_hz:
         raise InputError(f"--pump-frequency: must be a positive number of Hz, got {pump_frequency_hz}")
     if f > oil_side.max_stroke_frequency_hz(pump_config.load_pump()):
         pump_file = resolve_pump_file("high-output", "--pump")  # the default pump cannot stroke this fast
-    controller = make_controller(controller_name, design_boom or boom, config, **(params or {}))
+    params = dict(params or {})
+    if params.pop("reject_harmonics", False):
+        if controller_name != "lqg":
+            raise InputError("--reject-harmonics: only the lqg controller has a harmonic disturbance model")
+        params["stroke_frequency_hz"] = f
+    controller = make_controller(controller_name, design_boom or boom, config, **params)
     sc = dataclasses.replace(pumping_scenario(config, f, duration_s), pump_file=pump_file)
     open_loop = CoSimulation(sc, boom=boom).run(progress=False)
     controller.reset()

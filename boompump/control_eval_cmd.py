@@ -19,7 +19,8 @@ def _run(args) -> int:
     with warnings.catch_warnings():  # Riccati solvers' conditioning notes and the decay fit's trial points
         warnings.simplefilter("ignore")
         result = evaluate(args.controller, args.config, args.pump_frequency, args.resonant,
-                          args.duration or 60.0, pipe_filled=False if args.empty else None)
+                          args.duration or 60.0, pipe_filled=False if args.empty else None,
+                          params={"reject_harmonics": True} if args.reject_harmonics else None)
     rep = result["report"]
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -60,6 +61,9 @@ def register(sub) -> None:
                         "default cannot stroke that fast)")
     p.add_argument("--duration", metavar="S", type=float, help="simulated time of each pumping run (default 60)")
     p.add_argument("--empty", action="store_true", help="run with the pipe empty (the design too)")
+    p.add_argument("--reject-harmonics", action="store_true",
+                   help="lqg only: add the pump's stroke harmonics up to 4 Hz to the Kalman filter and cancel them "
+                        "at the tips (needs the stroke frequency; less robust, see docs/control.md)")
     p.add_argument("--out", metavar="DIR", default="out", help="output folder (default ./out)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=_run)

@@ -245,3 +245,15 @@ def test_stroke_frequency_selector_leaves_the_resonant_band(boom40):
     assert abs(c.chosen_hz - 0.47) == pytest.approx(np.abs(safe - 0.47).min())
     with pytest.raises(Exception, match="stroke frequency"):
         select_stroke_frequency(boom40, "long-span", 0.9)
+
+
+@pytest.mark.slow
+def test_harmonic_rejection_option_long_span():
+    """LQG with the pump's stroke harmonics in its Kalman filter, cancelled at the tips: beyond damping alone in
+    long-span at resonance (measured 18.9 dB scheduled, against 14.4 dB without)."""
+    from boompump.control_eval import evaluate
+
+    rep = evaluate("lqg", "long-span", resonant=True, duration_s=60.0, params={"reject_harmonics": True})["report"]
+    assert rep["closed_loop_stable"] and rep["rms_reduction_db"] >= 15.0
+    with pytest.raises(Exception, match="reject-harmonics"):
+        evaluate("imsc", "long-span", resonant=True, duration_s=20.0, params={"reject_harmonics": True})
