@@ -41,14 +41,21 @@ class SensorNoise:
     acceleration_m_s2: float = 0.02
     seed: int = 0
 
-    def std(self, bus, piston_areas_m2) -> np.ndarray:
-        """Per-sensor standard deviations for a `SensorBus`."""
-        s = np.zeros(bus.n)
-        g = bus.groups
-        s[g["inclination"]] = self.inclination_rad
-        s[g["cylinder_force"]] = self.pressure_pa * np.asarray(piston_areas_m2)
-        s[g["cylinder_stroke"]] = self.stroke_m
-        s[g["tip_acceleration"]] = self.acceleration_m_s2
+    def std_for(self, names, piston_areas_m2: dict[str, float]) -> np.ndarray:
+        """Per-sensor standard deviations for sensor names of `boompump.sensors` (``piston_areas_m2``: area of
+        each ``cylinder<j>``, which turns the pressure noise into force noise)."""
+        s = np.zeros(len(names))
+        for i, n in enumerate(names):
+            if n.endswith("_inclination_rad"):
+                s[i] = self.inclination_rad
+            elif n.endswith("_force_n"):
+                s[i] = self.pressure_pa * piston_areas_m2[n.split("_")[0]]
+            elif n.endswith("_stroke_m"):
+                s[i] = self.stroke_m
+            elif n.endswith("_m_s2"):
+                s[i] = self.acceleration_m_s2
+            else:
+                raise KeyError(f"no noise model for sensor {n!r}")
         return s
 
     def scaled(self, factor: float) -> "SensorNoise":
@@ -89,7 +96,9 @@ class LinearController:
         self.x = np.zeros(self.A.shape[0])
         self._e = np.zeros(len(self.y_ref))
         self._u = np.zeros(self.C.shape[0])
+        self._u2 = np.zeros(self.C.shape[0])
         self._tmp = np.zeros(self.A.shape[0])
+        self._tmp2 = np.zeros(self.A.shape[0])
 
     @property
     def n_commands(self) -> int:
@@ -108,14 +117,17 @@ class LinearController:
         """The correction for the measurement ``y`` (before limits); call `advance` with what was applied."""
         np.subtract(y, self.y_ref, out=self._e)
         np.dot(self.C, self.x, out=self._u)
-        self._u += self.D_y @ self._e
+        np.dot(self.D_y, self._e, out=self._u2)
+        self._u += self._u2
         return self._u
 
     def advance(self, u_applied: np.ndarray) -> None:
         """The controller's state update with the last measurement and the correction actually applied."""
         np.dot(self.A, self.x, out=self._tmp)
-        self._tmp += self.B_y @ self._e
-        self._tmp += self.B_u @ u_applied
+        np.dot(self.B_y, self._e, out=self._tmp2)
+        self._tmp += self._tmp2
+        np.dot(self.B_u, u_applied, out=self._tmp2)
+        self._tmp += self._tmp2
         self.x[:] = self._tmp
 
 
@@ -131,7 +143,8 @@ class ControlLoop:
             raise ValueError("controller: its sensors do not match the boom's sensor vector")
         cyl = [physics.boom.joints[j].cylinder for j in physics.cylinder_joints]
         areas = np.array([c.piston_area_m2 for c in cyl])
-        self.noise_std = noise.std(bus, areas) if noise is not None else np.zeros(bus.n)
+        by_name = {f"cylinder{j}": c.piston_area_m2 for j, c in zip(physics.cylinder_joints, cyl)}
+        self.noise_std = noise.std_for(bus.names, by_name) if noise is not None else np.zeros(bus.n)
         self._rng = np.random.default_rng(noise.seed if noise is not None else 0)
         self._noise = np.zeros(bus.n)
         self._y = np.zeros(bus.n)
@@ -172,7 +185,7 @@ class ControlLoop:
         np.subtract(self._u_hi, u_operator, out=self._hi)
         np.minimum(self._hi, lim, out=self._hi)
         np.minimum(self._hi, self.correction + self._max_step, out=self._hi)
-        sat = bool(((u < self._lo) | (u > self._hi)).any())
+        sat = bool((u < self._lo).any() or (u > self._hi).any())
         np.clip(u, self._lo, self._hi, out=self.correction)
         c.advance(self.correction)
         self.samples += 1

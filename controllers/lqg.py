@@ -165,7 +165,7 @@ def harmonic_feedforward(lin: Linearization, Ar, Br, K, Bw, Dw, harmonics_hz, sa
     nx = Bw.shape[0]
     nw = Bw.shape[1]
     rows = [i for i, n in enumerate(lin.output_names) if "tip_acceleration" in n]
-    Cx = lin_discrete_C(lin, sample_time_s)[rows]
+    Cx = lin.C[rows]  # (a zero-order hold keeps C)
     Ce = np.hstack([Cx, np.zeros((len(rows), nx_r - nx))])
     Bwr = np.vstack([Bw, np.zeros((nx_r - nx, nw))])
     Acl = Ar - Br @ K
@@ -182,23 +182,7 @@ def harmonic_feedforward(lin: Linearization, Ar, Br, K, Bw, Dw, harmonics_hz, sa
     return gains
 
 
-def lin_discrete_C(lin: Linearization, sample_time_s: float) -> np.ndarray:
-    """The sensor matrix of the sampled model (zero-order hold keeps C)."""
-    return lin.C
-
 
 def _noise_std(lin: Linearization, noise: SensorNoise) -> np.ndarray:
-    """Per-sensor noise standard deviations from the output names (pressure noise times each piston area)."""
-    areas = dict(lin.piston_areas_m2)
-    s = np.zeros(len(lin.output_names))
-    for i, n in enumerate(lin.output_names):
-        if n.endswith("_inclination_rad"):
-            s[i] = noise.inclination_rad
-        elif n.endswith("_force_n"):
-            s[i] = noise.pressure_pa * areas[n.split("_")[0]]
-        elif n.endswith("_stroke_m"):
-            s[i] = noise.stroke_m
-        else:
-            s[i] = noise.acceleration_m_s2
-    return np.maximum(s, 1e-12)
-
+    """Per-sensor noise standard deviations of the linear model's outputs (floored, so R stays invertible)."""
+    return np.maximum(noise.std_for(lin.output_names, dict(lin.piston_areas_m2)), 1e-12)
