@@ -292,11 +292,21 @@ class CoSimulation:
         points = coupling._points
 
         def record_sensors() -> None:
-            """The boom's sensors at the sample instant t_k: called inside the first physics step after t_k, where
-            MuJoCo has computed them for the state at t_k with the controls and pipe forces of the step."""
+            """The boom's sensors at t_k, with the pipe forces that acted up to t_k (those of the pump at t_k)."""
             i = sample
             np.copyto(raw_sensor[i], sensordata)
             np.take(site_xpos, tips, axis=0, out=raw_tips[i])
+
+        vel_stage = mujoco.mjtStage.mjSTAGE_VEL
+
+        def sample_then_load() -> None:
+            """Inside the first step of a sampled coupling interval (`BoomPhysics.step`'s ``between``): the
+            acceleration stage and sensors of the state at t_k with the previous interval's pipe forces (what a
+            full ``mj_forward`` would give, without recomputing the position and velocity stages), then the new
+            pipe forces for the step."""
+            mujoco.mj_forwardSkip(m, d, vel_stage, 0)
+            record_sensors()
+            coupling.write_xfrc()
 
         def record(i: int) -> None:  # raw copies only; named signals are derived after the run
             np.take(qpos, main_dofs, out=rec["joint_angle"][i])
@@ -373,7 +383,7 @@ class CoSimulation:
                 head = coupling.head_m()
                 sampling = k % self.couplings_per_sample == 0 and sample < n_samples
                 if sampling:
-                    record(sample)  # the sensors follow inside the next step (record_sensors)
+                    record(sample)  # the boom's sensors follow inside the next step (sample_then_load)
                 if k == frame_k:
                     mujoco.mj_forward(m, d)  # the clip's frame sees the kinematics of t exactly
                 while k == frame_k:  # several frames per coupling step repeat the state
@@ -393,9 +403,12 @@ class CoSimulation:
                         pump.set_oil_flow(q)
                         q_flow = q
                 pump.advance(Tc, head)  # the pump first, with the boom's head at t_k ...
-                coupling.compute(pump)
-                coupling.write_xfrc()  # ... then the boom, with the pump's forces at t_k + T_c
-                after = record_sensors if sampling else None
+                coupling.compute(pump)  # ... then the boom, with the pump's forces at t_k + T_c
+                if sampling:
+                    after = sample_then_load  # samples t_k, then writes the new forces, inside the first step
+                else:
+                    after = None
+                    coupling.write_xfrc()
                 if sub > 1:
                     u_op = self.commands_at(t)  # the operator's command holds over the coupling step
                     physics.step(P, after)

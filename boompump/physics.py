@@ -239,15 +239,15 @@ class BoomPhysics:
     # ------------------------------------------------------------------------------------
     # The hot path: no allocation, no I/O
 
-    def step(self, n: int = 1, after_first=None) -> None:
+    def step(self, n: int = 1, between=None) -> None:
         """Advance n time steps (Rayleigh α M term and cylinder stiffness refresh included).
 
         The α M q̇ force is rewritten every ``damping_update_steps`` steps (default 1: every step) and held
         in between (MuJoCo keeps ``qfrc_applied``); runs of steps between updates go to MuJoCo in one call.
-        ``after_first``, if given, is called after the first step, which is then taken as ``mj_step1`` +
-        ``mj_step2`` (bit for bit the same as ``mj_step``): at that moment ``sensordata`` and the kinematics are
-        those of the state before the step, with the controls and applied forces of the step (a sample without
-        an extra ``mj_forward``).
+        ``between``, if given, is called inside the first step, which is then taken as ``mj_step1``, the call,
+        ``mj_step2`` (bit for bit ``mj_step``): there the position and velocity stages of the current state are
+        computed, so the call can sample the state (after ``mj_forwardSkip`` from the velocity stage) and change the
+        applied forces of the step without a full extra ``mj_forward``.
         """
         m, d = self.model, self.data
         every = self.damping_update_steps
@@ -260,11 +260,11 @@ class BoomPhysics:
                     mujoco.mj_mulM(m, d, self._mv, self._qvel)
                     np.multiply(self._mv, -self.alpha_per_s, out=self._qfrc)
             chunk = min(n, every - phase)
-            if after_first is not None:
+            if between is not None:
                 mujoco.mj_step1(m, d)
+                between()
                 mujoco.mj_step2(m, d)
-                after_first()
-                after_first = None
+                between = None
                 self._step_count += 1
                 n -= 1
                 chunk -= 1
