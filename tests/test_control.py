@@ -257,3 +257,31 @@ def test_harmonic_rejection_option_long_span():
     assert rep["closed_loop_stable"] and rep["rms_reduction_db"] >= 15.0
     with pytest.raises(Exception, match="reject-harmonics"):
         evaluate("imsc", "long-span", resonant=True, duration_s=20.0, params={"reject_harmonics": True})
+
+
+@pytest.mark.slow
+def test_changeover_shaping_lowers_the_response(boom40):
+    """The pump-side study finds a softer changeover; the co-simulation confirms the predicted reduction."""
+    import dataclasses
+
+    from boompump.analysis import stroke_frequency_hz
+    from boompump.controllers.pump_side import changeover_shaping
+    from boompump.cosim import CoSimulation
+    from boompump.pump.config import load_pump
+    from boompump.scenario import pumping_scenario, resolve_pump_file
+
+    study = changeover_shaping(boom40, "long-span", 0.47, swing_times_s=(0.12, 0.18), closing_times_s=(0.0, 0.1))
+    ts, tc, best = study.best()
+    default = study.tip_acceleration_rms_m_s2[1, 0]  # the default pump: 0.18 s swing, no ramp
+    assert (ts, tc) == (0.12, 0.1) and best < 0.6 * default
+    shipped = load_pump(resolve_pump_file("shaped-changeover", "--pump"))
+    assert (shipped.swing_time_s, shipped.valve_closing_time_s) == (ts, tc)
+    rms = lambda r: np.sqrt((r.signals["tip5_acceleration"][r.time_s > 30] ** 2).sum(1).mean())  # noqa: E731
+    sc = pumping_scenario("long-span", 0.47, 60.0)
+    a = CoSimulation(sc).run(progress=False)
+    b = CoSimulation(dataclasses.replace(sc, pump_file=resolve_pump_file("shaped-changeover", "--pump"))).run(
+        progress=False)
+    assert 20 * np.log10(rms(a) / rms(b)) >= 4.0
+    assert abs(stroke_frequency_hz(b) / stroke_frequency_hz(a) - 1) < 0.015  # the same pumping rhythm
+    # the time domain agrees with the prediction's ratio within 15 %
+    assert rms(b) / rms(a) == pytest.approx(best / default, rel=0.15)
