@@ -398,7 +398,8 @@ def render(scenario=None, *, config: str | None = None, pump_frequency_hz: float
     return Path(info["clip"])
 
 
-def _scenario(scenario, config, pump_frequency_hz, duration_s):
+def _scenario(scenario, config, pump_frequency_hz, duration_s, pump_file=None):
     from boompump.scenario import scenario_from_options
 
-    return scenario_from_options(scenario, config, pump_frequency_hz, duration_s, default_duration_s=10.0)
+    return scenario_from_options(scenario, config, pump_frequency_hz, duration_s, default_duration_s=10.0,
+                                 pump_file=pump_file)

@@ -32,7 +32,7 @@ def _run(args) -> int:
     from boompump.cosim import CoSimulation
     from boompump.clips import _scenario, run_with_clip
 
-    scenario = _scenario(args.scenario, args.config, args.pump_frequency, args.duration)
+    scenario = _scenario(args.scenario, args.config, args.pump_frequency, args.duration, args.pump)
     options = _clip_options(args, args.out)
     sim = CoSimulation(scenario)
     options.check(sim.physics.model)  # before the run: bad input fails fast

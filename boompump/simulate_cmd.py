@@ -47,12 +47,15 @@ def _run(args) -> int:
 
 
 def add_scenario_arguments(p, default_duration_s: float) -> None:
-    """--scenario | --config/--pump-frequency, --duration: shared by `simulate` and `render`."""
+    """--scenario | --config/--pump-frequency, --duration, --pump: shared by `simulate` and `render`."""
     p.add_argument("--scenario", metavar="FILE|NAME", help="scenario file (TOML) or a built-in scenario name")
     p.add_argument("--config", metavar="NAME", help="configuration for steady pumping (default: long-span)")
     p.add_argument("--pump-frequency", metavar="HZ", type=float, help="stroke frequency for steady pumping (default 0.40)")
     p.add_argument("--duration", metavar="S", type=float,
                    help=f"simulated time, s (default: the scenario's, or {default_duration_s:g})")
+    p.add_argument("--pump", metavar="FILE|NAME",
+                   help="pump parameter file (TOML overrides of pump/defaults.toml) or a shipped name (high-output, shaped-changeover); "
+                        "default: the scenario's pump_file, or the defaults")
 
 
 def register(sub) -> None:
@@ -61,9 +64,6 @@ def register(sub) -> None:
                                    "and plots into --out. Built-in scenarios: movement, pumping, moving-pumping.")
     add_scenario_arguments(p, default_duration_s=60.0)
     p.add_argument("--boom", metavar="FILE", help="boom file (default: the scenario's, or boom40)")
-    p.add_argument("--pump", metavar="FILE|NAME",
-                   help="pump parameter file (TOML overrides of pump/defaults.toml) or a shipped name (high-output); "
-                        "default: the scenario's pump_file, or the defaults")
     p.add_argument("--out", metavar="DIR", default="out", help="output folder (default ./out)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
     p.add_argument("--clip", metavar="FILE", help="also render a clip of the run (.mp4 or .gif; see `boompump render`)")
