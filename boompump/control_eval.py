@@ -16,7 +16,6 @@ the same pumping scenario, without and with it, and a free decay (the boom relea
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import tomllib
 
@@ -34,18 +33,19 @@ def _steady_rms(res) -> float:
 
 
 def _free_decay(boom, config, controller, duration_s: float, noise):
-    """Release from a static 10 kN downward tip load (pump stopped, line full): (time, tip-5 vertical acceleration,
-    correction history)."""
+    """The co-simulation `Results` of a release from a static 10 kN downward tip load (pump stopped, line full).
+
+    The deflected pose is reached by a damped settle (8 s with the velocities relaxed each step), with the
+    controller off; the controller starts at rest at the release, with the design equilibrium as its reference
+    (a bumpless start would take the deflection for a sensor bias)."""
     from boompump.cosim import CoSimulation
     from boompump.scenario import parse_scenario
 
     text = f'name = "free-decay"\nconfig = "{config}"\nduration_s = {duration_s!r}\n'
     sc = parse_scenario(tomllib.loads(text), source=text)
-    sim = CoSimulation(sc, boom=boom, controller=controller, noise=noise)
+    sim = CoSimulation(sc, boom=boom, controller=controller, noise=noise, controller_start="rest")
     ph = sim.physics
     # pre-load: the static deflection under the tip load, then release at t = 0
-    import mujoco
-
     m, d = ph.model, ph.data
     tip_body = m.site_bodyid[ph._tip_sites[boom.n_links - 1]]
     d.xfrc_applied[tip_body, 2] = -TIP_LOAD_N
@@ -54,10 +54,14 @@ def _free_decay(boom, config, controller, duration_s: float, noise):
         d.qvel[:] *= 0.99  # settle
     d.xfrc_applied[tip_body, 2] = 0.0
     res = sim.run(progress=False)
+    if res.status != "complete":
+        raise RuntimeError(f"control-eval: the free decay {'with' if controller else 'without'} the controller "
+                           f"{res.status}")
     return res
 
 
 def _settling_time(t, a, fraction=0.05) -> float:
+    """The last time |a| exceeds ``fraction`` of its largest value in the first quarter of the record, s."""
     env = np.abs(a)
     peak = env[: max(len(env) // 4, 1)].max()
     above = np.nonzero(env > fraction * peak)[0]
@@ -67,19 +71,20 @@ def _settling_time(t, a, fraction=0.05) -> float:
 def evaluate(controller_name: str, config: str | None = None, pump_frequency_hz: float | None = None,
              resonant: bool = False, duration_s: float = 60.0, boom=None, params: dict | None = None,
              noise="default", pipe_filled: bool | None = None, design_boom=None) -> dict:
-    """Open vs closed loop (see the module doc); returns the report and the two runs.
+    """Open vs closed loop (see the module doc); returns the report and the four runs (open and closed loop,
+    pumping and free decay).
 
     ``design_boom``: the boom the controller is designed for (default: the simulated one), to judge robustness to
     a model error (the simulated ``boom`` differs, e.g. an empty pipe or scaled mass and stiffness).
     """
     from boompump.boomfile import load_boom
     from boompump.controllers import make_controller
-    from boompump.controllers.base import closed_loop_poles, first_mode_damping
+    from boompump.controllers.base import closed_loop_poles, first_mode_damping, natural_frequencies_hz
     from boompump.cosim import CoSimulation
     from boompump.linear_model import linear_model
     from boompump.pump import config as pump_config
     from boompump.pump import oil_side
-    from boompump.scenario import pumping_scenario, resolve_pump_file
+    from boompump.scenario import resolve_pump_file, scenario_from_options
 
     boom = boom or load_boom()
     if pipe_filled is not None:
@@ -88,38 +93,33 @@ def evaluate(controller_name: str, config: str | None = None, pump_frequency_hz:
     if config not in boom.configurations:
         raise InputError(f"--config: unknown configuration {config!r}; known: {', '.join(boom.configurations)}")
     lin = linear_model(config, boom=boom)
-    lam = np.linalg.eigvals(lin.A)
-    f_open = np.sort(np.abs(lam[lam.imag > 1e-9]))[:2] / (2 * np.pi)
+    f_open = natural_frequencies_hz(lin.A)
     pump_file = None
     if resonant:
         if pump_frequency_hz is not None:
             raise InputError("--resonant: give either --resonant or --pump-frequency, not both")
         pump_frequency_hz = float(f_open[0])
     f = 0.40 if pump_frequency_hz is None else float(pump_frequency_hz)
-    if not (math.isfinite(f) and f > 0):
-        raise InputError(f"--pump-frequency: must be a positive number of Hz, got {pump_frequency_hz}")
-    if f > oil_side.max_stroke_frequency_hz(pump_config.load_pump()):
+    if math.isfinite(f) and f > oil_side.max_stroke_frequency_hz(pump_config.load_pump()):
         pump_file = resolve_pump_file("high-output", "--pump")  # the default pump cannot stroke this fast
+    sc = scenario_from_options(None, config, f, duration_s, pump_file=pump_file)
     params = dict(params or {})
     if params.pop("reject_harmonics", False):
         if controller_name != "lqg":
             raise InputError("--reject-harmonics: only the lqg controller has a harmonic disturbance model")
         params["stroke_frequency_hz"] = f
     controller = make_controller(controller_name, design_boom or boom, config, **params)
-    sc = dataclasses.replace(pumping_scenario(config, f, duration_s), pump_file=pump_file)
+    controller.reset(lin.y0)  # (a scheduled controller: the blend for this pose, before any run moves it)
+    poles = closed_loop_poles(lin, controller)
     open_loop = CoSimulation(sc, boom=boom).run(progress=False)
-    controller.reset()
     sim = CoSimulation(sc, boom=boom, controller=controller, noise=noise)
     closed = sim.run(progress=False)
     for r in (open_loop, closed):
         if r.status != "complete":
             raise RuntimeError(f"control-eval: the {'closed' if r is closed else 'open'}-loop run {r.status}")
-    poles = closed_loop_poles(lin, controller)
     zeta_cl = first_mode_damping(poles, *f_open)
-    zeta_ol = float(-lam[lam.imag > 1e-9][np.argmin(np.abs(lam[lam.imag > 1e-9]))].real / f_open[0] / (2 * np.pi))
+    zeta_ol = first_mode_damping(np.linalg.eigvals(lin.A), *f_open)
     rms_ol, rms_cl = _steady_rms(open_loop), _steady_rms(closed)
-    # free decays
-    controller.reset()
     decay_cl = _free_decay(boom, config, controller, 30.0, noise)
     decay_ol = _free_decay(boom, config, None, 30.0, None)
     t = decay_cl.time_s

@@ -81,11 +81,11 @@ class CoSimulation:
     """The boom (MuJoCo) and the pump (Python) of a scenario, coupled through the pipe forces."""
 
     def __init__(self, scenario: Scenario, boom: Boom | None = None, controller=None, noise="default",
-                 limits=None):
+                 limits=None, controller_start: str = "bumpless"):
         """``controller``: a controller of `boompump.controllers` (it sees only the sensor vector of
         `boompump.sensors`, at its own sample time, and returns stroke-command corrections added to the operator's);
         ``noise``: its `SensorNoise` ("default": the realistic defaults; None: noiseless); ``limits``: its
-        `ActuatorLimits` (None: the defaults)."""
+        `ActuatorLimits` (None: the defaults); ``controller_start``: "bumpless" or "rest" (`ControlLoop`)."""
         self.scenario = scenario
         boom = boom or load_boom(scenario.boom)
         if scenario.pipe_filled is not None:
@@ -149,7 +149,7 @@ class CoSimulation:
             self.control_steps = p
             self.control_loop = ControlLoop(controller, SensorBus(self.physics), self.physics,
                                             SensorNoise() if noise == "default" else noise,
-                                            limits if limits is not None else ActuatorLimits())
+                                            limits if limits is not None else ActuatorLimits(), controller_start)
 
     # ------------------------------------------------------------------ movements
     def _plan_movements(self) -> None:
@@ -410,7 +410,7 @@ class CoSimulation:
                     after = None
                     coupling.write_xfrc()
                 if sub > 1:
-                    u_op = self.commands_at(t)  # the operator's command holds over the coupling step
+                    u_op = self._u  # the operator's command (commands_at's buffer) holds over the coupling step
                     physics.step(P, after)
                     for _ in range(sub - 1):
                         loop.update(u_op)

@@ -53,7 +53,7 @@ class Linearization:
     y0: np.ndarray  # sensor values at the equilibrium
     n_commands: int
     n_q: int  # number of joint coordinates (states are q, q̇, then the valve states)
-    piston_areas_m2: tuple[tuple[str, float], ...] = ()  # ("cylinder<j>", piston area): for pressure-noise scaling
+    force_noise_areas_m2: tuple[tuple[str, float], ...] = ()  # ("cylinder<j>", √(A_p² + A_a²)): pressure noise -> force
 
     def statespace(self, dt_s: float | None = None, commands_only: bool = False) -> control.StateSpace:
         """The python-control system (continuous, or zero-order-hold sampled at ``dt_s``)."""
@@ -65,8 +65,9 @@ class Linearization:
         return sys if dt_s is None else control.sample_system(sys, dt_s, "zoh", name="boom")
 
 
-def linearize_physics(physics: BoomPhysics, eps: float = 1e-6) -> Linearization:
-    """Linearise the boom about the current state of ``physics`` (a static equilibrium); the state is restored."""
+def linearize_physics(physics: BoomPhysics, eps: float = 1e-6, pump_params=None) -> Linearization:
+    """Linearise the boom about the current state of ``physics`` (a static equilibrium); the state is restored.
+    ``pump_params``: the pump whose pipe (bore, concrete density) scales the disturbance inputs (default: defaults)."""
     from boompump.coupling import PipeCoupling
     from boompump.linear_response import generalised_force_matrix
     from boompump.pump.config import load_pump
@@ -80,7 +81,7 @@ def linearize_physics(physics: BoomPhysics, eps: float = 1e-6) -> Linearization:
     saved = (d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.ctrl.copy(), d.qfrc_applied.copy(),
              d.xfrc_applied.copy())
     d.xfrc_applied[:] = 0.0
-    coupling = PipeCoupling(physics, load_pump())
+    coupling = PipeCoupling(physics, pump_params if pump_params is not None else load_pump())
     G = generalised_force_matrix(physics, coupling) @ force_patterns(coupling).reshape(3, -1).T  # (nv, 3)
     alpha = physics.alpha_per_s
     mv = np.zeros(nv)
@@ -140,7 +141,9 @@ def linearize_physics(physics: BoomPhysics, eps: float = 1e-6) -> Linearization:
     states = ([f"{n}_rad" for n in joint_names] + [f"{n}_rate_rad_s" for n in joint_names]
               + [f"{n}_setpoint_m" for n in act_names[:na]])
     inputs = [f"{n}_command_m" for n in act_names] + list(DISTURBANCES)
-    areas = tuple((f"cylinder{j}", physics.boom.joints[j].cylinder.piston_area_m2) for j in physics.cylinder_joints)
+    from boompump.controllers.base import force_noise_areas
+
+    areas = tuple(force_noise_areas(physics.boom, physics.cylinder_joints).items())
     return Linearization(A, B, C, D, tuple(states), tuple(inputs), bus.names, x0, u0, y0, nu, nv, areas)
 
 

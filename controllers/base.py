@@ -31,8 +31,9 @@ class SensorNoise:
     """White Gaussian noise on each sensor group (standard deviations per sample, SI units).
 
     Defaults are of industrial sensors: MEMS inclinometers ±0.01°; pressure transducers 0.1 % of 400 bar on each
-    chamber (the force noise is that pressure times the piston area, about 3 kN on the main cylinder); magnetostrictive
-    stroke transducers 0.1 mm; MEMS accelerometers 0.02 m/s².
+    chamber, independent, so the force F = p_piston A_piston − p_rod A_annulus has the noise σ_p √(A_piston² +
+    A_annulus²) (about 4 kN on the main cylinder); magnetostrictive stroke transducers 0.1 mm; MEMS accelerometers
+    0.02 m/s².
     """
 
     inclination_rad: float = 1.75e-4
@@ -41,15 +42,15 @@ class SensorNoise:
     acceleration_m_s2: float = 0.02
     seed: int = 0
 
-    def std_for(self, names, piston_areas_m2: dict[str, float]) -> np.ndarray:
-        """Per-sensor standard deviations for sensor names of `boompump.sensors` (``piston_areas_m2``: area of
-        each ``cylinder<j>``, which turns the pressure noise into force noise)."""
+    def std_for(self, names, force_areas_m2: dict[str, float]) -> np.ndarray:
+        """Per-sensor standard deviations for sensor names of `boompump.sensors` (``force_areas_m2``: for each
+        ``cylinder<j>``, √(A_piston² + A_annulus²), which turns the chambers' pressure noise into force noise)."""
         s = np.zeros(len(names))
         for i, n in enumerate(names):
             if n.endswith("_inclination_rad"):
                 s[i] = self.inclination_rad
             elif n.endswith("_force_n"):
-                s[i] = self.pressure_pa * piston_areas_m2[n.split("_")[0]]
+                s[i] = self.pressure_pa * force_areas_m2[n.split("_")[0]]
             elif n.endswith("_stroke_m"):
                 s[i] = self.stroke_m
             elif n.endswith("_m_s2"):
@@ -135,7 +136,13 @@ class ControlLoop:
     """A controller in the loop: noisy sensors in, limited and held corrections out (see the module doc)."""
 
     def __init__(self, controller, bus, physics, noise: SensorNoise | None = SensorNoise(),
-                 limits: ActuatorLimits = ActuatorLimits()):
+                 limits: ActuatorLimits = ActuatorLimits(), start: str = "bumpless"):
+        """``start``: "bumpless" (the controller starts in the steady state that holding its first measurement
+        would give, so it applies no correction at the first sample, whatever the pose) or "rest" (its state is
+        zero: it takes the design equilibrium as the reference, e.g. to judge a release from a deflected pose)."""
+        if start not in ("bumpless", "rest"):
+            raise ValueError(f"ControlLoop start: 'bumpless' or 'rest', got {start!r}")
+        self.start = start
         self.controller = controller
         self.bus = bus
         self.sample_time_s = controller.sample_time_s
@@ -143,8 +150,8 @@ class ControlLoop:
             raise ValueError("controller: its sensors do not match the boom's sensor vector")
         cyl = [physics.boom.joints[j].cylinder for j in physics.cylinder_joints]
         areas = np.array([c.piston_area_m2 for c in cyl])
-        by_name = {f"cylinder{j}": c.piston_area_m2 for j, c in zip(physics.cylinder_joints, cyl)}
-        self.noise_std = noise.std_for(bus.names, by_name) if noise is not None else np.zeros(bus.n)
+        self.noise_std = (noise.std_for(bus.names, force_noise_areas(physics.boom, physics.cylinder_joints))
+                          if noise is not None else np.zeros(bus.n))
         self._rng = np.random.default_rng(noise.seed if noise is not None else 0)
         self._noise = np.zeros(bus.n)
         self._y = np.zeros(bus.n)
@@ -156,6 +163,8 @@ class ControlLoop:
         self._u_hi = m.actuator_ctrlrange[physics.actuators, 1].copy()
         self._lo = np.zeros(len(cyl))
         self._hi = np.zeros(len(cyl))
+        self._tmp = np.zeros(len(cyl))
+        self._mask = np.zeros(len(cyl), dtype=bool)
         self.saturated_samples = 0
         self.samples = 0
         self._started = False
@@ -164,7 +173,7 @@ class ControlLoop:
         """The sensor vector with noise (the controller's view)."""
         self.bus.read(self._y)
         if self.noise_std.any():
-            self._noise[:] = self._rng.standard_normal(self.bus.n)
+            self._rng.standard_normal(out=self._noise)
             self._noise *= self.noise_std
             self._y += self._noise
         return self._y
@@ -174,23 +183,40 @@ class ControlLoop:
         y = self.measure()
         c = self.controller
         if not self._started:
-            c.reset(y)
+            c.reset(y if self.start == "bumpless" else None)
             self._started = True
         u = c.output(y)
         lim = self.limits.max_correction_m
         # stroke range with the operator's command, magnitude, rate (valve flow)
         np.subtract(self._u_lo, u_operator, out=self._lo)
         np.maximum(self._lo, -lim, out=self._lo)
-        np.maximum(self._lo, self.correction - self._max_step, out=self._lo)
+        np.subtract(self.correction, self._max_step, out=self._tmp)
+        np.maximum(self._lo, self._tmp, out=self._lo)
         np.subtract(self._u_hi, u_operator, out=self._hi)
         np.minimum(self._hi, lim, out=self._hi)
-        np.minimum(self._hi, self.correction + self._max_step, out=self._hi)
-        sat = bool((u < self._lo).any() or (u > self._hi).any())
+        np.add(self.correction, self._max_step, out=self._tmp)
+        np.minimum(self._hi, self._tmp, out=self._hi)
+        np.less(u, self._lo, out=self._mask)
+        sat = bool(self._mask.any())
+        np.greater(u, self._hi, out=self._mask)
+        sat = sat or bool(self._mask.any())
         np.clip(u, self._lo, self._hi, out=self.correction)
         c.advance(self.correction)
         self.samples += 1
         self.saturated_samples += sat
         return self.correction
+
+
+def force_noise_areas(boom, cylinder_joints) -> dict[str, float]:
+    """For each ``cylinder<j>``: √(A_piston² + A_annulus²), m² (see `SensorNoise`)."""
+    return {f"cylinder{j}": float(np.hypot(boom.joints[j].cylinder.piston_area_m2, boom.joints[j].cylinder.annulus_area_m2))
+            for j in cylinder_joints}
+
+
+def natural_frequencies_hz(A: np.ndarray, count: int = 2) -> np.ndarray:
+    """The lowest ``count`` natural frequencies |λ|/2π of a continuous system matrix's oscillatory poles, Hz."""
+    lam = np.linalg.eigvals(A)
+    return np.sort(np.abs(lam[lam.imag > 1e-9]))[:count] / (2 * np.pi)
 
 
 def discrete_plant(lin, sample_time_s: float):
@@ -202,10 +228,11 @@ def discrete_plant(lin, sample_time_s: float):
     return sysd.A, sysd.B[:, :nu], sysd.B[:, nu:], sysd.C, sysd.D[:, :nu], sysd.D[:, nu:]
 
 
-def closed_loop_poles(lin, controller: LinearController) -> np.ndarray:
-    """Continuous-equivalent poles s = ln(z)/T of the sampled boom with the controller (no noise, no limits)."""
+def closed_loop_poles(lin, controller: LinearController, plant=None) -> np.ndarray:
+    """Continuous-equivalent poles s = ln(z)/T of the sampled boom with the controller (no noise, no limits);
+    ``plant``: `discrete_plant(lin, T)` if already computed."""
     T = controller.sample_time_s
-    A, Bu, _, C, Du, _ = discrete_plant(lin, T)
+    A, Bu, _, C, Du, _ = plant if plant is not None else discrete_plant(lin, T)
     if np.abs(Du).max() > 1e-9 * max(np.abs(C).max(), 1.0):
         raise ValueError("closed_loop_poles: the plant has a direct feedthrough from the commands")
     Ac, By, Bc, Cc, Dy = controller.A, controller.B_y, controller.B_u, controller.C, controller.D_y

@@ -19,8 +19,8 @@ import control
 import numpy as np
 from scipy.optimize import minimize
 
-from boompump.controllers.base import (DEFAULT_SAMPLE_TIME_S, LinearController, closed_loop_poles,
-                                       first_mode_damping)
+from boompump.controllers.base import (DEFAULT_SAMPLE_TIME_S, LinearController, closed_loop_poles, discrete_plant,
+                                       first_mode_damping, natural_frequencies_hz)
 from boompump.linear_model import Linearization
 
 
@@ -49,9 +49,9 @@ def _build(lin: Linearization, gains: np.ndarray, sample_time_s: float, hp_hz: f
 def design_decentralized(lin: Linearization, sample_time_s: float = DEFAULT_SAMPLE_TIME_S, lowpass_hz: float = 1.0,
                          highpass_hz: float = 0.05, name: str = "decentralized") -> LinearController:
     """Pressure-feedback gains maximising the closed-loop first-mode damping (see the module doc)."""
-    lam = np.linalg.eigvals(lin.A)
-    f = np.sort(np.abs(lam[lam.imag > 1e-9]))[:2] / (2 * np.pi)
-    # oil-column compliance of each cylinder: the force per metre of set-point, from the linear model's B and C
+    f = natural_frequencies_hz(lin.A)
+    plant = discrete_plant(lin, sample_time_s)  # sampled once for the whole search
+    # oil-column compliance of each cylinder: the force per metre of valve set-point, from the linear model's C
     force = [i for i, n in enumerate(lin.output_names) if n.endswith("_force_n")]
     nv = lin.n_q
     k_oil = np.abs(np.diag(lin.C[force][:, 2 * nv :]))
@@ -59,7 +59,7 @@ def design_decentralized(lin: Linearization, sample_time_s: float = DEFAULT_SAMP
 
     def cost(x):
         c = _build(lin, g0 * np.exp(x), sample_time_s, highpass_hz, lowpass_hz, name)
-        p = closed_loop_poles(lin, c)
+        p = closed_loop_poles(lin, c, plant)
         if p.real.max() >= 0:
             return 1.0 + p.real.max()
         return -first_mode_damping(p, f[0], f[1])

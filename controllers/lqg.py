@@ -4,17 +4,20 @@ Design (`design_lqg`), on the boom's `Linearization` at one configuration (`boom
 controller's rate with a zero-order hold (x[n+1] = A x + B_u u + B_w w, y = C x + v):
 
 1. **Regulator** (`control.dlqr`): minimise Σ xᵀQx + uᵀRu with Q weighting the first ``n_modes`` structural modes by
-   their tip-5 vertical acceleration (each mode's pair of real modal coordinates, scaled by the tip acceleration it
-   produces, m/s²), and R = ρ I / (1 mm)², ρ the one tuning knob (``effort``): the modes the pump excites are
-   penalised by what the operator feels and the report measures, and the commands by stroke.
+   the tip-5 acceleration (x and z) each produces (each mode's pair of real modal coordinates, scaled by it, m/s²;
+   ``weight_power`` > 0 tilts the weights towards the low modes by (ω_1/ω_k)^(2 power)), and R = ρ I / (1 mm)², ρ
+   the tuning knob (``effort``): the modes are penalised by what the report measures, the commands by stroke.
+   The plant is augmented with a first-order low-pass on every command (``rolloff_hz``, inside the controller), so
+   the controller's gain falls off above it.
 2. **Estimator** (`control.dlqe`): the state is augmented with one random-walk bias per inclinometer, force and
    stroke sensor (b[n+1] = b[n] + η), so static offsets (the pose, the pump's mean load, a mass error) are absorbed
    by the biases and never reach the regulator; the biases are always observable when the plant has no pole at
    z = 1. Process noise: the three pump disturbance signals (through B_w, standard deviations ``disturbance_std``)
    and the bias walks (``bias_bandwidth_hz``: about the estimator's corner for the offsets, well below f1);
    measurement noise: the sensors' (`SensorNoise`).
-3. **Controller**: x̂[n+1] = A x̂ + B_u u_applied + L (y − y_ref − C x̂), u = −K x̂ (predictor form of `dlqe`; the
-   correction at sample n uses the measurements up to n − 1, which leaves the sample period for computing it).
+3. **Controller**: x̂[n+1] = A x̂ + B_u u_applied + L (y − y_ref − C x̂) (predictor form of `dlqe`), and the
+   commands through the roll-off, f[n+1] = a f − (1 − a)(K_x x̂ + K_f f), u = f (`lqg_matrices`); the correction at
+   sample n uses the measurements up to n − 1, which leaves the sample period for computing it.
 """
 
 from __future__ import annotations
@@ -23,7 +26,8 @@ import control
 import numpy as np
 
 from boompump.linear_model import Linearization, modal_basis
-from boompump.controllers.base import DEFAULT_SAMPLE_TIME_S, LinearController, SensorNoise, discrete_plant
+from boompump.controllers.base import (DEFAULT_SAMPLE_TIME_S, LinearController, SensorNoise, discrete_plant,
+                                       natural_frequencies_hz)
 
 # Per-sample standard deviations of the pump's disturbance signals (friction gradient Pa/m, dynamic pressure Pa,
 # pressure gradient Pa/m): the size of their stroke-to-stroke swings in `boompump.pump` at the default flow.
@@ -41,8 +45,7 @@ def regulator_weight(lin: Linearization, n_modes: int, tip_output: str = "link5_
     """State weight Q of the first ``n_modes`` modes by their tip acceleration (see the module doc), times
     (ω_1/ω_k)^(2 power): power 1 weighs the tip velocity, 2 the tip displacement, 0 the acceleration."""
     T, _ = modal_basis(lin.A, n_modes)
-    lam = np.linalg.eigvals(lin.A)
-    wk = np.sort(np.abs(lam[lam.imag > 1e-9]))[:n_modes]
+    wk = 2 * np.pi * natural_frequencies_hz(lin.A, n_modes)
     Ti = np.linalg.inv(T)
     c_tip = lin.C[[i for i, n in enumerate(lin.output_names) if n.startswith(tip_output)]]
     Q = np.zeros((lin.A.shape[0],) * 2)
@@ -83,7 +86,8 @@ def design_lqg(lin: Linearization, sample_time_s: float = DEFAULT_SAMPLE_TIME_S,
     ne, ny = Aa.shape[0], C.shape[0]
     Ka = np.hstack([Kx, np.zeros((nu, ne - nx))])
     if harmonics:
-        Ka[:, ne - 6 * len(harmonics) :] = -harmonic_feedforward(lin, Ar, Br, K, Bw, Dw, harmonics, sample_time_s)
+        Ka[:, ne - 2 * Bw.shape[1] * len(harmonics) :] = -harmonic_feedforward(lin, Ar, Br, K, Bw, Dw, harmonics,
+                                                                                  sample_time_s)
     Ac, By, Bc, Cc = lqg_matrices(Aa, Ba, Ca, L, Ka, Kf, a)
     return LinearController(
         name=name, sample_time_s=sample_time_s, A=Ac, B_y=By, B_u=Bc, C=Cc, D_y=np.zeros((nu, ny)),
@@ -148,6 +152,8 @@ def bias_kalman(lin: Linearization, A, Bu, Bw, C, sample_time_s: float, noise: S
         Aa = np.block([[Aa, np.vstack([Bw @ Cd, np.zeros((nb, nd))])], [np.zeros((nd, na)), Ad]])
         Ca = np.hstack([Ca, Dw @ Cd])
         Ba = np.vstack([Ba, np.zeros((nd, nu))])
+        # amplitude walk of each oscillator: 10x the disturbance's per-sample size (the harmonics are coherent
+        # lines well above the white part) times the random-walk corner factor 2π f_b T of the bias states
         d_std = np.repeat(np.tile(np.asarray(disturbance_std, float), nh), 2) * 2 * np.pi * harmonic_bandwidth_hz \
             * sample_time_s * 10.0
         G = np.block([[G, np.zeros((na, nd))], [np.zeros((nd, G.shape[1])), np.eye(nd)]])
@@ -185,4 +191,4 @@ def harmonic_feedforward(lin: Linearization, Ar, Br, K, Bw, Dw, harmonics_hz, sa
 
 def _noise_std(lin: Linearization, noise: SensorNoise) -> np.ndarray:
     """Per-sensor noise standard deviations of the linear model's outputs (floored, so R stays invertible)."""
-    return np.maximum(noise.std_for(lin.output_names, dict(lin.piston_areas_m2)), 1e-12)
+    return np.maximum(noise.std_for(lin.output_names, dict(lin.force_noise_areas_m2)), 1e-12)

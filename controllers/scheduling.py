@@ -9,8 +9,8 @@ matrices instead is not the same: A_c = A − L C is a product, and that blend w
 named poses.) Other designs, linear in their gains, are blended matrix by matrix. The scheduling variable is the measured cylinder
 strokes (stroke transducers: no simulator state), normalised by each cylinder's full stroke; the weights are
 inverse-distance (Shepard) weights w_i ∝ 1/d_i², exactly 1 at a grid pose. The blended matrices are recomputed
-only when the weights move by more than ``tolerance`` (a pose change of about a millimetre of stroke), so a
-stationary boom runs one fixed linear controller.
+only when a weight moves by more than ``tolerance`` (1e-3), so a stationary boom (stroke noise moves the weights
+by about 1e-4) runs one fixed linear controller.
 """
 
 from __future__ import annotations
@@ -51,22 +51,36 @@ class Scheduled(LinearController):
                          info={"poses": self.poses})
         self.weights = np.zeros(len(designs))
         self.weights[0] = 1.0
+        self._s = np.zeros(len(self._stroke_index))
+        self._diff = np.zeros_like(self._nodes)
+        self._d2 = np.zeros(len(designs))
+        self._w = np.zeros(len(designs))
 
     def weights_for(self, y: np.ndarray) -> np.ndarray:
-        s = np.asarray(y)[self._stroke_index] / self._scale
-        d2 = ((self._nodes - s) ** 2).sum(axis=1)
-        if d2.min() < 1e-12:
-            w = (d2 == d2.min()).astype(float)
+        """Inverse-distance weights of the grid poses for the strokes in ``y`` (into a preallocated buffer)."""
+        s, diff, d2, w = self._s, self._diff, self._d2, self._w
+        np.take(y, self._stroke_index, out=s)
+        s /= self._scale
+        np.subtract(self._nodes, s, out=diff)
+        diff *= diff
+        diff.sum(axis=1, out=d2)
+        i = int(d2.argmin())
+        if d2[i] < 1e-12:
+            w[:] = 0.0
+            w[i] = 1.0
         else:
-            w = 1.0 / d2
-        return w / w.sum()
+            np.divide(1.0, d2, out=w)
+            w /= w.sum()
+        return w
 
     def schedule(self, y: np.ndarray) -> None:
         """Blend the matrices for the pose the measurement ``y`` shows (if it moved)."""
         w = self.weights_for(y)
-        if np.abs(w - self.weights).max() <= self.tolerance:
-            return
-        self.weights = w
+        np.subtract(w, self.weights, out=self._d2)
+        np.abs(self._d2, out=self._d2)
+        if self._d2.max() <= self.tolerance:
+            return  # a stationary boom: nothing is recomputed (a moving one re-blends, allocating, below)
+        self.weights[:] = w
         if self._parts is not None:
             from boompump.controllers.lqg import lqg_matrices
 

@@ -13,7 +13,6 @@ import mujoco
 import numpy as np
 import pytest
 
-from boompump.boomfile import load_boom
 from boompump.controllers import make_controller
 from boompump.controllers.base import ActuatorLimits, SensorNoise, closed_loop_poles, first_mode_damping
 from boompump.controllers.decentralized import design_decentralized
@@ -27,8 +26,9 @@ warnings.filterwarnings("ignore", category=UserWarning)
 
 
 def open_frequencies(lin):
-    lam = np.linalg.eigvals(lin.A)
-    return np.sort(np.abs(lam[lam.imag > 1e-9]))[:2] / (2 * np.pi)
+    from boompump.controllers.base import natural_frequencies_hz
+
+    return natural_frequencies_hz(lin.A)
 
 
 def scaled(boom, mass=1.0, stiffness=1.0):
@@ -132,7 +132,7 @@ def test_lqg_robust_to_model_errors(boom40, scheduled_lqg, case):
         scheduled_lqg.reset(lin.y0)
         poles = closed_loop_poles(lin, scheduled_lqg)
         assert poles.real.max() < 0, config
-        assert first_mode_damping(poles, *open_frequencies(lin)) >= 0.1, config
+        assert first_mode_damping(poles, *open_frequencies(lin)) >= 0.15, config
 
 
 @pytest.mark.parametrize("config", ["long-span", "high-reach", "m-fold"])
@@ -147,12 +147,26 @@ def test_imsc_and_baseline(boom40, config):
 
 
 def test_controller_sees_only_sensors_and_rejects_a_foreign_bus(boom40):
+    from boompump.controllers.base import ControlLoop
+
     lin = linear_model("long-span", boom=boom40)
     c = design_lqg(lin)
-    assert c.sensor_names == SensorBus(BoomPhysics(boom40, "long-span")).names
-    # a bumpless start: holding the equilibrium measurement gives no correction
-    c.reset(lin.y0)
-    np.testing.assert_allclose(c.output(lin.y0), 0.0, atol=1e-9)
+    physics = BoomPhysics(boom40, "long-span")
+    bus = SensorBus(physics)
+    assert c.sensor_names == bus.names
+    foreign = dataclasses.replace(c, sensor_names=tuple(reversed(c.sensor_names)))
+    with pytest.raises(ValueError, match="sensors"):
+        ControlLoop(foreign, bus, physics)
+    # a bumpless start away from the design point (offsets on every sensor) gives no correction at once
+    offset = lin.y0 + 0.01 * np.abs(lin.y0) + 1e-3
+    c.reset(offset)
+    np.testing.assert_allclose(c.output(offset), 0.0, atol=1e-9)
+    # while a start at rest sees the offset as a deviation and acts
+    c.reset()
+    for _ in range(2):  # (the estimate moves at the first update, the filtered command at the second)
+        c.output(offset)
+        c.advance(np.zeros(5))
+    assert np.abs(c.output(offset)).max() > 1e-6
 
 
 # ---------------------------------------------------------------------------------------------- closed-loop runs
@@ -184,7 +198,6 @@ def test_closed_loop_robust_empty_pipe_and_mass_error(boom40):
 @pytest.mark.slow
 def test_noise_and_saturation_do_not_destabilise(boom40):
     """Ten times the default sensor noise and a 0.3 mm correction limit: the loop stays bounded and still helps."""
-    from boompump.control_eval import evaluate
     from boompump.cosim import CoSimulation
     from boompump.scenario import pumping_scenario
 
@@ -199,8 +212,8 @@ def test_noise_and_saturation_do_not_destabilise(boom40):
     ol = CoSimulation(sc).run(progress=False)
     rms = lambda r: np.sqrt((r.signals["tip5_acceleration"][r.time_s > 20] ** 2).sum(1).mean())  # noqa: E731
     assert rms(res) < 0.5 * rms(ol)
-    # deterministic: the same seed gives the same run
-    res2 = CoSimulation(sc, controller=make_controller("lqg", boom40), noise=SensorNoise().scaled(10.0),
+    # deterministic: the same seed gives the same run, with the same controller object reused
+    res2 = CoSimulation(sc, controller=c, noise=SensorNoise().scaled(10.0),
                         limits=ActuatorLimits(max_correction_m=3e-4)).run(progress=False)
     np.testing.assert_array_equal(res.signals["tip5_acceleration"], res2.signals["tip5_acceleration"])
 
