@@ -69,9 +69,8 @@ def linearize_physics(physics: BoomPhysics, eps: float = 1e-6, pump_params=None)
     """Linearise the boom about the current state of ``physics`` (a static equilibrium); the state is restored.
     ``pump_params``: the pump whose pipe (bore, concrete density) scales the disturbance inputs (default: defaults)."""
     from boompump.coupling import PipeCoupling
-    from boompump.linear_response import generalised_force_matrix
     from boompump.pump.config import load_pump
-    from boompump.sweep import force_patterns
+    from boompump.sweep import pattern_generalised_forces
 
     m, d = physics.model, physics.data
     if m.nq != m.nv:
@@ -82,7 +81,7 @@ def linearize_physics(physics: BoomPhysics, eps: float = 1e-6, pump_params=None)
              d.xfrc_applied.copy())
     d.xfrc_applied[:] = 0.0
     coupling = PipeCoupling(physics, pump_params if pump_params is not None else load_pump())
-    G = generalised_force_matrix(physics, coupling) @ force_patterns(coupling).reshape(3, -1).T  # (nv, 3)
+    G = pattern_generalised_forces(physics, coupling)  # (nv, 3)
     alpha = physics.alpha_per_s
     mv = np.zeros(nv)
 

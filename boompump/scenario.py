@@ -201,13 +201,15 @@ def parse_scenario(data: dict, name: str = "scenario", source: str = "", base_di
             if key == "name":
                 continue
             value = ct.raw(key)
-            if isinstance(value, bool) or not isinstance(value, (int, float, bool)):
-                if not isinstance(value, bool):
-                    raise InputError(f"controller.{key}: must be a number or true/false, got {value!r}")
-            elif not math.isfinite(value):
+            if not isinstance(value, (int, float)):  # (bool is an int)
+                raise InputError(f"controller.{key}: must be a number or true/false, got {value!r}")
+            if not isinstance(value, bool) and not math.isfinite(value):
                 raise InputError(f"controller.{key}: must be finite, got {value!r}")
             params[key] = value
         ct.done()
+        from boompump.controllers import check_parameters
+
+        check_parameters(cname, params)
         controller = (cname, tuple(sorted(params.items())))
     top.done()
     return Scenario(name, boom, config, angles, duration, filled, coupling, rate, pump, tuple(movements), source,

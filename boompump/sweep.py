@@ -323,6 +323,14 @@ def force_patterns(coupling) -> np.ndarray:
     return out
 
 
+def pattern_generalised_forces(physics, coupling) -> np.ndarray:
+    """(nv, 3) generalised forces of the three force patterns (`force_patterns`) through the point Jacobians at the
+    current state: the pump signals' input matrix of the linearised boom (here and in `boompump.linear_model`)."""
+    from boompump.linear_response import generalised_force_matrix
+
+    return generalised_force_matrix(physics, coupling) @ force_patterns(coupling).reshape(3, -1).T
+
+
 @dataclass(frozen=True)
 class ConfigurationModel:
     """A configuration's linear model in the modal basis of its first-order form (all 2 nv modes: exact FRF)."""
@@ -338,7 +346,6 @@ class ConfigurationModel:
 def configuration_model(boom: Boom, angles_deg, pump_params=None) -> ConfigurationModel:
     """Equilibrium, linearisation and modal projection of one pose (the per-configuration set-up)."""
     from boompump.coupling import PipeCoupling
-    from boompump.linear_response import generalised_force_matrix
     from boompump.modal import linearize, modes_of
     from boompump.physics import BoomPhysics
     from boompump.pump.config import load_pump
@@ -348,9 +355,7 @@ def configuration_model(boom: Boom, angles_deg, pump_params=None) -> Configurati
     nv = m.nv
     lin = linearize(physics)
     coupling = PipeCoupling(physics, pump_params if pump_params is not None else load_pump())
-    G = generalised_force_matrix(physics, coupling)  # (nv, 2k)
-    P = force_patterns(coupling)
-    g = G @ P.reshape(3, -1).T  # (nv, 3)
+    g = pattern_generalised_forces(physics, coupling)  # (nv, 3)
     mujoco.mj_forward(m, d)
     jacp = np.zeros((3, nv))
     J = []

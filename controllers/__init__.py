@@ -36,13 +36,26 @@ def make_controller(name: str, boom, config: str | None = None, scheduled: bool 
         raise InputError(f"controller.sample_rate_hz: must be a positive number of Hz, got {sample_rate_hz}")
     params = dict(params, sample_time_s=1.0 / sample_rate_hz)
     design = designs[name]
+    check_parameters(name, params)
     if scheduled is None:
         scheduled = name != "imsc"
     if scheduled and name == "imsc":
         raise InputError("controller: imsc cannot be scheduled (its modal coordinates differ between poses)")
-    try:
-        if scheduled and boom.configurations:
-            return schedule(design, boom, list(boom.configurations), **params)
-        return design(linear_model(config, boom=boom), **params)
-    except TypeError as exc:
-        raise InputError(f"controller: bad parameter for {name}: {exc}") from None
+    if scheduled and boom.configurations:
+        return schedule(design, boom, list(boom.configurations), **params)
+    return design(linear_model(config, boom=boom), **params)
+
+
+def check_parameters(name: str, params: dict) -> None:
+    """One `InputError` line for a parameter the named design does not take (checked before any design work)."""
+    import inspect
+
+    from boompump.controllers.decentralized import design_decentralized
+    from boompump.controllers.imsc import design_imsc
+    from boompump.controllers.lqg import design_lqg
+
+    design = {"lqg": design_lqg, "imsc": design_imsc, "decentralized": design_decentralized}[name]
+    known = set(inspect.signature(design).parameters) - {"lin", "name", "noise"}
+    for key in params:
+        if key not in known | {"sample_time_s", "sample_rate_hz", "scheduled"}:
+            raise InputError(f"controller.{key}: not a parameter of {name}; known: {', '.join(sorted(known))}")
