@@ -6,7 +6,8 @@ the same pumping scenario, without and with it, and a free decay (the boom relea
 
 * ``first_mode_damping_ratio``: closed-loop, from the poles of the sampled linear model with the controller
   (`closed_loop_poles`; open loop from the same model without it), and the free decay's fitted ratio
-  (`boompump.analysis.fit_ring_down`) as the nonlinear check;
+  (`boompump.analysis.fit_ring_down` on the tip's vertical position, NaN if the fit misses f1 by more than 30 %) as
+  the nonlinear check;
 * ``rms_reduction_db``: 20 log10 of the steady tip-5 acceleration RMS, open over closed loop (second half of the run);
 * ``settling_time_s``: free decay, until the tip-5 acceleration envelope stays under 5 % of its first peak;
 * actuator usage: peak cylinder force and peak stroke-rate flow (piston area × stroke rate) of each cylinder
@@ -126,8 +127,15 @@ def evaluate(controller_name: str, config: str | None = None, pump_frequency_hz:
     az_cl, az_ol = decay_cl.signals["tip5_acceleration"][:, 1], decay_ol.signals["tip5_acceleration"][:, 1]
     from boompump.analysis import fit_ring_down
 
+    # the first mode's decay, fitted on the tip's vertical position (the accelerations are dominated by the higher
+    # modes the release excites); a fit whose first frequency is not within 30 % of f1 did not find it: NaN
+    z = decay_cl.signals["tip5_position"][:, 1]
+    z = z - z[t >= t[-1] - 5.0].mean()
+    keep = t > 0.3
     try:
-        zeta_fit = fit_ring_down(t[t > 0.5], az_cl[t > 0.5], [f_open[0], f_open[1]], [0.3, 0.1])[1]
+        f_fit, zeta_fit = fit_ring_down(t[keep], z[keep], [f_open[0], f_open[1]], [0.3, 0.05])[:2]
+        if abs(f_fit / f_open[0] - 1.0) > 0.3:
+            zeta_fit = float("nan")
     except RuntimeError:
         zeta_fit = float("nan")
     joints = [boom.joints[j] for j in sim.physics.cylinder_joints]
