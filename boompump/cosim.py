@@ -279,10 +279,6 @@ class CoSimulation:
         wall0 = time.perf_counter()
         mujoco.mj_forward(m, d)
 
-        gx, gz = m.opt.gravity[0], m.opt.gravity[2]  # framelinacc includes the gravity field: remove it
-
-        sens_adr = {mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_SENSOR, i): (m.sensor_adr[i], m.sensor_dim[i])
-                    for i in range(m.nsensor)}
         raw_sensor = np.zeros((n_samples, m.nsensordata))
         raw_tips = np.zeros((n_samples, 2, 3))
         tips = np.array([tip3, tip5])
@@ -323,27 +319,26 @@ class CoSimulation:
             if loop is not None:
                 np.copyto(rec["control_correction"][i], loop.correction)
 
-        def derive(n: int) -> None:
-            """Named boom signals from the raw sensor rows."""
-            def col(name):
-                a, k = sens_adr[name]
-                return raw_sensor[:n, a : a + k]
+        from boompump.sensors import SensorBus
 
+        bus = SensorBus(physics)
+        piston = np.array([boom.joints[j].cylinder.piston_area_m2 for j in cyl_idx])
+        annulus = np.array([boom.joints[j].cylinder.annulus_area_m2 for j in cyl_idx])
+
+        def derive(n: int) -> None:
+            """Named boom signals from the raw sensor rows (the sensor read-out of `boompump.sensors`)."""
+            y = bus.from_sensordata(raw_sensor[:n])
+            g = bus.groups
             for which, li in (("tip3", min(2, nl - 1)), ("tip5", nl - 1)):
-                acc = col(f"{boom.links[li].name}_tip_linacc")
-                rec[f"{which}_acceleration"][:n, 0] = acc[:, 0] + gx
-                rec[f"{which}_acceleration"][:n, 1] = acc[:, 2] + gz
+                i = bus.index(f"{boom.links[li].name}_tip_acceleration_x_m_s2")
+                rec[f"{which}_acceleration"][:n] = y[:, i : i + 2]
             rec["tip3_position"][:n] = raw_tips[:n, 0][:, [0, 2]]
             rec["tip5_position"][:n] = raw_tips[:n, 1][:, [0, 2]]
-            for li, link in enumerate(boom.links):
-                x = col(f"{link.name}_inclinometer")
-                rec["inclination"][:n, li] = np.arctan2(x[:, 2], x[:, 0])
-            for n_, j in enumerate(cyl_idx):
-                cyl = boom.joints[j].cylinder
-                rec["cylinder_stroke"][:n, n_] = col(f"cylinder{j}_length")[:, 0] - cyl.retracted_length_m
-                f = col(f"cylinder{j}_force")[:, 0]
-                rec["cylinder_force"][:n, n_] = f
-                rec["cylinder_pressure"][:n, n_] = np.where(f >= 0, f / cyl.piston_area_m2, -f / cyl.annulus_area_m2)
+            rec["inclination"][:n] = y[:, g["inclination"]]
+            rec["cylinder_stroke"][:n] = y[:, g["cylinder_stroke"]]
+            f = y[:, g["cylinder_force"]]
+            rec["cylinder_force"][:n] = f
+            rec["cylinder_pressure"][:n] = np.where(f >= 0, f / piston, -f / annulus)
 
         # Initial state: pump stopped, line full and settled at the static head (a 2 s pre-roll of the pump alone,
         # so that the pump's start-up from zero pressure does not knock the boom at t = 0).

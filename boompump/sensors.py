@@ -76,6 +76,17 @@ class SensorBus:
         except ValueError:
             raise KeyError(f"unknown sensor {name!r}; known: {', '.join(self.names)}") from None
 
+    def from_sensordata(self, rows: np.ndarray) -> np.ndarray:
+        """The sensor vectors of many recorded ``sensordata`` rows at once, (n, self.n) (post-processing; allocates)."""
+        rows = np.atleast_2d(rows)
+        out = np.empty((rows.shape[0], self.n))
+        gi = self.groups
+        out[:, gi["inclination"]] = np.arctan2(rows[:, self._iz], rows[:, self._ix])
+        out[:, gi["cylinder_force"]] = rows[:, self._force]
+        out[:, gi["cylinder_stroke"]] = rows[:, self._length] - self._retracted
+        out[:, gi["tip_acceleration"]] = rows[:, self._acc] + self._g
+        return out
+
     def read(self, out: np.ndarray | None = None) -> np.ndarray:
         """The sensor vector from the current ``sensordata`` (into ``out``, or an internal buffer)."""
         out = self._out if out is None else out
