@@ -19,10 +19,10 @@ import tomllib
 import mujoco
 import numpy as np
 
-from boompump import modal, models
-from boompump.boomfile import parse_boom
+from boompump.boom import modal, models
+from boompump.boom.boomfile import parse_boom
 from boompump.errors import SimulationDiverged
-from boompump.physics import BoomPhysics
+from boompump.boom.physics import BoomPhysics
 
 
 def boom_with(integrator: str, dt: float, elements: int | None = None):

@@ -20,8 +20,8 @@ import time
 
 import mujoco
 
-from boompump.cosim import CoSimulation
-from boompump.scenario import load_scenario
+from boompump.cosim.simulation import CoSimulation
+from boompump.cosim.scenario import load_scenario
 
 
 def main() -> int:
@@ -34,7 +34,7 @@ def main() -> int:
     args = ap.parse_args()
     controller = None
     if args.controller:
-        from boompump.boomfile import load_boom
+        from boompump.boom.boomfile import load_boom
         from boompump.controllers import make_controller
 
         controller = make_controller(args.controller, load_boom(), "long-span",

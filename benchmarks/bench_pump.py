@@ -60,9 +60,9 @@ def bench_pipeline(params, n_points: int = 22, calls: int = 20000) -> list[float
 
 
 def bench_coupling(params, calls: int = 20000) -> dict[str, list[float]]:
-    from boompump.boomfile import load_boom
-    from boompump.coupling import PipeCoupling
-    from boompump.physics import BoomPhysics
+    from boompump.boom.boomfile import load_boom
+    from boompump.coupling.pipe_forces import PipeCoupling
+    from boompump.boom.physics import BoomPhysics
 
     physics = BoomPhysics(load_boom(), "long-span")
     c = PipeCoupling(physics, params)

@@ -25,8 +25,8 @@ import time
 
 import numpy as np
 
-from boompump import sweep
-from boompump.boomfile import load_boom
+from boompump.studies import sweep
+from boompump.boom.boomfile import load_boom
 
 
 def main() -> int:
@@ -75,7 +75,7 @@ def main() -> int:
         print(f"time:   {tspec.n_points} points of {args.duration:g} s, {w} worker(s): {rates[w]:.3f} points/s")
     print(f"time:   scaling 1 -> 2 workers: {rates[2] / rates[1]:.2f}x")
     # The machine's own ceiling: one time point alone, then two identical ones in two processes at once.
-    code = ("import time; from boompump import sweep; s = sweep.make_spec(configs='long-span', frequencies='0.4:0.4:0.1',"
+    code = ("import time; from boompump.studies import sweep; s = sweep.make_spec(configs='long-span', frequencies='0.4:0.4:0.1',"
             f" engine='time'); t = time.perf_counter(); sweep.time_point(s.boom_path, s.configurations[0], 0.4, "
             f"{args.duration!r}); print(time.perf_counter() - t)")
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}

@@ -2,7 +2,7 @@
 
     python benchmarks/control_reference.py [--tables nominal,robust,shaping] [--workers 2]
 
-Every figure is a co-simulation pumping at the pose's own first natural frequency (`boompump.control_eval.evaluate`
+Every figure is a co-simulation pumping at the pose's own first natural frequency (`boompump.studies.control_eval.evaluate`
 with ``resonant=True``; the high-output pump where f1 is above the default pump's 0.509 Hz), 60 s, steady window
 30-60 s, with sensor noise and actuator limits in the loop; about 15 s per run, 36 runs.
 
@@ -38,8 +38,8 @@ def _plant(boom, name):
 def _evaluate(job):
     pose, plant, cancel = job
     warnings.simplefilter("ignore")
-    from boompump.boomfile import load_boom
-    from boompump.control_eval import evaluate
+    from boompump.boom.boomfile import load_boom
+    from boompump.studies.control_eval import evaluate
 
     boom = load_boom()
     rep = evaluate("lqg", pose, resonant=True, boom=_plant(boom, plant), design_boom=boom,
@@ -53,12 +53,12 @@ def _rms(res) -> float:
 
 def _shaping(pose):
     warnings.simplefilter("ignore")
-    from boompump.boomfile import load_boom
+    from boompump.boom.boomfile import load_boom
     from boompump.controllers import make_controller
     from boompump.controllers.base import natural_frequencies_hz
-    from boompump.cosim import CoSimulation
-    from boompump.linear_model import linear_model
-    from boompump.scenario import resolve_pump_file, scenario_from_options
+    from boompump.cosim.simulation import CoSimulation
+    from boompump.coupling.linear_model import linear_model
+    from boompump.cosim.scenario import resolve_pump_file, scenario_from_options
 
     boom = load_boom()
     f1 = float(natural_frequencies_hz(linear_model(pose, boom=boom).A)[0])

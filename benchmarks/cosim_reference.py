@@ -16,17 +16,17 @@ import dataclasses
 
 import numpy as np
 
-from boompump import modal
-from boompump.analysis import fit_ring_down, steady_rms, stroke_frequency_hz, weight_moment_cylinder_forces
-from boompump.boomfile import load_boom
-from boompump.cosim import CoSimulation, run_scenario
-from boompump.coupling import PipeCoupling
-from boompump.linear_response import harmonic_response
-from boompump.physics import BoomPhysics
+from boompump.boom import modal
+from boompump.cosim.analysis import fit_ring_down, steady_rms, stroke_frequency_hz, weight_moment_cylinder_forces
+from boompump.boom.boomfile import load_boom
+from boompump.cosim.simulation import CoSimulation, run_scenario
+from boompump.coupling.pipe_forces import PipeCoupling
+from boompump.coupling.linear_response import harmonic_response
+from boompump.boom.physics import BoomPhysics
 from boompump.pump.config import load_pump
 from boompump.pump.model import Pump
-from boompump.results import dominant_frequency_hz
-from boompump.scenario import load_scenario, parse_scenario, pumping_scenario
+from boompump.cosim.results import dominant_frequency_hz
+from boompump.cosim.scenario import load_scenario, parse_scenario, pumping_scenario
 
 
 def main() -> None:

@@ -1,3 +1,5 @@
+"""`python -m boompump`: the command line (`boompump.cli.main`)."""
+
 import sys
 
 from boompump.cli import main

@@ -1,6 +1,6 @@
 """Active vibration controllers acting through the boom's cylinders (see docs/control.md).
 
-Every controller sees only the realistic sensor vector (`boompump.sensors`) at its own sample time and returns
+Every controller sees only the realistic sensor vector (`boompump.boom.sensors`) at its own sample time and returns
 stroke-command corrections added to the operator's (`boompump.controllers.base`). Designs:
 
 * ``decentralized``: the industrial baseline, each cylinder on its own pressure signal (`.decentralized`);
@@ -32,7 +32,7 @@ def make_controller(name: str, boom, config: str | None = None, scheduled: bool 
     from boompump.controllers.imsc import design_imsc
     from boompump.controllers.lqg import design_lqg
     from boompump.controllers.scheduling import schedule
-    from boompump.linear_model import linear_model
+    from boompump.coupling.linear_model import linear_model
 
     designs = {"lqg": design_lqg, "imsc": design_imsc, "decentralized": design_decentralized}
     if name not in designs:
@@ -55,7 +55,7 @@ def make_controller(name: str, boom, config: str | None = None, scheduled: bool 
         base = design(linear_model(config, boom=boom), **params)
     if not cancel.pop("reject_harmonics", False):
         return base
-    from boompump.controllers.base import ActuatorLimits
+    from boompump.boom.cylinders import ActuatorLimits
     from boompump.controllers.harmonic import design_harmonic_canceller
 
     rates = np.array([ActuatorLimits().valve_flow_m3_s / j.cylinder.piston_area_m2 for j in boom.joints if j.cylinder])

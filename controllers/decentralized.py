@@ -21,7 +21,7 @@ from scipy.optimize import minimize
 
 from boompump.controllers.base import (DEFAULT_SAMPLE_TIME_S, LinearController, closed_loop_poles, discrete_plant,
                                        first_mode_damping, natural_frequencies_hz)
-from boompump.linear_model import Linearization
+from boompump.coupling.linear_model import Linearization
 
 
 def _build(lin: Linearization, gains: np.ndarray, sample_time_s: float, hp_hz: float, lp_hz: float,

@@ -3,7 +3,7 @@ with a modal observer, on the first modes.
 
 Design (`design_imsc`), at one configuration:
 
-1. **Modal model**: the linear model (`boompump.linear_model`) in its real modal basis, reduced to the first
+1. **Modal model**: the linear model (`boompump.coupling.linear_model`) in its real modal basis, reduced to the first
    ``n_modes`` modes and the valve lags (`modal_truncation`, residualised so the static gain stays exact), sampled
    at the controller's rate.
 2. **Modal observer**: a Kalman predictor on that reduced model, with the same sensor-bias states as the LQG
@@ -23,9 +23,10 @@ import control
 import numpy as np
 import scipy.linalg as sl
 
-from boompump.controllers.base import DEFAULT_SAMPLE_TIME_S, LinearController, SensorNoise
+from boompump.boom.sensors import SensorNoise
+from boompump.controllers.base import DEFAULT_SAMPLE_TIME_S, LinearController
 from boompump.controllers.lqg import DEFAULT_DISTURBANCE_STD, bias_kalman
-from boompump.linear_model import Linearization, modal_basis, modal_truncation
+from boompump.coupling.linear_model import Linearization, modal_basis, modal_truncation
 
 
 def design_imsc(lin: Linearization, sample_time_s: float = DEFAULT_SAMPLE_TIME_S, n_modes: int = 2,

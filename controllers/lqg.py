@@ -1,6 +1,6 @@
 """LQG: LQR state feedback with a Kalman-filter state estimator, designed with python-control on the linear model.
 
-Design (`design_lqg`), on the boom's `Linearization` at one configuration (`boompump.linear_model`), sampled at the
+Design (`design_lqg`), on the boom's `Linearization` at one configuration (`boompump.coupling.linear_model`), sampled at the
 controller's rate with a zero-order hold (x[n+1] = A x + B_u u + B_w w, y = C x + v):
 
 1. **Regulator** (`control.dlqr`): minimise Σ xᵀQx + uᵀRu with Q weighting the first ``n_modes`` structural modes by
@@ -25,9 +25,9 @@ from __future__ import annotations
 import control
 import numpy as np
 
-from boompump.linear_model import Linearization, modal_basis
-from boompump.controllers.base import (DEFAULT_SAMPLE_TIME_S, LinearController, SensorNoise, discrete_plant,
-                                       natural_frequencies_hz)
+from boompump.coupling.linear_model import Linearization, modal_basis
+from boompump.boom.sensors import SensorNoise
+from boompump.controllers.base import DEFAULT_SAMPLE_TIME_S, LinearController, discrete_plant, natural_frequencies_hz
 
 # Per-sample standard deviations of the pump's disturbance signals (friction gradient Pa/m, dynamic pressure Pa,
 # pressure gradient Pa/m): the size of their stroke-to-stroke swings in `boompump.pump` at the default flow.

@@ -106,7 +106,7 @@ class Scheduled(LinearController):
 
 def schedule(design, boom, poses: list[str], **design_kwargs) -> Scheduled:
     """Design with ``design(lin, **design_kwargs)`` at each named pose and schedule the results."""
-    from boompump.linear_model import linear_model
+    from boompump.coupling.linear_model import linear_model
 
     designs, strokes = [], []
     for pose in poses:

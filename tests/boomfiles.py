@@ -5,7 +5,7 @@ from __future__ import annotations
 import tomllib
 
 from boompump import models
-from boompump.boomfile import parse_boom
+from boompump.boom.boomfile import parse_boom
 
 CANTILEVER_TOML = """
 name = "cantilever"

@@ -17,6 +17,6 @@ def repo() -> Path:
 
 @pytest.fixture(scope="session")
 def boom40():
-    from boompump.boomfile import load_boom
+    from boompump.boom.boomfile import load_boom
 
     return load_boom()

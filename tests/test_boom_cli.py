@@ -62,7 +62,7 @@ def test_identify_damping_reaches_its_targets(capsys):
     for row in fit["targets"]:
         assert abs(row["achieved"] / row["target"] - 1) < 0.25
     # The boom file holds the fitted values (rounded to 3 digits).
-    from boompump.boomfile import load_boom
+    from boompump.boom.boomfile import load_boom
 
     boom = load_boom()
     assert boom.damping.alpha_per_s == pytest.approx(fit["alpha_per_s"], rel=0.01)

@@ -6,8 +6,8 @@ import pytest
 from scipy.signal import find_peaks
 
 from boomfiles import boom40_with
-from boompump import modal
-from boompump.physics import BoomPhysics
+from boompump.boom import modal
+from boompump.boom.physics import BoomPhysics
 
 
 def _displace_along_low_modes(physics: BoomPhysics, amplitude_rad: float = 2e-3, count: int = 4) -> None:

@@ -4,9 +4,9 @@ import mujoco
 import numpy as np
 import pytest
 
-from boompump import modal
-from boompump.mjcf import model_xml
-from boompump.physics import BoomPhysics
+from boompump.boom import modal
+from boompump.boom.generate import model_xml
+from boompump.boom.physics import BoomPhysics
 
 CONFIGS = ["long-span", "high-reach", "m-fold"]
 

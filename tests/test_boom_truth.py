@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from boomfiles import boom40_with, cantilever
-from boompump import modal
-from boompump.boomfile import DEFAULT_ELEMENTS
-from boompump.commands import describe
-from boompump.physics import BoomPhysics
+from boompump.boom import modal
+from boompump.boom.boomfile import DEFAULT_ELEMENTS
+from boompump.boom.describe import describe
+from boompump.boom.physics import BoomPhysics
 import fe_reference
 
 BETA_L = np.array([1.8751040687, 4.6940911330, 7.8547574382])
@@ -84,8 +84,8 @@ def test_empty_pipe_raises_frequencies(boom40):
 def test_locked_cylinder_stiffness_single_joint():
     """One stiff link on one cylinder: f = sqrt(k_oil r^2 / J_root)/2pi (joint stiffness analytic)."""
     from boomfiles import boom40_data
-    from boompump.boomfile import parse_boom
-    from boompump import cylinders
+    from boompump.boom.boomfile import parse_boom
+    from boompump.boom import cylinders
 
     data = boom40_data()
     data["links"] = [dict(data["links"][0], EI_Nm2=1e13, elements=2)]

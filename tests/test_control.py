@@ -14,13 +14,15 @@ import numpy as np
 import pytest
 
 from boompump.controllers import make_controller
-from boompump.controllers.base import ActuatorLimits, SensorNoise, closed_loop_poles, first_mode_damping
+from boompump.boom.cylinders import ActuatorLimits
+from boompump.boom.sensors import SensorNoise
+from boompump.controllers.base import closed_loop_poles, first_mode_damping
 from boompump.controllers.decentralized import design_decentralized
 from boompump.controllers.imsc import design_imsc
 from boompump.controllers.lqg import design_lqg
-from boompump.linear_model import linear_model, linearize, modal_truncation
-from boompump.physics import BoomPhysics
-from boompump.sensors import SensorBus
+from boompump.coupling.linear_model import linear_model, linearize, modal_truncation
+from boompump.boom.physics import BoomPhysics
+from boompump.boom.sensors import SensorBus
 
 warnings.filterwarnings("ignore", category=UserWarning)
 
@@ -43,7 +45,7 @@ def test_statespace_named_and_consistent_with_modal_analysis(boom40):
     assert isinstance(sys_c, control.StateSpace) and sys_c.isctime()
     assert sys_c.input_labels[:5] == [f"cylinder{j}_command_m" for j in range(5)]
     assert "link5_tip_acceleration_z_m_s2" in sys_c.output_labels and "cylinder0_force_n" in sys_c.output_labels
-    from boompump.modal import modes
+    from boompump.boom.modal import modes
 
     f_modal = modes(BoomPhysics(boom40, "long-span"), 3).frequencies_hz
     lam = np.linalg.eigvals(sys_c.A)
@@ -140,7 +142,7 @@ def test_imsc_and_baseline(boom40, config):
 
 
 def test_controller_sees_only_sensors_and_rejects_a_foreign_bus(boom40):
-    from boompump.controllers.base import ControlLoop
+    from boompump.cosim.control_loop import ControlLoop
 
     lin = linear_model("long-span", boom=boom40)
     c = design_lqg(lin)
@@ -167,7 +169,7 @@ def test_controller_sees_only_sensors_and_rejects_a_foreign_bus(boom40):
 @pytest.mark.slow
 def test_closed_loop_pumping_at_resonance_long_span():
     """Long-span pumping at f1 = 0.47 Hz: LQG (scheduled) against open loop in the nonlinear co-simulation."""
-    from boompump.control_eval import evaluate
+    from boompump.studies.control_eval import evaluate
 
     rep = evaluate("lqg", "long-span", resonant=True, duration_s=60.0)["report"]
     assert rep["closed_loop_stable"] and rep["first_mode_damping_ratio"] >= 0.15
@@ -181,7 +183,7 @@ def test_closed_loop_pumping_at_resonance_long_span():
 @pytest.mark.slow
 def test_closed_loop_robust_empty_pipe_and_mass_error(boom40):
     """Designed for the full pipe and nominal structure: ≥ 10 dB with the pipe empty and with +30 % mass."""
-    from boompump.control_eval import evaluate
+    from boompump.studies.control_eval import evaluate
 
     for plant in (boom40.with_pipe(False), boom40.with_structure_scaled(1.3, 0.7)):
         rep = evaluate("lqg", "long-span", resonant=True, duration_s=60.0, boom=plant, design_boom=boom40)["report"]
@@ -191,8 +193,8 @@ def test_closed_loop_robust_empty_pipe_and_mass_error(boom40):
 @pytest.mark.slow
 def test_noise_and_saturation_do_not_destabilise(boom40):
     """Ten times the default sensor noise and a 0.3 mm correction limit: the loop stays bounded and still helps."""
-    from boompump.cosim import CoSimulation
-    from boompump.scenario import pumping_scenario
+    from boompump.cosim.simulation import CoSimulation
+    from boompump.cosim.scenario import pumping_scenario
 
     c = make_controller("lqg", boom40)
     sc = pumping_scenario("long-span", 0.47, 40.0)
@@ -222,8 +224,8 @@ def test_control_eval_cli_bad_input():
 
 
 def test_scenario_file_names_a_controller(tmp_path):
-    from boompump.cosim import CoSimulation
-    from boompump.scenario import load_scenario
+    from boompump.cosim.simulation import CoSimulation
+    from boompump.cosim.scenario import load_scenario
 
     f = tmp_path / "controlled.toml"
     f.write_text('name = "controlled"\nconfig = "long-span"\nduration_s = 4.0\n[pump]\nstroke_frequency_hz = 0.47\n'
@@ -240,7 +242,7 @@ def test_scenario_file_names_a_controller(tmp_path):
 
 
 def test_stroke_frequency_selector_leaves_the_resonant_band(boom40):
-    from boompump.controllers.pump_side import select_stroke_frequency
+    from boompump.studies.pump_side import select_stroke_frequency
 
     c = select_stroke_frequency(boom40, "long-span", 0.47, threshold_m_s2=1.0, step_hz=0.02, low_hz=0.3)
     asked = float(np.interp(0.47, c.frequencies_hz, c.tip_acceleration_rms_m_s2))
@@ -258,11 +260,11 @@ def test_changeover_shaping_lowers_the_response(boom40):
     """The pump-side study finds a softer changeover; the co-simulation confirms the predicted reduction."""
     import dataclasses
 
-    from boompump.analysis import stroke_frequency_hz
-    from boompump.controllers.pump_side import changeover_shaping
-    from boompump.cosim import CoSimulation
+    from boompump.cosim.analysis import stroke_frequency_hz
+    from boompump.studies.pump_side import changeover_shaping
+    from boompump.cosim.simulation import CoSimulation
     from boompump.pump.config import load_pump
-    from boompump.scenario import pumping_scenario, resolve_pump_file
+    from boompump.cosim.scenario import pumping_scenario, resolve_pump_file
 
     study = changeover_shaping(boom40, "long-span", 0.47, swing_times_s=(0.12, 0.18), closing_times_s=(0.0, 0.1))
     ts, tc, best = study.best()

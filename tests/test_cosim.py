@@ -8,16 +8,16 @@ import sys
 import numpy as np
 import pytest
 
-from boompump import modal
-from boompump.analysis import fit_ring_down, steady_rms, stroke_frequency_hz, weight_moment_cylinder_forces
-from boompump.cosim import CoSimulation, run_scenario
-from boompump.coupling import PipeCoupling
-from boompump.linear_response import harmonic_response
-from boompump.physics import BoomPhysics
+from boompump.boom import modal
+from boompump.cosim.analysis import fit_ring_down, steady_rms, stroke_frequency_hz, weight_moment_cylinder_forces
+from boompump.cosim.simulation import CoSimulation, run_scenario
+from boompump.coupling.pipe_forces import PipeCoupling
+from boompump.coupling.linear_response import harmonic_response
+from boompump.boom.physics import BoomPhysics
 from boompump.pump.config import load_pump
 from boompump.pump.model import Pump
-from boompump.results import dominant_frequency_hz, read_netcdf, write_results
-from boompump.scenario import load_scenario, parse_scenario, pumping_scenario
+from boompump.cosim.results import dominant_frequency_hz, read_netcdf, write_results
+from boompump.cosim.scenario import load_scenario, parse_scenario, pumping_scenario
 
 
 @pytest.fixture(scope="module")

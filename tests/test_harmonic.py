@@ -11,10 +11,11 @@ import pytest
 import scipy.linalg as sl
 
 from boompump.controllers import make_controller
-from boompump.controllers.base import SensorNoise, closed_loop_poles, discrete_plant, natural_frequencies_hz
+from boompump.boom.sensors import SensorNoise
+from boompump.controllers.base import closed_loop_poles, discrete_plant, natural_frequencies_hz
 from boompump.controllers.harmonic import (TIP_OUTPUTS, StrokeClock, phase_margin, regularised_inverse,
                                            rotating_form, secondary_path)
-from boompump.linear_model import linear_model
+from boompump.coupling.linear_model import linear_model
 
 warnings.filterwarnings("ignore", category=UserWarning)
 POSES = ("long-span", "high-reach", "m-fold")
@@ -120,9 +121,9 @@ def test_linear_run_cancels_and_the_pump_stop_silences_it(boom40, canceller):
     """The canceller in a time-domain run of the sampled linear boom (sensor noise on, the stroke clock fed with
     changeovers at the pump's rhythm), high-reach pumping at f1 with the pump's measured force harmonics: more
     than 15 dB below open loop once adapted; when the changeovers stop it hands back to the damping controller."""
-    from boompump import sweep
-    from boompump.coupling import PipeCoupling
-    from boompump.physics import BoomPhysics
+    from boompump.studies import sweep
+    from boompump.coupling.pipe_forces import PipeCoupling
+    from boompump.boom.physics import BoomPhysics
     from boompump.pump.config import load_pump
 
     config = "high-reach"
@@ -199,7 +200,7 @@ def test_cancellation_at_resonance_in_the_cosimulation(config, floor_db):
     """Pumping at f1 in the nonlinear co-simulation (sensor noise and actuator limits in the loop): the scheduled
     LQG with harmonic cancellation against open loop. Measured 27.0 / 24.3 / 13.8 dB; m-fold (the what-if
     high-output pump) is capped by its tip content above 6 Hz, beyond the cylinders' bandwidth (docs/control.md)."""
-    from boompump.control_eval import evaluate
+    from boompump.studies.control_eval import evaluate
 
     rep = evaluate("lqg", config, resonant=True, duration_s=60.0, params={"reject_harmonics": True})["report"]
     assert rep["harmonic_cancellation"]
@@ -214,7 +215,7 @@ def test_cancellation_at_resonance_in_the_cosimulation(config, floor_db):
                                           ("m-fold", "empty")])
 def test_cancellation_robust_in_the_cosimulation(boom40, config, case):
     """The worst plant errors of the damping-only table (docs/control.md), pumping at the plant's own f1: ≥ 10 dB."""
-    from boompump.control_eval import evaluate
+    from boompump.studies.control_eval import evaluate
 
     errors = {"mass+30 stiffness-30": (1.3, 0.7), "mass-30 stiffness+30": (0.7, 1.3)}
     plant = boom40.with_pipe(False) if case == "empty" else boom40.with_structure_scaled(*errors[case])
@@ -227,8 +228,8 @@ def test_scenario_file_turns_the_cancellation_on(tmp_path):
     """A scenario's [controller] table names the cancellation; in the co-simulation the stroke clock locks on the
     pump's changeovers and the amplitudes adapt."""
     from boompump.controllers.harmonic import HarmonicCanceller
-    from boompump.cosim import CoSimulation
-    from boompump.scenario import load_scenario
+    from boompump.cosim.simulation import CoSimulation
+    from boompump.cosim.scenario import load_scenario
 
     f = tmp_path / "cancel.toml"
     f.write_text('name = "cancel"\nconfig = "long-span"\nduration_s = 25.0\n[pump]\nstroke_frequency_hz = 0.45\n'

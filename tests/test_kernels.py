@@ -63,7 +63,7 @@ def test_advance_kernel_compiled_equals_python(flow_fraction):
 
 
 def test_no_jit_environment_variable_gives_the_python_functions():
-    code = ("from boompump.pump import _jit, model; from boompump import coupling; import types; "
+    code = ("from boompump.pump import _jit, model; from boompump.coupling import pipe_forces as coupling; import types; "
             "assert not _jit.JIT_ACTIVE; "
             "assert all(isinstance(f, types.FunctionType) for f in (model.advance_kernel, coupling.exchange_kernel, "
             "coupling.path_kernel, coupling.forces_kernel, coupling.xfrc_kernel, coupling.head_kernel))")
@@ -75,8 +75,8 @@ def test_no_jit_environment_variable_gives_the_python_functions():
 @pytest.fixture(scope="module")
 def deflected():
     """A co-simulation after 2 s of the pumping scenario: the boom deflected, the pump running."""
-    from boompump.cosim import CoSimulation
-    from boompump.scenario import load_scenario
+    from boompump.cosim.simulation import CoSimulation
+    from boompump.cosim.scenario import load_scenario
 
     sim = CoSimulation(dataclasses.replace(load_scenario("pumping"), duration_s=2.0))
     res = sim.run(progress=False)
@@ -162,7 +162,7 @@ def test_zero_length_segment_falls_back_to_the_general_path(deflected):
         c.compute(pump)
         ref = c.forces.forces_n.copy()
         c.forces.forces_n[:] = 1.0
-        from boompump.coupling import forces_kernel
+        from boompump.coupling.pipe_forces import forces_kernel
 
         assert not forces_kernel(c._kc, c._points, c.forces.forces_n, c.forces.points_m, c.forces.pressures_pa,
                                  1e6, 1.0, 0.0)

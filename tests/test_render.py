@@ -13,9 +13,9 @@ import imageio.v3 as iio3
 import numpy as np
 import pytest
 
-from boompump.cosim import CoSimulation
-from boompump.clips import ClipOptions, FrameRenderer, render
-from boompump.scenario import pumping_scenario
+from boompump.cosim.simulation import CoSimulation
+from boompump.render.clips import ClipOptions, FrameRenderer, render
+from boompump.cosim.scenario import pumping_scenario
 
 W, H = 320, 180
 

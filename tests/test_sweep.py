@@ -15,13 +15,14 @@ import time
 import numpy as np
 import pytest
 
-from boompump import sweep
-from boompump.boomfile import load_boom
+from boompump.studies import sweep
+from boompump.coupling.linear_response import force_patterns
+from boompump.boom.boomfile import load_boom
 from boompump.cli import main
-from boompump.coupling import PipeCoupling
+from boompump.coupling.pipe_forces import PipeCoupling
 from boompump.errors import InputError, SimulationDiverged
-from boompump.linear_response import harmonic_response
-from boompump.physics import BoomPhysics
+from boompump.coupling.linear_response import harmonic_response
+from boompump.boom.physics import BoomPhysics
 from boompump.pump import concrete_side
 from boompump.pump.config import load_pump
 from boompump.pump.model import Pump
@@ -64,7 +65,7 @@ def test_pipe_forces_are_three_signals_times_three_patterns():
     """The factorisation the linear engine rests on, against PipelineForces itself (high-reach: head 42 m)."""
     p = BoomPhysics(load_boom(), "high-reach")
     c = PipeCoupling(p, load_pump())
-    patterns = sweep.force_patterns(c)
+    patterns = force_patterns(c)
     pp = c.pump_params
     rho, g = pp.concrete_density_kg_m3, pp.gravity_m_s2
     for pin, v, a in ((60e5, 2.0, 0.5), (10e5, -0.3, -4.0), (0.0, 0.0, 0.0)):
@@ -132,7 +133,7 @@ def test_rerun_loads_every_point_and_gives_the_same_grid(tmp_path):
 
 
 def test_a_failed_point_is_recorded_and_the_others_finish(tmp_path, monkeypatch):
-    from boompump.cosim import CoSimulation
+    from boompump.cosim.simulation import CoSimulation
 
     real_run = CoSimulation.run
 

@@ -2,7 +2,7 @@
 
 Physics
     `Physics` is a ``dm_control.mujoco.Physics`` of the generated boom model (``build_spec(boom).to_xml()``)
-    whose stepping is boompump's own: it binds a `boompump.physics.BoomPhysics` to the very MjModel/MjData it
+    whose stepping is boompump's own: it binds a `boompump.boom.physics.BoomPhysics` to the very MjModel/MjData it
     wraps (``physics.model.ptr`` / ``physics.data.ptr``), so each step carries the Rayleigh α M q̇ term
     (``qfrc_applied``), the stroke-dependent oil-column stiffness refresh and the divergence check, and every
     episode starts from BoomPhysics's static equilibrium (trimmed stroke commands). Read-outs are named and in SI
@@ -18,7 +18,7 @@ Conventions shared by every task (the ones the controllers of the control issue 
       (mid-span angle of each link from horizontal); ``tip3_acceleration`` and ``tip5_acceleration`` (2,) m/s²,
       world (x, z) accelerations of the link 3 and link 5 tips with gravity removed (zero at rest);
       ``cylinder_strokes`` (n_cyl,) m; ``cylinder_forces`` (n_cyl,) N.
-    * The pump acts in `before_step` exactly as in the co-simulation (`boompump.cosim`): the pump advances one
+    * The pump acts in `before_step` exactly as in the co-simulation (`boompump.cosim.simulation`): the pump advances one
       control step with the boom's current head, then its pipe forces go into ``xfrc_applied`` and the boom
       steps with them held. Each episode starts with the pipeline full and settled (a 2 s pre-roll of the
       stopped pump at the static head); the oil flow then rises over ``pump_ramp_s`` (raised cosine).
@@ -40,13 +40,13 @@ from dm_control.suite import base
 from dm_control.utils import containers, rewards
 from dm_env import specs
 
-from boompump.boomfile import Boom, load_boom
-from boompump.cosim import minimum_jerk
-from boompump.coupling import PipeCoupling
+from boompump.boom.boomfile import Boom, load_boom
+from boompump.cosim.simulation import minimum_jerk
+from boompump.coupling.pipe_forces import PipeCoupling
 from boompump.errors import SimulationDiverged
-from boompump.mjcf import build_spec
-from boompump.physics import BoomPhysics
-from boompump.scenario import PumpSchedule
+from boompump.boom.mjcf import build_spec
+from boompump.boom.physics import BoomPhysics
+from boompump.cosim.scenario import PumpSchedule
 
 DEFAULT_TIME_LIMIT_S = 30.0
 DEFAULT_CONTROL_TIMESTEP_S = 0.02
@@ -400,8 +400,8 @@ def _environment(task_cls, boom, time_limit, control_timestep, random, environme
 
 
 def resonant_stroke_frequency_hz(physics: Physics, config: str = "long-span") -> float:
-    """The first natural frequency at ``config`` (`boompump.modal`), or the pump's maximum if it is lower, Hz."""
-    from boompump.modal import modes
+    """The first natural frequency at ``config`` (`boompump.boom.modal`), or the pump's maximum if it is lower, Hz."""
+    from boompump.boom.modal import modes
     from boompump.pump import config as pump_config
     from boompump.pump import oil_side
 

@@ -1,0 +1,461 @@
+"""The boom definition file (TOML): schema, defaults and validation at the edge.
+
+A boom file describes the paper's section III boom as data: links (flexible beams), the
+pipeline they carry, the main joints with their hydraulic cylinders, lumped masses, the
+damping model of eq. (5) with its identification targets, and named configurations.
+Every key is documented in docs/boom-file.md. The inner code trusts what `load_boom`
+returns: all checks happen here, once, and every failure is an `InputError` whose one-line
+message names the field and says what is allowed.
+
+Conventions: SI units; angles in the file are degrees (``*_deg``), inside radians.
+Joint ``i`` (0-based) sits at the root of link ``i + 1``; joint 0 is between the base
+(turret) and link 1. A joint angle is the rigid-body angle of a link's chord relative to the
+previous link's chord (joint 0: relative to horizontal), positive raising the link.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+
+import numpy as np
+
+from boompump.boom import cylinders
+from boompump.boom.cylinders import Cylinder
+from boompump.errors import InputError
+
+#: Elements per link when a link does not say: the midpoint-spring chain's third cantilever
+#: frequency is within 1 % of Euler-Bernoulli from 12 elements on (see docs/boom-file.md).
+DEFAULT_ELEMENTS = 12
+GRAVITY_M_S2 = 9.81
+
+
+@dataclass(frozen=True)
+class Link:
+    name: str
+    length_m: float
+    EI_Nm2: float
+    mass_per_length_kg_m: float  # structure only; pipe and concrete are added from [pipeline]
+    elements: int
+    section_height_m: float
+    section_width_m: float
+
+
+@dataclass(frozen=True)
+class Pipeline:
+    inner_diameter_m: float
+    steel_mass_per_length_kg_m: float
+    concrete_density_kg_m3: float
+    filled: bool
+    offset_m: float  # pipe axis above the link axis, m (drawing and pipe path)
+
+    @property
+    def bore_area_m2(self) -> float:
+        return math.pi * self.inner_diameter_m**2 / 4.0
+
+    @property
+    def mass_per_length_kg_m(self) -> float:
+        """Pipe steel plus, when filled, the concrete column, kg/m."""
+        concrete = self.concrete_density_kg_m3 * self.bore_area_m2 if self.filled else 0.0
+        return self.steel_mass_per_length_kg_m + concrete
+
+
+@dataclass(frozen=True)
+class Joint:
+    name: str
+    limits_rad: tuple[float, float]
+    damper_Nms_per_rad: float  # concentrated joint damper (paper, section III-A)
+    cylinder: Cylinder | None  # None: the joint is clamped (welded), e.g. a test cantilever
+
+
+@dataclass(frozen=True)
+class LumpedMass:
+    name: str
+    link: int  # 1-based link index
+    position_m: float  # along the link from its root
+    mass_kg: float
+    rot_inertia_kgm2: float  # about its own centre, axis normal to the boom plane
+
+
+@dataclass(frozen=True)
+class DampingTarget:
+    config: str
+    mode: int  # 1-based
+    ratio: float
+
+
+@dataclass(frozen=True)
+class Damping:
+    alpha_per_s: float  # Rayleigh mass-proportional coefficient, eq. (5), 1/s
+    beta_s: float  # Rayleigh stiffness-proportional coefficient, eq. (5), s
+    targets: tuple[DampingTarget, ...]
+
+
+@dataclass(frozen=True)
+class Simulation:
+    timestep_s: float
+    integrator: str
+
+
+@dataclass(frozen=True)
+class Boom:
+    """A validated boom definition. Build with `load_boom` or `parse_boom`."""
+
+    name: str
+    description: str
+    base_height_m: float
+    links: tuple[Link, ...]
+    joints: tuple[Joint, ...]
+    pipeline: Pipeline
+    lumped_masses: tuple[LumpedMass, ...]
+    damping: Damping
+    simulation: Simulation
+    configurations: dict[str, tuple[float, ...]] = field(default_factory=dict)  # radians
+    default_config: str = ""
+    source: str = ""  # the file's text, kept so results can store their full input
+
+    @property
+    def n_links(self) -> int:
+        return len(self.links)
+
+    def link_mass_per_length_kg_m(self, i: int) -> float:
+        """Total distributed mass of link i (0-based): structure + pipe (+ concrete), kg/m."""
+        return self.links[i].mass_per_length_kg_m + self.pipeline.mass_per_length_kg_m
+
+    def with_pipe(self, filled: bool) -> "Boom":
+        return replace(self, pipeline=replace(self.pipeline, filled=filled))
+
+    def with_damping(self, **changes) -> "Boom":
+        return replace(self, damping=replace(self.damping, **changes))
+
+    def with_structure_scaled(self, mass: float = 1.0, stiffness: float = 1.0) -> "Boom":
+        """The boom with every link's distributed structural mass and bending stiffness EI scaled (a model error,
+        for robustness studies); the pipe and its concrete are unchanged."""
+        return replace(self, links=tuple(replace(l, EI_Nm2=l.EI_Nm2 * stiffness,
+                                                 mass_per_length_kg_m=l.mass_per_length_kg_m * mass)
+                                         for l in self.links))
+
+    def angles(self, config: str | None = None, angles_deg: list[float] | None = None) -> np.ndarray:
+        """Joint angles (rad) of a named configuration or of explicit angles in degrees, checked against limits."""
+        if angles_deg is not None:
+            if len(angles_deg) != self.n_links:
+                raise InputError(f"--angles: expected {self.n_links} comma-separated degrees (one per joint), got {len(angles_deg)}")
+            q = np.radians(np.asarray(angles_deg, dtype=float))
+            label = "--angles"
+        else:
+            name = config or self.default_config
+            if name not in self.configurations:
+                known = ", ".join(sorted(self.configurations))
+                raise InputError(f"config: unknown configuration {name!r}; known: {known}")
+            q = np.asarray(self.configurations[name], dtype=float)
+            label = f"configurations.{name}"
+        check_angles(self, q, label)
+        return q
+
+
+def check_angles(boom: Boom, q: np.ndarray, label: str) -> None:
+    for i, (angle, joint) in enumerate(zip(q, boom.joints)):
+        if not math.isfinite(angle):
+            raise InputError(f"{label}[{i}]: angle of {joint.name} must be a finite number of degrees")
+        lo, hi = joint.limits_rad
+        if joint.cylinder is None:
+            if abs(angle) > 1e-12:
+                raise InputError(f"{label}[{i}]: {joint.name} is clamped; its angle must be 0")
+            continue
+        if not lo - 1e-9 <= angle <= hi + 1e-9:
+            raise InputError(
+                f"{label}[{i}]: {joint.name} angle {math.degrees(angle):.2f} deg is outside its limits "
+                f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg"
+            )
+
+
+# ----------------------------------------------------------------------------------------
+# Parsing and validation
+
+
+class _Table:
+    """A TOML table with its dotted path, so every error names the field."""
+
+    def __init__(self, data: dict, path: str):
+        if not isinstance(data, dict):
+            raise InputError(f"{path or 'file'}: must be a table")
+        self.data = data
+        self.path = path
+        self.used: set[str] = set()
+
+    def _name(self, key: str) -> str:
+        return f"{self.path}.{key}" if self.path else key
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def raw(self, key: str, default=..., kind: str = "a value"):
+        self.used.add(key)
+        if key not in self.data:
+            if default is ...:
+                raise InputError(f"{self._name(key)}: missing; {kind} is required")
+            return default
+        return self.data[key]
+
+    def number(self, key: str, default=..., *, positive=False, nonneg=False, lo=None, hi=None) -> float:
+        kind = "a positive number" if positive else "a non-negative number" if nonneg else "a number"
+        if lo is not None and hi is not None:
+            kind = f"a number in [{lo}, {hi}]"
+        v = self.raw(key, default, kind)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise InputError(f"{self._name(key)}: must be {kind}, got {v!r}")
+        v = float(v)
+        if not math.isfinite(v):
+            raise InputError(f"{self._name(key)}: must be {kind}, got {v}")
+        if positive and v <= 0 or nonneg and v < 0 or lo is not None and v < lo or hi is not None and v > hi:
+            raise InputError(f"{self._name(key)}: must be {kind}, got {v:g}")
+        return v
+
+    def integer(self, key: str, default=..., *, lo: int = 1, hi: int = 10_000) -> int:
+        v = self.raw(key, default, f"an integer in [{lo}, {hi}]")
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            raise InputError(f"{self._name(key)}: must be an integer in [{lo}, {hi}], got {v!r}")
+        return v
+
+    def string(self, key: str, default=...) -> str:
+        v = self.raw(key, default, "a string")
+        if not isinstance(v, str):
+            raise InputError(f"{self._name(key)}: must be a string, got {v!r}")
+        return v
+
+    def boolean(self, key: str, default=...) -> bool:
+        v = self.raw(key, default, "true or false")
+        if not isinstance(v, bool):
+            raise InputError(f"{self._name(key)}: must be true or false, got {v!r}")
+        return v
+
+    def vector(self, key: str, n: int, default=...) -> tuple[float, ...]:
+        v = self.raw(key, default, f"a list of {n} numbers")
+        ok = isinstance(v, list) and len(v) == n and all(
+            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v
+        )
+        if not ok:
+            raise InputError(f"{self._name(key)}: must be a list of {n} finite numbers, got {v!r}")
+        return tuple(float(x) for x in v)
+
+    def table(self, key: str, default=...) -> "_Table | None":
+        v = self.raw(key, default, "a table")
+        if v is None:
+            return None
+        return _Table(v, self._name(key))
+
+    def array(self, key: str, default=...) -> list["_Table"]:
+        v = self.raw(key, default, "an array of tables")
+        if not isinstance(v, list):
+            raise InputError(f"{self._name(key)}: must be an array of tables ([[{key}]])")
+        return [_Table(item, f"{self._name(key)}[{i}]") for i, item in enumerate(v)]
+
+    def done(self) -> None:
+        unknown = sorted(set(self.data) - self.used)
+        if unknown:
+            raise InputError(f"{self._name(unknown[0])}: unknown key (check its spelling in docs/boom-file.md)")
+
+
+def _parse_cylinder(t: _Table) -> Cylinder:
+    bore = t.number("bore_m", positive=True)
+    rod = t.number("rod_m", positive=True)
+    if rod >= bore:
+        raise InputError(f"{t.path}.rod_m: must be smaller than bore_m ({bore:g} m), got {rod:g}")
+    c = Cylinder(
+        proximal_anchor_m=t.vector("proximal_anchor_m", 2),
+        distal_anchor_m=t.vector("distal_anchor_m", 2),
+        bore_m=bore,
+        rod_m=rod,
+        retracted_length_m=t.number("retracted_length_m", positive=True),
+        stroke_m=t.number("stroke_m", positive=True),
+        max_force_n=t.number("max_force_n", positive=True),
+        bulk_modulus_pa=t.number("bulk_modulus_pa", positive=True),
+        dead_volume_m3=t.number("dead_volume_m3", positive=True),
+        valve_time_constant_s=t.number("valve_time_constant_s", positive=True),
+        mass_kg=t.number("mass_kg", nonneg=True),
+    )
+    t.done()
+    return c
+
+
+def _check_cylinder_reach(joint: Joint, path: str) -> None:
+    """The cylinder must reach the joint's whole range within its stroke, with a lever arm of one sign."""
+    cyl = joint.cylinder
+    lo, hi = joint.limits_rad
+    th = np.linspace(lo, hi, 181)
+    length = cylinders.pin_length_m(cyl, th)
+    arm = cylinders.lever_arm_m(cyl, th)
+    if np.any(arm <= 0.05):
+        raise InputError(
+            f"{path}.cylinder: anchors give a lever arm below 0.05 m (or of the wrong sign) within the joint limits; "
+            "a pushing cylinder must raise the distal link over the whole range"
+        )
+    lmin, lmax = cyl.retracted_length_m, cyl.retracted_length_m + cyl.stroke_m
+    if length.min() < lmin - 1e-6 or length.max() > lmax + 1e-6:
+        raise InputError(
+            f"{path}.cylinder: the joint limits need pin lengths {length.min():.3f}..{length.max():.3f} m, "
+            f"outside retracted_length_m..retracted_length_m+stroke_m = {lmin:.3f}..{lmax:.3f} m"
+        )
+
+
+def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
+    """Validate a parsed TOML document and return a `Boom`."""
+    top = _Table(data, "")
+    name = top.string("name", name)
+    description = top.string("description", "")
+    base_height = top.number("base_height_m", nonneg=True)
+
+    links = []
+    for t in top.array("links"):
+        links.append(
+            Link(
+                name=t.string("name", f"link{len(links) + 1}"),
+                length_m=t.number("length_m", positive=True),
+                EI_Nm2=t.number("EI_Nm2", positive=True),
+                mass_per_length_kg_m=t.number("mass_per_length_kg_m", positive=True),
+                elements=t.integer("elements", DEFAULT_ELEMENTS, lo=1, hi=200),
+                section_height_m=t.number("section_height_m", 0.5, positive=True),
+                section_width_m=t.number("section_width_m", 0.4, positive=True),
+            )
+        )
+        t.done()
+    if not links:
+        raise InputError("links: at least one [[links]] table is required")
+
+    joint_tables = top.array("joints")
+    if len(joint_tables) != len(links):
+        raise InputError(f"joints: need one [[joints]] per link ({len(links)}), got {len(joint_tables)}")
+    joints = []
+    for i, t in enumerate(joint_tables):
+        clamped = t.boolean("clamped", False)
+        if clamped:
+            if t.has("cylinder"):
+                raise InputError(f"{t.path}.cylinder: a clamped joint has no cylinder")
+            limits = (0.0, 0.0)
+            cyl = None
+        else:
+            lo, hi = t.vector("limits_deg", 2)
+            if not lo < hi:
+                raise InputError(f"{t.path}.limits_deg: lower limit must be below upper limit, got [{lo:g}, {hi:g}]")
+            if lo < -170 or hi > 170:
+                raise InputError(f"{t.path}.limits_deg: limits must lie within [-170, 170] deg, got [{lo:g}, {hi:g}]")
+            limits = (math.radians(lo), math.radians(hi))
+            cyl = _parse_cylinder(t.table("cylinder"))
+        joint = Joint(
+            name=t.string("name", f"joint{i}"),
+            limits_rad=limits,
+            damper_Nms_per_rad=t.number("damper_Nms_per_rad", 0.0, nonneg=True),
+            cylinder=cyl,
+        )
+        t.done()
+        if cyl is not None:
+            _check_cylinder_reach(joint, t.path)
+        joints.append(joint)
+
+    p = top.table("pipeline")
+    pipeline = Pipeline(
+        inner_diameter_m=p.number("inner_diameter_m", positive=True),
+        steel_mass_per_length_kg_m=p.number("steel_mass_per_length_kg_m", nonneg=True),
+        concrete_density_kg_m3=p.number("concrete_density_kg_m3", positive=True),
+        filled=p.boolean("filled"),
+        offset_m=p.number("offset_m", 0.4, nonneg=True),
+    )
+    p.done()
+
+    lumped = []
+    for t in top.array("lumped_masses", []):
+        link = t.integer("link", lo=1, hi=len(links))
+        pos = t.number("position_m", nonneg=True)
+        if pos > links[link - 1].length_m:
+            raise InputError(f"{t.path}.position_m: must lie on link {link} (0..{links[link - 1].length_m:g} m), got {pos:g}")
+        lumped.append(
+            LumpedMass(
+                name=t.string("name", f"mass{len(lumped)}"),
+                link=link,
+                position_m=pos,
+                mass_kg=t.number("mass_kg", positive=True),
+                rot_inertia_kgm2=t.number("rot_inertia_kgm2", 0.0, nonneg=True),
+            )
+        )
+        t.done()
+
+    configs: dict[str, tuple[float, ...]] = {}
+    ct = top.table("configurations", {})
+    for key in list(ct.data):
+        v = ct.vector(key, len(links))
+        configs[key] = tuple(math.radians(x) for x in v)
+    ct.done()
+    default_config = top.string("default_config", next(iter(configs), ""))
+    if configs and default_config not in configs:
+        raise InputError(f"default_config: {default_config!r} is not one of [configurations]: {', '.join(configs)}")
+
+    d = top.table("damping", {})
+    targets = []
+    for t in d.array("targets", []):
+        cfg = t.string("config")
+        if cfg not in configs:
+            raise InputError(f"{t.path}.config: unknown configuration {cfg!r}; known: {', '.join(configs)}")
+        targets.append(DampingTarget(config=cfg, mode=t.integer("mode", lo=1, hi=50), ratio=t.number("ratio", lo=0.0, hi=1.0)))
+        t.done()
+    damping = Damping(
+        alpha_per_s=d.number("alpha_per_s", 0.0, nonneg=True),
+        beta_s=d.number("beta_s", 0.0, nonneg=True),
+        targets=tuple(targets),
+    )
+    d.done()
+
+    s = top.table("simulation", {})
+    integrator = s.string("integrator", "implicitfast")
+    if integrator not in ("euler", "implicit", "implicitfast", "rk4"):
+        raise InputError(f"simulation.integrator: must be one of euler, implicit, implicitfast, rk4, got {integrator!r}")
+    simulation = Simulation(timestep_s=s.number("timestep_s", 5e-4, positive=True), integrator=integrator)
+    s.done()
+    top.done()
+
+    boom = Boom(
+        name=name,
+        description=description,
+        base_height_m=base_height,
+        links=tuple(links),
+        joints=tuple(joints),
+        pipeline=pipeline,
+        lumped_masses=tuple(lumped),
+        damping=damping,
+        simulation=simulation,
+        configurations=configs,
+        default_config=default_config,
+        source=source,
+    )
+    for cname, q in configs.items():
+        check_angles(boom, np.asarray(q), f"configurations.{cname}")
+    return boom
+
+
+DEFAULT_BOOM = "boom40"
+
+
+def resolve_boom_path(path: str | Path | None) -> Path:
+    """A boom file path: an explicit path, a name in models/ (``boom40``), or the default boom."""
+    from boompump import models
+
+    if path is None:
+        return models.path(f"{DEFAULT_BOOM}.toml")
+    p = Path(path)
+    if not p.exists() and not p.suffix:
+        candidate = models.path(f"{p.name}.toml")
+        if candidate.exists():
+            return candidate
+    return p
+
+
+def load_boom(path: str | Path | None = None) -> Boom:
+    """Load and validate a boom file (default: models/boom40.toml)."""
+    from boompump.io import read_toml
+
+    p = resolve_boom_path(path)
+    text, data = read_toml(p, "--boom", "boom file")
+    try:
+        return parse_boom(data, name=p.stem, source=text)
+    except InputError as exc:
+        raise InputError(f"{p.name}: {exc}") from None

@@ -1,0 +1,340 @@
+"""The boom as a physics object: the generated MuJoCo model, its static equilibria and named read-outs.
+
+`BoomPhysics` owns an MjModel/MjData pair built from a `Boom`. It adds what MuJoCo lacks:
+
+* Rayleigh mass-proportional damping α M q̇ of eq. (5): each step writes
+  ``qfrc_applied = −α M q̇`` (``mj_mulM``, no allocation). ``qfrc_applied`` is therefore owned by
+  the structure; external loads (the pump's pipe forces) go through ``xfrc_applied``.
+  The term is explicit; it is in every linear model that `boompump.boom.modal` builds.
+* The stroke-dependent oil-column stiffness of each locked cylinder (`boompump.boom.cylinders`),
+  refreshed from the current strokes every ``stiffness_update_steps`` steps.
+* Static equilibrium under gravity at a configuration: the elastic hinge angles and the
+  stroke commands that hold the main joints at the configured angles (Newton iterations).
+
+Read-outs speak the domain's language: `joint_angles_rad`, `link_inclination_rad`,
+`tip_acceleration_m_s2`, `cylinder_stroke_m`, `cylinder_force_n`, `total_energy_j`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from boompump.boom import cylinders
+from boompump.boom.boomfile import Boom, check_angles
+from boompump.errors import InputError, SimulationDiverged
+from boompump.boom.mjcf import build_model, cylinder_gains
+
+
+class BoomPhysics:
+    """A simulated boom.
+
+    Parameters
+    ----------
+    boom : Boom
+        Validated boom definition.
+    config : str, optional
+        Named configuration to start in (static equilibrium). Default: the boom's default configuration.
+    angles_deg : sequence of float, optional
+        Explicit joint angles (deg) instead of a named configuration.
+    stiffness_update_steps : int
+        Refresh the cylinders' stroke-dependent oil stiffness every this many steps (default 20: 50 Hz at 1 ms).
+    damping_update_steps : int
+        Rewrite the explicit α M q̇ force every this many steps (default 1). The co-simulation sets it to its
+        coupling interval: the term only matters below ~1 Hz, where a hold of a few ms changes nothing.
+    model : MjModel, optional
+        Use this compiled model of the boom (e.g. loaded from its MJCF file) instead of generating one.
+    data : MjData, optional
+        Use this MjData of ``model`` instead of a new one (e.g. the one a dm_control ``Physics`` wraps, so the
+        boom's stepping and read-outs act on that simulation; `boompump.envs`).
+    gravity : bool
+        False switches gravity off (the linear model then has no geometric stiffness: what `describe` reports).
+    """
+
+    def __init__(self, boom: Boom, config: str | None = None, angles_deg=None, stiffness_update_steps: int = 20,
+                 damping_update_steps: int = 1,
+                 gravity: bool = True, model: mujoco.MjModel | None = None, data: mujoco.MjData | None = None):
+        self.boom = boom
+        self.model = build_model(boom) if model is None else model
+        if not gravity:
+            self.model.opt.gravity[:] = 0.0
+        self.data = mujoco.MjData(self.model) if data is None else data
+        m = self.model
+        self.alpha_per_s = boom.damping.alpha_per_s
+        self.beta_s = boom.damping.beta_s
+        self.damping_update_steps = max(int(damping_update_steps), 1)
+        # the stiffness refresh happens on damping-update steps: make its cadence a multiple of theirs
+        every = self.damping_update_steps
+        self.stiffness_update_steps = max(-(-int(stiffness_update_steps) // every), 1) * every
+        self._step_count = 0
+        self._mv = np.zeros(m.nv)
+        self._qvel, self._qfrc = self.data.qvel, self.data.qfrc_applied
+
+        self.cylinder_joints = [j for j, jt in enumerate(boom.joints) if jt.cylinder is not None]
+        self.main_dofs = np.array(
+            [m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, boom.joints[j].name)] for j in self.cylinder_joints],
+            dtype=int,
+        )
+        self.flex_dofs = np.array(sorted(set(range(m.nv)) - set(self.main_dofs.tolist())), dtype=int)
+        self.actuators = np.array(
+            [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"cylinder{j}") for j in self.cylinder_joints], dtype=int
+        )
+        self.tendons = np.array(
+            [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, f"cylinder{j}") for j in self.cylinder_joints], dtype=int
+        )
+        cyls = [boom.joints[j].cylinder for j in self.cylinder_joints]
+        self._retracted = np.array([c.retracted_length_m for c in cyls])
+        self._cyl = {
+            "actadr": np.array([m.actuator_actadr[a] for a in self.actuators], dtype=int),
+            "stroke": np.array([c.stroke_m for c in cyls]),
+            "Ap": np.array([c.piston_area_m2 for c in cyls]),
+            "Aa": np.array([c.annulus_area_m2 for c in cyls]),
+            "Ap2": np.array([c.piston_area_m2**2 for c in cyls]),
+            "Aa2": np.array([c.annulus_area_m2**2 for c in cyls]),
+            "V0": np.array([c.dead_volume_m3 for c in cyls]),
+            "bulk": np.array([c.bulk_modulus_pa for c in cyls]),
+            "Lret": self._retracted,
+        }
+        self._cyl_buf = {key: np.zeros(len(cyls)) for key in ("s", "vp", "va", "k")}
+        self._stroke_max = np.array([boom.joints[j].cylinder.stroke_m for j in self.cylinder_joints])
+        self._tip_sites = {
+            i: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"{link.name}_tip") for i, link in enumerate(boom.links)
+        }
+        self.target_angles_rad = np.zeros(boom.n_links)
+        if config is not None or angles_deg is not None or boom.configurations:
+            self.set_configuration(config, angles_deg=angles_deg)
+
+    # ------------------------------------------------------------------------------------
+    # Set-up (allocates; not for the hot path)
+
+    def sensor(self, name: str) -> np.ndarray:
+        """The value of a named MuJoCo sensor (a view into sensordata)."""
+        sid = mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SENSOR, name)
+        if sid < 0:
+            raise KeyError(name)
+        adr, dim = self.model.sensor_adr[sid], self.model.sensor_dim[sid]
+        return self.data.sensordata[adr : adr + dim]
+
+    def set_cylinder_stiffness(self, k_n_per_m: np.ndarray) -> None:
+        """Write oil-column stiffness (N/m, one per cylinder) into the actuators' gain and bias."""
+        m = self.model
+        for a, k, lret in zip(self.actuators, k_n_per_m, self._retracted):
+            m.actuator_gainprm[a, 0] = k
+            m.actuator_biasprm[a, 0] = k * lret
+            m.actuator_biasprm[a, 1] = -k
+            m.actuator_biasprm[a, 2] = -self.beta_s * k
+
+    def refresh_cylinder_stiffness(self) -> None:
+        """Oil-column stiffness at the strokes the valves hold (`cylinders.oil_stiffness_n_per_m`, vectorised).
+
+        The trapped oil volumes are set by the valve state (the filtered stroke set-point), not by the
+        vibration: while the valves hold, the stiffness is constant and the oil columns are conservative
+        springs; when the set-point moves, the stiffness follows the new chamber volumes. No allocation.
+        """
+        c, b = self._cyl, self._cyl_buf
+        np.take(self.data.act, c["actadr"], out=b["s"])
+        np.clip(b["s"], 0.0, c["stroke"], out=b["s"])
+        np.multiply(c["Ap"], b["s"], out=b["vp"])
+        b["vp"] += c["V0"]
+        np.subtract(c["stroke"], b["s"], out=b["va"])
+        b["va"] *= c["Aa"]
+        b["va"] += c["V0"]
+        np.divide(c["Ap2"], b["vp"], out=b["vp"])
+        np.divide(c["Aa2"], b["va"], out=b["va"])
+        np.add(b["vp"], b["va"], out=b["k"])
+        b["k"] *= c["bulk"]
+        m = self.model
+        gain, bias = m.actuator_gainprm, m.actuator_biasprm
+        idx = self.actuators
+        gain[idx, 0] = b["k"]
+        np.multiply(b["k"], c["Lret"], out=b["vp"])
+        bias[idx, 0] = b["vp"]
+        np.negative(b["k"], out=b["va"])
+        bias[idx, 1] = b["va"]
+        b["va"] *= self.beta_s
+        bias[idx, 2] = b["va"]
+
+    def _residual(self) -> np.ndarray:
+        d = self.data
+        mujoco.mj_forward(self.model, d)
+        return d.qfrc_passive + d.qfrc_actuator - d.qfrc_bias
+
+    def set_configuration(self, config: str | None = None, angles_deg=None, angles_rad=None, tol_n: float = 1e-6,
+                          pose_stiffness: bool = True) -> None:
+        """Put the boom at rest in static equilibrium under gravity with its main joints at the configured angles.
+
+        Solves for the elastic hinge angles and the stroke commands (cylinders locked, valve state =
+        command) with Newton's method on the generalised forces. Raises `InputError` if a cylinder
+        would need a stroke outside its range or a force beyond its limit to hold the pose.
+        ``pose_stiffness=False`` keeps the model's current cylinder stiffness instead of the pose's
+        (used for the checked-in MJCF, whose gains are fixed at the default configuration).
+        """
+        boom = self.boom
+        if angles_rad is not None:
+            q_main = np.asarray(angles_rad, dtype=float)
+            check_angles(boom, q_main, "angles")
+        else:
+            q_main = boom.angles(config, angles_deg)
+        self.target_angles_rad = q_main.copy()
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        if pose_stiffness:
+            self.set_cylinder_stiffness(cylinder_gains(boom, q_main)[self.cylinder_joints])
+        d.qpos[self.main_dofs] = q_main[self.cylinder_joints]
+        strokes = np.array([cylinders.stroke_m(boom.joints[j].cylinder, q_main[j]) for j in self.cylinder_joints])
+        x = np.concatenate([np.zeros(len(self.flex_dofs)), strokes])
+        nf = len(self.flex_dofs)
+
+        def apply(x):
+            d.qpos[self.flex_dofs] = x[:nf]
+            d.ctrl[self.actuators] = x[nf:]
+            d.act[self.actuators] = x[nf:]
+
+        x = self._newton(x, apply, tol_n)
+        if pose_stiffness and len(self.actuators):
+            # The oil stiffness follows the held stroke (the trimmed command), which the solve has just moved by
+            # F/k: fixed-point passes make stiffness and equilibrium consistent (the change is ~1e-3 of k).
+            for _ in range(20):
+                k_before = self.model.actuator_gainprm[self.actuators, 0].copy()
+                self.refresh_cylinder_stiffness()
+                x = self._newton(x, apply, tol_n)
+                if np.max(np.abs(self.model.actuator_gainprm[self.actuators, 0] / k_before - 1)) < 1e-13:
+                    break
+        apply(x)
+        mujoco.mj_forward(m, d)
+        for idx, j in enumerate(self.cylinder_joints):
+            cyl = boom.joints[j].cylinder
+            u = x[nf + idx]
+            force = d.actuator_force[self.actuators[idx]]
+            if not -1e-9 <= u <= cyl.stroke_m + 1e-9:
+                raise InputError(
+                    f"angles: {boom.joints[j].name} needs a stroke command of {u:.3f} m to hold this pose, "
+                    f"outside its range 0..{cyl.stroke_m:.3f} m"
+                )
+            if not -cyl.max_pull_n <= force <= cyl.max_force_n:
+                raise InputError(
+                    f"angles: cylinder{j} needs {force / 1e3:.0f} kN to hold this pose, beyond its limits "
+                    f"[{-cyl.max_pull_n / 1e3:.0f}, {cyl.max_force_n / 1e3:.0f}] kN"
+                )
+        self._step_count = 0
+
+    def _newton(self, x, apply, tol_n):
+        nv = self.model.nv
+        for _ in range(30):
+            apply(x)
+            r = self._residual().copy()
+            if np.max(np.abs(r)) < tol_n:
+                return x
+            jac = np.empty((nv, x.size))
+            for c in range(x.size):
+                xp = x.copy()
+                xp[c] += 1e-7
+                apply(xp)
+                jac[:, c] = (self._residual() - r) / 1e-7
+            x = x - np.linalg.solve(jac, r)
+        raise RuntimeError(f"static equilibrium did not converge (residual {np.max(np.abs(r)):.3g} N)")
+
+    # ------------------------------------------------------------------------------------
+    # The hot path: no allocation, no I/O
+
+    def step(self, n: int = 1, between=None) -> None:
+        """Advance n time steps (Rayleigh α M term and cylinder stiffness refresh included).
+
+        The α M q̇ force is rewritten every ``damping_update_steps`` steps (default 1: every step) and held
+        in between (MuJoCo keeps ``qfrc_applied``); runs of steps between updates go to MuJoCo in one call.
+        ``between``, if given, is called inside the first step, which is then taken as ``mj_step1``, the call,
+        ``mj_step2`` (bit for bit ``mj_step``): there the position and velocity stages of the current state are
+        computed, so the call can sample the state (after ``mj_forwardSkip`` from the velocity stage) and change the
+        applied forces of the step without a full extra ``mj_forward``.
+        """
+        m, d = self.model, self.data
+        every = self.damping_update_steps
+        while n > 0:
+            phase = self._step_count % every
+            if phase == 0:
+                if self._step_count % self.stiffness_update_steps == 0:
+                    self.refresh_cylinder_stiffness()
+                if self.alpha_per_s:
+                    mujoco.mj_mulM(m, d, self._mv, self._qvel)
+                    np.multiply(self._mv, -self.alpha_per_s, out=self._qfrc)
+            chunk = min(n, every - phase)
+            if between is not None:
+                mujoco.mj_step1(m, d)
+                between()
+                mujoco.mj_step2(m, d)
+                between = None
+                self._step_count += 1
+                n -= 1
+                chunk -= 1
+                if chunk == 0:
+                    continue
+            mujoco.mj_step(m, d, chunk)
+            self._step_count += chunk
+            n -= chunk
+        if d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number or not math.isfinite(d.qvel[0] + d.qvel[-1] + d.qacc.sum()):
+            raise SimulationDiverged(d.time, "non-finite accelerations or velocities (MuJoCo reset the state)")
+
+    # ------------------------------------------------------------------------------------
+    # Named read-outs
+
+    @property
+    def time_s(self) -> float:
+        return float(self.data.time)
+
+    def joint_angles_rad(self) -> np.ndarray:
+        """Main joint angles (rad), one per cylinder-driven joint."""
+        return self.data.qpos[self.main_dofs].copy()
+
+    def link_inclination_rad(self, link: int) -> float:
+        """Inclinometer of link (1-based): angle of the link's mid-span piece from horizontal, rad."""
+        x = self.sensor(f"{self.boom.links[link - 1].name}_inclinometer")
+        return math.atan2(x[2], x[0])
+
+    def tip_position_m(self, link: int) -> np.ndarray:
+        """World (x, z) of the tip of link (1-based), m."""
+        p = self.data.site_xpos[self._tip_sites[link - 1]]
+        return np.array([p[0], p[2]])
+
+    def tip_acceleration_m_s2(self, link: int) -> np.ndarray:
+        """World-frame (x, z) acceleration of the tip of link (1-based; links 3 and 5 carry accelerometers), m/s².
+
+        MuJoCo's ``framelinacc`` reports the acceleration plus the gravity field (+9.81 m/s² up at rest); this
+        read-out removes it, so a boom at rest reads zero. The proper acceleration an accelerometer measures is
+        the sensor ``<link>_tip_accelerometer`` (site frame).
+        """
+        a = self.sensor(f"{self.boom.links[link - 1].name}_tip_linacc")
+        g = self.model.opt.gravity
+        return np.array([a[0] + g[0], a[2] + g[2]])
+
+    def cylinder_stroke_m(self, j: int) -> float:
+        """Stroke of joint j's cylinder (0-based joint index), m."""
+        return float(self.sensor(f"cylinder{j}_length")[0]) - self.boom.joints[j].cylinder.retracted_length_m
+
+    def cylinder_force_n(self, j: int) -> float:
+        """Force of joint j's cylinder (positive pushing), N."""
+        return float(self.sensor(f"cylinder{j}_force")[0])
+
+    def cylinder_pressure_pa(self, j: int) -> float:
+        """Load pressure of joint j's cylinder, force over the piston (push) or annulus (pull) area, Pa."""
+        cyl = self.boom.joints[j].cylinder
+        f = self.cylinder_force_n(j)
+        return f / cyl.piston_area_m2 if f >= 0 else -f / cyl.annulus_area_m2
+
+    def cylinder_spring_energy_j(self) -> float:
+        m, d = self.model, self.data
+        e = 0.0
+        for a, t in zip(self.actuators, self.tendons):
+            k = m.actuator_gainprm[a, 0]
+            stretch = m.actuator_biasprm[a, 0] / k + d.act[m.actuator_actadr[a]] - d.ten_length[t]
+            e += 0.5 * k * stretch * stretch
+        return e
+
+    def total_energy_j(self) -> float:
+        """Kinetic + gravity + elastic hinge + locked oil column energy, J (valid while the valves hold)."""
+        m, d = self.model, self.data
+        mujoco.mj_forward(m, d)  # tendon lengths and positions of the current state (a step leaves them one step old)
+        mujoco.mj_energyPos(m, d)
+        mujoco.mj_energyVel(m, d)
+        return float(d.energy[0] + d.energy[1]) + self.cylinder_spring_energy_j()

@@ -1,0 +1,87 @@
+"""The boom structure (paper section III-A): each link's Euler-Bernoulli beam as a chain of rigid pieces.
+
+Discretization (a "rigid finite element" chain, springs at element midpoints): a link of length
+L with N elements of length h = L/N becomes N + 1 rigid pieces — a half piece [0, h/2], N − 1
+full pieces, a half piece [L − h/2, L] — joined by N hinges at the element midpoints
+x_k = (k − 1/2) h, each of rotational stiffness EI/h (N m/rad). The bending compliance of each
+element is lumped into its midpoint hinge (midpoint quadrature of ∫κ dx), and each piece
+carries exactly the distributed mass and rotary inertia of the beam it replaces. The scheme is
+second-order accurate (frequency error ∝ (βh)², about +0.9 % on a cantilever's third mode at
+N = 12, +0.06 % on the first) and the rigid half pieces at both ends let the main joints and the
+cylinder anchors sit on rigid bodies. Lumped masses are carried by the piece that contains them.
+This replaces the paper's floating-frame FE beams: the rigid motion θ of eq. (1) is the main
+joint angle, the elastic coordinates d are the midpoint hinge angles.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from boompump.boom.boomfile import Boom, LumpedMass
+
+
+@dataclass(frozen=True)
+class Piece:
+    """One rigid body of a link chain. Positions are along the link from its root, m."""
+
+    link: int  # 0-based
+    index: int  # 0..N
+    start_m: float
+    length_m: float
+    mass_kg: float
+    com_m: float  # along the link from its root
+    rot_inertia_kgm2: float  # about the piece's centre of mass, axis normal to the boom plane
+    hinge_stiffness_Nm_per_rad: float  # of the elastic hinge at start_m (0 for the root piece)
+
+    @property
+    def name(self) -> str:
+        return f"link{self.link + 1}_seg{self.index:02d}"
+
+
+def all_lumped_masses(boom: Boom) -> list[LumpedMass]:
+    """The file's lumped masses plus the cylinders' halves (barrel at the proximal anchor, rod end at the distal one).
+
+    A cylinder's half mass is placed on the link axis at the anchor's along-link coordinate (clipped to the link),
+    which is how `describe` reports it; the base carries joint 0's barrel, so that half is not on the boom.
+    """
+    masses = list(boom.lumped_masses)
+    for j, joint in enumerate(boom.joints):
+        cyl = joint.cylinder
+        if cyl is None or cyl.mass_kg == 0:
+            continue
+        half = 0.5 * cyl.mass_kg
+        if j > 0:
+            proximal = boom.links[j - 1]
+            x = float(np.clip(proximal.length_m + cyl.proximal_anchor_m[0], 0.0, proximal.length_m))
+            masses.append(LumpedMass(f"{joint.name}_cylinder_barrel", j, x, half, 0.0))
+        distal = boom.links[j]
+        x = float(np.clip(cyl.distal_anchor_m[0], 0.0, distal.length_m))
+        masses.append(LumpedMass(f"{joint.name}_cylinder_rod", j + 1, x, half, 0.0))
+    return masses
+
+
+def link_pieces(boom: Boom, i: int) -> list[Piece]:
+    """The rigid pieces of link i (0-based), root first."""
+    link = boom.links[i]
+    n = link.elements
+    h = link.length_m / n
+    mu = boom.link_mass_per_length_kg_m(i)
+    starts = np.r_[0.0, (np.arange(1, n + 1) - 0.5) * h]
+    lengths = np.r_[0.5 * h, np.full(n - 1, h), 0.5 * h]
+    lumped = [m for m in all_lumped_masses(boom) if m.link == i + 1]
+    pieces = []
+    # Each lumped mass belongs to the piece whose span contains it (the tip point to the last piece).
+    owner = [min(int(np.searchsorted(starts, m.position_m, side="right")) - 1, n) for m in lumped]
+    for k, (s, l) in enumerate(zip(starts, lengths)):
+        mine = [m for m, o in zip(lumped, owner) if o == k]
+        m_beam = mu * l
+        c_beam = s + 0.5 * l
+        mass = m_beam + sum(m.mass_kg for m in mine)
+        com = (m_beam * c_beam + sum(m.mass_kg * m.position_m for m in mine)) / mass
+        inertia = m_beam * l * l / 12.0 + m_beam * (c_beam - com) ** 2
+        inertia += sum(m.rot_inertia_kgm2 + m.mass_kg * (m.position_m - com) ** 2 for m in mine)
+        stiffness = link.EI_Nm2 / h if k > 0 else 0.0
+        pieces.append(Piece(i, k, float(s), float(l), float(mass), float(com), float(inertia), float(stiffness)))
+    return pieces

@@ -1,0 +1,194 @@
+"""Boom sub-commands: describe, modes, identify-damping, generate.
+
+Each command validates its input at the edge (the boom file through `load_boom`, angles
+through the joint limits) and reports bad input as an `InputError` (one line, exit status 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+
+import numpy as np
+
+from boompump.boom.boomfile import Boom, load_boom
+from boompump.boom.describe import describe
+from boompump.errors import InputError
+from boompump.io import atomic_write_text
+
+
+def _parse_angles(text: str | None) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        raise InputError(f"--angles: must be comma-separated numbers of degrees, got {text!r}") from None
+    for i, v in enumerate(values):
+        if not math.isfinite(v):
+            raise InputError(f"--angles[{i}]: must be a finite number of degrees, got {v}")
+    return values
+
+
+def _add_boom_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--boom", metavar="FILE", help="boom file (TOML) or a name in models/ (default: boom40)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--config", metavar="NAME", help="named configuration (default: the boom's default_config)")
+    g.add_argument("--angles", metavar="DEG,...", help="joint angles in degrees, one per joint (joint0 from horizontal)")
+    p.add_argument("--empty", action="store_true", help="pipeline empty (default: as the boom file says)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+
+
+def _boom_and_angles(args) -> tuple[Boom, np.ndarray, str]:
+    boom = load_boom(args.boom)
+    if args.empty:
+        boom = boom.with_pipe(False)
+    angles_deg = _parse_angles(args.angles)
+    q = boom.angles(args.config, angles_deg)
+    label = args.config or (args.angles and f"angles {args.angles}") or boom.default_config
+    return boom, q, label
+
+
+# ----------------------------------------------------------------------------------------
+# describe
+
+
+def _cmd_describe(args) -> int:
+    boom, q, label = _boom_and_angles(args)
+    desc = describe(boom, q)
+    desc["config"] = label
+    if args.json:
+        print(json.dumps(desc, indent=2, allow_nan=False, default=str).replace("Infinity", '"inf"'))
+        return 0
+    print(f"{boom.name} at {label} (pipe {'full' if boom.pipeline.filled else 'empty'}), base height {boom.base_height_m} m")
+    print(f"{'link':8} {'length_m':>9} {'EI_Nm2':>10} {'kg/m':>8} {'elem':>5} {'angle_deg':>10}")
+    for li in desc["links"]:
+        print(f"{li['name']:8} {li['length_m']:9.3f} {li['EI_Nm2']:10.3e} {li['mass_per_length_kg_m']:8.1f} "
+              f"{li['elements']:5d} {math.degrees(li['angle_rad']):10.2f}")
+    print(f"{'joint':8} {'k_rot_Nm/rad':>13} {'arm_m':>7} {'stroke_m':>9} {'damper':>10}")
+    for jt in desc["joints"]:
+        if jt["clamped"]:
+            print(f"{jt['name']:8} {'clamped':>13}")
+        else:
+            print(f"{jt['name']:8} {jt['rotational_stiffness_Nm_per_rad']:13.4e} {jt['lever_arm_m']:7.3f} "
+                  f"{jt['stroke_m']:9.3f} {jt['damper_Nms_per_rad']:10.3e}")
+    print("lumped masses:")
+    for m in desc["lumped_masses"]:
+        print(f"  {m['name']:26} link {m['link']} at {m['position_m']:6.3f} m: {m['mass_kg']:7.1f} kg, J {m['rot_inertia_kgm2']:.1f} kg m^2")
+    return 0
+
+
+# ----------------------------------------------------------------------------------------
+# modes
+
+
+def _cmd_modes(args) -> int:
+    from boompump.boom.modal import modes
+    from boompump.boom.physics import BoomPhysics
+
+    if args.count < 1:
+        raise InputError(f"--count: must be a positive integer, got {args.count}")
+    boom, q, label = _boom_and_angles(args)
+    physics = BoomPhysics(boom, angles_deg=np.degrees(q), gravity=not args.no_gravity)
+    md = modes(physics, args.count)
+    result = {
+        "boom": boom.name,
+        "config": label,
+        "pipe_filled": boom.pipeline.filled,
+        "gravity": not args.no_gravity,
+        "frequencies_hz": md.frequencies_hz.tolist(),
+        "damping_ratios": md.damping_ratios.tolist(),
+    }
+    if args.plot:
+        from boompump.render.plots import plot_modes
+
+        plot_modes(physics, md, args.plot, title=f"{boom.name}, {label}, pipe {'full' if boom.pipeline.filled else 'empty'}")
+        result["plot"] = str(args.plot)
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    print(f"{boom.name} at {label} (pipe {'full' if boom.pipeline.filled else 'empty'}): modes of the linearised MuJoCo model")
+    print(f"{'mode':>4} {'f_Hz':>9} {'zeta_%':>8}")
+    for k, (f, z) in enumerate(zip(md.frequencies_hz, md.damping_ratios), 1):
+        print(f"{k:4d} {f:9.4f} {100 * z:8.3f}")
+    if args.plot:
+        print(f"plot: {args.plot}")
+    return 0
+
+
+# ----------------------------------------------------------------------------------------
+# identify-damping
+
+
+def _cmd_identify(args) -> int:
+    from boompump.boom.damping import identify_damping
+
+    boom = load_boom(args.boom)
+    fit = identify_damping(boom, fit_joints=not args.no_joints)
+    result = {
+        "alpha_per_s": fit.alpha_per_s,
+        "beta_s": fit.beta_s,
+        "joint_dampers_Nms_per_rad": fit.joint_dampers_Nms_per_rad,
+        "rms_relative_error": fit.rms_relative_error,
+        "targets": fit.rows,
+    }
+    if args.json:
+        print(json.dumps(result, indent=2))
+        return 0
+    print(f"{'config':12} {'mode':>4} {'f_Hz':>8} {'target_%':>9} {'model_%':>8}")
+    for r in fit.rows:
+        print(f"{r['config']:12} {r['mode']:4d} {r['frequency_hz']:8.3f} {100 * r['target']:9.2f} {100 * r['achieved']:8.2f}")
+    print(f"RMS relative mismatch: {100 * fit.rms_relative_error:.1f} %")
+    print("paste into the boom file:")
+    print(f"  [damping] alpha_per_s = {fit.alpha_per_s:.3g}, beta_s = {fit.beta_s:.3g}")
+    for name, c in fit.joint_dampers_Nms_per_rad.items():
+        print(f"  [[joints]] {name}: damper_Nms_per_rad = {c:.3g}")
+    return 0
+
+
+# ----------------------------------------------------------------------------------------
+# generate
+
+
+def _cmd_generate(args) -> int:
+    from boompump import models
+    from boompump.boom.generate import model_xml
+
+    boom = load_boom(args.boom)
+    out = args.out or models.path(f"{boom.name}.xml")
+    atomic_write_text(out, model_xml(boom))
+    print(f"wrote {out}", file=sys.stderr)
+    return 0
+
+
+def register(sub) -> None:
+    p = sub.add_parser("describe", help="mechanical description of the linear model at a configuration",
+                       description="Print links, joint stiffnesses and lumped masses at a configuration, "
+                                   "enough for an independent finite-element code to rebuild the model.")
+    _add_boom_args(p)
+    p.set_defaults(func=_cmd_describe)
+
+    p = sub.add_parser("modes", help="natural frequencies, damping ratios and mode shapes",
+                       description="Modes of the MuJoCo model linearised about its static equilibrium under gravity.")
+    _add_boom_args(p)
+    p.add_argument("--count", type=int, default=5, help="number of modes (default 5)")
+    p.add_argument("--plot", metavar="FILE.png", help="draw the boom and its first mode shapes")
+    p.add_argument("--no-gravity", action="store_true",
+                   help="linearise without gravity (no geometric stiffness): the model `describe` reports exactly")
+    p.set_defaults(func=_cmd_modes)
+
+    p = sub.add_parser("identify-damping", help="fit alpha, beta and joint dampers to target damping ratios",
+                       description="Fit Rayleigh alpha, beta (eq. 5) and the joint dampers to the boom file's "
+                                   "[damping] targets over several configurations (least squares).")
+    p.add_argument("--boom", metavar="FILE", help="boom file (default: boom40)")
+    p.add_argument("--no-joints", action="store_true", help="fit alpha and beta only")
+    p.add_argument("--json", action="store_true", help="print JSON instead of text")
+    p.set_defaults(func=_cmd_identify)
+
+    p = sub.add_parser("generate", help="write the MuJoCo model (MJCF) generated from a boom file",
+                       description="Generate models/<name>.xml from the boom file (checked in; a test keeps it in sync).")
+    p.add_argument("--boom", metavar="FILE", help="boom file (default: boom40)")
+    p.add_argument("--out", metavar="FILE.xml", help="output path (default: models/<name>.xml)")
+    p.set_defaults(func=_cmd_generate)

@@ -1,0 +1,39 @@
+"""Command-line options that several commands share: the scenario (`simulate`, `render`) and the clip
+(`render`, `simulate --clip`)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def add_scenario_arguments(p, default_duration_s: float) -> None:
+    """--scenario | --config/--pump-frequency, --duration, --pump: shared by `simulate` and `render`."""
+    p.add_argument("--scenario", metavar="FILE|NAME", help="scenario file (TOML) or a built-in scenario name")
+    p.add_argument("--config", metavar="NAME", help="configuration for steady pumping (default: long-span)")
+    p.add_argument("--pump-frequency", metavar="HZ", type=float, help="stroke frequency for steady pumping (default 0.40)")
+    p.add_argument("--duration", metavar="S", type=float,
+                   help=f"simulated time, s (default: the scenario's, or {default_duration_s:g})")
+    p.add_argument("--pump", metavar="FILE|NAME",
+                   help="pump parameter file (TOML overrides of pump/defaults.toml) or a shipped name (high-output, shaped-changeover); "
+                        "default: the scenario's pump_file, or the defaults")
+
+
+def clip_options(args, out: str | Path):
+    """The `ClipOptions` of the clip arguments (`add_clip_arguments`), written to ``out``."""
+    from boompump.render.clips import ClipOptions
+
+    return ClipOptions(Path(out), args.width, args.height, args.fps, args.camera, args.magnify, True,
+                       args.pipe_pressure, args.magnify_about)
+
+
+def add_clip_arguments(p) -> None:
+    """Options shared by `render` and `simulate --clip`."""
+    p.add_argument("--width", metavar="W", type=int, default=1280, help="pixels (default 1280, at most 1280)")
+    p.add_argument("--height", metavar="H", type=int, default=720, help="pixels (default 720, at most 720)")
+    p.add_argument("--fps", metavar="F", type=float, default=30.0, help="frames per simulated second (default 30)")
+    p.add_argument("--camera", metavar="NAME", default="side", help="model camera: side (default) or tip")
+    p.add_argument("--magnify", metavar="K", type=float, default=1.0,
+                   help="scale the elastic deflection of each link by K (default 1; e.g. 50 to see the vibration)")
+    p.add_argument("--magnify-about", choices=("static", "rigid"), default="static",
+                   help="scale the deflection beyond the start pose's static sag (default) or the whole elastic angle")
+    p.add_argument("--pipe-pressure", action="store_true", help="colour the pipe by concrete pressure")

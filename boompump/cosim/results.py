@@ -1,0 +1,255 @@
+"""Results of a co-simulation on disk: one self-describing netCDF file, summary.json and the plots.
+
+File format: netCDF (classic, 64-bit offset), written with scipy's netCDF writer, so any netCDF tool
+(xarray, ncdump, MATLAB, Panoply, netCDF4-python) opens it and no extra dependency is needed. Every variable
+carries ``units`` and ``long_name``; global attributes hold the boompump version, the run status, the
+scenario (TOML text), the boom file (TOML text) and the natural frequencies. All files are written to a
+temporary name and renamed into place, so a crash or Ctrl-C never leaves a half-written file that looks
+complete; a diverged or interrupted run is still written, with its ``status`` saying so.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from boompump._version import __version__
+from boompump.boom.boomfile import Boom
+from boompump.cosim.scenario import Scenario
+from boompump.io import atomic_netcdf, atomic_save_figure, atomic_write_text
+from boompump.io import read_netcdf as read_netcdf_file
+
+_DIMS = {1: ("time",), 2: ("time", "{}"), 3: ("time", "{}", "xz")}
+
+
+@dataclass
+class Results:
+    """Time histories of a co-simulation (SI units), with the inputs that made them.
+
+    ``signals`` maps a signal name to its samples at ``time_s`` ((n,) or (n, k)), with ``units`` and
+    ``descriptions`` under the same names; ``status`` is "complete", "interrupted" or "diverged: ..." (the
+    signals then end where the run stopped).
+    """
+
+    boom: Boom
+    scenario: Scenario
+    time_s: np.ndarray
+    signals: dict[str, np.ndarray]  # name -> (n,) or (n, k)
+    units: dict[str, str]
+    descriptions: dict[str, str]
+    status: str = "complete"  # or "diverged: ..." / "interrupted"
+    wall_time_s: float = 0.0
+    natural_frequencies_hz: list[float] = field(default_factory=list)
+    n_steps: int = 0
+
+    @property
+    def real_time_factor(self) -> float:
+        return float(self.time_s[-1] / self.wall_time_s) if self.wall_time_s > 0 and len(self.time_s) else 0.0
+
+
+def analysis_window(results) -> np.ndarray:
+    """Boolean mask of the steady part used for the summary: after the pump's ramp plus 10 s (or the second half
+    of a pumping run, whichever is later); the whole run without pumping."""
+    t = results.time_s
+    sc = results.scenario
+    if sc.pump is None:
+        return np.ones_like(t, dtype=bool)
+    start = max(sc.pump.start_s + sc.pump.ramp_s + 10.0, 0.5 * t[-1] if len(t) else 0.0)
+    mask = t >= start
+    return mask if mask.sum() >= 8 else np.ones_like(t, dtype=bool)
+
+
+def dominant_frequency_hz(t: np.ndarray, x: np.ndarray) -> float:
+    """Frequency of the largest peak of the amplitude spectrum (Hann window, mean removed), Hz."""
+    if len(x) < 8:
+        return float("nan")
+    x = (x - x.mean()) * np.hanning(len(x))
+    n = 8 * len(x)  # zero padding: a finer frequency grid for the peak
+    spec = np.abs(np.fft.rfft(x, n))
+    f = np.fft.rfftfreq(n, t[1] - t[0])
+    spec[f < 0.05] = 0.0
+    return float(f[np.argmax(spec)])
+
+
+def summary(results) -> dict:
+    w = analysis_window(results)
+    a = results.signals["tip5_acceleration"][w]
+    mag = np.hypot(a[:, 0], a[:, 1])
+    t = results.time_s[w]
+    force = np.abs(results.signals["cylinder_force"])
+    return {
+        "status": results.status,
+        "simulated_time_s": float(results.time_s[-1]) if len(results.time_s) else 0.0,
+        "analysis_window_s": [float(t[0]), float(t[-1])] if len(t) else [],
+        "tip_acceleration_rms_m_s2": float(np.sqrt(np.mean(mag**2))),
+        "tip_acceleration_peak_m_s2": float(mag.max()) if len(mag) else float("nan"),
+        "tip_vertical_acceleration_rms_m_s2": float(np.sqrt(np.mean(a[:, 1] ** 2))),
+        "tip3_acceleration_rms_m_s2": float(np.sqrt(np.mean(np.sum(results.signals["tip3_acceleration"][w] ** 2, 1)))),
+        "dominant_frequency_hz": dominant_frequency_hz(t, a[:, 1]),
+        "max_cylinder_force_n": float(force.max()),
+        "max_cylinder_force_per_cylinder_n": force.max(axis=0).tolist(),
+        "max_inlet_pressure_pa": float(results.signals["pump_inlet_pressure"].max()),
+        "natural_frequencies_hz": results.natural_frequencies_hz,
+        "real_time_factor": results.real_time_factor,
+        "wall_time_s": results.wall_time_s,
+        "boompump_version": __version__,
+    }
+
+
+def write_netcdf(results, path) -> None:
+    with atomic_netcdf(path) as nc:
+        nc.title = f"boompump co-simulation: {results.scenario.name} on {results.boom.name}"
+        nc.institution = "boompump"
+        nc.source = f"boompump {__version__}"
+        nc.status = results.status
+        nc.scenario_toml = results.scenario.source or ""
+        nc.boom_toml = results.boom.source or ""
+        nc.natural_frequencies_hz = np.asarray(results.natural_frequencies_hz or [np.nan], dtype="f8")
+        nc.conventions = "boom plane x (horizontal, away from the truck) and z (up); SI units; pressures gauge"
+        n = len(results.time_s)
+        nc.createDimension("time", n)
+        nc.createDimension("xz", 2)
+        extra = {"inclination": "link", "joint_angle": "joint", "cylinder_stroke": "joint",
+                 "cylinder_stroke_command": "joint", "control_correction": "joint", "cylinder_force": "joint", "cylinder_pressure": "joint",
+                 "pump_chamber_pressure": "chamber", "pump_piston_position": "piston", "pipe_force_on_link": "link",
+                 "pipe_path": "pipe_point", "tip3_acceleration": "xz", "tip5_acceleration": "xz",
+                 "tip3_position": "xz", "tip5_position": "xz"}
+        sizes = {"link": results.boom.n_links, "joint": results.signals["joint_angle"].shape[1], "chamber": 4,
+                 "piston": 2, "pipe_point": results.signals["pipe_path"].shape[1]}
+        for dim, size in sizes.items():
+            nc.createDimension(dim, size)
+        tv = nc.createVariable("time", "f8", ("time",))
+        tv[:] = results.time_s
+        tv.units = "s"
+        tv.long_name = "simulated time"
+        for name, values in results.signals.items():
+            if values.ndim == 1:
+                dims = ("time",)
+            elif values.ndim == 2:
+                dims = ("time", extra[name])
+            else:
+                dims = ("time", extra[name], "xz")
+            v = nc.createVariable(name, "f8", dims)
+            v[:] = values
+            v.units = results.units[name]
+            v.long_name = results.descriptions[name]
+
+
+def read_netcdf(path) -> dict:
+    """Read a results file back: {'time': ..., name: array, 'attrs': {...}, 'units': {...}} (copies)."""
+    return read_netcdf_file(path)
+
+
+def plot_results(results, out_dir) -> list[Path]:
+    """The plots a user looks at first; returns their paths."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    out = Path(out_dir)
+    t = results.time_s
+    sig = results.signals
+    f_n = results.natural_frequencies_hz
+    paths = []
+
+    fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    for k, (name, label) in enumerate((("tip5_acceleration", "tip of link 5"), ("tip3_acceleration", "tip of link 3"))):
+        ax[k].plot(t, sig[name][:, 1], lw=0.8, label="vertical")
+        ax[k].plot(t, sig[name][:, 0], lw=0.6, alpha=0.7, label="horizontal")
+        ax[k].set_ylabel("acceleration [m/s²]")
+        ax[k].set_title(label, fontsize=10)
+        ax[k].grid(alpha=0.3)
+        ax[k].legend(loc="upper right", fontsize=8)
+    ax[1].set_xlabel("time [s]")
+    fig.suptitle(f"{results.scenario.name}: tip accelerations ({results.status})")
+    fig.tight_layout()
+    paths.append(out / "tip_acceleration.png")
+    atomic_save_figure(fig, paths[-1])
+    plt.close(fig)
+
+    w = analysis_window(results)
+    fig, ax = plt.subplots(figsize=(10, 4.5))
+    for name, label in (("tip5_acceleration", "link 5 tip"), ("tip3_acceleration", "link 3 tip")):
+        x = sig[name][w, 1]
+        if len(x) >= 8:
+            x = (x - x.mean()) * np.hanning(len(x))
+            spec = 2 * np.abs(np.fft.rfft(x)) / np.hanning(len(x)).sum()
+            f = np.fft.rfftfreq(len(x), t[1] - t[0])
+            ax.semilogy(f, spec + 1e-12, lw=1.0, label=label)
+    for k, fk in enumerate(f_n[:5]):
+        ax.axvline(fk, color="k", ls="--", lw=0.8, alpha=0.6)
+        ax.text(fk, ax.get_ylim()[1], f" f{k + 1} = {fk:.3f} Hz", rotation=90, va="top", fontsize=8)
+    if results.scenario.pump is not None and results.scenario.pump.stroke_frequency_hz:
+        ax.axvline(results.scenario.pump.stroke_frequency_hz, color="C3", lw=1.2, alpha=0.7, label="stroke frequency")
+    ax.set_xlim(0, 12)
+    ax.set_xlabel("frequency [Hz]")
+    ax.set_ylabel("vertical acceleration amplitude [m/s²]")
+    ax.set_title(f"spectrum, t = {t[w][0]:.0f}-{t[w][-1]:.0f} s, natural frequencies dashed")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    paths.append(out / "tip_acceleration_spectrum.png")
+    atomic_save_figure(fig, paths[-1])
+    plt.close(fig)
+
+    fig, ax = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
+    ax[0].plot(t, sig["pump_inlet_pressure"] / 1e5, lw=0.8)
+    ax[0].set_ylabel("inlet pressure [bar]")
+    ax[1].plot(t, sig["pump_concrete_flow"] * 3600, lw=0.8)
+    ax[1].set_ylabel("concrete flow [m³/h]")
+    ax[2].plot(t, sig["pipe_force_on_link"][:, :, 0].sum(1) / 1e3, lw=0.8, label="x")
+    ax[2].plot(t, sig["pipe_force_on_link"][:, :, 1].sum(1) / 1e3, lw=0.8, label="z")
+    ax[2].set_ylabel("pipe force on boom [kN]")
+    ax[2].legend(fontsize=8)
+    ax[2].set_xlabel("time [s]")
+    for a in ax:
+        a.grid(alpha=0.3)
+    fig.suptitle(f"{results.scenario.name}: pump")
+    fig.tight_layout()
+    paths.append(out / "pump.png")
+    atomic_save_figure(fig, paths[-1])
+    plt.close(fig)
+
+    path = sig["pipe_path"]
+    fig, ax = plt.subplots(2, 1, figsize=(10, 7), gridspec_kw={"height_ratios": [1.2, 1]})
+    if len(path):
+        ax[0].plot(path[0, :, 0], path[0, :, 1], color="0.5", lw=2, label="start")
+        ax[0].plot(path[-1, :, 0], path[-1, :, 1], color="k", lw=1.5, label="end")
+        tip = sig["tip5_position"]
+        ax[0].plot(tip[:, 0], tip[:, 1], color="C3", lw=0.8, label="tip 5 trace")
+        ax[0].set_aspect("equal", adjustable="datalim")
+        ax[0].set_ylabel("z [m]")
+        ax[0].legend(fontsize=8)
+        # the envelope of the motion about the mean pose, along the pipe (true scale, in mm)
+        mean = path.mean(axis=0)
+        s_along = np.r_[0.0, np.cumsum(np.hypot(*np.diff(mean, axis=0).T))]
+        dz = (path[:, :, 1] - mean[None, :, 1]) * 1e3
+        dx = (path[:, :, 0] - mean[None, :, 0]) * 1e3
+        ax[1].fill_between(s_along, dz.min(axis=0), dz.max(axis=0), color="C0", alpha=0.35, label="vertical")
+        ax[1].fill_between(s_along, dx.min(axis=0), dx.max(axis=0), color="C1", alpha=0.35, label="horizontal")
+        ax[1].set_xlabel("position along the pipe from the pump [m]")
+        ax[1].set_ylabel("motion about the mean pose [mm]")
+        ax[1].legend(fontsize=8)
+    for a in ax:
+        a.grid(alpha=0.3)
+    ax[0].set_title("boom pose and envelope of motion (min/max over the run)")
+    fig.tight_layout()
+    paths.append(out / "envelope.png")
+    atomic_save_figure(fig, paths[-1])
+    plt.close(fig)
+    return paths
+
+
+def write_results(results, out_dir) -> dict:
+    """Write results.nc, summary.json and the plots into out_dir; returns the summary."""
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    write_netcdf(results, out / "results.nc")
+    s = summary(results)
+    s["files"] = ["results.nc", "summary.json"] + [p.name for p in plot_results(results, out)]
+    atomic_write_text(out / "summary.json", json.dumps(s, indent=2, allow_nan=True) + "\n")
+    return s

@@ -1,0 +1,330 @@
+"""The boom/pump interaction (paper section V, Fig. 10): pipe path and head from the boom, pipe forces into it.
+
+Each coupling step the boom's state gives the pipe path (the pipe axis on every rigid piece, in the world
+frame) and the head h (highest pipe point above the pump outlet); the pump advances and its concrete state
+gives the pipeline forces (eqs. 10-11 segment forces and the bend thrusts, `boompump.pump.pipeline`, beyond the
+static weight of the concrete, which the boom carries as mass), which
+are written into ``MjData.xfrc_applied`` of the pieces the pipe is clamped to, as the force plus its torque
+about the piece's centre of mass (cleared and rewritten, never accumulated).
+
+Path layout: the pump outlet on the truck, the top of the riser through the turret, then one point per
+piece of every link, at the piece's distal end on the pipe axis (``offset_m`` above the link axis). Each point
+is its own group of `PipelineForces`, so a segment (from the previous point to this one) lies on, and acts on,
+this point's piece, and the bend at a piece's end acts on that piece. Forces on the truck and turret go to the
+ground and are dropped.
+
+Speed: with numba (`boompump.pump._jit`, the ``fast`` extra) `update_path`, `head_m`, `compute` and `write_xfrc`
+run compiled kernels (below), and `exchange` does all four in one call; they write the same buffers with the
+same formulas, in the same order, as the numpy methods (``_update_path_numpy``, ``_compute_numpy``,
+``_write_xfrc_numpy``; `PipelineForces.update` with hydrostatic=False is the reference), which run without numba
+or with BOOMPUMP_NO_JIT=1 (tests/test_kernels.py compares the two).
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+from boompump.boom.physics import BoomPhysics
+from boompump.pump._jit import JIT_ACTIVE, njit
+from boompump.pump.pipeline import PipelineForces
+from boompump.boom.structure import link_pieces
+
+PUMP_OUTLET_M = (-2.5, 1.6)  # pump outlet on the truck (behind the turret, above the chassis), x and z, m
+
+# Layout of the kernels' float constants (`PipeCoupling._kc`): these six, then the n local x, then the n local z.
+_AREA, _RHO, _G, _K1, _K2, _VEPS, _NC = 0, 1, 2, 3, 4, 5, 6
+
+
+@njit
+def path_kernel(xpos, xmat, bodies, kc, points):
+    """Pipe points from the boom state, into ``points`` rows 2.. (rows 0, 1: the fixed outlet and riser top).
+
+    Point i of piece body b: world = xpos[b] + R_b (lx_i, 0, lz_i), x = (R00 lx + R02 lz) + x0,
+    z = (R20 lx + R22 lz) + z0 (R = xmat[b] row-major; the numpy method's operation order). Returns the head, m.
+    """
+    n = bodies.shape[0]
+    for i in range(n):
+        b = bodies[i]
+        lx = kc[_NC + i]
+        lz = kc[_NC + n + i]
+        points[2 + i, 0] = (xmat[b, 0] * lx + xmat[b, 2] * lz) + xpos[b, 0]
+        points[2 + i, 1] = (xmat[b, 6] * lx + xmat[b, 8] * lz) + xpos[b, 2]
+    return head_kernel(points)
+
+
+@njit
+def head_kernel(points):
+    """Static head: highest pipe point above the first (the pump outlet), m, >= 0 (0 if any z is NaN, as
+    ``max(0.0, nan)`` gives in the numpy method)."""
+    z0 = points[0, 1]
+    zmax = z0
+    for i in range(points.shape[0]):
+        z = points[i, 1]
+        if z != z:
+            return 0.0
+        if z > zmax:
+            zmax = z
+    h = float(zmax - z0)  # a Python float also when run uncompiled (numpy scalars slow the pump's loop)
+    return h if h > 0.0 else 0.0
+
+
+@njit
+def forces_kernel(kc, points, forces, fpoints, pressures, p_in, v, a):
+    """Pipe forces of `PipelineForces.update` with hydrostatic=False (pump/pipeline.py: its fast path's formulas,
+    in its order) for the polyline ``points`` (N, 2) and the concrete state (inlet pressure p_in Pa, velocity v m/s,
+    acceleration a m/s2): rows 0..N-2 of ``forces`` / ``fpoints`` the segments (eq. 10: A (k1 s(v) + k2 v) d at the
+    midpoints, the profile P(s) = P_in - rho g (z_max - z_0) - (k1 s(v) + k2 v + rho a) s being linear without
+    gravity), rows N-1.. the bends ((P + rho v^2) A (t_in - t_out) at the interior points); ``pressures`` (N,) the
+    profile at the points. Returns False, having written nothing, if a segment is shorter than 1e-12 m (the
+    caller then uses `PipelineForces.update`'s general path)."""
+    npt = points.shape[0]
+    m = npt - 1
+    zmax = points[0, 1]
+    for j in range(m):
+        if not math.hypot(points[j + 1, 0] - points[j, 0], points[j + 1, 1] - points[j, 1]) > 1e-12:
+            return False
+        if points[j + 1, 1] > zmax:
+            zmax = points[j + 1, 1]
+    area = kc[_AREA]
+    rho = kc[_RHO]
+    p0 = p_in - rho * kc[_G] * (zmax - points[0, 1])
+    veps = kc[_VEPS]
+    friction = kc[_K1] * v / math.sqrt(v * v + veps * veps) + kc[_K2] * v  # concrete_side.friction_gradient_pa_m
+    ngrad = -(friction + rho * a)
+    af = area * friction
+    rv2 = rho * v * v
+    s = 0.0
+    pressures[0] = s * ngrad + p0
+    tx0 = 0.0
+    tz0 = 0.0
+    for j in range(m):
+        x0 = points[j, 0]
+        z0 = points[j, 1]
+        x1 = points[j + 1, 0]
+        z1 = points[j + 1, 1]
+        dx = x1 - x0
+        dz = z1 - z0
+        length = math.hypot(dx, dz)
+        inv = 1.0 / length  # numpy's complex division d / (l + 0j) is d * (1 / l)
+        tx = dx * inv
+        tz = dz * inv
+        p_lo = pressures[j]
+        s += length
+        pressures[j + 1] = s * ngrad + p0
+        forces[j, 0] = dx * af
+        forces[j, 1] = dz * af
+        fpoints[j, 0] = (x0 + x1) * 0.5
+        fpoints[j, 1] = (z0 + z1) * 0.5
+        if j > 0:  # the bend at point j (interior): row m + j - 1
+            b = (p_lo + rv2) * area
+            forces[m + j - 1, 0] = (tx0 - tx) * b
+            forces[m + j - 1, 1] = (tz0 - tz) * b
+            fpoints[m + j - 1, 0] = x0
+            fpoints[m + j - 1, 1] = z0
+        tx0 = tx
+        tz0 = tz
+    return True
+
+
+@njit
+def xfrc_kernel(xipos, force_body, forces, fpoints, xfrc):
+    """Columns 0, 2, 4 (Fx, Fz, torque y) of every row of ``xfrc`` rewritten: the sum over the forces on each
+    boom body (``force_body`` >= 0) of the force and its torque about the body's CoM, rz Fx - rx Fz."""
+    for b in range(xfrc.shape[0]):
+        xfrc[b, 0] = 0.0
+        xfrc[b, 2] = 0.0
+        xfrc[b, 4] = 0.0
+    for j in range(force_body.shape[0]):
+        b = force_body[j]
+        if b >= 0:
+            fx = forces[j, 0]
+            fz = forces[j, 1]
+            xfrc[b, 0] += fx
+            xfrc[b, 2] += fz
+            xfrc[b, 4] += (fpoints[j, 1] - xipos[b, 2]) * fx - (fpoints[j, 0] - xipos[b, 0]) * fz
+
+
+@njit
+def exchange_kernel(xpos, xmat, xipos, xfrc, bodies, force_body, kc, points, forces, fpoints, pressures, p_in, v,
+                    a):
+    """`path_kernel`, `forces_kernel` and `xfrc_kernel` in one call; returns the head (m), or -1.0 if the path has
+    a zero-length segment (then nothing but the path was written)."""
+    head = path_kernel(xpos, xmat, bodies, kc, points)
+    if not forces_kernel(kc, points, forces, fpoints, pressures, p_in, v, a):
+        return -1.0
+    xfrc_kernel(xipos, force_body, forces, fpoints, xfrc)
+    return head
+
+
+def _warm_up() -> None:
+    """Compile (or load from numba's cache) the kernels once per process, on scratch arrays of the coupling's
+    types, so that the first `update_path` / `exchange` of a run does not pay it (~0.5 s with a warm cache)."""
+    if not JIT_ACTIVE or exchange_kernel.signatures:
+        return
+    f2, f1, i1 = np.zeros((3, 2)), np.zeros(_NC + 2), np.zeros(1, dtype=np.int64)
+    f3, f6, f9 = np.zeros((1, 3)), np.zeros((1, 6)), np.zeros((1, 9))
+    path_kernel(f3, f9, i1, f1, f2)
+    head_kernel(f2)
+    forces_kernel(f1, f2, f2.copy(), f2.copy(), np.zeros(3), 0.0, 0.0, 0.0)
+    xfrc_kernel(f3, i1, f2, f2, f6)
+    exchange_kernel(f3, f9, f3, f6, i1, i1, f1, f2, f2.copy(), f2.copy(), np.zeros(3), 0.0, 0.0, 0.0)
+
+
+class PipeCoupling:
+    """Pipe path, head and pipe forces between a `BoomPhysics` and a `boompump.pump.Pump` (no allocation per step)."""
+
+    def __init__(self, physics: BoomPhysics, pump_params):
+        self.physics = physics
+        m = physics.model
+        boom = physics.boom
+        offset = boom.pipeline.offset_m
+        bodies, local = [], []
+        for i, link in enumerate(boom.links):
+            for piece in link_pieces(boom, i):
+                bodies.append(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, piece.name))
+                local.append((piece.length_m, 0.0, offset))
+        self.piece_bodies = np.array(bodies, dtype=int)
+        self._local = np.array(local)  # (n, 3) pipe point in each piece's frame
+        n = len(bodies)
+        turret = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "turret")
+        # the riser tops out over the slewing joint at the pipe's height above the link axis
+        self._fixed_points = np.array([PUMP_OUTLET_M, (0.0, boom.base_height_m + offset)])
+        self._points = np.zeros((n + 2, 2))
+        self._points[:2] = self._fixed_points
+        self._groups = [self._points[k : k + 1] for k in range(n + 2)]  # views: one point per group
+        self._xyz = np.zeros((n, 3))
+        self._xmat = np.zeros((n, 9))
+        self._lx, self._lz = self._local[:, 0].copy(), self._local[:, 2].copy()
+        self._tmp1 = np.zeros(n)
+        self._px_out, self._pz_out = self._points[2:, 0], self._points[2:, 1]  # views: written in place
+        # Pipe length (riser + boom) for the pump's friction and column inertia: straight-line along the path.
+        length = float(np.hypot(*(self._fixed_points[1] - self._fixed_points[0]))) + sum(l.length_m for l in boom.links)
+        self.pipe_length_m = length
+        self.pump_params = pump_params.replace(pipeline_length_m=length)
+        # The concrete is carried as mass by the boom (its weight acts through the boom's gravity), so the pipe
+        # forces exclude the static column weight (hydrostatic=False), or it would be counted twice.
+        self.forces = PipelineForces([1] * (n + 2), self.pump_params, hydrostatic=False)
+        # Which body each force acts on: group 0 is the truck (world), group 1 the turret, group k+2 piece k.
+        group_body = np.r_[0, turret, self.piece_bodies]
+        self.force_body = group_body[self.forces.link_index]
+        k = len(self.force_body)
+        self._scatter = np.zeros((m.nbody, k))  # constant 0/1 matrix: body totals = S @ per-force values
+        on_boom = np.isin(self.force_body, self.piece_bodies)
+        self._scatter[self.force_body[on_boom], np.nonzero(on_boom)[0]] = 1.0
+        self._com = np.zeros((k, 3))
+        self._torque = np.zeros(k)
+        self._tmp = np.zeros(k)
+        self._fx = np.zeros(m.nbody)
+        self._fz = np.zeros(m.nbody)
+        self._ty = np.zeros(m.nbody)
+        self._xfrc = physics.data.xfrc_applied  # persistent views
+        f, p = self.forces.forces_n, self.forces.points_m
+        self._fxs, self._fzs = f[:, 0], f[:, 1]
+        self._px, self._pz = p[:, 0], p[:, 1]
+        self._comx, self._comz = self._com[:, 0], self._com[:, 2]
+        # Kernel inputs (numba): persistent MjData views (like _xfrc), the piece bodies, each force's body (-1: not
+        # on the boom, dropped), the float constants (see _NC) and the output buffers of the numpy methods.
+        d = physics.data
+        self._xpos, self._xmat_d, self._xipos = d.xpos, d.xmat, d.xipos
+        self._bodies = np.ascontiguousarray(self.piece_bodies, dtype=np.int64)
+        self._force_body_k = np.where(on_boom, self.force_body, -1).astype(np.int64)
+        pp = self.pump_params
+        self._kc = np.r_[pp.pipe_area_m2, pp.concrete_density_kg_m3, pp.gravity_m_s2, pp.friction_k1_pa_m,
+                         pp.friction_k2_pa_s_m2, pp.yield_regularisation_m_s, self._lx, self._lz].astype(float)
+        self._f_out, self._p_out, self._pr_out = self.forces.forces_n, self.forces.points_m, self.forces.pressures_pa
+        self.jit = JIT_ACTIVE  # False: the numpy methods (set it to compare the two)
+        _warm_up()
+
+    def update_path(self) -> list[np.ndarray]:
+        """Pipe points (world x, z) from the current boom state: a list of (1, 2) views, in flow order."""
+        if self.jit:
+            path_kernel(self._xpos, self._xmat_d, self._bodies, self._kc, self._points)
+            return self._groups
+        return self._update_path_numpy()
+
+    def _update_path_numpy(self) -> list[np.ndarray]:
+        d = self.physics.data
+        np.take(d.xmat, self.piece_bodies, axis=0, out=self._xmat)
+        np.take(d.xpos, self.piece_bodies, axis=0, out=self._xyz)
+        # world point = xpos + R (lx, 0, lz): x = x0 + lx R00 + lz R02, z = z0 + lx R20 + lz R22 (R row-major)
+        R = self._xmat
+        px, pz, lx, lz, tmp = self._px_out, self._pz_out, self._lx, self._lz, self._tmp1
+        np.multiply(R[:, 0], lx, out=px)
+        np.multiply(R[:, 2], lz, out=tmp)
+        px += tmp
+        px += self._xyz[:, 0]
+        np.multiply(R[:, 6], lx, out=pz)
+        np.multiply(R[:, 8], lz, out=tmp)
+        pz += tmp
+        pz += self._xyz[:, 2]
+        return self._groups
+
+    def head_m(self) -> float:
+        """Static head: highest pipe point above the pump outlet, m (the paper's input h)."""
+        # a Python float: numpy scalars would make the pump's scalar hot loop several times slower
+        if self.jit:
+            return head_kernel(self._points)  # numba returns a Python float
+        return max(0.0, float(self._points[:, 1].max() - self._points[0, 1]))
+
+    def exchange(self, pump) -> float:
+        """One coupling exchange: the path from the current MjData (`update_path`), the pipe forces for the pump's
+        current state (`compute`) written into xfrc_applied (`write_xfrc`); returns the head, m (`head_m`).
+
+        One compiled call with numba; else (or for a path with a zero-length segment) the numpy methods."""
+        if self.jit:
+            head = exchange_kernel(self._xpos, self._xmat_d, self._xipos, self._xfrc, self._bodies,
+                                   self._force_body_k, self._kc, self._points, self._f_out, self._p_out,
+                                   self._pr_out, pump.inlet_pressure_pa(), pump.concrete_velocity_m_s(),
+                                   pump.concrete_acceleration_m_s2())
+            if head >= 0.0:
+                return head
+        else:
+            self._update_path_numpy()
+        self._compute_numpy(pump)
+        self._write_xfrc_numpy()
+        return self.head_m()
+
+    def apply(self, pump) -> None:
+        """Compute the pipe forces for the pump's current state and write them into xfrc_applied."""
+        self.compute(pump)
+        self.write_xfrc()
+
+    def compute(self, pump) -> None:
+        """Pipe forces for the pump's current state on the last path (touches no MjData: may run beside mj_step)."""
+        if self.jit and forces_kernel(self._kc, self._points, self._f_out, self._p_out, self._pr_out,
+                                      pump.inlet_pressure_pa(), pump.concrete_velocity_m_s(),
+                                      pump.concrete_acceleration_m_s2()):
+            return
+        self._compute_numpy(pump)
+
+    def _compute_numpy(self, pump) -> None:
+        self.forces.update(self._groups, pump.inlet_pressure_pa(), pump.concrete_velocity_m_s(),
+                           pump.concrete_acceleration_m_s2())
+
+    def write_xfrc(self) -> None:
+        """Write the last computed pipe forces into xfrc_applied: force plus torque about each piece's CoM."""
+        if self.jit:
+            xfrc_kernel(self._xipos, self._force_body_k, self._f_out, self._p_out, self._xfrc)
+            return
+        self._write_xfrc_numpy()
+
+    def _write_xfrc_numpy(self) -> None:
+        d = self.physics.data
+        np.take(d.xipos, self.force_body, axis=0, out=self._com)
+        # torque about the body's centre of mass, y component of (p - c) x F in the x-z plane: rz Fx - rx Fz
+        np.subtract(self._pz, self._comz, out=self._tmp)
+        np.multiply(self._tmp, self._fxs, out=self._torque)
+        np.subtract(self._px, self._comx, out=self._tmp)
+        self._tmp *= self._fzs
+        self._torque -= self._tmp
+        S = self._scatter
+        np.dot(S, self._fxs, out=self._fx)
+        np.dot(S, self._fzs, out=self._fz)
+        np.dot(S, self._torque, out=self._ty)
+        x = self._xfrc
+        x[:, 0] = self._fx
+        x[:, 2] = self._fz
+        x[:, 4] = self._ty
