@@ -19,12 +19,14 @@ command is the boom's input, as in the paper ("the external inputs are the strok
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import mujoco
 import numpy as np
 
 from boompump.boom import cylinders
 from boompump.boom.boomfile import Boom
-from boompump.boom.structure import link_pieces
+from boompump.boom.structure import Piece, link_pieces
 
 _INTEGRATORS = {
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
@@ -55,10 +57,29 @@ def build_spec(boom: Boom, gain_angles_rad=None) -> mujoco.MjSpec:
     """The boom as an MjSpec. Cylinder stiffness is set for ``gain_angles_rad`` (default configuration if None)."""
     if gain_angles_rad is None:
         gain_angles_rad = boom.angles() if boom.configurations else np.zeros(boom.n_links)
-    gains = cylinder_gains(boom, gain_angles_rad)
-    beta = boom.damping.beta_s
-
     spec = mujoco.MjSpec()
+    _set_options(spec, boom)
+    classes = _add_defaults(spec, boom)
+    _add_assets(spec)
+    turret = _add_base(spec.worldbody, boom, classes)
+    _add_links(boom, turret, classes)
+    _add_cylinders(spec, boom, cylinder_gains(boom, gain_angles_rad))
+    _add_sensors(spec, boom)
+    _add_cameras_and_lights(spec, boom)
+    return spec
+
+
+class _Classes(NamedTuple):
+    """The default classes the bodies use: ``visual`` (group 1, no collision), ``pipe`` (a visual capsule) and one
+    ``<link>_flex`` per link for its elastic hinges."""
+
+    visual: mujoco.MjsDefault
+    pipe: mujoco.MjsDefault
+    flex: list[mujoco.MjsDefault]
+
+
+def _set_options(spec: mujoco.MjSpec, boom: Boom) -> None:
+    """Model name, compiler, simulation options (no contacts), offscreen size and the default view's extent."""
     spec.modelname = boom.name
     spec.compiler.degree = False
     spec.compiler.inertiafromgeom = mujoco.mjtInertiaFromGeom.mjINERTIAFROMGEOM_FALSE
@@ -71,24 +92,32 @@ def build_spec(boom: Boom, gain_angles_rad=None) -> mujoco.MjSpec:
     spec.stat.extent = 25.0
     spec.stat.center = [15.0, 0.0, 10.0]
 
+
+def _add_defaults(spec: mujoco.MjSpec, boom: Boom) -> _Classes:
+    """The default classes; a link's ``_flex`` class carries its hinges' stiffness EI/h and damping β·EI/h."""
     visual = spec.add_default("visual", spec.default)
     visual.geom.contype = 0
     visual.geom.conaffinity = 0
     visual.geom.group = 1
     visual.geom.rgba = STEEL
-    pipe_cls = spec.add_default("pipe", visual)
-    pipe_cls.geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
-    pipe_cls.geom.rgba = PIPE
-    link_classes = []
-    for i, link in enumerate(boom.links):
+    pipe = spec.add_default("pipe", visual)
+    pipe.geom.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+    pipe.geom.rgba = PIPE
+    beta = boom.damping.beta_s
+    flex = []
+    for link in boom.links:
         cls = spec.add_default(f"{link.name}_flex", spec.default)
         k = link.EI_Nm2 / (link.length_m / link.elements)
         cls.joint.type = mujoco.mjtJoint.mjJNT_HINGE
         cls.joint.axis = _AXIS
         cls.joint.stiffness = [k, 0.0, 0.0]
         cls.joint.damping = [beta * k, 0.0, 0.0]
-        link_classes.append(cls)
+        flex.append(cls)
+    return _Classes(visual, pipe, flex)
 
+
+def _add_assets(spec: mujoco.MjSpec) -> None:
+    """The sky box and the checkered ground's texture and material."""
     spec.add_texture(name="sky", type=mujoco.mjtTexture.mjTEXTURE_SKYBOX, builtin=mujoco.mjtBuiltin.mjBUILTIN_GRADIENT,
                      rgb1=[0.55, 0.7, 0.9], rgb2=[0.95, 0.97, 1.0], width=256, height=256)
     spec.add_texture(name="ground", type=mujoco.mjtTexture.mjTEXTURE_2D, builtin=mujoco.mjtBuiltin.mjBUILTIN_CHECKER,
@@ -96,13 +125,12 @@ def build_spec(boom: Boom, gain_angles_rad=None) -> mujoco.MjSpec:
     ground_mat = spec.add_material(name="ground", texrepeat=[16.0, 6.0])
     ground_mat.textures[mujoco.mjtTextureRole.mjTEXROLE_RGB] = "ground"
 
-    world = spec.worldbody
-    world.add_light(name="sun", pos=[15.0, -30.0, 60.0], dir=[0.0, 0.5, -1.0],
-                    type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+
+def _add_base(world: mujoco.MjsBody, boom: Boom, classes: _Classes) -> mujoco.MjsBody:
+    """Ground, truck and turret (visual only); returns the turret, whose top is the boom's fixed base."""
+    visual = classes.visual
     world.add_geom(name="ground", default=visual, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[80.0, 30.0, 0.1],
                    material="ground", rgba=[1.0, 1.0, 1.0, 1.0])
-    world.add_camera(name="side", pos=[18.0, -50.0, 12.0], xyaxes=[1.0, 0.0, 0.0, 0.0, 0.05, 1.0], fovy=45.0)
-    # Truck and turret (visual only; the turret top is the boom's fixed base).
     h = boom.base_height_m
     world.add_geom(name="truck_chassis", default=visual, type=mujoco.mjtGeom.mjGEOM_BOX,
                    size=[5.0, 1.25, 0.35], pos=[-1.5, 0.0, 1.3], rgba=[0.85, 0.85, 0.85, 1.0])
@@ -115,53 +143,74 @@ def build_spec(boom: Boom, gain_angles_rad=None) -> mujoco.MjSpec:
     turret = world.add_body(name="turret", pos=[0.0, 0.0, h])
     turret.add_geom(name="turret_column", default=visual, type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                     size=[0.7, max(0.5 * (h - 1.65), 0.05), 0.0], pos=[0.0, 0.0, -0.5 * (h - 1.65)])
+    return turret
 
+
+def _add_links(boom: Boom, turret: mujoco.MjsBody, classes: _Classes) -> None:
+    """The links as chains of pieces, each piece a child of the one before; link i+1 hangs off link i's tip."""
     parent = turret
     parent_joint_x = 0.0  # x of the next main joint in the parent's frame
-    for i, link in enumerate(boom.links):
-        joint = boom.joints[i]
+    for i in range(boom.n_links):
         pieces = link_pieces(boom, i)
         for piece in pieces:
             pos = [parent_joint_x, 0.0, 0.0] if piece.index == 0 else [pieces[piece.index - 1].length_m, 0.0, 0.0]
-            body = parent.add_body(name=piece.name, pos=pos)
-            body.explicitinertial = True
-            body.mass = piece.mass_kg
-            body.ipos = [piece.com_m - piece.start_m, 0.0, 0.0]
-            # Only the inertia about the hinge axis (y) matters in the plane; the others just need to be valid.
-            body.inertia = [0.5 * piece.rot_inertia_kgm2, piece.rot_inertia_kgm2, piece.rot_inertia_kgm2]
-            if piece.index == 0:
-                if joint.cylinder is not None:
-                    lo, hi = joint.limits_rad
-                    body.add_joint(name=joint.name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=_AXIS,
-                                   range=[lo, hi], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-                                   damping=[joint.damper_Nms_per_rad, 0.0, 0.0])
-            else:
-                body.add_joint(name=f"{link.name}_flex{piece.index:02d}", default=link_classes[i])
-            sh, sw = link.section_height_m, link.section_width_m
-            body.add_geom(name=f"{piece.name}_box", default=visual, type=mujoco.mjtGeom.mjGEOM_BOX,
-                          size=[0.5 * piece.length_m, 0.5 * sw, 0.5 * sh], pos=[0.5 * piece.length_m, 0.0, 0.0])
-            body.add_geom(name=f"{piece.name}_pipe", default=pipe_cls, size=[0.08, 0.0, 0.0],
-                          fromto=[0.0, 0.0, boom.pipeline.offset_m, piece.length_m, 0.0, boom.pipeline.offset_m])
-            if piece.index == 0 and joint.cylinder is not None:
-                body.add_site(name=f"{joint.name}_rod", pos=_xz(joint.cylinder.distal_anchor_m), size=[0.08, 0, 0])
-            if piece.index == len(pieces) // 2:
-                body.add_site(name=f"{link.name}_imu", pos=[0.0, 0.0, 0.0], size=[0.1, 0, 0])
-            if piece.index == len(pieces) - 1:
-                body.add_site(name=f"{link.name}_tip", pos=[piece.length_m, 0.0, 0.0], size=[0.12, 0, 0])
-                body.add_site(name=f"{link.name}_pipe_out", pos=[piece.length_m, 0.0, boom.pipeline.offset_m],
-                              size=[0.05, 0, 0])
-                if i == boom.n_links - 1:
-                    body.add_camera(name="tip", mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACK,
-                                    pos=[0.0, -22.0, 3.0], xyaxes=[1.0, 0.0, 0.0, 0.0, 0.13, 1.0])
-                if i + 1 < boom.n_links and boom.joints[i + 1].cylinder is not None:
-                    a = boom.joints[i + 1].cylinder.proximal_anchor_m
-                    body.add_site(name=f"{boom.joints[i + 1].name}_barrel",
-                                  pos=[piece.length_m + a[0], 0.0, a[1]], size=[0.08, 0, 0])
-            parent = body
+            parent = _add_piece(boom, i, piece, parent, pos, classes)
+            _add_piece_sites(boom, i, piece, len(pieces), parent)
         parent_joint_x = pieces[-1].length_m
+        joint = boom.joints[i]
         if i == 0 and joint.cylinder is not None:
             turret.add_site(name=f"{joint.name}_barrel", pos=_xz(joint.cylinder.proximal_anchor_m), size=[0.1, 0, 0])
 
+
+def _add_piece(boom: Boom, i: int, piece: Piece, parent: mujoco.MjsBody, pos: list[float],
+               classes: _Classes) -> mujoco.MjsBody:
+    """One piece of link i: its body and inertia, its hinge (the main joint on a link's first piece, an elastic
+    hinge on the others) and its visual box and pipe."""
+    link, joint = boom.links[i], boom.joints[i]
+    body = parent.add_body(name=piece.name, pos=pos)
+    body.explicitinertial = True
+    body.mass = piece.mass_kg
+    body.ipos = [piece.com_m - piece.start_m, 0.0, 0.0]
+    # Only the inertia about the hinge axis (y) matters in the plane; the others just need to be valid.
+    body.inertia = [0.5 * piece.rot_inertia_kgm2, piece.rot_inertia_kgm2, piece.rot_inertia_kgm2]
+    if piece.index == 0:
+        if joint.cylinder is not None:
+            lo, hi = joint.limits_rad
+            body.add_joint(name=joint.name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=_AXIS,
+                           range=[lo, hi], limited=mujoco.mjtLimited.mjLIMITED_TRUE,
+                           damping=[joint.damper_Nms_per_rad, 0.0, 0.0])
+    else:
+        body.add_joint(name=f"{link.name}_flex{piece.index:02d}", default=classes.flex[i])
+    sh, sw = link.section_height_m, link.section_width_m
+    body.add_geom(name=f"{piece.name}_box", default=classes.visual, type=mujoco.mjtGeom.mjGEOM_BOX,
+                  size=[0.5 * piece.length_m, 0.5 * sw, 0.5 * sh], pos=[0.5 * piece.length_m, 0.0, 0.0])
+    body.add_geom(name=f"{piece.name}_pipe", default=classes.pipe, size=[0.08, 0.0, 0.0],
+                  fromto=[0.0, 0.0, boom.pipeline.offset_m, piece.length_m, 0.0, boom.pipeline.offset_m])
+    return body
+
+
+def _add_piece_sites(boom: Boom, i: int, piece: Piece, n_pieces: int, body: mujoco.MjsBody) -> None:
+    """A piece's sites: the cylinder rod's anchor (first piece), the inclinometer (middle piece), and on the last
+    piece the tip, the pipe outlet and the next joint's cylinder barrel anchor."""
+    link, joint = boom.links[i], boom.joints[i]
+    if piece.index == 0 and joint.cylinder is not None:
+        body.add_site(name=f"{joint.name}_rod", pos=_xz(joint.cylinder.distal_anchor_m), size=[0.08, 0, 0])
+    if piece.index == n_pieces // 2:
+        body.add_site(name=f"{link.name}_imu", pos=[0.0, 0.0, 0.0], size=[0.1, 0, 0])
+    if piece.index == n_pieces - 1:
+        body.add_site(name=f"{link.name}_tip", pos=[piece.length_m, 0.0, 0.0], size=[0.12, 0, 0])
+        body.add_site(name=f"{link.name}_pipe_out", pos=[piece.length_m, 0.0, boom.pipeline.offset_m],
+                      size=[0.05, 0, 0])
+        if i + 1 < boom.n_links and boom.joints[i + 1].cylinder is not None:
+            a = boom.joints[i + 1].cylinder.proximal_anchor_m
+            body.add_site(name=f"{boom.joints[i + 1].name}_barrel",
+                          pos=[piece.length_m + a[0], 0.0, a[1]], size=[0.08, 0, 0])
+
+
+def _add_cylinders(spec: mujoco.MjSpec, boom: Boom, gains: np.ndarray) -> None:
+    """Each main joint's cylinder: a tendon from barrel to rod site and its servo actuator (the module docstring's
+    force law) with oil-column stiffness ``gains[j]``."""
+    beta = boom.damping.beta_s
     for j, joint in enumerate(boom.joints):
         cyl = joint.cylinder
         if cyl is None:
@@ -185,6 +234,10 @@ def build_spec(boom: Boom, gain_angles_rad=None) -> mujoco.MjSpec:
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.forcerange = [-cyl.max_pull_n, cyl.max_force_n]
 
+
+def _add_sensors(spec: mujoco.MjSpec, boom: Boom) -> None:
+    """An inclinometer per link, tip accelerometers on link 2 (or the last below three) and the last link, and
+    each cylinder's length and force."""
     for link in boom.links:
         spec.add_sensor(name=f"{link.name}_inclinometer", type=mujoco.mjtSensor.mjSENS_FRAMEXAXIS,
                         objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"{link.name}_imu")
@@ -201,7 +254,17 @@ def build_spec(boom: Boom, gain_angles_rad=None) -> mujoco.MjSpec:
                         objtype=mujoco.mjtObj.mjOBJ_TENDON, objname=f"cylinder{j}")
         spec.add_sensor(name=f"cylinder{j}_force", type=mujoco.mjtSensor.mjSENS_ACTUATORFRC,
                         objtype=mujoco.mjtObj.mjOBJ_ACTUATOR, objname=f"cylinder{j}")
-    return spec
+
+
+def _add_cameras_and_lights(spec: mujoco.MjSpec, boom: Boom) -> None:
+    """The sun, the fixed side camera and the camera tracking the last link's tip (on its last piece)."""
+    world = spec.worldbody
+    world.add_light(name="sun", pos=[15.0, -30.0, 60.0], dir=[0.0, 0.5, -1.0],
+                    type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
+    world.add_camera(name="side", pos=[18.0, -50.0, 12.0], xyaxes=[1.0, 0.0, 0.0, 0.0, 0.05, 1.0], fovy=45.0)
+    last_piece = link_pieces(boom, boom.n_links - 1)[-1]
+    spec.body(last_piece.name).add_camera(name="tip", mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACK,
+                                          pos=[0.0, -22.0, 3.0], xyaxes=[1.0, 0.0, 0.0, 0.0, 0.13, 1.0])
 
 
 def build_model(boom: Boom, gain_angles_rad=None) -> mujoco.MjModel:
