@@ -292,6 +292,10 @@ class BoomPhysics:
         x = self.sensor(f"{self.boom.links[link - 1].name}_inclinometer")
         return math.atan2(x[2], x[0])
 
+    def tip_site(self, link: int) -> int:
+        """MuJoCo site id of the tip of link (1-based)."""
+        return self._tip_sites[link - 1]
+
     def tip_position_m(self, link: int) -> np.ndarray:
         """World (x, z) of the tip of link (1-based), m."""
         p = self.data.site_xpos[self._tip_sites[link - 1]]

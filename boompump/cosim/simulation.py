@@ -28,14 +28,16 @@ import mujoco
 import numpy as np
 
 from boompump.boom.boomfile import Boom, load_boom
-from boompump.coupling.pipe_forces import PipeCoupling
-from boompump.errors import InputError, SimulationDiverged
 from boompump.boom.physics import BoomPhysics
-from boompump.progress import ProgressBar
+from boompump.cosim.recorder import SIGNALS, Recorder
 from boompump.cosim.results import Results
 from boompump.cosim.scenario import Scenario
-
-TIP_LINKS = (3, 5)
+from boompump.coupling.pipe_forces import PipeCoupling
+from boompump.errors import InputError, SimulationDiverged
+from boompump.progress import ProgressBar
+from boompump.pump import config as pump_config
+from boompump.pump import oil_side
+from boompump.pump.model import Pump
 
 
 class _Scatter:
@@ -91,22 +93,16 @@ class CoSimulation:
         self.start_angles_rad = self.physics.target_angles_rad.copy()
         self.start_commands = self.physics.data.ctrl.copy()
         self._plan_movements()
-        from boompump.pump import config as pump_config
-        from boompump.pump import oil_side
-        from boompump.pump.model import Pump
-
         self.coupling = PipeCoupling(self.physics, pump_config.load_pump(scenario.pump_file))
         params = self.coupling.pump_params
-        self.pump = None
-        self._q_nominal = 0.0
+        self.nominal_oil_flow_m3_s = 0.0  # the schedule's steady oil flow (at the profile's first frequency)
         if scenario.pump is not None:
             sched = scenario.pump
             if sched.oil_flow_m3_s is not None:
-                self._q_nominal = oil_side.check_oil_flow(params, sched.oil_flow_m3_s)
+                self.nominal_oil_flow_m3_s = oil_side.check_oil_flow(params, sched.oil_flow_m3_s)
             else:
                 f = sched.stroke_frequency_hz if sched.profile is None else sched.profile[0][1]
-                self._q_nominal = oil_side.oil_flow_for_stroke_frequency(params, f)
-            self._flow_for = lambda f: oil_side.oil_flow_for_stroke_frequency(params, f)
+                self.nominal_oil_flow_m3_s = oil_side.oil_flow_for_stroke_frequency(params, f)
         self.pump = Pump(params, oil_flow_m3_s=0.0)
         if controller is None and scenario.controller is not None:
             from boompump.controllers import make_controller
@@ -161,6 +157,10 @@ class CoSimulation:
         self._plan = plan
         self._u = self.start_commands.copy()
 
+    def oil_flow_for(self, stroke_frequency_hz: float) -> float:
+        """The pump's main oil flow for a stroke frequency (Hz), m³/s."""
+        return oil_side.oil_flow_for_stroke_frequency(self.coupling.pump_params, stroke_frequency_hz)
+
     def commands_at(self, t: float) -> np.ndarray:
         """Operator stroke commands at time t, m (written into a preallocated array)."""
         u = self._u
@@ -176,237 +176,28 @@ class CoSimulation:
 
     # ------------------------------------------------------------------ run
     def run(self, progress: bool | None = None, on_frame=None, frame_every_s: float | None = None) -> Results:
-        """Run the scenario. ``on_frame(t)``, if given, is called at the coupling instant nearest each multiple of
-        ``frame_every_s`` (the state is the boom's and the pump's at t; it must not change them): the clip hook of
-        `boompump.render.clips`, which reads the state without slowing the physics. Without it the loop is unchanged."""
+        """Run the scenario and return its `Results` (status "complete", "interrupted" on Ctrl-C, or "diverged: ..."
+        with the signals up to then).
+
+        ``progress``: a progress bar on stderr (default: when stderr is a terminal). ``on_frame(t)``, if given, is
+        called at the coupling instant nearest each multiple of ``frame_every_s`` (s; the state is the boom's and
+        the pump's at t and must not be changed): the clip hook of `boompump.render.clips`. Without it the loop is
+        unchanged.
+        """
         sc = self.scenario
-        physics, coupling, pump = self.physics, self.coupling, self.pump
-        m, d = physics.model, physics.data
-        boom = self.boom
         n_couple = int(round(sc.duration_s / sc.coupling_step_s))
-        n_samples = n_couple // self.couplings_per_sample + 1
-        cyl_idx = physics.cylinder_joints
-        nj = len(cyl_idx)
-        nl = boom.n_links
-        rec = {
-            "tip3_acceleration": np.zeros((n_samples, 2)),
-            "tip5_acceleration": np.zeros((n_samples, 2)),
-            "tip3_position": np.zeros((n_samples, 2)),
-            "tip5_position": np.zeros((n_samples, 2)),
-            "inclination": np.zeros((n_samples, nl)),
-            "joint_angle": np.zeros((n_samples, nj)),
-            "cylinder_stroke": np.zeros((n_samples, nj)),
-            "cylinder_stroke_command": np.zeros((n_samples, nj)),
-            "cylinder_force": np.zeros((n_samples, nj)),
-            "cylinder_pressure": np.zeros((n_samples, nj)),
-            "pump_inlet_pressure": np.zeros(n_samples),
-            "pump_concrete_flow": np.zeros(n_samples),
-            "pump_oil_flow": np.zeros(n_samples),
-            "pump_chamber_pressure": np.zeros((n_samples, 4)),
-            "pump_piston_position": np.zeros((n_samples, 2)),
-            "pump_s_valve": np.zeros(n_samples),
-            "head": np.zeros(n_samples),
-            "pipe_force_on_link": np.zeros((n_samples, nl, 2)),
-            "pipe_path": np.zeros((n_samples, coupling._points.shape[0], 2)),
-            "control_correction": np.zeros((n_samples, nj)),
-        }
-        units = {
-            "tip3_acceleration": "m s-2", "tip5_acceleration": "m s-2", "tip3_position": "m", "tip5_position": "m",
-            "inclination": "rad", "joint_angle": "rad", "cylinder_stroke": "m", "cylinder_stroke_command": "m",
-            "cylinder_force": "N", "cylinder_pressure": "Pa", "pump_inlet_pressure": "Pa",
-            "pump_concrete_flow": "m3 s-1", "pump_oil_flow": "m3 s-1", "pump_chamber_pressure": "Pa",
-            "pump_piston_position": "m", "pump_s_valve": "1", "head": "m", "pipe_force_on_link": "N",
-            "pipe_path": "m", "control_correction": "m",
-        }
-        desc = {
-            "tip3_acceleration": "world-frame (x, z) acceleration of the tip of link 3 (accelerometer site), gravity removed",
-            "tip5_acceleration": "world-frame (x, z) acceleration of the tip of link 5 (accelerometer site), gravity removed",
-            "tip3_position": "world (x, z) of the tip of link 3", "tip5_position": "world (x, z) of the tip of link 5",
-            "inclination": "inclinometer of each link: mid-span angle from horizontal",
-            "joint_angle": "main joint angles", "cylinder_stroke": "cylinder strokes (extension beyond retracted)",
-            "cylinder_stroke_command": "stroke commands (operator profile plus any controller correction)",
-            "cylinder_force": "cylinder forces, positive pushing",
-            "cylinder_pressure": "cylinder load pressure: force over piston (push) or annulus (pull) area",
-            "pump_inlet_pressure": "pipeline inlet pressure, gauge", "pump_concrete_flow": "concrete flow into the line",
-            "pump_oil_flow": "main oil flow command", "pump_chamber_pressure": "oil chamber pressures C1..C4, gauge",
-            "pump_piston_position": "concrete piston strokes", "pump_s_valve": "S-valve state (0/1 cylinder, 2 swinging)",
-            "head": "static head: highest pipe point above the pump outlet",
-            "pipe_force_on_link": "resultant pipe force (x, z) on each link",
-            "pipe_path": "pipe points (x, z), pump outlet first",
-            "control_correction": "the controller's stroke-command corrections as applied (zero without a controller)",
-        }
-        link_of_body = np.full(m.nbody, -1)
-        for i, link in enumerate(boom.links):
-            for b in range(m.nbody):
-                name = mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or ""
-                if name.startswith(f"{link.name}_seg"):
-                    link_of_body[b] = i
-        force_link = link_of_body[coupling.force_body]
-        link_scatter = np.zeros((nl, len(force_link)))  # constant 0/1 matrix: per-link resultants
-        link_scatter[force_link[force_link >= 0], np.nonzero(force_link >= 0)[0]] = 1.0
-        tip3 = physics._tip_sites[min(2, nl - 1)]
-        tip5 = physics._tip_sites[nl - 1]
-        lo = np.array([boom.joints[j].limits_rad[0] for j in cyl_idx]) - math.radians(3.0)
-        hi = np.array([boom.joints[j].limits_rad[1] for j in cyl_idx]) + math.radians(3.0)
-        sched = sc.pump
+        recorder = Recorder(self.physics, self.coupling, self.pump, n_couple // self.couplings_per_sample + 1,
+                            self.control_loop)
         show = sys.stderr.isatty() if progress is None else progress
         total = sc.duration_s
         bar = ProgressBar(total, show, lambda t, rate, eta: f"{100 * t / total:5.1f} %  t = {t:7.2f} / {total:.1f} s  "
                                                             f"{rate:6.1f}x real time  ETA {eta:5.1f} s")
         status = "complete"
-        Tc = sc.coupling_step_s
-        K = self.steps_per_coupling
-        sample = 0
         wall0 = time.perf_counter()
-        mujoco.mj_forward(m, d)
-
-        raw_sensor = np.zeros((n_samples, m.nsensordata))
-        raw_tips = np.zeros((n_samples, 2, 3))
-        tips = np.array([tip3, tip5])
-        main_dofs, actuators = physics.main_dofs, physics.actuators
-        sensordata, site_xpos, qpos, ctrl = d.sensordata, d.site_xpos, d.qpos, d.ctrl
-        f_pipe = coupling.forces.forces_n
-        points = coupling._points
-
-        def record_sensors() -> None:
-            """The boom's sensors at t_k, with the pipe forces that acted up to t_k (those of the pump at t_k)."""
-            i = sample
-            np.copyto(raw_sensor[i], sensordata)
-            np.take(site_xpos, tips, axis=0, out=raw_tips[i])
-
-        vel_stage = mujoco.mjtStage.mjSTAGE_VEL
-
-        def sample_then_load() -> None:
-            """Inside the first step of a sampled coupling interval (`BoomPhysics.step`'s ``between``): the
-            acceleration stage and sensors of the state at t_k with the previous interval's pipe forces (what a
-            full ``mj_forward`` would give, without recomputing the position and velocity stages), then the new
-            pipe forces for the step."""
-            mujoco.mj_forwardSkip(m, d, vel_stage, 0)
-            record_sensors()
-            coupling.write_xfrc()
-
-        def record(i: int) -> None:  # raw copies only; named signals are derived after the run
-            np.take(qpos, main_dofs, out=rec["joint_angle"][i])
-            np.take(ctrl, actuators, out=rec["cylinder_stroke_command"][i])
-            rec["pump_inlet_pressure"][i] = pump.inlet_pressure_pa()
-            rec["pump_concrete_flow"][i] = pump.concrete_flow_m3_s()
-            rec["pump_oil_flow"][i] = pump.oil_flow_m3_s
-            rec["pump_chamber_pressure"][i] = pump.chamber_pressures_pa()
-            rec["pump_piston_position"][i] = pump.piston_positions_m()
-            rec["pump_s_valve"][i] = pump.s_valve_state()
-            rec["head"][i] = coupling.head_m()
-            np.dot(link_scatter, f_pipe, out=rec["pipe_force_on_link"][i])
-            np.copyto(rec["pipe_path"][i], points)
-            if loop is not None:
-                np.copyto(rec["control_correction"][i], loop.correction)
-
-        from boompump.boom.sensors import SensorBus
-
-        bus = SensorBus(physics)
-        piston = np.array([boom.joints[j].cylinder.piston_area_m2 for j in cyl_idx])
-        annulus = np.array([boom.joints[j].cylinder.annulus_area_m2 for j in cyl_idx])
-
-        def derive(n: int) -> None:
-            """Named boom signals from the raw sensor rows (the sensor read-out of `boompump.boom.sensors`)."""
-            y = bus.from_sensordata(raw_sensor[:n])
-            g = bus.groups
-            for which, li in (("tip3", min(2, nl - 1)), ("tip5", nl - 1)):
-                i = bus.index(f"{boom.links[li].name}_tip_acceleration_x_m_s2")
-                rec[f"{which}_acceleration"][:n] = y[:, i : i + 2]
-            rec["tip3_position"][:n] = raw_tips[:n, 0][:, [0, 2]]
-            rec["tip5_position"][:n] = raw_tips[:n, 1][:, [0, 2]]
-            rec["inclination"][:n] = y[:, g["inclination"]]
-            rec["cylinder_stroke"][:n] = y[:, g["cylinder_stroke"]]
-            f = y[:, g["cylinder_force"]]
-            rec["cylinder_force"][:n] = f
-            rec["cylinder_pressure"][:n] = np.where(f >= 0, f / piston, -f / annulus)
-
-        # Initial state: pump stopped, line full and settled at the static head (a 2 s pre-roll of the pump alone,
-        # so that the pump's start-up from zero pressure does not knock the boom at t = 0).
-        coupling.update_path()
-        for _ in range(int(round(2.0 / Tc))):
-            pump.advance(Tc, coupling.head_m())
-        coupling.compute(pump)
-        coupling.write_xfrc()
+        mujoco.mj_forward(self.physics.model, self.physics.data)
+        self._preroll()
         try:
-            u_lo = m.actuator_ctrlrange[physics.actuators, 0].copy()
-            u_hi = m.actuator_ctrlrange[physics.actuators, 1].copy()
-            q_main = np.zeros(len(physics.main_dofs))
-            qvel = d.qvel
-            q_flow = -1.0
-            frame_i, frame_k = 0, 0 if on_frame is not None else -1
-            loop = self.control_loop
-            P = self.control_steps if loop is not None else K
-            sub = K // P if P < K else 1  # controller samples per coupling step
-            u_cmd = np.zeros(len(actuators))
-            # the cylinders' controls as a view when they are contiguous (they are in generated models)
-            a0 = int(actuators[0])
-            contiguous = np.array_equal(actuators, np.arange(a0, a0 + len(actuators)))
-            ctrl_act = d.ctrl[a0 : a0 + len(actuators)] if contiguous else _Scatter(d.ctrl, actuators)
-            check_every = max(1, int(round(0.1 / Tc)))  # divergence checks every 0.1 s of simulated time
-            for k in range(n_couple + 1):
-                t = k * Tc
-                u = self.commands_at(t)
-                if loop is not None and (k * K) % P == 0:
-                    loop.update(u)  # sensors as of the last physics step (1 ms acquisition latency)
-                if loop is not None:
-                    np.add(u, loop.correction, out=u_cmd)
-                    u = u_cmd
-                np.maximum(u, u_lo, out=u)  # (np.clip's wrapper costs several µs per call)
-                np.minimum(u, u_hi, out=u)
-                ctrl_act[:] = u
-                coupling.update_path()
-                head = coupling.head_m()
-                sampling = k % self.couplings_per_sample == 0 and sample < n_samples
-                if sampling:
-                    record(sample)  # the boom's sensors follow inside the next step (sample_then_load)
-                if k == frame_k:
-                    mujoco.mj_forward(m, d)  # the clip's frame sees the kinematics of t exactly
-                while k == frame_k:  # several frames per coupling step repeat the state
-                    on_frame(t)
-                    frame_i += 1
-                    frame_k = int(round(frame_i * frame_every_s / Tc))
-                if k == n_couple:
-                    if sampling:  # no step follows: the last sample's sensors from a forward pass
-                        mujoco.mj_forward(m, d)
-                        record_sensors()
-                        sample += 1
-                    break
-                if sched is not None:
-                    q = (self._q_nominal if sched.profile is None else self._flow_for(sched.frequency_at(t, 0.0))) \
-                        * sched.ramp(t)
-                    if q != q_flow:  # validated once per change, not every step
-                        pump.set_oil_flow(q)
-                        q_flow = q
-                pump.advance(Tc, head)  # the pump first, with the boom's head at t_k ...
-                coupling.compute(pump)  # ... then the boom, with the pump's forces at t_k + T_c
-                if sampling:
-                    after = sample_then_load  # samples t_k, then writes the new forces, inside the first step
-                else:
-                    after = None
-                    coupling.write_xfrc()
-                if sub > 1:
-                    u_op = self._u  # the operator's command (commands_at's buffer) holds over the coupling step
-                    physics.step(P, after)
-                    for _ in range(sub - 1):
-                        loop.update(u_op)
-                        np.add(u_op, loop.correction, out=u_cmd)
-                        np.maximum(u_cmd, u_lo, out=u_cmd)
-                        np.minimum(u_cmd, u_hi, out=u_cmd)
-                        ctrl_act[:] = u_cmd
-                        physics.step(P)
-                else:
-                    physics.step(K, after)
-                if sampling:
-                    sample += 1
-                if k % check_every:
-                    bar.update((k + 1) * Tc)
-                    continue
-                np.take(d.qpos, main_dofs, out=q_main)
-                if not math.isfinite(qvel.sum()) or (q_main < lo).any() or (q_main > hi).any():
-                    bad = "non-finite state" if not math.isfinite(qvel.sum()) else "a main joint went past its limit"
-                    raise SimulationDiverged(d.time, bad)
-                bar.update((k + 1) * Tc)
+            self._loop(n_couple, recorder, bar, _FrameClock(on_frame, frame_every_s, sc.coupling_step_s))
         except SimulationDiverged as exc:
             status = f"diverged: {exc}"
         except KeyboardInterrupt:
@@ -414,17 +205,69 @@ class CoSimulation:
         finally:
             bar.close()
         wall = time.perf_counter() - wall0
-        n = sample
-        derive(n)
-        time_s = np.arange(n) * Tc * self.couplings_per_sample
+        time_s = np.arange(recorder.row) * sc.coupling_step_s * self.couplings_per_sample
+        return Results(self.boom, sc, time_s, recorder.signals(), {k: u for k, (u, _) in SIGNALS.items()},
+                       {k: d for k, (_, d) in SIGNALS.items()}, status, wall, self._final_frequencies_hz(),
+                       n_couple * self.steps_per_coupling)
+
+    def _preroll(self) -> None:
+        """Initial state: pump stopped, line full and settled at the static head (a 2 s pre-roll of the pump alone,
+        so that the pump's start-up from zero pressure does not knock the boom at t = 0)."""
+        coupling, pump, Tc = self.coupling, self.pump, self.scenario.coupling_step_s
+        coupling.update_path()
+        for _ in range(int(round(2.0 / Tc))):
+            pump.advance(Tc, coupling.head_m())
+        coupling.compute(pump)
+        coupling.write_xfrc()
+
+    def _loop(self, n_couple: int, recorder: Recorder, bar: ProgressBar, frames: "_FrameClock") -> None:
+        """The stepping loop (module doc, steps 1-4), from t = 0 to n_couple coupling steps; allocates nothing."""
+        sc = self.scenario
+        physics, coupling, pump = self.physics, self.coupling, self.pump
+        Tc, K = sc.coupling_step_s, self.steps_per_coupling
+        per_sample, n_samples = self.couplings_per_sample, recorder.n_samples
+        commands = _Commands(self)
+        guard = _DivergenceGuard(physics, self.boom)
+        check_every = max(1, int(round(0.1 / Tc)))  # divergence checks every 0.1 s of simulated time
+        flow = _FlowSchedule(self)
+        for k in range(n_couple + 1):
+            t = k * Tc
+            commands.apply(k, t)
+            coupling.update_path()
+            head = coupling.head_m()
+            sampling = k % per_sample == 0 and recorder.row < n_samples
+            if sampling:
+                recorder.record()  # the boom's sensors follow inside the next step (sensors_then_load)
+            if k == frames.next_k:
+                frames.emit(k, t, physics)
+            if k == n_couple:
+                if sampling:  # no step follows: the last sample's sensors from a forward pass
+                    mujoco.mj_forward(physics.model, physics.data)
+                    recorder.record_sensors()
+                    recorder.next_row()
+                break
+            flow.apply(t)
+            pump.advance(Tc, head)  # the pump first, with the boom's head at t_k ...
+            coupling.compute(pump)  # ... then the boom, with the pump's forces at t_k + T_c
+            if sampling:
+                commands.step_boom(recorder.sensors_then_load)  # samples t_k, then loads the new forces
+                recorder.next_row()
+            else:
+                coupling.write_xfrc()
+                commands.step_boom(None)
+            if k % check_every == 0:
+                guard.check()
+            bar.update((k + 1) * Tc)
+
+    def _final_frequencies_hz(self) -> list[float]:
+        """The first five natural frequencies of the pose the scenario ends in (an annotation of the results)."""
         from boompump.boom.modal import modes
 
         try:
-            f_n = modes(BoomPhysics(boom, angles_deg=list(np.degrees(self._final_angles()))), 5).frequencies_hz.tolist()
+            return modes(BoomPhysics(self.boom, angles_deg=list(np.degrees(self._final_angles()))), 5
+                         ).frequencies_hz.tolist()
         except Exception:  # noqa: BLE001 - natural frequencies are an annotation, never a reason to lose results
-            f_n = []
-        return Results(boom, sc, time_s, {k: v[:n] for k, v in rec.items()}, units, desc, status, wall, f_n,
-                       n_couple * K)
+            return []
 
     def _final_angles(self) -> np.ndarray:
         """Joint angles the scenario ends in (the last movement's target, or the start)."""
@@ -437,6 +280,112 @@ class CoSimulation:
             else:
                 q = q + np.radians(mv.delta_deg)
         return q
+
+
+class _Commands:
+    """Step 1 of the loop: the operator's stroke commands plus the controller's held corrections, clamped to the
+    actuators' ranges, into the cylinders' controls; and the boom's advance over a coupling step, with the
+    controller sampled inside it when its sample time is shorter than the step."""
+
+    def __init__(self, sim: CoSimulation):
+        physics = sim.physics
+        m, d = physics.model, physics.data
+        actuators = physics.actuators
+        self._sim, self._physics = sim, physics
+        self._u_lo = m.actuator_ctrlrange[actuators, 0].copy()
+        self._u_hi = m.actuator_ctrlrange[actuators, 1].copy()
+        self._loop = sim.control_loop
+        self._K = sim.steps_per_coupling
+        self._P = sim.control_steps if self._loop is not None else self._K
+        self._sub = self._K // self._P if self._P < self._K else 1  # controller samples per coupling step
+        self._u_cmd = np.zeros(len(actuators))
+        # the cylinders' controls as a view when they are contiguous (they are in generated models)
+        a0 = int(actuators[0])
+        contiguous = np.array_equal(actuators, np.arange(a0, a0 + len(actuators)))
+        self._ctrl = d.ctrl[a0 : a0 + len(actuators)] if contiguous else _Scatter(d.ctrl, actuators)
+
+    def apply(self, k: int, t: float) -> None:
+        u = self._sim.commands_at(t)
+        loop = self._loop
+        if loop is not None:
+            if (k * self._K) % self._P == 0:
+                loop.update(u)  # sensors as of the last physics step (1 ms acquisition latency)
+            np.add(u, loop.correction, out=self._u_cmd)
+            u = self._u_cmd
+        np.maximum(u, self._u_lo, out=u)  # (np.clip's wrapper costs several µs per call)
+        np.minimum(u, self._u_hi, out=u)
+        self._ctrl[:] = u
+
+    def step_boom(self, after) -> None:
+        """Advance the boom one coupling step (``after``: `BoomPhysics.step`'s hook inside its first step)."""
+        if self._sub == 1:
+            self._physics.step(self._K, after)
+            return
+        loop, u_cmd = self._loop, self._u_cmd
+        u_op = self._sim._u  # the operator's command (commands_at's buffer) holds over the coupling step
+        self._physics.step(self._P, after)
+        for _ in range(self._sub - 1):
+            loop.update(u_op)
+            np.add(u_op, loop.correction, out=u_cmd)
+            np.maximum(u_cmd, self._u_lo, out=u_cmd)
+            np.minimum(u_cmd, self._u_hi, out=u_cmd)
+            self._ctrl[:] = u_cmd
+            self._physics.step(self._P)
+
+
+class _FlowSchedule:
+    """The pump's oil-flow schedule (ramp, stroke-frequency profile), validated once per change, not every step."""
+
+    def __init__(self, sim: CoSimulation):
+        self._sched = sim.scenario.pump
+        self._sim = sim
+        self._q = -1.0
+
+    def apply(self, t: float) -> None:
+        sched = self._sched
+        if sched is None:
+            return
+        sim = self._sim
+        q = (sim.nominal_oil_flow_m3_s if sched.profile is None else sim.oil_flow_for(sched.frequency_at(t, 0.0))) \
+            * sched.ramp(t)
+        if q != self._q:
+            sim.pump.set_oil_flow(q)
+            self._q = q
+
+
+class _DivergenceGuard:
+    """Stops a run that left physical sense: a non-finite state, or a main joint 3° past its limit."""
+
+    def __init__(self, physics: BoomPhysics, boom: Boom):
+        cyl_idx = physics.cylinder_joints
+        self._lo = np.array([boom.joints[j].limits_rad[0] for j in cyl_idx]) - math.radians(3.0)
+        self._hi = np.array([boom.joints[j].limits_rad[1] for j in cyl_idx]) + math.radians(3.0)
+        self._q = np.zeros(len(physics.main_dofs))
+        self._dofs = physics.main_dofs
+        self._d = physics.data
+
+    def check(self) -> None:
+        d, q = self._d, self._q
+        np.take(d.qpos, self._dofs, out=q)
+        finite = math.isfinite(d.qvel.sum())
+        if not finite or (q < self._lo).any() or (q > self._hi).any():
+            raise SimulationDiverged(d.time, "non-finite state" if not finite else "a main joint went past its limit")
+
+
+class _FrameClock:
+    """The clip hook: calls ``on_frame(t)`` at the coupling instant nearest each multiple of ``every_s``."""
+
+    def __init__(self, on_frame, every_s: float | None, coupling_step_s: float):
+        self._on_frame, self._every, self._Tc = on_frame, every_s, coupling_step_s
+        self._i = 0
+        self.next_k = 0 if on_frame is not None else -1
+
+    def emit(self, k: int, t: float, physics: BoomPhysics) -> None:
+        mujoco.mj_forward(physics.model, physics.data)  # the clip's frame sees the kinematics of t exactly
+        while k == self.next_k:  # several frames per coupling step repeat the state
+            self._on_frame(t)
+            self._i += 1
+            self.next_k = int(round(self._i * self._every / self._Tc))
 
 
 def run_scenario(scenario: Scenario, progress: bool | None = None, boom: Boom | None = None) -> Results:

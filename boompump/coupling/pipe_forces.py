@@ -238,6 +238,12 @@ class PipeCoupling:
         self.jit = JIT_ACTIVE  # False: the numpy methods (set it to compare the two)
         _warm_up()
 
+    @property
+    def path_points_m(self) -> np.ndarray:
+        """(n + 2, 2) world (x, z) of the pipe points, pump outlet first, as of the last `update_path` (m); the
+        live array, rewritten in place by every update: copy it to keep a snapshot."""
+        return self._points
+
     def update_path(self) -> list[np.ndarray]:
         """Pipe points (world x, z) from the current boom state: a list of (1, 2) views, in flow order."""
         if self.jit:

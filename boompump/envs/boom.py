@@ -141,7 +141,7 @@ class Physics(dm_mujoco.Physics):
     def tip_velocity(self, link: int) -> np.ndarray:
         """World (x, z) velocity of the tip of ``link`` (1-based), m/s (state, not a sensor)."""
         v = np.zeros(6)
-        site = self.boom_physics._tip_sites[link - 1]
+        site = self.boom_physics.tip_site(link)
         mujoco.mj_objectVelocity(self.model.ptr, self.data.ptr, mujoco.mjtObj.mjOBJ_SITE, site, v, 0)
         return v[[3, 5]]
 

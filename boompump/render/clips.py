@@ -215,8 +215,8 @@ class FrameRenderer:
         if sched is not None and sched.stroke_frequency_hz is not None:
             self._f_nominal = sched.stroke_frequency_hz
         elif sched is not None:  # an oil-flow schedule: the flow is proportional to the stroke frequency
-            q_ref = sim._flow_for(0.1)
-            self._f_nominal = 0.1 * sim._q_nominal / q_ref if q_ref > 0 else 0.0
+            q_ref = sim.oil_flow_for(0.1)
+            self._f_nominal = 0.1 * sim.nominal_oil_flow_m3_s / q_ref if q_ref > 0 else 0.0
         self._font = None
         self.render_wall_s = 0.0
 
@@ -235,7 +235,7 @@ class FrameRenderer:
 
     def pipe_pressures_pa(self) -> np.ndarray:
         """Concrete pressure at each piece's pipe point (gauge), Pa."""
-        pts = self.sim.coupling._points
+        pts = self.sim.coupling.path_points_m
         seg = np.hypot(*np.diff(pts, axis=0).T)
         s = np.concatenate([[0.0], np.cumsum(seg)])
         z0 = pts[0, 1]

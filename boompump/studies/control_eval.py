@@ -48,7 +48,7 @@ def _free_decay(boom, config, controller, duration_s: float, noise):
     ph = sim.physics
     # pre-load: the static deflection under the tip load, then release at t = 0
     m, d = ph.model, ph.data
-    tip_body = m.site_bodyid[ph._tip_sites[boom.n_links - 1]]
+    tip_body = m.site_bodyid[ph.tip_site(boom.n_links)]
     d.xfrc_applied[tip_body, 2] = -TIP_LOAD_N
     for _ in range(8000):
         ph.step(1)

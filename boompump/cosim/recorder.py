@@ -1,0 +1,141 @@
+"""What a co-simulation records: the named signals, their units and meanings, and the allocation-free recording.
+
+At each sampled coupling instant t_k the loop calls `Recorder.record` (joint angles, commands, the pump's state,
+the head, the pipe forces per link and the pipe path: raw copies into preallocated rows) and, inside the first
+boom step after it, `Recorder.sensors_then_load` (the acceleration stage and sensor data of the state at t_k with
+the forces that acted up to t_k, then the new pipe forces). After the run `Recorder.signals` derives the named
+boom signals from the raw sensor rows through the sensor read-out of `boompump.boom.sensors` (the one the
+controllers and the linear models use), so the recorded signals and a controller's view are the same numbers.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from boompump.boom.sensors import SensorBus
+
+# name -> (unit, description); the results files carry both
+SIGNALS = {
+    "tip3_acceleration": ("m s-2", "world-frame (x, z) acceleration of the tip of link 3 (accelerometer site), gravity removed"),
+    "tip5_acceleration": ("m s-2", "world-frame (x, z) acceleration of the tip of link 5 (accelerometer site), gravity removed"),
+    "tip3_position": ("m", "world (x, z) of the tip of link 3"),
+    "tip5_position": ("m", "world (x, z) of the tip of link 5"),
+    "inclination": ("rad", "inclinometer of each link: mid-span angle from horizontal"),
+    "joint_angle": ("rad", "main joint angles"),
+    "cylinder_stroke": ("m", "cylinder strokes (extension beyond retracted)"),
+    "cylinder_stroke_command": ("m", "stroke commands (operator profile plus any controller correction)"),
+    "cylinder_force": ("N", "cylinder forces, positive pushing"),
+    "cylinder_pressure": ("Pa", "cylinder load pressure: force over piston (push) or annulus (pull) area"),
+    "pump_inlet_pressure": ("Pa", "pipeline inlet pressure, gauge"),
+    "pump_concrete_flow": ("m3 s-1", "concrete flow into the line"),
+    "pump_oil_flow": ("m3 s-1", "main oil flow command"),
+    "pump_chamber_pressure": ("Pa", "oil chamber pressures C1..C4, gauge"),
+    "pump_piston_position": ("m", "concrete piston strokes"),
+    "pump_s_valve": ("1", "S-valve state (0/1 cylinder, 2 swinging)"),
+    "head": ("m", "static head: highest pipe point above the pump outlet"),
+    "pipe_force_on_link": ("N", "resultant pipe force (x, z) on each link"),
+    "pipe_path": ("m", "pipe points (x, z), pump outlet first"),
+    "control_correction": ("m", "the controller's stroke-command corrections as applied (zero without a controller)"),
+}
+
+
+class Recorder:
+    """The preallocated record of one run: ``n_samples`` rows of every signal of `SIGNALS`.
+
+    ``row`` is the sample being written; the loop calls `record` at the sampled instant, lets `sensors_then_load`
+    run inside the next boom step (or calls `record_sensors` after a forward pass when no step follows), then
+    `next_row`.
+    """
+
+    def __init__(self, physics, coupling, pump, n_samples: int, control_loop=None):
+        m, d = physics.model, physics.data
+        boom = physics.boom
+        nl, nj = boom.n_links, len(physics.cylinder_joints)
+        self.n_samples = n_samples
+        self.row = 0
+        shapes = {"tip3_acceleration": (2,), "tip5_acceleration": (2,), "tip3_position": (2,), "tip5_position": (2,),
+                  "inclination": (nl,), "joint_angle": (nj,), "cylinder_stroke": (nj,),
+                  "cylinder_stroke_command": (nj,), "cylinder_force": (nj,), "cylinder_pressure": (nj,),
+                  "pump_inlet_pressure": (), "pump_concrete_flow": (), "pump_oil_flow": (),
+                  "pump_chamber_pressure": (4,), "pump_piston_position": (2,), "pump_s_valve": (), "head": (),
+                  "pipe_force_on_link": (nl, 2), "pipe_path": (coupling.path_points_m.shape[0], 2),
+                  "control_correction": (nj,)}
+        self.rec = {name: np.zeros((n_samples, *shapes[name])) for name in SIGNALS}
+        self._raw_sensor = np.zeros((n_samples, m.nsensordata))
+        self._raw_tips = np.zeros((n_samples, 2, 3))
+        self._tips = np.array([physics.tip_site(min(3, nl)), physics.tip_site(nl)])
+        # constant 0/1 matrix: the pipe forces' per-link resultants
+        link_of_body = np.full(m.nbody, -1)
+        for i, link in enumerate(boom.links):
+            for b in range(m.nbody):
+                if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, b) or "").startswith(f"{link.name}_seg"):
+                    link_of_body[b] = i
+        force_link = link_of_body[coupling.force_body]
+        self._link_scatter = np.zeros((nl, len(force_link)))
+        self._link_scatter[force_link[force_link >= 0], np.nonzero(force_link >= 0)[0]] = 1.0
+        self._physics, self._coupling, self._pump, self._loop = physics, coupling, pump, control_loop
+        self._m, self._d = m, d
+        self._main_dofs, self._actuators = physics.main_dofs, physics.actuators
+        self._f_pipe = coupling.forces.forces_n
+        self._bus = SensorBus(physics)
+        cyl = [boom.joints[j].cylinder for j in physics.cylinder_joints]
+        self._piston = np.array([c.piston_area_m2 for c in cyl])
+        self._annulus = np.array([c.annulus_area_m2 for c in cyl])
+        self._vel_stage = mujoco.mjtStage.mjSTAGE_VEL
+
+    # ------------------------------------------------------------------ in the loop (no allocation)
+    def record(self) -> None:
+        """Raw copies of the signals at the sampled instant (the boom's sensors follow in the next step)."""
+        i, rec, d, pump = self.row, self.rec, self._d, self._pump
+        np.take(d.qpos, self._main_dofs, out=rec["joint_angle"][i])
+        np.take(d.ctrl, self._actuators, out=rec["cylinder_stroke_command"][i])
+        rec["pump_inlet_pressure"][i] = pump.inlet_pressure_pa()
+        rec["pump_concrete_flow"][i] = pump.concrete_flow_m3_s()
+        rec["pump_oil_flow"][i] = pump.oil_flow_m3_s
+        rec["pump_chamber_pressure"][i] = pump.chamber_pressures_pa()
+        rec["pump_piston_position"][i] = pump.piston_positions_m()
+        rec["pump_s_valve"][i] = pump.s_valve_state()
+        rec["head"][i] = self._coupling.head_m()
+        np.dot(self._link_scatter, self._f_pipe, out=rec["pipe_force_on_link"][i])
+        np.copyto(rec["pipe_path"][i], self._coupling.path_points_m)
+        if self._loop is not None:
+            np.copyto(rec["control_correction"][i], self._loop.correction)
+
+    def record_sensors(self) -> None:
+        """The boom's sensor data and tip positions at the sampled instant."""
+        i = self.row
+        np.copyto(self._raw_sensor[i], self._d.sensordata)
+        np.take(self._d.site_xpos, self._tips, axis=0, out=self._raw_tips[i])
+
+    def sensors_then_load(self) -> None:
+        """Inside the first step of a sampled coupling interval (`BoomPhysics.step`'s ``between``): the
+        acceleration stage and sensors of the state at t_k with the previous interval's pipe forces (what a full
+        ``mj_forward`` would give, without recomputing the position and velocity stages), then the new pipe
+        forces for the step."""
+        mujoco.mj_forwardSkip(self._m, self._d, self._vel_stage, 0)
+        self.record_sensors()
+        self._coupling.write_xfrc()
+
+    def next_row(self) -> None:
+        self.row += 1
+
+    # ------------------------------------------------------------------ after the run
+    def signals(self) -> dict[str, np.ndarray]:
+        """The recorded rows by signal name, with the boom's named signals derived from the raw sensor rows."""
+        n, rec, bus = self.row, self.rec, self._bus
+        boom = self._physics.boom
+        nl = boom.n_links
+        y = bus.from_sensordata(self._raw_sensor[:n])
+        g = bus.groups
+        for which, li in (("tip3", min(2, nl - 1)), ("tip5", nl - 1)):
+            i = bus.index(f"{boom.links[li].name}_tip_acceleration_x_m_s2")
+            rec[f"{which}_acceleration"][:n] = y[:, i : i + 2]
+        rec["tip3_position"][:n] = self._raw_tips[:n, 0][:, [0, 2]]
+        rec["tip5_position"][:n] = self._raw_tips[:n, 1][:, [0, 2]]
+        rec["inclination"][:n] = y[:, g["inclination"]]
+        rec["cylinder_stroke"][:n] = y[:, g["cylinder_stroke"]]
+        f = y[:, g["cylinder_force"]]
+        rec["cylinder_force"][:n] = f
+        rec["cylinder_pressure"][:n] = np.where(f >= 0, f / self._piston, -f / self._annulus)
+        return {k: v[:n] for k, v in rec.items()}

@@ -1,0 +1,63 @@
+"""The co-simulation's numbers are bit-identical to those of the code before the package layout (issue 12).
+
+A short run through every part of the loop (a movement while the pump ramps up and pumps, the recorder, the
+sampled sensors; and an LQG with the harmonic cancellation sampled twice per coupling step) is hashed signal by
+signal and compared with the hashes the previous code path printed on this machine kind (x86-64, mujoco 4.0.1),
+one pair per kernel mode: with the numba kernels and in pure Python (``BOOMPUMP_NO_JIT=1``). A deliberate change of
+the physics must update the hashes in the same commit and say why.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+
+import numpy as np
+import pytest
+
+from boompump.cosim.scenario import load_scenario, scenario_from_options
+from boompump.cosim.simulation import CoSimulation
+from boompump.pump._jit import JIT_ACTIVE
+
+HASHES = {  # JIT_ACTIVE -> case -> sha256 of the signals
+    True: {"moving-pumping": "b04ab134715928119b514178dd85ecbb6a92d1c6991a0fe9764b8693669ba5c2",
+           "lqg": "ba3e2ff924cdda8c50586f7b3d95698bc98fc7f7624289d8caa291324afc1e44"},
+    False: {"moving-pumping": "a3c1cc31f552584cdcfd8385189a97cf8fb6c5acf85fae0c17cfbfc5ea17ddf0",
+            "lqg": "4feb7025bd76c706c06016edba7fa537944642961dba854b60781b3963676577"},
+}
+
+
+def digest(results) -> str:
+    h = hashlib.sha256()
+    for name in sorted(results.signals):
+        h.update(name.encode())
+        h.update(np.ascontiguousarray(results.signals[name], dtype=np.float64).tobytes())
+    h.update(np.asarray(results.time_s).tobytes())
+    return h.hexdigest()
+
+
+def test_moving_while_pumping_is_bit_identical():
+    sc = dataclasses.replace(load_scenario("moving-pumping"), duration_s=20.0)
+    sc = dataclasses.replace(sc, movements=(dataclasses.replace(sc.movements[0], start_s=2.0, duration_s=6.0),))
+    res = CoSimulation(sc).run(progress=False)
+    assert res.status == "complete"
+    assert digest(res) == HASHES[JIT_ACTIVE]["moving-pumping"]
+
+
+def test_controlled_run_is_bit_identical():
+    from boompump.controllers import make_controller
+
+    sc = scenario_from_options(None, "long-span", 0.47, 6.0, 60.0)
+    boom = CoSimulation(sc).boom
+    ctl = make_controller("lqg", boom, "long-span", scheduled=False, reject_harmonics=True)
+    res = CoSimulation(sc, controller=ctl).run(progress=False)
+    assert res.status == "complete"
+    assert digest(res) == HASHES[JIT_ACTIVE]["lqg"]
+
+
+def test_the_digest_sees_one_ulp():
+    sc = scenario_from_options(None, "long-span", 0.40, 1.0, 60.0)
+    res = CoSimulation(sc).run(progress=False)
+    before = digest(res)
+    res.signals["tip5_acceleration"][-1, 1] = np.nextafter(res.signals["tip5_acceleration"][-1, 1], np.inf)
+    assert digest(res) != before
