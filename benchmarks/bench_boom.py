@@ -19,7 +19,8 @@ import tomllib
 import mujoco
 import numpy as np
 
-from boompump.boom import modal, models
+from boompump import models
+from boompump.boom import modal
 from boompump.boom.boomfile import parse_boom
 from boompump.errors import SimulationDiverged
 from boompump.boom.physics import BoomPhysics

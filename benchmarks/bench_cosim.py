@@ -2,26 +2,38 @@
 
     taskset -c 0 python benchmarks/bench_cosim.py [--duration 30] [--repeats 5] [--coupling-step 0.01]
                                                   [--controller lqg|imsc|decentralized [--reject-harmonics]]
+                                                  [--baseline-python PY]
 
 Prints bare mj_step steps/s of the co-simulation's own MjModel, the co-simulation's boom steps/s over the
 default pumping scenario (long-span, 0.40 Hz), their ratio and the real-time factor. The two are measured in
 turns, ``--repeats`` times (on a shared machine the load changes from second to second): each turn's ratio is
 printed, then the median. With ``--controller`` the co-simulation runs that controller in the loop (designed
 once, before the turns), so its cost shows in the same ratio.
+
+``--baseline-python PY``: also measure, in every turn, the same ratio with another boompump (an interpreter that
+has an earlier revision installed, e.g. ``git worktree add /tmp/base REV && python -m venv --system-site-packages
+/tmp/oldenv && /tmp/oldenv/bin/pip install --no-deps /tmp/base``), in a subprocess right after this one's turn, and
+print both medians and their relative difference: a refactor's cost on the loop, measured in the same run.
 """
 
 from __future__ import annotations
 
 import argparse
-import statistics
 import dataclasses
+import os
+import statistics
+import subprocess
 import sys
 import time
 
 import mujoco
 
-from boompump.cosim.simulation import CoSimulation
-from boompump.cosim.scenario import load_scenario
+try:
+    from boompump.cosim.scenario import load_scenario
+    from boompump.cosim.simulation import CoSimulation
+except ImportError:  # a boompump from before the package layout (the --baseline-python side)
+    from boompump.cosim import CoSimulation
+    from boompump.scenario import load_scenario
 
 
 def main() -> int:
@@ -31,6 +43,8 @@ def main() -> int:
     ap.add_argument("--coupling-step", type=float, default=None)
     ap.add_argument("--controller", default=None)
     ap.add_argument("--reject-harmonics", action="store_true")
+    ap.add_argument("--baseline-python", metavar="PY", help="interpreter with an earlier boompump, measured in turns")
+    ap.add_argument("--one-turn", action="store_true", help=argparse.SUPPRESS)  # the baseline side of a turn
     args = ap.parse_args()
     controller = None
     if args.controller:
@@ -43,22 +57,27 @@ def main() -> int:
     sc = dataclasses.replace(load_scenario("pumping"), duration_s=args.duration)
     if args.coupling_step:
         sc = dataclasses.replace(sc, coupling_step_s=args.coupling_step, sample_rate_hz=min(sc.sample_rate_hz, 1 / args.coupling_step))
-    ratios, rates = [], []
+    if args.one_turn:
+        bare, cosim, _ = _turn(sc, controller, args.duration)
+        print(f"{bare} {cosim}")
+        return 0
+    ratios, rates, base_ratios = [], [], []
     for rep in range(args.repeats):
-        sim = CoSimulation(sc, controller=controller)
-        m = sim.physics.model
-        d = mujoco.MjData(m)
-        d.qpos[:], d.act[:], d.ctrl[:] = sim.physics.data.qpos, sim.physics.data.act, sim.physics.data.ctrl
-        n = int(round(args.duration / m.opt.timestep))
-        t0 = time.perf_counter()
-        mujoco.mj_step(m, d, n)
-        bare = n / (time.perf_counter() - t0)
-        res = sim.run(progress=False)
-        cosim = res.n_steps / res.wall_time_s
+        bare, cosim, res = _turn(sc, controller, args.duration)
         ratios.append(cosim / bare)
         rates.append(res.real_time_factor)
         print(f"turn {rep + 1}: bare mj_step {bare:8.0f} steps/s ({1e6 / bare:5.1f} us), co-simulation {cosim:8.0f} "
-              f"steps/s ({1e6 / cosim:5.1f} us, {res.real_time_factor:5.1f}x real time): ratio {cosim / bare:.2f}")
+              f"steps/s ({1e6 / cosim:5.1f} us, {res.real_time_factor:5.1f}x real time): ratio {cosim / bare:.3f}")
+        if args.baseline_python:
+            cmd = [args.baseline_python, __file__, "--one-turn", "--duration", str(args.duration)]
+            if args.coupling_step:
+                cmd += ["--coupling-step", str(args.coupling_step)]
+            out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.split()
+            b_bare, b_cosim = float(out[-2]), float(out[-1])
+            base_ratios.append(b_cosim / b_bare)
+            print(f"        baseline: bare mj_step {b_bare:8.0f} steps/s, co-simulation {b_cosim:8.0f} steps/s: "
+                  f"ratio {b_cosim / b_bare:.3f}")
+    m = CoSimulation(sc, controller=controller).physics.model
     print(f"model: nv = {m.nv}, timestep {m.opt.timestep * 1e3:.2f} ms; coupling step {sc.coupling_step_s * 1e3:.1f} ms, "
           f"sampling {sc.sample_rate_hz:g} Hz, {args.duration:g} s of pumping at 0.40 Hz")
     from boompump.pump._jit import JIT_ACTIVE
@@ -68,7 +87,26 @@ def main() -> int:
     print(f"ratio co-simulation / bare mj_step: median {statistics.median(ratios):.2f} "
           f"(turns {', '.join(f'{r:.2f}' for r in ratios)})")
     print(f"real-time factor: median {statistics.median(rates):.1f}x on one core")
+    if base_ratios:
+        new, old = statistics.median(ratios), statistics.median(base_ratios)
+        print(f"baseline ({args.baseline_python}) ratio: median {old:.3f} (turns {', '.join(f'{r:.3f}' for r in base_ratios)}); "
+              f"this revision {new:.3f}: {100 * (new / old - 1):+.1f} %")
+    print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
+
+
+def _turn(sc, controller, duration_s: float):
+    """Bare mj_step steps/s of the co-simulation's own model from its start state, then the co-simulation's."""
+    sim = CoSimulation(sc, controller=controller)
+    m = sim.physics.model
+    d = mujoco.MjData(m)
+    d.qpos[:], d.act[:], d.ctrl[:] = sim.physics.data.qpos, sim.physics.data.act, sim.physics.data.ctrl
+    n = int(round(duration_s / m.opt.timestep))
+    t0 = time.perf_counter()
+    mujoco.mj_step(m, d, n)
+    bare = n / (time.perf_counter() - t0)
+    res = sim.run(progress=False)
+    return bare, res.n_steps / res.wall_time_s, res
 
 
 if __name__ == "__main__":
