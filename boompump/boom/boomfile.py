@@ -24,10 +24,13 @@ import numpy as np
 from boompump.boom import cylinders
 from boompump.boom.cylinders import Cylinder
 from boompump.errors import InputError
+from boompump.tables import Table
 
 #: Elements per link when a link does not say: the midpoint-spring chain's third cantilever
 #: frequency is within 1 % of Euler-Bernoulli from 12 elements on (see docs/boom-file.md).
 DEFAULT_ELEMENTS = 12
+#: Where the boom file's keys are documented (named in the unknown-key error).
+DOCS = "docs/boom-file.md"
 GRAVITY_M_S2 = 9.81
 
 
@@ -174,90 +177,7 @@ def check_angles(boom: Boom, q: np.ndarray, label: str) -> None:
 # Parsing and validation
 
 
-class _Table:
-    """A TOML table with its dotted path, so every error names the field."""
-
-    def __init__(self, data: dict, path: str):
-        if not isinstance(data, dict):
-            raise InputError(f"{path or 'file'}: must be a table")
-        self.data = data
-        self.path = path
-        self.used: set[str] = set()
-
-    def _name(self, key: str) -> str:
-        return f"{self.path}.{key}" if self.path else key
-
-    def has(self, key: str) -> bool:
-        return key in self.data
-
-    def raw(self, key: str, default=..., kind: str = "a value"):
-        self.used.add(key)
-        if key not in self.data:
-            if default is ...:
-                raise InputError(f"{self._name(key)}: missing; {kind} is required")
-            return default
-        return self.data[key]
-
-    def number(self, key: str, default=..., *, positive=False, nonneg=False, lo=None, hi=None) -> float:
-        kind = "a positive number" if positive else "a non-negative number" if nonneg else "a number"
-        if lo is not None and hi is not None:
-            kind = f"a number in [{lo}, {hi}]"
-        v = self.raw(key, default, kind)
-        if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise InputError(f"{self._name(key)}: must be {kind}, got {v!r}")
-        v = float(v)
-        if not math.isfinite(v):
-            raise InputError(f"{self._name(key)}: must be {kind}, got {v}")
-        if positive and v <= 0 or nonneg and v < 0 or lo is not None and v < lo or hi is not None and v > hi:
-            raise InputError(f"{self._name(key)}: must be {kind}, got {v:g}")
-        return v
-
-    def integer(self, key: str, default=..., *, lo: int = 1, hi: int = 10_000) -> int:
-        v = self.raw(key, default, f"an integer in [{lo}, {hi}]")
-        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
-            raise InputError(f"{self._name(key)}: must be an integer in [{lo}, {hi}], got {v!r}")
-        return v
-
-    def string(self, key: str, default=...) -> str:
-        v = self.raw(key, default, "a string")
-        if not isinstance(v, str):
-            raise InputError(f"{self._name(key)}: must be a string, got {v!r}")
-        return v
-
-    def boolean(self, key: str, default=...) -> bool:
-        v = self.raw(key, default, "true or false")
-        if not isinstance(v, bool):
-            raise InputError(f"{self._name(key)}: must be true or false, got {v!r}")
-        return v
-
-    def vector(self, key: str, n: int, default=...) -> tuple[float, ...]:
-        v = self.raw(key, default, f"a list of {n} numbers")
-        ok = isinstance(v, list) and len(v) == n and all(
-            isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in v
-        )
-        if not ok:
-            raise InputError(f"{self._name(key)}: must be a list of {n} finite numbers, got {v!r}")
-        return tuple(float(x) for x in v)
-
-    def table(self, key: str, default=...) -> "_Table | None":
-        v = self.raw(key, default, "a table")
-        if v is None:
-            return None
-        return _Table(v, self._name(key))
-
-    def array(self, key: str, default=...) -> list["_Table"]:
-        v = self.raw(key, default, "an array of tables")
-        if not isinstance(v, list):
-            raise InputError(f"{self._name(key)}: must be an array of tables ([[{key}]])")
-        return [_Table(item, f"{self._name(key)}[{i}]") for i, item in enumerate(v)]
-
-    def done(self) -> None:
-        unknown = sorted(set(self.data) - self.used)
-        if unknown:
-            raise InputError(f"{self._name(unknown[0])}: unknown key (check its spelling in docs/boom-file.md)")
-
-
-def _parse_cylinder(t: _Table) -> Cylinder:
+def _parse_cylinder(t: Table) -> Cylinder:
     bore = t.number("bore_m", positive=True)
     rod = t.number("rod_m", positive=True)
     if rod >= bore:
@@ -301,7 +221,7 @@ def _check_cylinder_reach(joint: Joint, path: str) -> None:
 
 def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
     """Validate a parsed TOML document and return a `Boom`."""
-    top = _Table(data, "")
+    top = Table(data, "", docs=DOCS)
     name = top.string("name", name)
     description = top.string("description", "")
     base_height = top.number("base_height_m", nonneg=True)

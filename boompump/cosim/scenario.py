@@ -37,9 +37,9 @@ from pathlib import Path
 import numpy as np
 
 from boompump import models
-from boompump.boom.boomfile import _Table
 from boompump.errors import InputError
 from boompump.io import read_toml
+from boompump.tables import Table
 
 
 @dataclass(frozen=True)
@@ -130,7 +130,7 @@ def resolve_pump_file(value, option: str, base_dir=None) -> str:
 def parse_scenario(data: dict, name: str = "scenario", source: str = "", base_dir=None) -> Scenario:
     """A validated `Scenario` from a scenario file's data; ``base_dir`` is the file's folder (relative pump_file
     paths are resolved against it; default: the working directory)."""
-    top = _Table(data, "")
+    top = Table(data, "", docs="docs/boom-file.md")
     name = top.string("name", name)
     boom = top.string("boom", "") or None
     config = top.string("config", "") or None
@@ -138,7 +138,7 @@ def parse_scenario(data: dict, name: str = "scenario", source: str = "", base_di
     if angles is not None:
         if config:
             raise InputError("angles_deg: give either config or angles_deg, not both")
-        angles = _Table({"angles_deg": angles}, "").vector("angles_deg", len(angles) if isinstance(angles, list) else 0)
+        angles = Table({"angles_deg": angles}, "").vector("angles_deg", len(angles) if isinstance(angles, list) else 0)
     duration = top.number("duration_s", positive=True)
     if duration > 24 * 3600:
         raise InputError(f"duration_s: must be at most 86400 s, got {duration:g}")
