@@ -36,7 +36,7 @@ def select_stroke_frequency(boom, config: str, asked_hz: float, threshold_m_s2: 
     """The stroke frequency nearest ``asked_hz`` whose predicted tip acceleration RMS is under ``threshold_m_s2``."""
     from boompump.pump import oil_side
     from boompump.pump.config import load_pump
-    from boompump.studies.sweep import configuration_model, pump_spectrum, _pump_params, linear_point
+    from boompump.studies.sweep import configuration_model, linear_point, pump_spectrum, pump_parameters as _pump_params
 
     f_max = oil_side.max_stroke_frequency_hz(load_pump(pump_file))
     if not (low_hz <= asked_hz <= f_max):
@@ -74,7 +74,7 @@ def changeover_shaping(boom, config: str, stroke_frequency_hz: float, swing_time
     """Changeover shaping: the predicted steady response (the sweep's linear engine) for S-valve swing times and
     direction-valve closing ramps (a softer changeover: the supply shut off over a ramp instead of at once), at one
     stroke frequency and pose. The pump keeps the same stroke frequency (its oil flow is set for it each time)."""
-    from boompump.studies.sweep import _pump_params, configuration_model, linear_point, pump_spectrum
+    from boompump.studies.sweep import configuration_model, linear_point, pump_spectrum, pump_parameters as _pump_params
 
     base = _pump_params(pump_file=pump_file)
     model = configuration_model(boom, np.degrees(boom.angles(config)), base)

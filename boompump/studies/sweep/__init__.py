@@ -1,0 +1,84 @@
+"""Sweeps of the pump's stroke frequency against the boom's configuration: where does pumping drive the boom into
+resonance, and how hard?
+
+The grid is configurations (named poses, or a one-parameter family such as ``reach:0:1:9``, m-fold → long-span)
+× stroke frequencies (``START:STOP:STEP``, each reachable by the pump). Every point gives the tip acceleration RMS
+and peak of links 3 and 5 (m/s², magnitude of the world-frame (x, z) acceleration, the steady state only), the
+largest cylinder force amplitude (N, half the peak-to-peak of the dynamic force, over all cylinders) and the
+configuration's natural frequencies. Two engines:
+
+``linear`` (fast)
+    The linear engine of `boompump.coupling.linear_response`, factored for a grid. With ``hydrostatic=False`` the pipe forces
+    on a fixed path are, exactly, a sum of three pump signals times three geometric force patterns
+    (`boompump.pump.pipeline`): segment j carries A f(t) d_j, bend i carries A (t_i-1 − t_i)(p'(t) − g(t) s_i), with
+    f the friction gradient, p' = P_in − ρ g h + ρ v² the dynamic inlet pressure plus momentum flux, g = f + ρ a the
+    pressure gradient, d_j the segment vectors, t the unit tangents and s_i the arc length. So:
+
+    * per frequency (once): the pump runs alone against a head; the harmonics of (f, p', g) on its measured stroke
+      rhythm are `PumpSpectrum`;
+    * per configuration (once): equilibrium, M R K (`boompump.boom.modal.linearize`), the three patterns mapped to
+      generalised forces through the point Jacobians, the tip Jacobians and the cylinder-force sensitivities,
+      all projected on the (complete) modal basis of the first-order system: `ConfigurationModel`;
+    * per point: a modal superposition over all modes for all harmonics at once (a few small matrix products).
+
+    Approximation (the only one beyond `harmonic_response`'s): the pump's dynamic signals depend on the static head
+    it pumps against (by ~10 % between 3 m and 42 m), so per frequency the spectra are computed on a grid of heads
+    ``HEAD_STEP_M`` apart (only the nodes that bracket a configuration's head) and interpolated linearly in head;
+    with 10 m nodes this stays within 2 % of the spectrum at the exact head (tests/test_sweep.py).
+
+``time`` (ground truth)
+    The full nonlinear co-simulation (`boompump.cosim.simulation`) of steady pumping for ``duration_s`` (default 110 s: the
+    start transient has decayed), with the steady values over the last ``STEADY_WINDOW_S`` seconds.
+
+`run_sweep` runs the points on a process pool (or a Dask cluster), persists every finished point at once in
+``DIR/points/`` (one JSON file each, written atomically, named by a hash of what defines the point), so a rerun
+with the same arguments recomputes none of the finished points; a failed point is recorded with its error.
+`write_sweep` writes the labelled grid (netCDF) and the plots.
+"""
+
+from __future__ import annotations
+
+import sys
+import types
+
+from . import executors, linear_engine, outputs, run, spec, spectra, time_engine
+from .linear_engine import ConfigurationModel, configuration_model, linear_point, time_grid
+from .outputs import plot_resonance_map, read_sweep, safe_band, write_netcdf, write_sweep
+from .run import SweepResults, run_sweep
+from .spec import (HEAD_STEP_M, N_HARMONICS, N_MODES, QUANTITIES, STEADY_WINDOW_S, Configuration, SweepSpec,
+                   family_configurations, make_spec, named_configurations, parse_frequencies)
+from .spectra import PumpSpectrum, head_nodes, interpolate_spectrum, pipe_head_m, pump_parameters, pump_spectrum
+from .time_engine import time_point
+
+# the names these had when the sweep was one module (tests and benchmarks call them)
+_pump_params = pump_parameters
+_time_grid = time_grid
+
+__all__ = [
+    "HEAD_STEP_M", "STEADY_WINDOW_S", "N_HARMONICS", "N_MODES", "QUANTITIES",
+    "Configuration", "SweepSpec", "parse_frequencies", "named_configurations", "family_configurations", "make_spec",
+    "PumpSpectrum", "pump_spectrum", "interpolate_spectrum", "head_nodes", "pipe_head_m", "pump_parameters",
+    "ConfigurationModel", "configuration_model", "time_grid", "linear_point",
+    "time_point",
+    "SweepResults", "run_sweep",
+    "safe_band", "write_netcdf", "read_sweep", "plot_resonance_map", "write_sweep",
+]
+
+_SUBMODULES = (spec, spectra, linear_engine, time_engine, executors, run, outputs)
+_MISSING = object()
+
+
+class _Package(types.ModuleType):
+    """Setting one of the package's names (``monkeypatch.setattr(sweep, "STEADY_WINDOW_S", 4.0)``) sets it too in
+    the modules that bound the same object, so it takes effect as it did when the sweep was one module."""
+
+    def __setattr__(self, name: str, value) -> None:
+        old = self.__dict__.get(name, _MISSING)
+        if old is not _MISSING and not isinstance(old, types.ModuleType):
+            for m in _SUBMODULES:
+                if m.__dict__.get(name, _MISSING) is old:
+                    setattr(m, name, value)
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

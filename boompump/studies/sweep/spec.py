@@ -1,0 +1,184 @@
+"""What a sweep is: the grid of boom configurations (named poses, or a one-parameter family such as
+``reach:0:1:9``, joint angles in deg) × stroke frequencies (Hz, ``START:STOP:STEP``, each within the pump's maximum),
+validated from the command line's inputs into a `SweepSpec` whose `SweepSpec.point_key` hashes what defines each
+point; and the sweep's constants: the linear engine's head grid (``HEAD_STEP_M``, m), the time engine's steady window
+(``STEADY_WINDOW_S``, s), the harmonics and modes kept, and the reported `QUANTITIES` with their units (m s-2, N, Hz).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from boompump.boom.boomfile import Boom, check_angles, load_boom, resolve_boom_path
+from boompump.errors import InputError
+
+HEAD_STEP_M = 10.0  # spacing of the heads at which the linear engine computes the pump spectra, m
+STEADY_WINDOW_S = 40.0  # the time engine's steady window: the last 40 s
+N_HARMONICS = 30
+N_MODES = 5  # natural frequencies reported per configuration
+QUANTITIES = {  # name -> (units, long name)
+    "tip5_acceleration_rms": ("m s-2", "RMS of the tip-5 acceleration magnitude, steady state"),
+    "tip5_acceleration_peak": ("m s-2", "peak of the tip-5 acceleration magnitude, steady state"),
+    "tip3_acceleration_rms": ("m s-2", "RMS of the tip-3 acceleration magnitude, steady state"),
+    "tip3_acceleration_peak": ("m s-2", "peak of the tip-3 acceleration magnitude, steady state"),
+    "max_cylinder_force_amplitude": ("N", "largest cylinder force amplitude (half peak-to-peak), all cylinders"),
+    "stroke_frequency_measured": ("Hz", "the pump's actual stroke rhythm at this point"),
+}
+
+
+# ------------------------------------------------------------------------------------------------ the grid
+@dataclass(frozen=True)
+class Configuration:
+    label: str  # "long-span", or "reach=0.250"
+    angles_deg: tuple[float, ...]
+    parameter: float | None = None  # the family's parameter value
+
+
+@dataclass(frozen=True)
+class SweepSpec:
+    """Everything that defines a sweep's results (validated)."""
+
+    boom_path: str
+    configurations: tuple[Configuration, ...]
+    frequencies_hz: tuple[float, ...]
+    engine: str = "linear"
+    duration_s: float = 110.0
+    family: str | None = None  # "reach" or a joint name, when the configurations are a family
+    boom_source: str = field(default="", repr=False)
+    pump_file: str | None = None  # pump parameter file (absolute path); None: pump/defaults.toml
+    pump_source: str = field(default="", repr=False)  # its text (part of every point's hash)
+
+    @property
+    def n_points(self) -> int:
+        return len(self.configurations) * len(self.frequencies_hz)
+
+    def point_key(self, ci: int, fi: int) -> str:
+        """Hash of what defines point (ci, fi): the boom file, the pump file (its content), the pose, the frequency,
+        the engine (and duration). Without a pump file the hash is the one of the sweeps before pump files."""
+        c = self.configurations[ci]
+        spec = {"boom": hashlib.sha256(self.boom_source.encode()).hexdigest(), "angles_deg": list(c.angles_deg),
+                "frequency_hz": self.frequencies_hz[fi], "engine": self.engine,
+                "duration_s": self.duration_s if self.engine == "time" else None, "n_harmonics": N_HARMONICS,
+                "head_step_m": HEAD_STEP_M if self.engine == "linear" else None}
+        if self.pump_file is not None:
+            spec["pump"] = hashlib.sha256(self.pump_source.encode()).hexdigest()
+        return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def _numbers(text: str, option: str, n: int, form: str) -> list[float]:
+    parts = text.split(":")
+    if len(parts) != n:
+        raise InputError(f"{option}: expected {form}, got {text!r}")
+    try:
+        vals = [float(p) for p in parts]
+    except ValueError:
+        raise InputError(f"{option}: expected {form} (numbers), got {text!r}") from None
+    if not all(math.isfinite(v) for v in vals):
+        raise InputError(f"{option}: numbers must be finite, got {text!r}")
+    return vals
+
+
+def parse_frequencies(text: str, max_hz: float, hint: str = "") -> tuple[float, ...]:
+    """``START:STOP:STEP`` (Hz, STOP included) -> frequencies, each positive and at most the pump's maximum."""
+    start, stop, step = _numbers(text, "--frequencies", 3, "START:STOP:STEP in Hz")
+    if start <= 0 or stop < start or step <= 0:
+        raise InputError(f"--frequencies: need 0 < START <= STOP and STEP > 0, got {text!r}")
+    n = int(math.floor((stop - start) / step + 1e-9)) + 1
+    if n > 100_000:
+        raise InputError(f"--frequencies: {n} frequencies is too many (at most 100000)")
+    f = tuple(round(start + i * step, 9) for i in range(n))
+    if f[-1] > max_hz * (1 + 1e-12):
+        raise InputError(f"--frequencies: {f[-1]:g} Hz is beyond the pump's maximum stroke frequency {max_hz:.3f} Hz"
+                         + hint)
+    return f
+
+
+def named_configurations(boom: Boom, text: str) -> tuple[Configuration, ...]:
+    names = [s.strip() for s in text.split(",") if s.strip()]
+    if not names:
+        raise InputError("--configs: give at least one configuration name")
+    out = []
+    for name in names:
+        if name not in boom.configurations:
+            raise InputError(f"--configs: unknown configuration {name!r}; known: {', '.join(sorted(boom.configurations))}")
+        out.append(Configuration(name, tuple(float(a) for a in np.degrees(boom.configurations[name]))))
+    if len(set(names)) != len(names):
+        raise InputError("--configs: a configuration is listed twice")
+    return tuple(out)
+
+
+def family_configurations(boom: Boom, text: str) -> tuple[str, tuple[Configuration, ...]]:
+    """``NAME:START:STOP:N``: ``reach`` (0 = m-fold .. 1 = long-span, joint angles interpolated) or a joint name
+    (``joint0``; that joint from START to STOP deg within its limits, the others as in the default configuration)."""
+    name, _, rest = text.partition(":")
+    start, stop, n = _numbers(rest, "--family", 3, "NAME:START:STOP:N")
+    if n != int(n) or not 2 <= n <= 10_000:
+        raise InputError(f"--family: N must be an integer from 2 to 10000, got {n:g}")
+    values = np.linspace(start, stop, int(n))
+    joints = [j.name for j in boom.joints]
+    out = []
+    if name == "reach":
+        if "m-fold" not in boom.configurations or "long-span" not in boom.configurations:
+            raise InputError("--family reach: the boom needs configurations m-fold and long-span")
+        if not (0.0 <= min(start, stop) and max(start, stop) <= 1.0):
+            raise InputError(f"--family reach: START and STOP must be within [0, 1] (m-fold to long-span), got {rest!r}")
+        q0, q1 = np.asarray(boom.configurations["m-fold"]), np.asarray(boom.configurations["long-span"])
+        for v in values:
+            q = q0 + v * (q1 - q0)
+            out.append(Configuration(f"reach={v:.4g}", tuple(float(a) for a in np.degrees(q)), float(v)))
+    elif name in joints:
+        j = joints.index(name)
+        joint = boom.joints[j]
+        if joint.cylinder is None:
+            raise InputError(f"--family {name}: this joint is clamped (no cylinder); vary a joint with a cylinder")
+        lo, hi = np.degrees(joint.limits_rad)
+        if min(start, stop) < lo - 1e-9 or max(start, stop) > hi + 1e-9:
+            raise InputError(f"--family {name}: {start:g}..{stop:g} deg is outside its limits [{lo:.1f}, {hi:.1f}] deg")
+        base = np.degrees(boom.angles())
+        for v in values:
+            q = base.copy()
+            q[j] = v
+            out.append(Configuration(f"{name}={v:.4g}", tuple(float(a) for a in q), float(v)))
+    else:
+        raise InputError(f"--family: unknown parameter {name!r}; use reach or a joint name ({', '.join(joints)})")
+    for c in out:
+        check_angles(boom, np.radians(c.angles_deg), f"--family {c.label}")
+    return name, tuple(out)
+
+
+def make_spec(boom_path=None, configs: str | None = None, family: str | None = None, frequencies: str = "0.2:0.5:0.01",
+              engine: str = "linear", duration_s: float | None = None, pump_file: str | None = None) -> SweepSpec:
+    """Validate a sweep's inputs (the command line's), one `InputError` line per problem. ``pump_file`` (--pump):
+    a pump parameter file or a shipped name (high-output); its maximum stroke frequency bounds the frequencies."""
+    from boompump.pump import config as pump_config
+    from boompump.pump import oil_side
+    from boompump.cosim.scenario import resolve_pump_file
+
+    if engine not in ("linear", "time"):
+        raise InputError(f"--engine: must be linear or time, got {engine!r}")
+    if (configs is None) == (family is None):
+        raise InputError("--configs/--family: give exactly one of them")
+    path = resolve_boom_path(boom_path)
+    boom = load_boom(path)
+    if configs is not None:
+        fam, confs = None, named_configurations(boom, configs)
+    else:
+        fam, confs = family_configurations(boom, family)
+    pump_source = ""
+    if pump_file is not None:
+        pump_file = resolve_pump_file(pump_file, "--pump")
+        pump_source = Path(pump_file).read_text(encoding="utf-8")
+    hint = " (--pump FILE: a pump with a higher rating, e.g. --pump high-output)" if pump_file is None else ""
+    freqs = parse_frequencies(frequencies, oil_side.max_stroke_frequency_hz(pump_config.load_pump(pump_file)), hint)
+    if duration_s is None:
+        duration_s = 110.0
+    if not (math.isfinite(duration_s) and STEADY_WINDOW_S + 20.0 <= duration_s <= 3600.0):
+        raise InputError(f"--duration: must be from {STEADY_WINDOW_S + 20:g} to 3600 s (the steady window is the last "
+                         f"{STEADY_WINDOW_S:g} s), got {duration_s:g}")
+    return SweepSpec(str(path), confs, freqs, engine, float(duration_s), fam, boom.source, pump_file, pump_source)

@@ -1,0 +1,53 @@
+"""The time engine (ground truth): one sweep point by the full nonlinear co-simulation of steady pumping for
+``duration_s`` (s), its tip accelerations (m/s², RMS and peak of the world-frame (x, z) magnitude) and cylinder
+force amplitude (N) over the last ``STEADY_WINDOW_S`` seconds, the measured stroke rhythm (Hz) and the natural
+frequencies (Hz); and the worker task that wraps it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from boompump.errors import InputError, SimulationDiverged
+
+from .spec import STEADY_WINDOW_S, Configuration
+
+# ------------------------------------------------------------------------------------------------ time engine
+def time_point(boom_path: str, conf: Configuration, frequency_hz: float, duration_s: float,
+               pump_file: str | None = None) -> dict:
+    """Worker task of the time engine: the full co-simulation of steady pumping at one point (with the pump of
+    ``pump_file``, None: the defaults)."""
+    from boompump.cosim.analysis import stroke_frequency_hz
+    from boompump.cosim.simulation import CoSimulation
+    from boompump.cosim.scenario import pumping_scenario
+
+    try:
+        sc = replace(pumping_scenario(None, frequency_hz, duration_s), config=None, angles_deg=tuple(conf.angles_deg),
+                     boom=boom_path, pump_file=pump_file)
+        res = CoSimulation(sc).run(progress=False)
+    except (InputError, SimulationDiverged) as exc:
+        return {"error": str(exc)}
+    if res.status == "interrupted":  # Ctrl-C: not a result of the point; never persist it as one
+        raise KeyboardInterrupt
+    if res.status != "complete":
+        return {"error": res.status}
+    w = res.time_s >= res.time_s[-1] - STEADY_WINDOW_S
+    out = {}
+    for which in ("tip5", "tip3"):
+        a = res.signals[f"{which}_acceleration"][w]
+        mag = np.hypot(a[:, 0], a[:, 1])
+        out[f"{which}_acceleration_rms"] = float(np.sqrt(np.mean(mag**2)))
+        out[f"{which}_acceleration_peak"] = float(mag.max())
+    f = res.signals["cylinder_force"][w]
+    out = {"tip5_acceleration_rms": out["tip5_acceleration_rms"], "tip5_acceleration_peak": out["tip5_acceleration_peak"],
+           "tip3_acceleration_rms": out["tip3_acceleration_rms"], "tip3_acceleration_peak": out["tip3_acceleration_peak"],
+           "max_cylinder_force_amplitude": float((0.5 * (f.max(axis=0) - f.min(axis=0))).max()),
+           "stroke_frequency_measured": stroke_frequency_hz(res, float(res.time_s[-1] - STEADY_WINDOW_S)),
+           "natural_frequencies_hz": list(res.natural_frequencies_hz)}
+    return out
+
+
+def _time_task(boom_path, conf, frequency_hz, duration_s, pump_file=None):
+    return [time_point(boom_path, conf, frequency_hz, duration_s, pump_file)]
