@@ -30,7 +30,11 @@ FLOORS = [
 # Subsystems on one floor that must not see each other.
 APART = [("boompump.pump", "boompump.boom")]
 MAX_LINES = 450
-LONGER = {}  # module -> why it may be longer (listed in the README too)
+LONGER = {  # module -> why it may be longer (listed in the README too)
+    "boompump.pump.model": "advance_kernel is one straight-line numba kernel (~360 lines, no helper calls, so its "
+                           "pure-Python fallback stays fast); tests/test_kernels.py pins it to this module, and Pump, "
+                           "which calls it and is imported from here, cannot move out without an import cycle",
+}
 
 
 def _modules() -> dict[str, Path]:
