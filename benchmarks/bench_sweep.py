@@ -36,7 +36,7 @@ def main() -> int:
     args = ap.parse_args()
     print(f"# {' '.join(sys.argv)}   ({os.cpu_count()} cores)")
     boom = load_boom()
-    params = sweep._pump_params()
+    params = sweep.pump_parameters()
     spec = sweep.make_spec(family="reach:0:1:21", frequencies="0.20:0.50:0.005")
     freqs = spec.frequencies_hz
     t0 = time.perf_counter()
@@ -46,7 +46,7 @@ def main() -> int:
     models = [sweep.configuration_model(boom, c.angles_deg) for c in spec.configurations]
     t_conf = (time.perf_counter() - t0) / len(models)
     spectra = [spectra[i % 10] for i in range(len(freqs))]
-    grids = [sweep._time_grid(s) for s in spectra]
+    grids = [sweep.time_grid(s) for s in spectra]
     t0 = time.perf_counter()
     for m in models:
         for s, E in zip(spectra, grids):

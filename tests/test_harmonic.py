@@ -132,7 +132,7 @@ def test_linear_run_cancels_and_the_pump_stop_silences_it(boom40, canceller):
     f1 = float(natural_frequencies_hz(lin.A)[0])
     cp = PipeCoupling(BoomPhysics(boom40, config), load_pump())
     cp.update_path()
-    spec = sweep.pump_spectrum(f1, cp.head_m(), pump_params=sweep._pump_params(), n_harmonics=30)
+    spec = sweep.pump_spectrum(f1, cp.head_m(), pump_params=sweep.pump_parameters(), n_harmonics=30)
     f0 = spec.stroke_frequency_hz
     rows = [lin.output_names.index(n) for n in TIP_OUTPUTS]
     std = SensorNoise().std_for(lin.output_names, dict(lin.force_noise_areas_m2))

@@ -96,7 +96,7 @@ def test_head_interpolated_spectrum_within_2_percent(config):
     """The one approximation of the sweep's linear engine: spectra on a 10 m head grid, interpolated."""
     boom = load_boom()
     model = sweep.configuration_model(boom, np.degrees(boom.angles(config)))
-    params = sweep._pump_params()
+    params = sweep.pump_parameters()
     for f in (0.40, 0.45):
         exact = sweep.linear_point(model, sweep.pump_spectrum(f, model.head_m, pump_params=params))
         table = {h: sweep.pump_spectrum(f, h, pump_params=params) for h in sweep.head_nodes(model.head_m)}
@@ -143,7 +143,7 @@ def test_a_failed_point_is_recorded_and_the_others_finish(tmp_path, monkeypatch)
         return real_run(self, progress, **kw)
 
     monkeypatch.setattr(CoSimulation, "run", run)
-    monkeypatch.setattr(sweep, "STEADY_WINDOW_S", 4.0)
+    monkeypatch.setattr(sweep.time_engine, "STEADY_WINDOW_S", 4.0)
     spec = sweep.make_spec(configs="long-span", frequencies="0.40:0.44:0.02", engine="time", duration_s=60.0)
     spec = dataclasses.replace(spec, duration_s=8.0)  # short runs: the failure handling is the point here
     res = sweep.run_sweep(spec, tmp_path, workers=1)

@@ -36,12 +36,12 @@ def select_stroke_frequency(boom, config: str, asked_hz: float, threshold_m_s2: 
     """The stroke frequency nearest ``asked_hz`` whose predicted tip acceleration RMS is under ``threshold_m_s2``."""
     from boompump.pump import oil_side
     from boompump.pump.config import load_pump
-    from boompump.studies.sweep import configuration_model, linear_point, pump_spectrum, pump_parameters as _pump_params
+    from boompump.studies.sweep import configuration_model, linear_point, pump_parameters, pump_spectrum
 
     f_max = oil_side.max_stroke_frequency_hz(load_pump(pump_file))
     if not (low_hz <= asked_hz <= f_max):
         raise InputError(f"stroke frequency: must be within {low_hz:g}-{f_max:.3f} Hz for this pump, got {asked_hz:g}")
-    params = _pump_params(pump_file=pump_file)
+    params = pump_parameters(pump_file=pump_file)
     model = configuration_model(boom, np.degrees(boom.angles(config)), params)
     freqs = np.unique(np.r_[np.arange(low_hz, f_max + 1e-9, step_hz), asked_hz])
     rms = np.array([linear_point(model, pump_spectrum(f, model.head_m, pump_params=params))["tip5_acceleration_rms"]
@@ -74,9 +74,9 @@ def changeover_shaping(boom, config: str, stroke_frequency_hz: float, swing_time
     """Changeover shaping: the predicted steady response (the sweep's linear engine) for S-valve swing times and
     direction-valve closing ramps (a softer changeover: the supply shut off over a ramp instead of at once), at one
     stroke frequency and pose. The pump keeps the same stroke frequency (its oil flow is set for it each time)."""
-    from boompump.studies.sweep import configuration_model, linear_point, pump_spectrum, pump_parameters as _pump_params
+    from boompump.studies.sweep import configuration_model, linear_point, pump_parameters, pump_spectrum
 
-    base = _pump_params(pump_file=pump_file)
+    base = pump_parameters(pump_file=pump_file)
     model = configuration_model(boom, np.degrees(boom.angles(config)), base)
     swing = np.asarray(swing_times_s, float)
     closing = np.asarray(closing_times_s, float)

@@ -38,9 +38,6 @@ with the same arguments recomputes none of the finished points; a failed point i
 
 from __future__ import annotations
 
-import sys
-import types
-
 from . import executors, linear_engine, outputs, run, spec, spectra, time_engine
 from .linear_engine import ConfigurationModel, configuration_model, linear_point, time_grid
 from .outputs import plot_resonance_map, read_sweep, safe_band, write_netcdf, write_sweep
@@ -49,10 +46,6 @@ from .spec import (HEAD_STEP_M, N_HARMONICS, N_MODES, QUANTITIES, STEADY_WINDOW_
                    family_configurations, make_spec, named_configurations, parse_frequencies)
 from .spectra import PumpSpectrum, head_nodes, interpolate_spectrum, pipe_head_m, pump_parameters, pump_spectrum
 from .time_engine import time_point
-
-# the names these had when the sweep was one module (tests and benchmarks call them)
-_pump_params = pump_parameters
-_time_grid = time_grid
 
 __all__ = [
     "HEAD_STEP_M", "STEADY_WINDOW_S", "N_HARMONICS", "N_MODES", "QUANTITIES",
@@ -63,22 +56,3 @@ __all__ = [
     "SweepResults", "run_sweep",
     "safe_band", "write_netcdf", "read_sweep", "plot_resonance_map", "write_sweep",
 ]
-
-_SUBMODULES = (spec, spectra, linear_engine, time_engine, executors, run, outputs)
-_MISSING = object()
-
-
-class _Package(types.ModuleType):
-    """Setting one of the package's names (``monkeypatch.setattr(sweep, "STEADY_WINDOW_S", 4.0)``) sets it too in
-    the modules that bound the same object, so it takes effect as it did when the sweep was one module."""
-
-    def __setattr__(self, name: str, value) -> None:
-        old = self.__dict__.get(name, _MISSING)
-        if old is not _MISSING and not isinstance(old, types.ModuleType):
-            for m in _SUBMODULES:
-                if m.__dict__.get(name, _MISSING) is old:
-                    setattr(m, name, value)
-        super().__setattr__(name, value)
-
-
-sys.modules[__name__].__class__ = _Package

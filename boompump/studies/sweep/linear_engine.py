@@ -49,7 +49,7 @@ def configuration_model(boom: Boom, angles_deg, pump_params=None) -> Configurati
     jacp = np.zeros((3, nv))
     J = []
     for li in (min(2, boom.n_links - 1), boom.n_links - 1):
-        mujoco.mj_jacSite(m, d, jacp, None, physics._tip_sites[li])
+        mujoco.mj_jacSite(m, d, jacp, None, physics.tip_site(li + 1))
         J.append(jacp[[0, 2]].copy())
     J = np.vstack(J)
     # cylinder-force sensitivities to position and velocity, by central differences of the force sensors
