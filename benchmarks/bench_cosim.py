@@ -13,7 +13,9 @@ once, before the turns), so its cost shows in the same ratio.
 ``--baseline-python PY``: also measure, in every turn, the same ratio with another boompump (an interpreter that
 has an earlier revision installed, e.g. ``git worktree add /tmp/base REV && python -m venv --system-site-packages
 /tmp/oldenv && /tmp/oldenv/bin/pip install --no-deps /tmp/base``), in a subprocess right after this one's turn, and
-print both medians and their relative difference: a refactor's cost on the loop, measured in the same run.
+print both medians and their relative difference: a refactor's cost on the loop, measured in the same run. The
+ratio of the fastest turns (fastest co-simulation over fastest bare mj_step, each side) is printed beside it: on a
+shared machine noise only slows a turn down, so it is the steadier figure.
 """
 
 from __future__ import annotations
@@ -62,9 +64,11 @@ def main() -> int:
         print(f"{bare} {cosim}")
         return 0
     ratios, rates, base_ratios = [], [], []
+    speeds, base_speeds = [], []  # (bare, co-simulation) steps/s per turn
     for rep in range(args.repeats):
         bare, cosim, res = _turn(sc, controller, args.duration)
         ratios.append(cosim / bare)
+        speeds.append((bare, cosim))
         rates.append(res.real_time_factor)
         print(f"turn {rep + 1}: bare mj_step {bare:8.0f} steps/s ({1e6 / bare:5.1f} us), co-simulation {cosim:8.0f} "
               f"steps/s ({1e6 / cosim:5.1f} us, {res.real_time_factor:5.1f}x real time): ratio {cosim / bare:.3f}")
@@ -72,9 +76,12 @@ def main() -> int:
             cmd = [args.baseline_python, __file__, "--one-turn", "--duration", str(args.duration)]
             if args.coupling_step:
                 cmd += ["--coupling-step", str(args.coupling_step)]
+            if args.controller:
+                cmd += ["--controller", args.controller] + (["--reject-harmonics"] if args.reject_harmonics else [])
             out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.split()
             b_bare, b_cosim = float(out[-2]), float(out[-1])
             base_ratios.append(b_cosim / b_bare)
+            base_speeds.append((b_bare, b_cosim))
             print(f"        baseline: bare mj_step {b_bare:8.0f} steps/s, co-simulation {b_cosim:8.0f} steps/s: "
                   f"ratio {b_cosim / b_bare:.3f}")
     m = CoSimulation(sc, controller=controller).physics.model
@@ -91,6 +98,10 @@ def main() -> int:
         new, old = statistics.median(ratios), statistics.median(base_ratios)
         print(f"baseline ({args.baseline_python}) ratio: median {old:.3f} (turns {', '.join(f'{r:.3f}' for r in base_ratios)}); "
               f"this revision {new:.3f}: {100 * (new / old - 1):+.1f} %")
+        # noise on a shared machine only slows a turn down: the fastest turns of each side are the least disturbed
+        best = max(c for _, c in speeds) / max(b for b, _ in speeds)
+        best_old = max(c for _, c in base_speeds) / max(b for b, _ in base_speeds)
+        print(f"fastest turns: this revision {best:.3f}, baseline {best_old:.3f}: {100 * (best / best_old - 1):+.1f} %")
     print(f"load average: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
     return 0
 
