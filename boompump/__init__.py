@@ -8,7 +8,7 @@ The public API, one call each (SI units throughout):
   back); `load_scenario` for scenario files;
 * `sweep` (stroke frequency × configuration: the resonance map) and `render` (an offscreen clip).
 
-The package is layered, each floor importing only the floors below it: the foundation (`errors`, `io`,
+The package is layered, each floor importing only the floors below it: the foundation (`errors`, `io`, `tables`,
 `progress`); `boompump.pump` (the concrete pump, folder pump/) beside `boompump.boom` (the boom), which know
 nothing of each other; `boompump.coupling` (pipe forces and the linearised coupled plant); `boompump.controllers`
 (folder controllers/); `boompump.cosim` (scenarios, the co-simulation loop, results); `boompump.studies`

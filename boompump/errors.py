@@ -4,6 +4,10 @@
 Its message is one line that names the offending field and says what is allowed; the CLI
 prints it and exits with status 2, without a traceback.
 
+`OutputError` is raised when a result cannot be written although its location was checked before the run (a full
+disk, a permission changed meanwhile): one line; the CLI exits with status 1, and the previous results under that
+name stay intact (every write is atomic).
+
 `SimulationDiverged` is raised when an integration stops making physical sense (NaN,
 runaway energy); it carries the simulated time at which that was detected.
 """
@@ -13,6 +17,14 @@ from __future__ import annotations
 
 class InputError(ValueError):
     """Bad user input: a one-line message naming the field and what is allowed."""
+
+
+class OutputError(RuntimeError):
+    """A result could not be written (one line naming the file and the system's reason)."""
+
+
+class RunIncomplete(RuntimeError):
+    """A study could not finish because one of its runs did not (diverged): one line; the CLI exits with status 1."""
 
 
 class SimulationDiverged(RuntimeError):

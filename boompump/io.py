@@ -1,4 +1,6 @@
-"""Atomic result writing: a file appears complete or not at all (write to a temporary file, then rename)."""
+"""Input and output at the edge: input files read as one-line errors (`read_toml`), output locations checked before
+any computation (`check_output`), and atomic result writing: a file appears complete or not at all (written to a
+temporary file beside it, then renamed), and a failed write is one `OutputError` line."""
 
 from __future__ import annotations
 
@@ -8,7 +10,7 @@ import tomllib
 from contextlib import contextmanager
 from pathlib import Path
 
-from boompump.errors import InputError
+from boompump.errors import InputError, OutputError
 
 
 def _tmp_for(path: Path):
@@ -18,46 +20,120 @@ def _tmp_for(path: Path):
     return fd, Path(tmp)
 
 
-def atomic_write_text(path, text: str) -> None:
-    path = Path(path)
+@contextmanager
+def _atomic(path: Path, mode: str):
+    """An open temporary file beside ``path``, renamed onto it when the block ends without an error; any OSError
+    (full disk, permission) is one `OutputError` line, the temporary file removed and ``path`` as it was."""
+    tmp = None
     try:
         fd, tmp = _tmp_for(path)
-    except OSError as exc:
-        raise InputError(f"output {str(path)!r}: cannot write ({exc.strerror})") from None
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
+        with os.fdopen(fd, mode, **({"encoding": "utf-8"} if "b" not in mode else {})) as f:
+            yield f
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
+    except OSError as exc:
+        raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
     finally:
-        tmp.unlink(missing_ok=True)
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+
+
+def _first_existing(path: Path) -> Path:
+    p = path
+    while not os.path.lexists(p) and p != p.parent:
+        p = p.parent
+    return p
+
+
+def check_output(path, option: str, kind: str = "file", suffixes: tuple[str, ...] = ()) -> Path:
+    """Refuse an output location before any computation: one `InputError` line naming the option.
+
+    ``kind`` "dir": a folder that exists or can be created (its missing parents too); "file": a file whose folder
+    exists or can be created, not itself a folder. Refused: a location of the wrong kind, a path under a file, a
+    name longer than the file system allows, a folder that cannot be written, and a suffix not in ``suffixes``
+    (lower case, with the dot) when given. Nothing is created.
+    """
+    p = Path(path)
+    if str(path) == "" or (kind == "file" and p.name in ("", ".", "..")):
+        raise InputError(f"{option}: {str(path)!r} is not a {'file' if kind == 'file' else 'folder'} name")
+    if suffixes and p.suffix.lower() not in suffixes:
+        raise InputError(f"{option}: {str(path)!r} must end in {' or '.join(suffixes)}")
+    full = p.absolute()
+    anchor = _first_existing(full)
+    try:
+        name_max = os.pathconf(anchor if anchor.is_dir() else anchor.parent, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        name_max = 255
+    for part in full.parts:
+        if len(os.fsencode(part)) > name_max:
+            raise InputError(f"{option}: the name {part[:24]!r}... is longer than the file system allows "
+                             f"({name_max} bytes)")
+    if anchor == full:  # the location exists
+        if kind == "dir" and not full.is_dir():
+            raise InputError(f"{option}: {str(path)!r} exists and is not a folder")
+        if kind == "file" and full.is_dir():
+            raise InputError(f"{option}: {str(path)!r} is a folder, not a file")
+        folder = full if kind == "dir" else full.parent
+    elif not anchor.is_dir():
+        raise InputError(f"{option}: {str(path)!r} lies under {str(anchor)!r}, which is a file, not a folder")
+    else:
+        folder = anchor  # the missing folders are created there
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise InputError(f"{option}: cannot write into {str(folder)!r} (permission denied)")
+    return p
+
+
+def atomic_write_text(path, text: str) -> None:
+    """Write a UTF-8 text file atomically (`_atomic`)."""
+    with _atomic(Path(path), "w") as f:
+        f.write(text)
 
 
 def atomic_save_figure(fig, path) -> None:
     """Save a matplotlib figure atomically (format from the file's extension)."""
     path = Path(path)
-    fmt = path.suffix.lstrip(".").lower() or "png"
+    with _atomic(path, "wb") as f:
+        fig.savefig(f, format=path.suffix.lstrip(".").lower() or "png", dpi=130)
+
+
+_BOMS = ((b"\xef\xbb\xbf", "utf-8-sig"), (b"\xff\xfe\x00\x00", "utf-32"), (b"\x00\x00\xfe\xff", "utf-32"),
+         (b"\xff\xfe", "utf-16"), (b"\xfe\xff", "utf-16"))
+
+
+def decode_text(data: bytes, option: str, path: Path, what: str) -> str:
+    """Text of an input file: UTF-8, or UTF-8/16/32 with a byte-order mark (an editor's "Unicode"); anything else
+    (binary, Latin-1, UTF-16 without a mark) is one `InputError` line naming the file."""
+    for bom, codec in _BOMS:
+        if data.startswith(bom):
+            try:
+                return data.decode(codec)
+            except UnicodeDecodeError:
+                break
     try:
-        fd, tmp = _tmp_for(path)
-    except OSError as exc:
-        raise InputError(f"--plot {str(path)!r}: cannot write ({exc.strerror})") from None
-    try:
-        with os.fdopen(fd, "wb") as f:
-            fig.savefig(f, format=fmt, dpi=130)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{option}: {str(path)!r} is not a text {what} in UTF-8 (undecodable byte at offset "
+                         f"{exc.start}); save it as UTF-8 TOML") from None
+    if "\x00" in text:
+        raise InputError(f"{option}: {str(path)!r} is not a text {what} (it holds NUL bytes: binary, or UTF-16 "
+                         f"without a byte-order mark); save it as UTF-8 TOML")
+    return text
 
 
 def read_toml(path: Path, option: str, what: str, hint: str = "") -> tuple[str, dict]:
-    """Text and parsed data of a TOML input file; any failure is one `InputError` line naming the option."""
+    """Text and parsed data of a TOML input file; any failure is one `InputError` line naming the option and the
+    file: missing, a folder, unreadable, not text, malformed TOML."""
+    path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
+        if path.is_dir():
+            raise InputError(f"{option}: {str(path)!r} is a folder, not a {what}")
+        data = path.read_bytes()
     except FileNotFoundError:
         raise InputError(f"{option}: no such {what} {str(path)!r}{hint}") from None
     except OSError as exc:
-        raise InputError(f"{option}: cannot read {str(path)!r}: {exc.strerror}") from None
+        raise InputError(f"{option}: cannot read {str(path)!r}: {exc.strerror or exc}") from None
+    text = decode_text(data, option, path, what)
     try:
         return text, tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

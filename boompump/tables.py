@@ -11,6 +11,7 @@ required.
 
 from __future__ import annotations
 
+import difflib
 import math
 
 from boompump.errors import InputError
@@ -30,11 +31,13 @@ class Table:
         self.path = path
         self.docs = docs
         self.used: set[str] = set()
+        self.known: set[str] = set()  # keys asked about (`has`), for the "did you mean" of `done`
 
     def _name(self, key: str) -> str:
         return f"{self.path}.{key}" if self.path else key
 
     def has(self, key: str) -> bool:
+        self.known.add(key)
         return key in self.data
 
     def raw(self, key: str, default=..., kind: str = "a value"):
@@ -47,8 +50,10 @@ class Table:
 
     def number(self, key: str, default=..., *, positive=False, nonneg=False, lo=None, hi=None) -> float:
         kind = "a positive number" if positive else "a non-negative number" if nonneg else "a number"
-        if lo is not None and hi is not None:
+        if lo is not None and hi is not None and not (positive or nonneg):
             kind = f"a number in [{lo}, {hi}]"
+        else:
+            kind += (f" from {lo:g}" if lo is not None else "") + (f" up to {hi:g}" if hi is not None else "")
         v = self.raw(key, default, kind)
         if isinstance(v, bool) or not isinstance(v, (int, float)):
             raise InputError(f"{self._name(key)}: must be {kind}, got {v!r}")
@@ -99,8 +104,11 @@ class Table:
         return [Table(item, f"{self._name(key)}[{i}]", self.docs) for i, item in enumerate(v)]
 
     def done(self) -> None:
-        """Reject the first (alphabetically) key that no accessor read."""
+        """Reject the first (alphabetically) key that no accessor read, with the nearest known key if one is close
+        ("did you mean ...?") and the page that documents the keys."""
         unknown = sorted(set(self.data) - self.used)
         if unknown:
-            hint = f" (check its spelling in {self.docs})" if self.docs else ""
+            close = difflib.get_close_matches(unknown[0], sorted(self.used | self.known), n=1)
+            mean = f"did you mean {close[0]!r}? " if close else ""
+            hint = f" ({mean}see {self.docs})" if self.docs else (f" ({mean.strip()})" if mean else "")
             raise InputError(f"{self._name(unknown[0])}: unknown key{hint}")

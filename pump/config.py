@@ -9,12 +9,12 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 from boompump.errors import InputError
+from boompump.io import read_toml
 
 DEFAULTS_FILE = "defaults.toml"
 
@@ -200,13 +200,8 @@ def _build(values: dict[str, object]) -> PumpParameters:
 
 
 def _read(path: Path) -> dict:
-    try:
-        with open(path, "rb") as fh:
-            return tomllib.load(fh)
-    except FileNotFoundError:
-        raise InputError(f"pump parameter file {str(path)!r} not found") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise InputError(f"pump parameter file {str(path)!r}: {exc}") from None
+    """A pump parameter file's tables (missing, a folder, not UTF-8 text, malformed: one `InputError` line)."""
+    return read_toml(Path(path), "pump parameters", "pump parameter file")[1]
 
 
 def _flatten(data: dict, source: str) -> dict[str, object]:

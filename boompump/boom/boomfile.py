@@ -178,8 +178,8 @@ def check_angles(boom: Boom, q: np.ndarray, label: str) -> None:
 
 
 def _parse_cylinder(t: Table) -> Cylinder:
-    bore = t.number("bore_m", positive=True)
-    rod = t.number("rod_m", positive=True)
+    bore = t.number("bore_m", positive=True, hi=1.0)
+    rod = t.number("rod_m", positive=True, hi=1.0)
     if rod >= bore:
         raise InputError(f"{t.path}.rod_m: must be smaller than bore_m ({bore:g} m), got {rod:g}")
     c = Cylinder(
@@ -187,13 +187,13 @@ def _parse_cylinder(t: Table) -> Cylinder:
         distal_anchor_m=t.vector("distal_anchor_m", 2),
         bore_m=bore,
         rod_m=rod,
-        retracted_length_m=t.number("retracted_length_m", positive=True),
-        stroke_m=t.number("stroke_m", positive=True),
-        max_force_n=t.number("max_force_n", positive=True),
-        bulk_modulus_pa=t.number("bulk_modulus_pa", positive=True),
-        dead_volume_m3=t.number("dead_volume_m3", positive=True),
-        valve_time_constant_s=t.number("valve_time_constant_s", positive=True),
-        mass_kg=t.number("mass_kg", nonneg=True),
+        retracted_length_m=t.number("retracted_length_m", positive=True, hi=20.0),
+        stroke_m=t.number("stroke_m", positive=True, hi=20.0),
+        max_force_n=t.number("max_force_n", positive=True, hi=1e8),
+        bulk_modulus_pa=t.number("bulk_modulus_pa", positive=True, lo=1e7, hi=1e10),
+        dead_volume_m3=t.number("dead_volume_m3", positive=True, hi=1.0),
+        valve_time_constant_s=t.number("valve_time_constant_s", positive=True, hi=10.0),
+        mass_kg=t.number("mass_kg", nonneg=True, hi=1e5),
     )
     t.done()
     return c
@@ -224,19 +224,19 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
     top = Table(data, "", docs=DOCS)
     name = top.string("name", name)
     description = top.string("description", "")
-    base_height = top.number("base_height_m", nonneg=True)
+    base_height = top.number("base_height_m", nonneg=True, hi=20.0)
 
     links = []
     for t in top.array("links"):
         links.append(
             Link(
                 name=t.string("name", f"link{len(links) + 1}"),
-                length_m=t.number("length_m", positive=True),
-                EI_Nm2=t.number("EI_Nm2", positive=True),
-                mass_per_length_kg_m=t.number("mass_per_length_kg_m", positive=True),
+                length_m=t.number("length_m", positive=True, hi=100.0),
+                EI_Nm2=t.number("EI_Nm2", positive=True, lo=1e4, hi=1e15),
+                mass_per_length_kg_m=t.number("mass_per_length_kg_m", positive=True, hi=1e4),
                 elements=t.integer("elements", DEFAULT_ELEMENTS, lo=1, hi=200),
-                section_height_m=t.number("section_height_m", 0.5, positive=True),
-                section_width_m=t.number("section_width_m", 0.4, positive=True),
+                section_height_m=t.number("section_height_m", 0.5, positive=True, hi=5.0),
+                section_width_m=t.number("section_width_m", 0.4, positive=True, hi=5.0),
             )
         )
         t.done()
@@ -265,7 +265,7 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         joint = Joint(
             name=t.string("name", f"joint{i}"),
             limits_rad=limits,
-            damper_Nms_per_rad=t.number("damper_Nms_per_rad", 0.0, nonneg=True),
+            damper_Nms_per_rad=t.number("damper_Nms_per_rad", 0.0, nonneg=True, hi=1e10),
             cylinder=cyl,
         )
         t.done()
@@ -275,11 +275,11 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
 
     p = top.table("pipeline")
     pipeline = Pipeline(
-        inner_diameter_m=p.number("inner_diameter_m", positive=True),
-        steel_mass_per_length_kg_m=p.number("steel_mass_per_length_kg_m", nonneg=True),
-        concrete_density_kg_m3=p.number("concrete_density_kg_m3", positive=True),
+        inner_diameter_m=p.number("inner_diameter_m", positive=True, hi=1.0),
+        steel_mass_per_length_kg_m=p.number("steel_mass_per_length_kg_m", nonneg=True, hi=1e3),
+        concrete_density_kg_m3=p.number("concrete_density_kg_m3", positive=True, lo=500.0, hi=5000.0),
         filled=p.boolean("filled"),
-        offset_m=p.number("offset_m", 0.4, nonneg=True),
+        offset_m=p.number("offset_m", 0.4, nonneg=True, hi=5.0),
     )
     p.done()
 
@@ -294,8 +294,8 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
                 name=t.string("name", f"mass{len(lumped)}"),
                 link=link,
                 position_m=pos,
-                mass_kg=t.number("mass_kg", positive=True),
-                rot_inertia_kgm2=t.number("rot_inertia_kgm2", 0.0, nonneg=True),
+                mass_kg=t.number("mass_kg", positive=True, hi=1e5),
+                rot_inertia_kgm2=t.number("rot_inertia_kgm2", 0.0, nonneg=True, hi=1e7),
             )
         )
         t.done()
@@ -319,8 +319,8 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         targets.append(DampingTarget(config=cfg, mode=t.integer("mode", lo=1, hi=50), ratio=t.number("ratio", lo=0.0, hi=1.0)))
         t.done()
     damping = Damping(
-        alpha_per_s=d.number("alpha_per_s", 0.0, nonneg=True),
-        beta_s=d.number("beta_s", 0.0, nonneg=True),
+        alpha_per_s=d.number("alpha_per_s", 0.0, nonneg=True, hi=10.0),
+        beta_s=d.number("beta_s", 0.0, nonneg=True, hi=1.0),
         targets=tuple(targets),
     )
     d.done()
@@ -329,7 +329,7 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
     integrator = s.string("integrator", "implicitfast")
     if integrator not in ("euler", "implicit", "implicitfast", "rk4"):
         raise InputError(f"simulation.integrator: must be one of euler, implicit, implicitfast, rk4, got {integrator!r}")
-    simulation = Simulation(timestep_s=s.number("timestep_s", 5e-4, positive=True), integrator=integrator)
+    simulation = Simulation(timestep_s=s.number("timestep_s", 5e-4, positive=True, hi=0.01), integrator=integrator)
     s.done()
     top.done()
 

@@ -233,8 +233,15 @@ class BoomPhysics:
                 xp[c] += 1e-7
                 apply(xp)
                 jac[:, c] = (self._residual() - r) / 1e-7
-            x = x - np.linalg.solve(jac, r)
-        raise RuntimeError(f"static equilibrium did not converge (residual {np.max(np.abs(r)):.3g} N)")
+            try:
+                x = x - np.linalg.solve(jac, r)
+            except np.linalg.LinAlgError:
+                break
+            if not np.isfinite(x).all():
+                break
+        raise InputError(f"angles: no static equilibrium found in this pose (residual {np.max(np.abs(r)):.3g} N after "
+                         f"Newton steps): the boom is too soft or too heavy to hold it; check the links' EI_Nm2 and "
+                         f"mass_per_length_kg_m and the cylinders, or start from a pose nearer a named configuration")
 
     # ------------------------------------------------------------------------------------
     # The hot path: no allocation, no I/O

@@ -7,7 +7,6 @@ through the joint limits) and reports bad input as an `InputError` (one line, ex
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 
@@ -16,7 +15,8 @@ import numpy as np
 from boompump.boom.boomfile import Boom, load_boom
 from boompump.boom.describe import describe
 from boompump.errors import InputError
-from boompump.io import atomic_write_text
+from boompump.cli.options import json_text
+from boompump.io import atomic_write_text, check_output
 
 
 def _parse_angles(text: str | None) -> list[float] | None:
@@ -60,7 +60,7 @@ def _cmd_describe(args) -> int:
     desc = describe(boom, q)
     desc["config"] = label
     if args.json:
-        print(json.dumps(desc, indent=2, allow_nan=False, default=str).replace("Infinity", '"inf"'))
+        print(json_text(desc, "describe", allow_nan=False, default=str).replace("Infinity", '"inf"'))
         return 0
     print(f"{boom.name} at {label} (pipe {'full' if boom.pipeline.filled else 'empty'}), base height {boom.base_height_m} m")
     print(f"{'link':8} {'length_m':>9} {'EI_Nm2':>10} {'kg/m':>8} {'elem':>5} {'angle_deg':>10}")
@@ -90,9 +90,16 @@ def _cmd_modes(args) -> int:
 
     if args.count < 1:
         raise InputError(f"--count: must be a positive integer, got {args.count}")
+    if args.plot:
+        check_output(args.plot, "--plot", "file", (".png", ".pdf", ".svg"))
     boom, q, label = _boom_and_angles(args)
     physics = BoomPhysics(boom, angles_deg=np.degrees(q), gravity=not args.no_gravity)
     md = modes(physics, args.count)
+    if (md.damping_ratios < 0).any():
+        k = int(np.argmax(md.damping_ratios < 0))
+        raise InputError(f"{label}: mode {k + 1} ({md.frequencies_hz[k]:.3f} Hz) has a negative damping ratio "
+                         f"{md.damping_ratios[k]:.3g}: the equilibrium is unstable (check the boom file's damping, "
+                         f"EI_Nm2 and cylinders)")
     result = {
         "boom": boom.name,
         "config": label,
@@ -107,7 +114,7 @@ def _cmd_modes(args) -> int:
         plot_modes(physics, md, args.plot, title=f"{boom.name}, {label}, pipe {'full' if boom.pipeline.filled else 'empty'}")
         result["plot"] = str(args.plot)
     if args.json:
-        print(json.dumps(result, indent=2))
+        print(json_text(result, "modes"))
         return 0
     print(f"{boom.name} at {label} (pipe {'full' if boom.pipeline.filled else 'empty'}): modes of the linearised MuJoCo model")
     print(f"{'mode':>4} {'f_Hz':>9} {'zeta_%':>8}")
@@ -135,7 +142,7 @@ def _cmd_identify(args) -> int:
         "targets": fit.rows,
     }
     if args.json:
-        print(json.dumps(result, indent=2))
+        print(json_text(result, "identify-damping"))
         return 0
     print(f"{'config':12} {'mode':>4} {'f_Hz':>8} {'target_%':>9} {'model_%':>8}")
     for r in fit.rows:

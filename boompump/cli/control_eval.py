@@ -5,12 +5,17 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from boompump.cli.options import add_boom_argument, add_pump_argument, json_text
+
 
 def _run(args) -> int:
-    from boompump.studies.control_eval import evaluate, plot
+    from boompump.boom.boomfile import load_boom
     from boompump.errors import InputError
-    from boompump.io import atomic_write_text
+    from boompump.io import atomic_write_text, check_output
+    from boompump.studies.control_eval import evaluate, plot
 
+    out = check_output(args.out, "--out", "dir")  # before the runs: nothing computed is lost to a bad location
+    boom = load_boom(args.boom) if args.boom else None
     if args.duration is not None and not (args.duration >= 20.0):
         raise InputError(f"--duration: must be at least 20 s (the steady state is the second half), got {args.duration}")
     import warnings
@@ -18,15 +23,14 @@ def _run(args) -> int:
     with warnings.catch_warnings():  # Riccati solvers' conditioning notes and the decay fit's trial points
         warnings.simplefilter("ignore")
         result = evaluate(args.controller, args.config, args.pump_frequency, args.resonant,
-                          args.duration or 60.0, pipe_filled=False if args.empty else None,
-                          params={"reject_harmonics": True} if args.reject_harmonics else None)
+                          args.duration or 60.0, boom=boom, pipe_filled=False if args.empty else None,
+                          params={"reject_harmonics": True} if args.reject_harmonics else None, pump_file=args.pump)
     rep = result["report"]
-    out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "control_eval.json", json.dumps(rep, indent=2) + "\n")
     plot(result, out / "control_eval.png")
     if args.json:
-        print(json.dumps(rep, indent=2))
+        print(json_text(rep, "control-eval"))
         return 0
     print(f"{rep['controller']}{' + harmonic cancellation' if rep['harmonic_cancellation'] else ''} in "
           f"{rep['config']}, pumping at {rep['pump_frequency_hz']:.3f} Hz"
@@ -58,12 +62,14 @@ def register(sub) -> None:
     g.add_argument("--pump-frequency", metavar="HZ", type=float, help="stroke frequency (default 0.40)")
     g.add_argument("--resonant", action="store_true",
                    help="pump at the configuration's first natural frequency (with the high-output pump if the "
-                        "default cannot stroke that fast)")
+                        "default cannot stroke that fast and no --pump is given)")
     p.add_argument("--duration", metavar="S", type=float, help="simulated time of each pumping run (default 60)")
     p.add_argument("--empty", action="store_true", help="run with the pipe empty (the design too)")
     p.add_argument("--reject-harmonics", action="store_true",
                    help="add the stroke-synchronous cancellation of the pump's harmonics up to 6 Hz at the link-5 "
                         "tip (adaptive, phase from the pump's changeovers) on top of the damping controller")
+    add_pump_argument(p)
+    add_boom_argument(p)
     p.add_argument("--out", metavar="DIR", default="out", help="output folder (default ./out)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
     p.set_defaults(func=_run)

@@ -1,21 +1,50 @@
-"""Command-line options that several commands share: the scenario (`simulate`, `render`) and the clip
-(`render`, `simulate --clip`)."""
+"""What several commands share: the scenario options (`simulate`, `render`, `view`), the clip options (`render`,
+`simulate --clip`), the boom and pump options, and the JSON print-out (every ``--json`` keeps its documented keys
+at the top level and adds ``boompump_version`` and ``command``)."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
+
+from boompump._version import __version__
+
+
+def json_text(obj: dict, command: str, **kwargs) -> str:
+    """A command's ``--json`` output: its keys, then ``boompump_version`` and ``command``."""
+    return json.dumps({**obj, "boompump_version": __version__, "command": command}, indent=2, **kwargs)
+
+
+def add_boom_argument(p) -> None:
+    p.add_argument("--boom", metavar="FILE", help="boom file (default: the scenario's, or boom40)")
+
+
+def add_pump_argument(p) -> None:
+    p.add_argument("--pump", metavar="FILE|NAME",
+                   help="pump parameter file (TOML overrides of pump/defaults.toml) or a shipped name (high-output, "
+                        "shaped-changeover); default: the scenario's pump_file, or the defaults")
 
 
 def add_scenario_arguments(p, default_duration_s: float) -> None:
-    """--scenario | --config/--pump-frequency, --duration, --pump: shared by `simulate` and `render`."""
+    """--scenario | --config/--pump-frequency, --duration, --pump, --boom: shared by `simulate` and `render`."""
     p.add_argument("--scenario", metavar="FILE|NAME", help="scenario file (TOML) or a built-in scenario name")
     p.add_argument("--config", metavar="NAME", help="configuration for steady pumping (default: long-span)")
     p.add_argument("--pump-frequency", metavar="HZ", type=float, help="stroke frequency for steady pumping (default 0.40)")
     p.add_argument("--duration", metavar="S", type=float,
                    help=f"simulated time, s (default: the scenario's, or {default_duration_s:g})")
-    p.add_argument("--pump", metavar="FILE|NAME",
-                   help="pump parameter file (TOML overrides of pump/defaults.toml) or a shipped name (high-output, shaped-changeover); "
-                        "default: the scenario's pump_file, or the defaults")
+    add_pump_argument(p)
+    add_boom_argument(p)
+
+
+def scenario_of(args, default_duration_s: float):
+    """The scenario the scenario options ask for (`add_scenario_arguments`), with ``--boom`` applied."""
+    import dataclasses
+
+    from boompump.cosim.scenario import scenario_from_options
+
+    scenario = scenario_from_options(args.scenario, args.config, args.pump_frequency, args.duration,
+                                     default_duration_s, pump_file=args.pump)
+    return dataclasses.replace(scenario, boom=args.boom) if args.boom else scenario
 
 
 def clip_options(args, out: str | Path):

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 
+from boompump.cli.options import json_text
 from boompump.errors import InputError
 from boompump.pump import oil_side
 from boompump.pump.config import load_pump
@@ -15,14 +15,16 @@ def register(subparsers) -> None:
     parser = subparsers.add_parser("pump", help="run the concrete pump model alone (issue 3)",
                                    description=__doc__)
     group = parser.add_mutually_exclusive_group()
-    group.add_argument("--frequency", type=float, metavar="HZ",
+    group.add_argument("--pump-frequency", "--frequency", dest="frequency", type=float, metavar="HZ",
                        help="stroke frequency, strokes/s (one stroke = one delivery stroke of one piston)")
     group.add_argument("--oil-flow", type=float, metavar="M3S", help="main oil flow, m3/s")
     parser.add_argument("--head", type=float, default=0.0, metavar="M",
                         help="static head h: highest pipe point above the pump outlet, m (default 0)")
     parser.add_argument("--duration", type=float, default=20.0, metavar="S", help="simulated time, s (default 20)")
     parser.add_argument("--replenishment", type=float, metavar="ETA", help="replenishment coefficient, (0, 1]")
-    parser.add_argument("--params", metavar="FILE.toml", help="pump parameter file overriding the defaults")
+    parser.add_argument("--pump", "--params", dest="params", metavar="FILE|NAME",
+                        help="pump parameter file overriding the defaults, or a shipped name (high-output, "
+                             "shaped-changeover)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
     parser.add_argument("--plot", metavar="FILE.png", help="plot pressures, strokes, flow over a few cycles")
     parser.add_argument("--sensitivity", action="store_true",
@@ -56,7 +58,12 @@ def _fmt(value, spec: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    params = load_pump(args.params)
+    from boompump.cosim.scenario import resolve_pump_file
+    from boompump.io import check_output
+
+    if args.plot:
+        check_output(args.plot, "--plot", "file", (".png", ".pdf", ".svg"))
+    params = load_pump(resolve_pump_file(args.params, "--pump") if args.params else None)
     if args.replenishment is not None:
         params = params.replace(replenishment=args.replenishment)
     head = _finite("head", args.head, 0.0)
@@ -72,7 +79,7 @@ def run(args: argparse.Namespace) -> int:
 
             plot_pump_sensitivity(result, args.plot)
         if args.json:
-            print(json.dumps(result, indent=2, allow_nan=False))
+            print(json_text(result, "pump", allow_nan=False))
         else:
             print(f"{'oil L/min':>9} {'head m':>7} {'f Hz':>6} {'f kin':>6} {'out m3/h':>9} {'peak bar':>9} "
                   f"{'mean bar':>9} {'peak kN':>8} {'valve Cv m2':>11}")
@@ -96,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
         plot_pump_run(s.pop("history"), args.plot, params,
               f"pump alone: oil flow {q * 60000:.0f} L/min, head {head:g} m, f = {_fmt(s['stroke_frequency_hz'], '.3f')} Hz")
     if args.json:
-        print(json.dumps(s, indent=2, allow_nan=False))
+        print(json_text(s, "pump", allow_nan=False))
     else:
         print(f"stroke frequency     {_fmt(s['stroke_frequency_hz'], '.4f')} Hz "
               f"(kinematic {s['kinematic_stroke_frequency_hz']:.4f}; measured over whole strokes after the first)")

@@ -2,20 +2,17 @@
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 
-from boompump.cli.options import add_clip_arguments, add_scenario_arguments, clip_options
+from boompump.cli.options import add_clip_arguments, add_scenario_arguments, clip_options, json_text, scenario_of
 
 
 def _run(args) -> int:
-    from boompump.cosim.scenario import scenario_from_options
     from boompump.cosim.simulation import CoSimulation
     from boompump.render.clips import run_with_clip
 
-    scenario = scenario_from_options(args.scenario, args.config, args.pump_frequency, args.duration,
-                                     default_duration_s=10.0, pump_file=args.pump)
+    scenario = scenario_of(args, 10.0)
     options = clip_options(args, args.out)
     sim = CoSimulation(scenario)
     options.check(sim.physics.model)  # before the run: bad input fails fast
@@ -25,7 +22,7 @@ def _run(args) -> int:
     info.update(scenario=scenario.name, status=results.status, simulated_time_s=round(float(results.time_s[-1]), 3),
                 wall_time_s=round(time.perf_counter() - t0, 3))
     if args.json:
-        print(json.dumps(info, indent=2))
+        print(json_text(info, "render"))
     else:
         print(f"{info['clip']}: {info['frames']} frames {options.width}x{options.height} at {options.fps:g} fps "
               f"({info['camera']} camera{f', deflection x {options.magnify:g}' if options.magnify != 1 else ''}); "

@@ -130,7 +130,7 @@ def resolve_pump_file(value, option: str, base_dir=None) -> str:
 def parse_scenario(data: dict, name: str = "scenario", source: str = "", base_dir=None) -> Scenario:
     """A validated `Scenario` from a scenario file's data; ``base_dir`` is the file's folder (relative pump_file
     paths are resolved against it; default: the working directory)."""
-    top = Table(data, "", docs="docs/boom-file.md")
+    top = Table(data, "", docs="docs/scenario-file.md")
     name = top.string("name", name)
     boom = top.string("boom", "") or None
     config = top.string("config", "") or None
@@ -164,10 +164,11 @@ def parse_scenario(data: dict, name: str = "scenario", source: str = "", base_di
                 raise InputError("pump.profile: must be [[t_s, stroke_frequency_hz], ...] with increasing times and "
                                  "positive frequencies")
             prof = tuple((float(a), float(b)) for a, b in prof)
+        start, ramp = pt.number("start_s", 0.0, nonneg=True), pt.number("ramp_s", 5.0, nonneg=True)
+        pt.done()  # a misspelt key is named before the one-of check below could hide it
         if sum(x is not None for x in (f, q, prof)) != 1:
             raise InputError("pump: give exactly one of stroke_frequency_hz, oil_flow_m3_s, profile")
-        pump = PumpSchedule(f, q, prof, pt.number("start_s", 0.0, nonneg=True), pt.number("ramp_s", 5.0, nonneg=True))
-        pt.done()
+        pump = PumpSchedule(f, q, prof, start, ramp)
     movements = []
     for t in top.array("movements", []):
         targets = [k for k in ("delta_deg", "to_config", "angles_deg") if t.has(k)]

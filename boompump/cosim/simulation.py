@@ -206,9 +206,12 @@ class CoSimulation:
             bar.close()
         wall = time.perf_counter() - wall0
         time_s = np.arange(recorder.row) * sc.coupling_step_s * self.couplings_per_sample
+        try:
+            f_n = self._final_frequencies_hz()
+        except KeyboardInterrupt:  # a Ctrl-C after the loop: the results are kept, marked
+            status, f_n = "interrupted", []
         return Results(self.boom, sc, time_s, recorder.signals(), {k: u for k, (u, _) in SIGNALS.items()},
-                       {k: d for k, (_, d) in SIGNALS.items()}, status, wall, self._final_frequencies_hz(),
-                       n_couple * self.steps_per_coupling)
+                       {k: d for k, (_, d) in SIGNALS.items()}, status, wall, f_n, n_couple * self.steps_per_coupling)
 
     def _preroll(self) -> None:
         """Initial state: pump stopped, line full and settled at the static head (a 2 s pre-roll of the pump alone,

@@ -83,10 +83,21 @@ class ClipOptions:
     pipe_pressure: bool = False
     magnify_about: str = "static"  # or "rigid": scale the whole elastic angle, gravity sag included
 
-    def check(self, model: mujoco.MjModel) -> None:
+    def check(self, model: mujoco.MjModel, option: str = "--out") -> None:
+        """Every option against the model, the clip's location and the writer's packages, before any frame."""
+        from boompump.io import check_output
+
         fmt = self.out.suffix.lower()
         if fmt not in FORMATS:
-            raise InputError(f"--out {str(self.out)!r}: unknown clip format {fmt or '(none)'!r} (use .mp4 or .gif)")
+            raise InputError(f"{option} {str(self.out)!r}: unknown clip format {fmt or '(none)'!r} (use .mp4 or .gif)")
+        check_output(self.out, option, "file")
+        try:
+            import imageio  # noqa: F401
+            if fmt == ".mp4":
+                import imageio_ffmpeg  # noqa: F401
+        except ImportError as exc:
+            raise InputError(f"{option}: writing {fmt} clips needs the {exc.name} package: "
+                             f"pip install \"boompump[render]\"") from None
         w_max, h_max = model.vis.global_.offwidth, model.vis.global_.offheight
         for name, v, vmax in (("--width", self.width, w_max), ("--height", self.height, h_max)):
             if not (isinstance(v, (int, np.integer)) and 0 < v <= vmax):

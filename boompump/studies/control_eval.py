@@ -17,12 +17,11 @@ the same pumping scenario, without and with it, and a free decay (the boom relea
 
 from __future__ import annotations
 
-import math
 import tomllib
 
 import numpy as np
 
-from boompump.errors import InputError
+from boompump.errors import InputError, RunIncomplete
 
 TIP_LOAD_N = 1.0e4
 
@@ -55,10 +54,16 @@ def _free_decay(boom, config, controller, duration_s: float, noise):
         d.qvel[:] *= 0.99  # settle
     d.xfrc_applied[tip_body, 2] = 0.0
     res = sim.run(progress=False)
-    if res.status != "complete":
-        raise RuntimeError(f"control-eval: the free decay {'with' if controller else 'without'} the controller "
-                           f"{res.status}")
+    _complete(res, f"the free decay {'with' if controller else 'without'} the controller")
     return res
+
+
+def _complete(res, what: str) -> None:
+    """Stop the study on a run that did not complete: Ctrl-C goes on as Ctrl-C, a divergence is one line."""
+    if res.status == "interrupted":
+        raise KeyboardInterrupt
+    if res.status != "complete":
+        raise RunIncomplete(f"{what} {res.status}")
 
 
 def _settling_time(t, a, fraction=0.05) -> float:
@@ -71,12 +76,15 @@ def _settling_time(t, a, fraction=0.05) -> float:
 
 def evaluate(controller_name: str, config: str | None = None, pump_frequency_hz: float | None = None,
              resonant: bool = False, duration_s: float = 60.0, boom=None, params: dict | None = None,
-             noise="default", pipe_filled: bool | None = None, design_boom=None) -> dict:
+             noise="default", pipe_filled: bool | None = None, design_boom=None, pump_file: str | None = None) -> dict:
     """Open vs closed loop (see the module doc); returns the report and the four runs (open and closed loop,
     pumping and free decay).
 
     ``design_boom``: the boom the controller is designed for (default: the simulated one), to judge robustness to
     a model error (the simulated ``boom`` differs, e.g. an empty pipe or scaled mass and stiffness).
+    ``pump_file``: a pump parameter file or shipped name; without it, ``resonant`` takes the high-output pump when
+    the default pump cannot stroke at the first natural frequency (the report names the pump), and a
+    ``pump_frequency_hz`` beyond the default pump's range is refused.
     """
     from boompump.boom.boomfile import load_boom
     from boompump.controllers import make_controller
@@ -95,13 +103,14 @@ def evaluate(controller_name: str, config: str | None = None, pump_frequency_hz:
         raise InputError(f"--config: unknown configuration {config!r}; known: {', '.join(boom.configurations)}")
     lin = linear_model(config, boom=boom)
     f_open = natural_frequencies_hz(lin.A)
-    pump_file = None
     if resonant:
         if pump_frequency_hz is not None:
             raise InputError("--resonant: give either --resonant or --pump-frequency, not both")
         pump_frequency_hz = float(f_open[0])
     f = 0.40 if pump_frequency_hz is None else float(pump_frequency_hz)
-    if math.isfinite(f) and f > oil_side.max_stroke_frequency_hz(pump_config.load_pump()):
+    if pump_file is not None:
+        pump_file = resolve_pump_file(pump_file, "--pump")
+    elif resonant and f > oil_side.max_stroke_frequency_hz(pump_config.load_pump()):
         pump_file = resolve_pump_file("high-output", "--pump")  # the default pump cannot stroke this fast
     sc = scenario_from_options(None, config, f, duration_s, pump_file=pump_file)
     params = dict(params or {})
@@ -112,8 +121,7 @@ def evaluate(controller_name: str, config: str | None = None, pump_frequency_hz:
     sim = CoSimulation(sc, boom=boom, controller=controller, noise=noise)
     closed = sim.run(progress=False)
     for r in (open_loop, closed):
-        if r.status != "complete":
-            raise RuntimeError(f"control-eval: the {'closed' if r is closed else 'open'}-loop run {r.status}")
+        _complete(r, f"the {'closed' if r is closed else 'open'}-loop run")
     zeta_cl = first_mode_damping(poles, *f_open)
     zeta_ol = first_mode_damping(np.linalg.eigvals(lin.A), *f_open)
     rms_ol, rms_cl = _steady_rms(open_loop), _steady_rms(closed)
