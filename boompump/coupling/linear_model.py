@@ -211,4 +211,7 @@ def modal_truncation(sys: control.StateSpace, n_modes: int, method: str = "match
     names += [f"valve{k}" for k in range(n_keep - 2 * n_modes)] + [f"eliminated{k}" for k in range(sys.nstates - n_keep)]
     z = control.ss(Ti @ sys.A @ T, Ti @ sys.B, sys.C @ T, sys.D, states=names, inputs=sys.input_labels,
                    outputs=sys.output_labels, name=sys.name)
-    return control.model_reduction(z, elim_states=list(range(n_keep, sys.nstates)), method=method)
+    r = control.model_reduction(z, elim_states=list(range(n_keep, sys.nstates)), method=method)
+    # python-control's reduction renames the signals x[i], u[i], y[i]: give them back their names
+    return control.ss(r.A, r.B, r.C, r.D, states=names[:n_keep], inputs=sys.input_labels,
+                      outputs=sys.output_labels, name=sys.name)

@@ -1,0 +1,29 @@
+"""The interfaces people expect: python-control models that keep their signal names, plots that return their
+Figure and draw into a given Axes."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import boompump
+
+
+def test_reduced_model_keeps_its_signal_names_and_dynamics():
+    import control
+
+    full = boompump.linearize("long-span")
+    red = boompump.linearize("long-span", n_modes=4)
+    assert red.input_labels == full.input_labels and red.output_labels == full.output_labels
+    assert red.state_labels[:8] == [f"mode{k}_{p}" for k in range(1, 5) for p in ("re", "im")]
+    assert red.state_labels[8:] == [f"valve{j}" for j in range(5)]
+    # the reduction keeps the first modes and the static gain (residualised)
+    f_full = np.sort(np.abs(np.linalg.eigvals(full.A)))
+    f_red = np.sort(np.abs(np.linalg.eigvals(red.A)))
+    osc = lambda A: np.sort(np.abs(np.linalg.eigvals(A)[np.linalg.eigvals(A).imag > 1e-6]))  # noqa: E731
+    np.testing.assert_allclose(osc(red.A)[:4], osc(full.A)[:4], rtol=1e-9)
+    static = [i for i, n in enumerate(full.output_labels) if not n.endswith("_m_s2")]  # accelerations: 0 at DC
+    np.testing.assert_allclose(control.dcgain(red[:, :5])[static], control.dcgain(full[:, :5])[static], rtol=1e-6,
+                               atol=1e-9)
+    sampled = boompump.linearize("long-span", n_modes=4, dt_s=0.01)
+    assert sampled.input_labels == full.input_labels and sampled.dt == 0.01
+    assert f_full.size > f_red.size
