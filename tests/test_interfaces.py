@@ -27,3 +27,33 @@ def test_reduced_model_keeps_its_signal_names_and_dynamics():
     sampled = boompump.linearize("long-span", n_modes=4, dt_s=0.01)
     assert sampled.input_labels == full.input_labels and sampled.dt == 0.01
     assert f_full.size > f_red.size
+
+
+def test_plots_return_their_figure_and_draw_into_given_axes(tmp_path):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from boompump.boom.modal import modes
+    from boompump.boom.physics import BoomPhysics
+    from boompump.pump.config import load_pump
+    from boompump.pump.standalone import sensitivity
+    from boompump.render.plots import plot_modes, plot_pump_sensitivity
+
+    physics = BoomPhysics(boompump.load_boom(), "long-span")
+    fig = plot_modes(physics, modes(physics, 2), tmp_path / "m.png", count=2)
+    assert isinstance(fig, matplotlib.figure.Figure) and (tmp_path / "m.png").stat().st_size > 1000
+    own, axes = plt.subplots(1, 2)
+    assert plot_modes(physics, modes(physics, 2), count=2, ax=axes) is own
+    assert all(a.lines for a in axes) and not list(tmp_path.glob("*.part"))
+    result = sensitivity(load_pump(), (0.5, 1.0), (0.0, 20.0), min_duration_s=4.0, strokes=2)
+    own, axes = plt.subplots(2, 2)
+    assert plot_pump_sensitivity(result, ax=axes) is own and all(a.lines for a in axes.flat)
+    try:
+        plot_pump_sensitivity(result, ax=axes.flat[0])
+    except ValueError as exc:
+        assert "4 panels" in str(exc)
+    else:
+        raise AssertionError("one Axes for four panels was accepted")
+    plt.close("all")

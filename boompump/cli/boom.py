@@ -109,9 +109,10 @@ def _cmd_modes(args) -> int:
         "damping_ratios": md.damping_ratios.tolist(),
     }
     if args.plot:
-        from boompump.render.plots import plot_modes
+        from boompump.render.plots import plot_modes, plt
 
-        plot_modes(physics, md, args.plot, title=f"{boom.name}, {label}, pipe {'full' if boom.pipeline.filled else 'empty'}")
+        plt.close(plot_modes(physics, md, args.plot,
+                             title=f"{boom.name}, {label}, pipe {'full' if boom.pipeline.filled else 'empty'}"))
         result["plot"] = str(args.plot)
     if args.json:
         print(json_text(result, "modes"))

@@ -28,7 +28,9 @@ def _run(args) -> int:
     rep = result["report"]
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / "control_eval.json", json.dumps(rep, indent=2) + "\n")
-    plot(result, out / "control_eval.png")
+    import matplotlib.pyplot as plt
+
+    plt.close(plot(result, out / "control_eval.png"))
     if args.json:
         print(json_text(rep, "control-eval"))
         return 0

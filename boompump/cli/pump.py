@@ -75,9 +75,9 @@ def run(args: argparse.Namespace) -> int:
         heads = HEADS if args.heads is None else _float_list("heads", args.heads, 0.0, params.pipeline_length_m)
         result = sensitivity(params, fractions, heads)
         if args.plot:
-            from boompump.render.plots import plot_pump_sensitivity
+            from boompump.render.plots import plot_pump_sensitivity, plt
 
-            plot_pump_sensitivity(result, args.plot)
+            plt.close(plot_pump_sensitivity(result, args.plot))
         if args.json:
             print(json_text(result, "pump", allow_nan=False))
         else:
@@ -98,10 +98,10 @@ def run(args: argparse.Namespace) -> int:
         q = oil_side.oil_flow_for_stroke_frequency(params, f)
     s = simulate(params, q, head, duration, record=bool(args.plot))
     if args.plot:
-        from boompump.render.plots import plot_pump_run
+        from boompump.render.plots import plot_pump_run, plt
 
-        plot_pump_run(s.pop("history"), args.plot, params,
-              f"pump alone: oil flow {q * 60000:.0f} L/min, head {head:g} m, f = {_fmt(s['stroke_frequency_hz'], '.3f')} Hz")
+        plt.close(plot_pump_run(s.pop("history"), args.plot, params,
+                                f"pump alone: oil flow {q * 60000:.0f} L/min, head {head:g} m, f = {_fmt(s['stroke_frequency_hz'], '.3f')} Hz"))
     if args.json:
         print(json_text(s, "pump", allow_nan=False))
     else:

@@ -1,4 +1,9 @@
-"""Plots a user looks at first: the boom and its mode shapes, the pump alone (one run, and its sensitivity)."""
+"""Plots a user looks at first: the boom and its mode shapes, the pump alone (one run, and its sensitivity).
+
+Every plot function returns its matplotlib Figure and draws into the Axes it is given (``ax``: one Axes, or a
+sequence of as many as the plot has panels), or into a new figure; with ``path`` it also writes the figure
+(atomically). One unit notation everywhere: "quantity [unit]", with ², ³ and SI prefixes.
+"""
 
 from __future__ import annotations
 
@@ -24,16 +29,38 @@ def boom_polyline(physics, qpos: np.ndarray) -> np.ndarray:
     return np.array(pts)
 
 
-def plot_modes(physics, modes, path, title: str = "", count: int = 4) -> None:
-    """Draw the boom at its equilibrium and its first mode shapes (scaled for visibility)."""
+def panels(ax, n: int, rows: int, cols: int, figsize, **kwargs):
+    """The figure and ``n`` Axes to draw into: those of ``ax`` (one Axes or a sequence of at least ``n``), or a new
+    ``rows`` x ``cols`` figure."""
+    if ax is None:
+        fig, axes = plt.subplots(rows, cols, figsize=figsize, squeeze=False, **kwargs)
+        axes = list(axes.flat)
+        for extra in axes[n:]:
+            extra.set_visible(False)
+        return fig, axes[:n]
+    axes = list(np.atleast_1d(ax).flat)
+    if len(axes) < n:
+        raise ValueError(f"ax: this plot has {n} panels, got {len(axes)} Axes")
+    return axes[0].figure, axes[:n]
+
+
+def finish(fig, path) -> None:
+    """Write the figure to ``path`` if given (atomically)."""
+    if path is not None:
+        atomic_save_figure(fig, path)
+
+
+def plot_modes(physics, modes, path=None, title: str = "", count: int = 4, ax=None):
+    """Draw the boom at its equilibrium and its first ``count`` mode shapes (scaled for visibility), one panel
+    each; returns the Figure."""
     q0 = physics.data.qpos.copy()
     base = boom_polyline(physics, q0)
     n = min(count, len(modes.frequencies_hz))
     cols = 2 if n > 1 else 1
     rows = (n + cols - 1) // cols
-    fig, axes = plt.subplots(rows, cols, figsize=(6.0 * cols, 3.6 * rows), squeeze=False)
+    fig, axes = panels(ax, n, rows, cols, (6.0 * cols, 3.6 * rows))
     span = np.ptp(base, axis=0).max()
-    for k, ax in enumerate(axes.flat[:n]):
+    for k, ax in enumerate(axes):
         shape = modes.shapes[:, k]
         disp = boom_polyline(physics, q0 + 1e-3 * shape) - base
         scale = 0.08 * span / max(np.abs(disp).max(), 1e-12)
@@ -46,33 +73,31 @@ def plot_modes(physics, modes, path, title: str = "", count: int = 4) -> None:
         ax.set_aspect("equal", adjustable="datalim")
         ax.set_ylabel("z [m]")
         ax.grid(alpha=0.3)
-    for ax in axes.flat[n:]:
-        ax.set_visible(False)
     fig.suptitle(f"{title} — mode shapes (exaggerated)")
     fig.tight_layout()
-    atomic_save_figure(fig, path)
-    plt.close(fig)
+    finish(fig, path)
+    return fig
 
 
-def plot_pump_run(hist: np.ndarray, path: str, params, title: str) -> None:
+def plot_pump_run(hist: np.ndarray, path, params, title: str, ax=None):
     """Oil pressures, strokes, concrete flow and inlet pressure over the last cycles of a `boompump.pump.standalone.simulate` history (written to ``path``)."""
     t = hist[:, 0]
     keep = t >= max(t[-1] - 3.0 / max(params.stroke_frequency_hz, 0.1) * 2.0, 0.0)
     t = t[keep]
     h = hist[keep]
-    fig, ax = plt.subplots(4, 1, figsize=(9, 10), sharex=True)
+    fig, ax = panels(ax, 4, 4, 1, (9, 10), sharex=True)
     ax[0].plot(t, h[:, 1] / 1e5, label="P1 (C1, piston side 1)")
     ax[0].plot(t, h[:, 3] / 1e5, label="P4 (C4, piston side 2)")
     ax[0].plot(t, h[:, 2] / 1e5, label="P2 = P3 (slave)")
-    ax[0].set_ylabel("oil pressure, bar")
+    ax[0].set_ylabel("oil pressure [bar]")
     ax[1].plot(t, h[:, 4], label="piston 1")
     ax[1].plot(t, h[:, 5], label="piston 2")
-    ax[1].set_ylabel("stroke y, m")
+    ax[1].set_ylabel("stroke y [m]")
     ax[2].plot(t, h[:, 6] * 3600.0, color="k")
-    ax[2].set_ylabel("concrete flow, m3/h")
+    ax[2].set_ylabel("concrete flow [m³/h]")
     ax[3].plot(t, h[:, 7] / 1e5, color="C3")
-    ax[3].set_ylabel("inlet pressure, bar")
-    ax[3].set_xlabel("time, s")
+    ax[3].set_ylabel("inlet pressure [bar]")
+    ax[3].set_xlabel("time [s]")
     swing = h[:, 8] == 2
     for a in ax:
         a.grid(True, alpha=0.3)
@@ -82,14 +107,13 @@ def plot_pump_run(hist: np.ndarray, path: str, params, title: str) -> None:
         a.legend(loc="upper right", fontsize=8)
     fig.suptitle(title)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    finish(fig, path)
+    return fig
 
 
-def plot_pump_sensitivity(result: dict, path: str) -> None:
-    """The four panels of `boompump.pump.standalone.sensitivity` over oil flow and head (written to ``path``)."""
-    fig, ax = plt.subplots(2, 2, figsize=(11, 8))
-    ax = ax.ravel()
+def plot_pump_sensitivity(result: dict, path=None, ax=None):
+    """The four panels of `boompump.pump.standalone.sensitivity` over oil flow and head; returns the Figure."""
+    fig, ax = panels(ax, 4, 2, 2, (11, 8))
     for i, head in enumerate(result["heads"]):
         rows = [r for r in result["rows"] if r["head_m"] == head]
         q = [r["oil_flow_m3_s"] * 60000 for r in rows]
@@ -104,16 +128,16 @@ def plot_pump_sensitivity(result: dict, path: str) -> None:
     rows = [r for r in result["rows"] if r["head_m"] == result["heads"][0]]
     ax[0].plot([r["oil_flow_m3_s"] * 60000 for r in rows], [r["kinematic_stroke_frequency_hz"] for r in rows], "k-",
                lw=0.8, label="kinematic A_p L / Q + t_swing")
-    ax[0].set_ylabel("stroke frequency, Hz")
-    ax[1].set_ylabel("mean concrete output, m3/h")
-    ax[2].set_ylabel("inlet pressure, bar (steady strokes)")
-    ax[3].set_ylabel("peak wall force on the straight line, kN")
+    ax[0].set_ylabel("stroke frequency [Hz]")
+    ax[1].set_ylabel("mean concrete output [m³/h]")
+    ax[2].set_ylabel("inlet pressure, steady strokes [bar]")
+    ax[3].set_ylabel("peak wall force on the straight line [kN]")
     for a in ax:
-        a.set_xlabel("oil flow, L/min")
+        a.set_xlabel("oil flow [L/min]")
         a.grid(True, alpha=0.3)
     ax[0].legend(fontsize=8)
     ax[2].legend(fontsize=8)
     fig.suptitle("pump sensitivity: oil flow x head (globe valve), steady strokes")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    finish(fig, path)
+    return fig

@@ -179,17 +179,14 @@ def evaluate(controller_name: str, config: str | None = None, pump_frequency_hz:
             "decay_closed_loop": decay_cl}
 
 
-def plot(result: dict, path) -> None:
-    """Tip acceleration against time and its spectrum (open and closed loop), and the free decays."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    from boompump.io import atomic_save_figure
+def plot(result: dict, path=None, ax=None):
+    """Tip acceleration against time and its spectrum (open and closed loop, the stroke harmonics n·f marked, the
+    natural frequencies labelled above the panel), and the free decays; returns the Figure (``ax``: three Axes to
+    draw into; ``path``: also write it)."""
+    from boompump.render.plots import finish, panels
 
     rep = result["report"]
-    fig, ax = plt.subplots(3, 1, figsize=(9, 9))
+    fig, ax = panels(ax, 3, 3, 1, (9, 9.5))
     name = rep["controller"] + (" + harmonic cancellation" if rep.get("harmonic_cancellation") else "")
     for key, label, color in (("open_loop", "open loop", "0.5"), ("closed_loop", name, "C0")):
         r = result[key]
@@ -203,16 +200,25 @@ def plot(result: dict, path) -> None:
     for key, label, color in (("decay_open_loop", "open loop", "0.5"), ("decay_closed_loop", name, "C0")):
         r = result[key]
         ax[2].plot(r.time_s, r.signals["tip5_acceleration"][:, 1], color=color, lw=0.8, label=label)
-    for fn in rep["natural_frequencies_hz"]:
+    f_max = 6.0
+    f_stroke = rep["pump_frequency_hz"]
+    for n in range(1, int(f_max / f_stroke) + 1):  # the stroke harmonics: the point of the spectrum
+        ax[1].axvline(n * f_stroke, color="C2", lw=0.6, alpha=0.5, label="stroke harmonics n·f" if n == 1 else None)
+    top = ax[1].secondary_xaxis("top")  # natural frequencies as ticks above the panel, off the peaks
+    fns = [f for f in rep["natural_frequencies_hz"] if f < f_max]
+    top.set_xticks(fns, [f"f{k + 1}" for k in range(len(fns))], color="C3", fontsize=8)
+    for fn in fns:
         ax[1].axvline(fn, color="C3", ls=":", lw=0.8)
-    ax[0].set(xlabel="time, s", ylabel="tip-5 vertical acceleration, m/s²",
-              title=f"{rep['config']}, pumping at {rep['pump_frequency_hz']:.3f} Hz: {rep['rms_reduction_db']:.1f} dB")
-    ax[1].set(xlabel="frequency, Hz", ylabel="amplitude, m/s²", xlim=(0, 6), title="steady-state spectrum")
-    ax[2].set(xlabel="time, s", ylabel="m/s²", title=f"free decay from a {TIP_LOAD_N / 1e3:g} kN tip load: "
-              f"ζ1 {rep['first_mode_damping_ratio_open_loop']:.3f} → {rep['first_mode_damping_ratio']:.3f}")
+    ax[0].set(xlabel="time [s]", ylabel="tip-5 vertical acceleration [m/s²]",
+              title=f"{rep['config']}, pumping at {f_stroke:.3f} Hz: {rep['rms_reduction_db']:.1f} dB")
+    ax[1].set(xlabel="frequency [Hz]", ylabel="amplitude [m/s²]", xlim=(0, f_max),
+              title="steady-state spectrum (natural frequencies above)")
+    ax[2].set(xlabel="time [s]", ylabel="tip-5 vertical acceleration [m/s²]",
+              title=f"free decay from a {TIP_LOAD_N / 1e3:g} kN tip load: "
+                    f"ζ1 {rep['first_mode_damping_ratio_open_loop']:.3f} → {rep['first_mode_damping_ratio']:.3f}")
     for a in ax:
-        a.legend(loc="upper right")
+        a.legend(loc="upper right", fontsize=8)
         a.grid(alpha=0.3)
     fig.tight_layout()
-    atomic_save_figure(fig, path)
-    plt.close(fig)
+    finish(fig, path)
+    return fig
