@@ -16,6 +16,8 @@ from boompump.boom.physics import BoomPhysics
 from boompump.errors import InputError
 
 if TYPE_CHECKING:  # the heavier floors load on first use
+    import xarray as xr
+
     from boompump.cosim.results import Results
     from boompump.cosim.scenario import Scenario
     from boompump.studies.sweep import SweepResults
@@ -114,14 +116,27 @@ def simulate(scenario_or_config: Scenario | str | Path = "long-span", *, pump_fr
     return results
 
 
-def open_results(path: str | Path) -> dict[str, Any]:
-    """A co-simulation's results file back (``results.nc``, or the folder `simulate` wrote it into): every
-    variable as an array by name, ``units`` (variable -> unit) and ``attrs`` (the global attributes: status,
-    scenario and boom file text, natural frequencies)."""
-    from boompump.cosim.results import read_netcdf
+def open_results(path: str | Path) -> xr.Dataset:
+    """A results file back as an `xarray.Dataset`, loaded into memory and the file closed: ``results.nc`` (or the
+    folder `simulate` wrote it into), or a sweep's ``sweep.nc`` (or its folder). Every dimension has coordinate
+    labels and every variable its ``units`` and ``long_name``; the global attributes hold the status, the inputs'
+    text and the CF ones::
+
+        ds = boompump.open_results("out")
+        ds.tip5_acceleration.sel(axis="z")           # (time,), m s-2
+        ds.joint_angle.sel(joint="joint0")           # (time,), rad
+        grid = boompump.open_results("sweep")
+        grid.tip5_acceleration_rms.sel(configuration="long-span", frequency=0.4, method="nearest")
+    """
+    from boompump.io import open_netcdf
 
     p = Path(path)
-    return read_netcdf(p / "results.nc" if p.is_dir() else p)
+    if p.is_dir():
+        found = [p / name for name in ("results.nc", "sweep.nc") if (p / name).is_file()]
+        if not found:
+            raise InputError(f"open_results: no results.nc or sweep.nc in {str(p)!r}")
+        p = found[0]
+    return open_netcdf(p)
 
 
 def sweep(configs: str | None = None, *, family: str | None = None, frequencies: str = "0.2:0.5:0.01",

@@ -1,6 +1,9 @@
 """Input and output at the edge: input files read as one-line errors (`read_toml`), output locations checked before
 any computation (`check_output`), and atomic result writing: a file appears complete or not at all (written to a
-temporary file beside it, then renamed), and a failed write is one `OutputError` line."""
+temporary file beside it, then renamed), and a failed write is one `OutputError` line. netCDF through xarray:
+the engine (`netcdf_engine`: netCDF-4 via h5netcdf or netCDF4, else netCDF-3 via scipy), the CF ``history``
+line, the atomic write of a Dataset (`atomic_netcdf`) and the reading back, equal whichever engine wrote it
+(`open_netcdf`; `read_netcdf` its plain-dict view)."""
 
 from __future__ import annotations
 
@@ -140,40 +143,172 @@ def read_toml(path: Path, option: str, what: str, hint: str = "") -> tuple[str, 
         raise InputError(f"{path.name}: malformed TOML: {exc}") from None
 
 
-@contextmanager
-def atomic_netcdf(path):
-    """A netCDF file (classic, 64-bit offset, scipy's writer) written under a temporary name and renamed into
-    place when the block ends without an error; on an error nothing is left behind."""
-    from scipy.io import netcdf_file
+# ------------------------------------------------------------------------------------------------ netCDF (xarray)
+#: ``BOOMPUMP_NETCDF_ENGINE`` forces the writer: ``h5netcdf`` or ``netcdf4`` (netCDF-4/HDF5), ``scipy`` (netCDF-3).
+ENGINE_VARIABLE = "BOOMPUMP_NETCDF_ENGINE"
+_ENGINES = ("h5netcdf", "netcdf4", "scipy")
+
+
+def netcdf_engine(engine: str | None = None) -> str:
+    """The xarray engine results are written with: ``engine`` or $BOOMPUMP_NETCDF_ENGINE if given, else netCDF-4
+    (HDF5, zlib-compressed) through h5netcdf (with h5py) or netCDF4 when importable, else netCDF-3 through scipy."""
+    from importlib.util import find_spec
+
+    engine = engine or os.environ.get(ENGINE_VARIABLE) or None
+    if engine is not None:
+        if engine not in _ENGINES:
+            raise InputError(f"netCDF engine: must be one of {', '.join(_ENGINES)}, got {engine!r}")
+        return engine
+    if find_spec("h5netcdf") is not None and find_spec("h5py") is not None:
+        return "h5netcdf"
+    return "netcdf4" if find_spec("netCDF4") is not None else "scipy"
+
+
+def history(what: str) -> str:
+    """A CF ``history`` line: ISO time (UTC), the boompump version and the command line (when run as
+    ``boompump ...``) or else ``what`` (the function that wrote the file)."""
+    import shlex
+    import sys
+    from datetime import datetime, timezone
+
+    from boompump._version import __version__
+
+    argv0 = Path(sys.argv[0]) if sys.argv and sys.argv[0] else Path()
+    if argv0.name == "boompump" or argv0.parts[-2:] == ("boompump", "__main__.py"):
+        what = shlex.join(sys.argv[1:])
+    now = datetime.now(timezone.utc).isoformat(timespec="seconds").replace("+00:00", "Z")
+    return f"{now} boompump {__version__} {what}"
+
+
+def tidy_attrs(attrs: dict) -> dict:
+    """Attribute values as both engines read them back: text as str, one number as a Python scalar, several as a
+    native-endian 1-D array."""
+    import numpy as np
+
+    out = {}
+    for k, v in attrs.items():
+        if isinstance(v, bytes):
+            v = v.decode("utf-8")
+        elif isinstance(v, (list, tuple, np.ndarray, np.generic)) or isinstance(v, (int, float)):
+            a = np.atleast_1d(np.asarray(v))
+            if a.dtype.kind in "SUO":
+                v = str(a[0]) if a.size == 1 else [str(x) for x in a]
+            else:
+                a = a.astype(a.dtype.newbyteorder("="))
+                v = a[0].item() if a.size == 1 else a
+        out[k] = v
+    return out
+
+
+def tidy_dataset(ds):
+    """``ds`` with the attributes tidied (`tidy_attrs`), text variables as str arrays, numbers native-endian and
+    text dimensions indexed by `_label_index`: the same whichever engine wrote or read it."""
+    import numpy as np
+
+    ds.attrs = tidy_attrs(ds.attrs)
+    for name in list(ds.variables):
+        var = ds.variables[name]
+        values = var.values
+        if var.dtype.kind in "OS":
+            values = np.array([v.decode("utf-8") if isinstance(v, bytes) else str(v) for v in values.ravel()],
+                              dtype=str).reshape(values.shape)
+        elif var.dtype.byteorder not in "=|":
+            values = values.astype(var.dtype.newbyteorder("="))
+        new = (var.dims, values, tidy_attrs(var.attrs))
+        if name in ds.coords:
+            ds = ds.assign_coords({name: new})
+        else:
+            ds[name] = new
+        ds.variables[name].encoding = var.encoding
+    for dim in ds.dims:
+        if dim in ds.coords and ds[dim].dtype.kind == "U":
+            ds = ds.drop_indexes(dim).set_xindex(dim, _label_index())
+    return ds
+
+
+def _label_index():
+    """The index of a text dimension (configuration, joint, axis, ...): its labels match exactly, whatever
+    ``method=`` a selection asks of the numeric ones, so ``sel(configuration="long-span", frequency=0.4,
+    method="nearest")`` works (a pandas index of text cannot do "nearest")."""
+    global _LabelIndex
+    if _LabelIndex is None:
+        from xarray.indexes import PandasIndex
+
+        class LabelIndex(PandasIndex):
+            def sel(self, labels, method=None, tolerance=None):
+                return super().sel(labels)
+
+        _LabelIndex = LabelIndex
+    return _LabelIndex
+
+
+_LabelIndex = None
+
+
+def _encoding(ds, engine: str) -> dict:
+    """Per variable: no fill value on coordinates, text and flags, NaN on floats (missing samples), a
+    ``missing_value`` kept if the variable's encoding has one; zlib level 4 with shuffle on the non-empty numeric
+    variables in netCDF-4."""
+    enc = {}
+    for name, var in ds.variables.items():
+        e = {k: v for k, v in var.encoding.items() if k == "missing_value"}
+        kind = var.dtype.kind
+        e["_FillValue"] = var.dtype.type(float("nan")) if kind == "f" and name not in ds.coords else None
+        if engine != "scipy" and kind in "fiu" and var.ndim and var.size:
+            e.update(zlib=True, complevel=4, shuffle=True)
+        enc[name] = e
+    return enc
+
+
+def atomic_netcdf(ds, path, engine: str | None = None) -> str:
+    """Write the xarray Dataset ``ds`` to ``path`` under a temporary name in the same folder (fsynced), renamed
+    into place only when complete: on any error the file that was there stays as it was and no temporary file is
+    left; an OSError (full disk, permission) is one `OutputError` line. Returns the engine used (`netcdf_engine`)."""
+    path = Path(path)
+    engine = netcdf_engine(engine)
+    tmp = None
+    try:
+        fd, tmp = _tmp_for(path)
+        os.close(fd)
+        ds.to_netcdf(tmp, engine=engine, format="NETCDF3_64BIT" if engine == "scipy" else "NETCDF4",
+                     encoding=_encoding(ds, engine))
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as exc:
+        raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
+    finally:
+        if tmp is not None:
+            tmp.unlink(missing_ok=True)
+    return engine
+
+
+def open_netcdf(path):
+    """A netCDF file back as an xarray Dataset, loaded into memory and the file closed (`tidy_dataset`); any
+    engine's file, no time decoding (times are seconds of simulated time)."""
+    import xarray as xr
 
     path = Path(path)
-    fd, tmp = _tmp_for(path)
-    os.close(fd)
+    if not path.is_file():
+        raise InputError(f"no such netCDF file {str(path)!r}")
     try:
-        nc = netcdf_file(tmp, "w", version=2)
-        yield nc
-        nc.flush()
-        nc.close()
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+        ds = xr.load_dataset(path, decode_times=False, decode_timedelta=False)
+    except (OSError, ValueError) as exc:
+        raise InputError(f"{path.name}: cannot read as netCDF ({exc})") from None
+    return tidy_dataset(ds)
 
 
 def read_netcdf(path) -> dict:
-    """A netCDF file back as {variable: array, 'units': {variable: str}, 'attrs': {name: value}} (copies)."""
-    from scipy.io import netcdf_file
-
-    def text(v):
-        return v.decode() if isinstance(v, bytes) else v
-
-    with netcdf_file(path, "r", mmap=False) as nc:
-        out = {name: _copy(var) for name, var in nc.variables.items()}
-        out["units"] = {name: text(getattr(var, "units", "")) for name, var in nc.variables.items()}
-        out["attrs"] = {k: text(v) for k, v in nc._attributes.items()}
+    """A netCDF file back as {variable: array, 'units': {variable: str}, 'attrs': {name: value}} (copies; every
+    variable, coordinates included). The plain-dict view of `open_netcdf`, for scripts written before it."""
+    ds = open_netcdf(path)
+    out = {name: _copy(var) for name, var in ds.variables.items()}
+    out["units"] = {name: var.attrs.get("units", "") for name, var in ds.variables.items()}
+    out["attrs"] = dict(ds.attrs)
     return out
 
 
 def _copy(var):
     import numpy as np
 
-    return np.array(var[:])
+    return np.array(var.values)

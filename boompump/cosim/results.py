@@ -1,11 +1,13 @@
 """Results of a co-simulation on disk: one self-describing netCDF file, summary.json and the plots.
 
-File format: netCDF (classic, 64-bit offset), written with scipy's netCDF writer, so any netCDF tool
-(xarray, ncdump, MATLAB, Panoply, netCDF4-python) opens it and no extra dependency is needed. Every variable
-carries ``units`` and ``long_name``; global attributes hold the boompump version, the run status, the
-scenario (TOML text), the boom file (TOML text) and the natural frequencies. All files are written to a
-temporary name and renamed into place, so a crash or Ctrl-C never leaves a half-written file that looks
-complete; a diverged or interrupted run is still written, with its ``status`` saying so.
+File format: CF-1.8 netCDF written by xarray (`to_dataset`, `Results.to_xarray`): netCDF-4 (HDF5, zlib) when
+h5netcdf or netCDF4 is installed, else netCDF-3 (scipy); any netCDF tool (xarray, ncdump, MATLAB, Panoply)
+opens it. Every dimension has a coordinate (time in s, axis x/z, the boom's link and joint names, chambers
+C1..C4, pistons, pipe points by index), so ``ds.tip5_acceleration.sel(axis="z")`` works; every variable carries
+``units`` and ``long_name``; global attributes hold the CF ones (Conventions, title, institution, source,
+history), the run status, the scenario and boom file (TOML text, UTF-8) and the natural frequencies. All files
+are written to a temporary name and renamed into place, so a crash or Ctrl-C never leaves a half-written file
+that looks complete; a diverged or interrupted run is still written, with its ``status`` saying so.
 """
 
 from __future__ import annotations
@@ -19,10 +21,8 @@ import numpy as np
 from boompump._version import __version__
 from boompump.boom.boomfile import Boom
 from boompump.cosim.scenario import Scenario
-from boompump.io import atomic_netcdf, atomic_save_figure, atomic_write_text
+from boompump.io import atomic_netcdf, atomic_save_figure, atomic_write_text, open_netcdf
 from boompump.io import read_netcdf as read_netcdf_file
-
-_DIMS = {1: ("time",), 2: ("time", "{}"), 3: ("time", "{}", "xz")}
 
 
 @dataclass
@@ -44,6 +44,11 @@ class Results:
     wall_time_s: float = 0.0
     natural_frequencies_hz: list[float] = field(default_factory=list)
     n_steps: int = 0
+
+    def to_xarray(self):
+        """The `xarray.Dataset` that results.nc holds (`to_dataset`): ``ds.tip5_acceleration.sel(axis="z")``,
+        ``ds.joint_angle.sel(joint="joint0")``, ``ds.pump_chamber_pressure.sel(chamber="C1")``."""
+        return to_dataset(self)
 
     @property
     def real_time_factor(self) -> float:
@@ -99,47 +104,82 @@ def summary(results) -> dict:
     }
 
 
-def write_netcdf(results, path) -> None:
-    with atomic_netcdf(path) as nc:
-        nc.title = f"boompump co-simulation: {results.scenario.name} on {results.boom.name}"
-        nc.institution = "boompump"
-        nc.source = f"boompump {__version__}"
-        nc.status = results.status
-        nc.scenario_toml = results.scenario.source or ""
-        nc.boom_toml = results.boom.source or ""
-        nc.natural_frequencies_hz = np.asarray(results.natural_frequencies_hz or [np.nan], dtype="f8")
-        nc.conventions = "boom plane x (horizontal, away from the truck) and z (up); SI units; pressures gauge"
-        n = len(results.time_s)
-        nc.createDimension("time", n)
-        nc.createDimension("xz", 2)
-        extra = {"inclination": "link", "joint_angle": "joint", "cylinder_stroke": "joint",
-                 "cylinder_stroke_command": "joint", "control_correction": "joint", "cylinder_force": "joint", "cylinder_pressure": "joint",
-                 "pump_chamber_pressure": "chamber", "pump_piston_position": "piston", "pipe_force_on_link": "link",
-                 "pipe_path": "pipe_point", "tip3_acceleration": "xz", "tip5_acceleration": "xz",
-                 "tip3_position": "xz", "tip5_position": "xz"}
-        sizes = {"link": results.boom.n_links, "joint": results.signals["joint_angle"].shape[1], "chamber": 4,
-                 "piston": 2, "pipe_point": results.signals["pipe_path"].shape[1]}
-        for dim, size in sizes.items():
-            nc.createDimension(dim, size)
-        tv = nc.createVariable("time", "f8", ("time",))
-        tv[:] = results.time_s
-        tv.units = "s"
-        tv.long_name = "simulated time"
-        for name, values in results.signals.items():
-            if values.ndim == 1:
-                dims = ("time",)
-            elif values.ndim == 2:
-                dims = ("time", extra[name])
-            else:
-                dims = ("time", extra[name], "xz")
-            v = nc.createVariable(name, "f8", dims)
-            v[:] = values
-            v.units = results.units[name]
-            v.long_name = results.descriptions[name]
+# the labelled dimensions of the signals beyond time: signal -> its dimension (then "axis" for (x, z) pairs)
+_DIMENSION = {"inclination": "link", "joint_angle": "joint", "cylinder_stroke": "joint",
+              "cylinder_stroke_command": "joint", "control_correction": "joint", "cylinder_force": "joint",
+              "cylinder_pressure": "joint", "pump_chamber_pressure": "chamber", "pump_piston_position": "piston",
+              "pipe_force_on_link": "link", "pipe_path": "pipe_point", "tip3_acceleration": "axis",
+              "tip5_acceleration": "axis", "tip3_position": "axis", "tip5_position": "axis"}
+
+
+def _labels(results) -> dict:
+    """Coordinate values and attributes of every dimension but time."""
+    boom, sig = results.boom, results.signals
+    joints = [j.name for j in boom.joints if j.cylinder is not None]
+    if len(joints) != sig["joint_angle"].shape[1]:
+        joints = [f"joint{i}" for i in range(sig["joint_angle"].shape[1])]
+    n_points = sig["pipe_path"].shape[1]
+    return {
+        "axis": (["x", "z"], {"long_name": "component in the boom plane: x horizontal away from the truck, z up"}),
+        "link": ([l.name for l in boom.links], {"long_name": "boom link, from the turret out"}),
+        "joint": (joints, {"long_name": "main joint driven by a cylinder, from the turret out"}),
+        "chamber": ([f"C{i}" for i in range(1, 5)], {"long_name": "oil chamber of the pump's drive cylinders"}),
+        "piston": (["piston1", "piston2"], {"long_name": "concrete piston (delivery cylinder 1, 2)"}),
+        "pipe_point": (np.arange(n_points, dtype="i4"),
+                       {"units": "1", "long_name": "index of the pipe point, pump outlet first"}),
+    }
+
+
+def to_dataset(results, written_by: str = "boompump.cosim.results.to_dataset"):
+    """The results as an `xarray.Dataset`, CF-1.8: a coordinate for every dimension (time in s; axis x/z; the
+    boom's link and joint names; chambers C1..C4; piston1, piston2; pipe points by index), every signal with its
+    ``units`` and ``long_name``, the inputs (scenario and boom file text) and the status as attributes;
+    ``written_by`` names the function in the ``history`` line (the command line when run as ``boompump``)."""
+    import xarray as xr
+
+    from boompump.io import history, tidy_dataset
+
+    labels = _labels(results)
+    data_vars = {}
+    for name, values in results.signals.items():
+        dims = ("time",) + (() if values.ndim == 1 else (_DIMENSION[name],)) + (("axis",) if values.ndim == 3 else ())
+        data_vars[name] = (dims, np.asarray(values, dtype="f8"),
+                           {"units": results.units[name], "long_name": results.descriptions[name]})
+    used = {d for dims, _, _ in data_vars.values() for d in dims}
+    coords = {"time": ("time", np.asarray(results.time_s, dtype="f8"),
+                       {"units": "s", "long_name": "simulated time", "axis": "T"})}
+    coords.update({dim: (dim, np.asarray(values), attrs) for dim, (values, attrs) in labels.items() if dim in used})
+    attrs = {
+        "Conventions": "CF-1.8",
+        "title": f"boompump co-simulation: {results.scenario.name} on {results.boom.name}",
+        "institution": "boompump",
+        "source": f"boompump {__version__}",
+        "history": history(written_by),
+        "status": results.status,
+        "scenario_toml": results.scenario.source or "",
+        "boom_toml": results.boom.source or "",
+        "natural_frequencies_hz": np.asarray(results.natural_frequencies_hz or [np.nan], dtype="f8"),
+        "conventions": "boom plane x (horizontal, away from the truck) and z (up); SI units; pressures gauge",
+    }
+    return tidy_dataset(xr.Dataset(data_vars, coords, attrs))
+
+
+def write_netcdf(results, path, engine: str | None = None) -> str:
+    """results.nc: `to_dataset` written atomically (`boompump.io.atomic_netcdf`: netCDF-4 with zlib when h5netcdf
+    or netCDF4 is installed, else netCDF-3; ``engine`` forces one). Returns the engine used."""
+    return atomic_netcdf(to_dataset(results, "boompump.cosim.results.write_netcdf"), path, engine)
+
+
+def open_dataset(path):
+    """A results file (or the folder holding results.nc) back as the `xarray.Dataset` that `to_dataset` made,
+    loaded into memory, the file closed."""
+    p = Path(path)
+    return open_netcdf(p / "results.nc" if p.is_dir() else p)
 
 
 def read_netcdf(path) -> dict:
-    """Read a results file back: {'time': ..., name: array, 'attrs': {...}, 'units': {...}} (copies)."""
+    """Read a results file back: {'time': ..., name: array, 'attrs': {...}, 'units': {...}} (copies; the
+    coordinates too). Older scripts' view; `open_dataset` (`boompump.open_results`) gives the labelled Dataset."""
     return read_netcdf_file(path)
 
 

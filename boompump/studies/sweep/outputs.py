@@ -1,8 +1,9 @@
 """A sweep's results on disk: the widest contiguous safe stroke-frequency band per configuration (Hz, tip-5
-acceleration RMS under a threshold in m/s²: `safe_band`), the labelled, self-describing netCDF grid (units and
-long names per variable, the inputs as attributes: `write_netcdf`, `read_sweep`), the resonance map with the
-Campbell curves f = f_k / n (`plot_resonance_map`), and `write_sweep`: sweep.nc, summary.json and
-resonance_map.png into one folder.
+acceleration RMS under a threshold in m/s²: `safe_band`), the labelled, self-describing netCDF grid (CF-1.8
+through xarray: coordinates configuration, frequency, joint, mode; units and long names per variable, the inputs
+as attributes: `to_dataset`, `write_netcdf`, `read_sweep`), the resonance map with the Campbell curves
+f = f_k / n (`plot_resonance_map`), and `write_sweep`: sweep.nc, summary.json and resonance_map.png into one
+folder.
 """
 
 from __future__ import annotations
@@ -43,82 +44,102 @@ def safe_band(results: SweepResults, threshold_m_s2: float) -> tuple[np.ndarray,
     return safe, lo, hi
 
 
-def write_netcdf(results: SweepResults, path, threshold_m_s2: float) -> None:
-    """The labelled grid (configuration × frequency), self-describing: units, long names, the inputs as attributes."""
+def to_dataset(results: SweepResults, threshold_m_s2: float,
+               written_by: str = "boompump.studies.sweep.outputs.to_dataset"):
+    """The labelled grid as an `xarray.Dataset`, CF-1.8: coordinates configuration (its label; the family
+    parameter beside it), frequency (Hz), joint (the boom's joint names) and mode (1 = the lowest); every quantity
+    with ``units``, ``long_name`` and NaN where a point failed; the inputs as attributes (boom and pump file text
+    in UTF-8), so ``ds.tip5_acceleration_rms.sel(configuration="long-span", frequency=0.4, method="nearest")``."""
     import dataclasses
+    import tomllib
+
+    import xarray as xr
 
     from boompump._version import __version__
+    from boompump.boom.boomfile import parse_boom
+    from boompump.io import history, tidy_dataset
     from boompump.pump import oil_side
 
     spec = results.spec
-    nc_, nf = len(spec.configurations), len(spec.frequencies_hz)
     safe, lo, hi = safe_band(results, threshold_m_s2)
-    with atomic_netcdf(path) as nc:
-        nc.title = f"boompump sweep: stroke frequency x configuration ({spec.engine} engine)"
-        nc.source = f"boompump {__version__}"
-        nc.engine = spec.engine
-        nc.boom_file = spec.boom_path
-        nc.boom_toml = spec.boom_source
-        params = pump_parameters(spec.boom_path, spec.pump_file)
-        nc.pump_file = spec.pump_file or ""
-        # the pump file's overrides ("": pump/defaults.toml as shipped); classic netCDF text is ASCII: other
-        # characters as \\u escapes
-        nc.pump_toml = spec.pump_source.encode("ascii", "backslashreplace").decode("ascii")
-        nc.pump_parameters = json.dumps(dataclasses.asdict(params))  # every parameter used (SI; pipeline: the boom's)
-        nc.max_stroke_frequency_hz = np.float64(oil_side.max_stroke_frequency_hz(params))
-        nc.family = spec.family or ""
-        nc.duration_s = spec.duration_s if spec.engine == "time" else np.nan
-        nc.steady_window_s = STEADY_WINDOW_S if spec.engine == "time" else np.nan
-        nc.n_harmonics = N_HARMONICS
-        nc.head_step_m = HEAD_STEP_M
-        nc.threshold_m_s2 = float(threshold_m_s2)
-        nc.failed_points = json.dumps({f"{spec.configurations[c].label}@{spec.frequencies_hz[f]:g}": e
-                                       for (c, f), e in results.errors.items()})
-        nc.conventions = "tip accelerations: magnitude of the world-frame (x, z) acceleration, gravity removed; SI units"
-        width = max(len(c.label) for c in spec.configurations)
-        nc.createDimension("configuration", nc_)
-        nc.createDimension("frequency", nf)
-        nc.createDimension("joint", len(spec.configurations[0].angles_deg))
-        nc.createDimension("mode", N_MODES)
-        nc.createDimension("label_length", width)
-        v = nc.createVariable("frequency", "f8", ("frequency",))
-        v[:] = spec.frequencies_hz
-        v.units, v.long_name = "Hz", "stroke frequency asked of the pump"
-        v = nc.createVariable("configuration_label", "c", ("configuration", "label_length"))
-        v[:] = np.array([list(c.label.ljust(width)) for c in spec.configurations], dtype="S1")
-        v.long_name = "configuration name (or family parameter=value)"
-        if spec.family:
-            v = nc.createVariable("configuration_parameter", "f8", ("configuration",))
-            v[:] = [c.parameter for c in spec.configurations]
-            v.units = "1" if spec.family == "reach" else "deg"
-            v.long_name = f"family parameter {spec.family}" + (" (0 m-fold .. 1 long-span)" if spec.family == "reach" else "")
-        v = nc.createVariable("joint_angle", "f8", ("configuration", "joint"))
-        v[:] = [c.angles_deg for c in spec.configurations]
-        v.units, v.long_name = "deg", "main joint angles of the configuration"
-        v = nc.createVariable("natural_frequency", "f8", ("configuration", "mode"))
-        v[:] = results.natural_frequencies_hz
-        v.units, v.long_name = "Hz", "damped natural frequencies of the configuration, lowest first"
-        for q, (units, long_name) in QUANTITIES.items():
-            v = nc.createVariable(q, "f8", ("configuration", "frequency"))
-            v[:] = results.values[q]
-            v.units, v.long_name = units, long_name
-            v.missing_value = np.nan
-        v = nc.createVariable("point_ok", "i1", ("configuration", "frequency"))
-        v[:] = np.isfinite(results.values["tip5_acceleration_rms"]).astype("i1")
-        v.long_name = "1: computed, 0: failed (see the failed_points attribute)"
-        v = nc.createVariable("safe", "i1", ("configuration", "frequency"))
-        v[:] = safe.astype("i1")
-        v.long_name = "1: tip-5 acceleration RMS below threshold_m_s2"
-        for name, arr, what in (("safe_band_low", lo, "lower"), ("safe_band_high", hi, "upper")):
-            v = nc.createVariable(name, "f8", ("configuration",))
-            v[:] = arr
-            v.units, v.long_name = "Hz", f"{what} end of the widest contiguous safe stroke-frequency band"
+    labels = [c.label for c in spec.configurations]
+    n_joints = len(spec.configurations[0].angles_deg)
+    joints = [j.name for j in parse_boom(tomllib.loads(spec.boom_source)).joints] if spec.boom_source else []
+    if len(joints) != n_joints:
+        joints = [f"joint{i}" for i in range(n_joints)]
+    grid = ("configuration", "frequency")
+    coords = {
+        "configuration": ("configuration", labels, {"long_name": "configuration name (or family parameter=value)"}),
+        "configuration_label": ("configuration", labels, {"long_name": "configuration name (or family parameter=value)"}),
+        "frequency": ("frequency", np.asarray(spec.frequencies_hz, dtype="f8"),
+                      {"units": "Hz", "long_name": "stroke frequency asked of the pump"}),
+        "joint": ("joint", joints, {"long_name": "boom joint, from the turret out"}),
+        "mode": ("mode", np.arange(1, N_MODES + 1, dtype="i4"), {"units": "1", "long_name": "mode number, lowest first"}),
+    }
+    if spec.family:
+        coords["configuration_parameter"] = (
+            "configuration", np.array([c.parameter for c in spec.configurations], dtype="f8"),
+            {"units": "1" if spec.family == "reach" else "deg",
+             "long_name": f"family parameter {spec.family}" + (" (0 m-fold .. 1 long-span)" if spec.family == "reach" else "")})
+    data = {
+        "joint_angle": (("configuration", "joint"), np.array([c.angles_deg for c in spec.configurations], dtype="f8"),
+                        {"units": "deg", "long_name": "main joint angles of the configuration"}),
+        "natural_frequency": (("configuration", "mode"), np.asarray(results.natural_frequencies_hz, dtype="f8"),
+                              {"units": "Hz", "long_name": "damped natural frequencies of the configuration, lowest first"}),
+    }
+    for q, (units, long_name) in QUANTITIES.items():
+        data[q] = (grid, np.asarray(results.values[q], dtype="f8"), {"units": units, "long_name": long_name})
+    flags = {"units": "1", "flag_values": np.array([0, 1], dtype="i1")}
+    data["point_ok"] = (grid, np.isfinite(results.values["tip5_acceleration_rms"]).astype("i1"),
+                        {**flags, "flag_meanings": "failed computed",
+                         "long_name": "1: computed, 0: failed (see the failed_points attribute)"})
+    data["safe"] = (grid, safe.astype("i1"), {**flags, "flag_meanings": "resonant safe",
+                                              "long_name": "1: tip-5 acceleration RMS below threshold_m_s2"})
+    for name, arr, what in (("safe_band_low", lo, "lower"), ("safe_band_high", hi, "upper")):
+        data[name] = ("configuration", arr, {"units": "Hz",
+                                             "long_name": f"{what} end of the widest contiguous safe stroke-frequency band"})
+    params = pump_parameters(spec.boom_path, spec.pump_file)
+    attrs = {
+        "Conventions": "CF-1.8",
+        "title": f"boompump sweep: stroke frequency x configuration ({spec.engine} engine)",
+        "institution": "boompump",
+        "source": f"boompump {__version__}",
+        "history": history(written_by),
+        "engine": spec.engine,
+        "boom_file": spec.boom_path,
+        "boom_toml": spec.boom_source,
+        "pump_file": spec.pump_file or "",
+        "pump_toml": spec.pump_source,  # the pump file's overrides ("": pump/defaults.toml as shipped)
+        "pump_parameters": json.dumps(dataclasses.asdict(params)),  # every parameter used (SI; pipeline: the boom's)
+        "max_stroke_frequency_hz": float(oil_side.max_stroke_frequency_hz(params)),
+        "family": spec.family or "",
+        "duration_s": spec.duration_s if spec.engine == "time" else np.nan,
+        "steady_window_s": STEADY_WINDOW_S if spec.engine == "time" else np.nan,
+        "n_harmonics": N_HARMONICS,
+        "head_step_m": HEAD_STEP_M,
+        "threshold_m_s2": float(threshold_m_s2),
+        "failed_points": json.dumps({f"{spec.configurations[c].label}@{spec.frequencies_hz[f]:g}": e
+                                     for (c, f), e in results.errors.items()}, ensure_ascii=False),
+        "conventions": "tip accelerations: magnitude of the world-frame (x, z) acceleration, gravity removed; SI units",
+    }
+    ds = tidy_dataset(xr.Dataset(data, coords, attrs))
+    for q in QUANTITIES:
+        ds[q].encoding["missing_value"] = np.nan  # as the files before xarray: the quantities' missing_value
+    return ds
+
+
+def write_netcdf(results: SweepResults, path, threshold_m_s2: float, engine: str | None = None) -> str:
+    """sweep.nc: `to_dataset` written atomically (`boompump.io.atomic_netcdf`; netCDF-4 with zlib when h5netcdf
+    or netCDF4 is installed, else netCDF-3; ``engine`` forces one). Returns the engine used."""
+    return atomic_netcdf(to_dataset(results, threshold_m_s2, "boompump.studies.sweep.outputs.write_netcdf"), path,
+                         engine)
 
 
 def read_sweep(path) -> dict:
-    """A sweep file back as {name: array, 'attrs': {...}, 'units': {...}, 'labels': [...]} (copies)."""
+    """A sweep file back as {name: array, 'attrs': {...}, 'units': {...}, 'labels': [...]} (copies); the labelled
+    Dataset itself: `boompump.io.open_netcdf` (or `boompump.open_results`)."""
     out = read_netcdf(path)
-    out["labels"] = [b"".join(row).decode().strip() for row in out.pop("configuration_label")]
+    out["labels"] = [str(label) for label in out["configuration"]]
     return out
 
 
