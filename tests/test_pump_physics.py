@@ -99,17 +99,34 @@ def test_hydrostatics_at_zero_flow(params, head):
 
 
 def test_vanishing_flow_approaches_yield_plus_head(params):
-    """Creeping flow: the Bingham yield k1 L adds to rho g h (so 'vanishing flow' means the column at rest)."""
-    q = 1e-3 * max_oil_flow_m3_s(params)
-    pump = Pump(params, oil_flow_m3_s=q)
-    for _ in range(20000):
-        pump.advance(DT, 20.0)
-    v = pump.concrete_velocity_m_s()
-    expected = (params.concrete_density_kg_m3 * params.gravity_m_s2 * 20.0
-                + params.pipeline_length_m * (params.friction_k1_pa_m * v / math.hypot(v, params.yield_regularisation_m_s)
-                                              + params.friction_k2_pa_s_m2 * v))
-    assert v > 0.0
-    assert pump.inlet_pressure_pa() == pytest.approx(expected, rel=0.005)
+    """Creeping flow: as the flow vanishes the inlet pressure tends to rho g h + k1 L, the Bingham yield on top of
+    the head (Kaplan's lubrication-layer law dp/L = k1 + k2 v, v -> 0+; 'vanishing flow' is the column at rest).
+
+    The pump is driven at 4, 8 and 16 % of the maximum oil flow (steady mid-stroke delivery at 0.14-0.57 m/s), and
+    the measured P_in(v) is extrapolated to v -> 0 by a straight line; its intercept must be the analytic
+    rho g h + k1 L (6.149 bar at 20 m), its slope k2 L. The yield regularisation (k1 v / sqrt(v^2 + v_eps^2),
+    v_eps = 0.01 m/s) bends the line by (v_eps / v)^2 k1 L / 2 <= 3.5 mbar: measured intercept -3.8 mbar (-0.06 %),
+    slope +0.04 %; checked to 0.2 % and 0.5 %."""
+    head = 20.0
+    velocities, pressures = [], []
+    for fraction in (0.04, 0.08, 0.16):
+        pump = Pump(params, oil_flow_m3_s=fraction * max_oil_flow_m3_s(params))
+        v, p = [], []
+        for k in range(4000):  # the first stroke: accelerated in < 1 s, then steady delivery
+            pump.advance(DT, head)
+            if k >= 3000:
+                v.append(pump.concrete_velocity_m_s())
+                p.append(pump.inlet_pressure_pa())
+        assert pump.stroke_count() == 0 and pump.s_valve_state() != changeover.SWINGING
+        assert np.ptp(v) < 1e-6 * np.mean(v)  # steady: no column acceleration term in P_in
+        velocities.append(np.mean(v))
+        pressures.append(np.mean(p))
+    slope, intercept = np.polyfit(velocities, pressures, 1)
+    rho_g_h = params.concrete_density_kg_m3 * params.gravity_m_s2 * head
+    yield_term = params.friction_k1_pa_m * params.pipeline_length_m
+    assert intercept == pytest.approx(rho_g_h + yield_term, rel=0.002), (intercept / 1e5, (rho_g_h + yield_term) / 1e5)
+    assert slope == pytest.approx(params.friction_k2_pa_s_m2 * params.pipeline_length_m, rel=0.005)
+    assert min(velocities) > 10.0 * params.yield_regularisation_m_s  # creeping, but past the regularisation
 
 
 def _history(params, step, duration=6.0, head=20.0):
@@ -194,8 +211,23 @@ def test_deterministic(params):
     assert np.array_equal(a, b)
 
 
+def _relief_setting_pa(params):
+    """Main relief setting from the primary parameters (docs/pump.md): 85 bar concrete x A_d / A_p = 199.8 bar oil."""
+    return params.max_concrete_pressure_pa * (params.delivery_bore_m / params.cylinder_bore_m) ** 2
+
+
 def test_pressures_capped_by_relief(params):
-    """A very high head saturates the relief valve: the drive pressure stays near the setting."""
+    """A very high head saturates the relief valve: the drive pressure stays near the setting.
+
+    The relief passes G (P - P_set) with G = q_max / override, so while the piston does not run back into its
+    drive chamber the drive pressure cannot exceed P_set + override q / q_max; the bound P_set + override (the
+    whole maximum pump flow over the relief, 209.8 bar) leaves room for the column pushing the piston back at a
+    stroke start (measured 209.25 bar at 45 m). In a blocked line (a 450 bar yield plug, k1 L >> the 85 bar rating)
+    the whole flow goes over the relief and the drive pressure settles at P_set + override (q - A_p v_p) / q_max
+    (208.57 bar at the default flow; the creeping piston's v_p is 0.6 mm/s; measured to 1e-9 bar, checked to 0.01 bar):
+    the relief is exercised."""
+    p_set = _relief_setting_pa(params)
+    bound = p_set + params.relief_override_pa
     pump = Pump(params)
     peak = 0.0
     for _ in range(8000):
@@ -203,6 +235,20 @@ def test_pressures_capped_by_relief(params):
         p1, _, _, p4 = pump.chamber_pressures_pa()
         peak = max(peak, p1, p4)
     assert math.isfinite(peak)
+    assert p_set < peak <= bound, (peak / 1e5, p_set / 1e5, bound / 1e5)  # reaches the relief, capped by it
+
+    blocked = Pump(params.replace(friction_k1_pa_m=1.0e6))
+    peak = 0.0
+    for _ in range(2000):
+        blocked.advance(DT, 45.0)
+        peak = max(peak, *blocked.chamber_pressures_pa())
+    assert blocked.stroke_count() == 0  # the line is blocked: the first stroke never ends
+    p_drive = blocked.chamber_pressures_pa()[0]
+    v_p = blocked.piston_velocities_m_s()[0]
+    q_max = max_oil_flow_m3_s(params)
+    expected = p_set + params.relief_override_pa * (blocked.oil_flow_m3_s - params.piston_area_m2 * v_p) / q_max
+    assert p_drive == pytest.approx(expected, abs=1e3), (p_drive / 1e5, expected / 1e5)
+    assert peak <= bound, (peak / 1e5, bound / 1e5)
 
 
 # --- Inlet pressure is physical: no spikes when the column meets a piston (issue 3 defect 1) -----------------
