@@ -61,17 +61,15 @@ def test_damped_energy_never_rises():
     assert np.max(rises) <= 1e-6 * e[0], np.max(rises) / e[0]  # and never feeds energy in
 
 
-@pytest.mark.parametrize("mode", [0, 1])
-def test_free_decay_matches_modal_frequency_and_damping(boom40, mode):
-    """Time domain (nonlinear MuJoCo steps) vs frequency domain (eigenvalues of the linearisation)."""
-    physics = BoomPhysics(boom40, "long-span")
-    md = modal.modes(physics, 3)
+def _free_decay(physics: BoomPhysics, md: modal.Modes, mode: int, amplitude_rad: float = 2e-3):
+    """Release the boom from its static equilibrium displaced along one mode shape and measure that mode's damped
+    frequency (Hz) and damping ratio in the time domain (nonlinear MuJoCo steps, α M term included): the peaks of
+    |tip-5 vertical displacement| over 12 periods (at most 30 s), log-linear fit of their decay."""
     q_eq = physics.data.qpos.copy()
     z_eq = physics.tip_position_m(5)[1]
-    physics.data.qpos[:] = q_eq + 2e-3 * md.shapes[:, mode]
+    physics.data.qpos[:] = q_eq + amplitude_rad * md.shapes[:, mode]
     dt = physics.model.opt.timestep
-    f, zeta = md.frequencies_hz[mode], md.damping_ratios[mode]
-    duration = min(12.0 / f, 30.0)
+    duration = min(12.0 / md.frequencies_hz[mode], 30.0)
     n = int(duration / dt)
     every = 4
     z = np.empty(n // every)
@@ -83,15 +81,39 @@ def test_free_decay_matches_modal_frequency_and_damping(boom40, mode):
     peaks = peaks[np.abs(z[peaks]) > 0.05 * np.abs(z).max()]
     slope = np.polyfit(t[peaks], np.log(np.abs(z[peaks])), 1)[0]
     f_time = 1.0 / (2 * np.mean(np.diff(t[peaks])))  # |z| peaks every half period
-    zeta_time = -slope / (2 * np.pi * f_time)
+    return f_time, -slope / (2 * np.pi * f_time)
+
+
+@pytest.mark.parametrize("mode", [0, 1])
+def test_free_decay_matches_modal_frequency_and_damping(boom40, mode):
+    """Time domain (nonlinear MuJoCo steps) vs frequency domain (eigenvalues of the linearisation)."""
+    physics = BoomPhysics(boom40, "long-span")
+    md = modal.modes(physics, 3)
+    f, zeta = md.frequencies_hz[mode], md.damping_ratios[mode]
+    f_time, zeta_time = _free_decay(physics, md, mode)
     assert abs(f_time / (f * np.sqrt(1 - zeta**2)) - 1) < 0.01, (f_time, f)
     assert abs(zeta_time / zeta - 1) < 0.05, (zeta_time, zeta)
 
 
 def test_rayleigh_mass_term_damps_the_first_mode(boom40):
-    """Without α the first mode's damping drops: the explicit αM term is really applied (and modelled)."""
-    with_alpha = modal.modes(BoomPhysics(boom40, "long-span"), 1).damping_ratios[0]
-    without = modal.modes(BoomPhysics(boom40.with_damping(alpha_per_s=0.0), "long-span"), 1).damping_ratios[0]
-    f1 = modal.modes(BoomPhysics(boom40, "long-span"), 1).frequencies_hz[0]
+    """Without α the first mode's damping drops: the explicit αM term is really applied (and modelled).
+
+    Free decays of the first long-span mode in the time domain, with the file's α and with α = 0: the measured
+    damping ratios are the modal ones (each within 0.5 %; measured 1e-4), and their difference, the part that
+    the explicit −α M q̇ of `BoomPhysics.step` adds, is the modal analysis's difference and α/(2ω) (1.20 of the
+    1.48 %) within 0.5 % (measured 1e-4: the explicit term lags one 1 ms step, the fit samples every 4 ms)."""
+    measured, predicted = [], []
+    for boom in (boom40, boom40.with_damping(alpha_per_s=0.0)):
+        physics = BoomPhysics(boom, "long-span")
+        md = modal.modes(physics, 3)
+        _, zeta_time = _free_decay(physics, md, 0)
+        assert zeta_time == pytest.approx(md.damping_ratios[0], rel=0.005), (boom.damping.alpha_per_s, zeta_time,
+                                                                             md.damping_ratios[0])
+        measured.append(zeta_time)
+        predicted.append(md.damping_ratios[0])
+        if boom is boom40:
+            f1 = md.frequencies_hz[0]
     expected = boom40.damping.alpha_per_s / (2 * 2 * np.pi * f1)  # α/(2ω) for a mass-proportional term
-    assert abs((with_alpha - without) / expected - 1) < 0.05
+    assert abs((predicted[0] - predicted[1]) / expected - 1) < 0.005, (predicted, expected)
+    assert abs((measured[0] - measured[1]) / (predicted[0] - predicted[1]) - 1) < 0.005, (measured, predicted)
+    assert abs((measured[0] - measured[1]) / expected - 1) < 0.005, (measured, expected)
