@@ -1,14 +1,67 @@
-"""An independent planar finite-element model of a boom, built only from `boompump describe --json`.
+"""An independent planar finite-element model of a boom, built from the boom file's raw data or from
+`boompump describe --json`.
 
 Used by the tests as the "independent FE code" the describe output promises: Hermite-cubic
 Euler-Bernoulli frame elements (consistent mass, axially near-rigid), rotational springs at the
-joints, lumped masses on the link axes. It shares no code with boompump's MuJoCo model.
+joints, lumped masses on the link axes. It shares no code with boompump's MuJoCo model:
+`description_from_boom_file` derives its input (the same keys `describe` prints) from the parsed TOML of a
+boom file alone, with the formulas of docs/boom-file.md (pipe and concrete mass per length, each cylinder's
+half masses at its anchors, the locked cylinder's k_oil r(θ)² from its anchors), so that an error in boompump's
+own helpers (boompump.boom.structure, cylinders, describe) shows as a mismatch instead of being copied.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.linalg as sl
+
+
+def description_from_boom_file(data: dict, config: str, filled: bool | None = None) -> dict:
+    """The FE input (links, joints, lumped masses, as `describe` prints them) of a boom file's parsed TOML ``data``
+    (`tomllib`) at a named configuration, pipe full or empty (default: the file's ``filled``). No boompump code."""
+    pipe = data["pipeline"]
+    filled = pipe.get("filled", True) if filled is None else filled
+    bore = pipe["inner_diameter_m"]
+    mu_pipe = pipe["steel_mass_per_length_kg_m"]
+    if filled:
+        mu_pipe += pipe["concrete_density_kg_m3"] * math.pi * bore**2 / 4.0
+    angles = np.radians(data["configurations"][config])
+    links, absolute = [], 0.0
+    for i, link in enumerate(data["links"]):
+        absolute += float(angles[i])
+        links.append({"length_m": link["length_m"], "EI_Nm2": link["EI_Nm2"],
+                      "mass_per_length_kg_m": link["mass_per_length_kg_m"] + mu_pipe, "angle_rad": absolute})
+    lumped = [{"link": m["link"], "position_m": m["position_m"], "mass_kg": m["mass_kg"],
+               "rot_inertia_kgm2": m.get("rot_inertia_kgm2", 0.0)} for m in data.get("lumped_masses", [])]
+    joints = []
+    for j, joint in enumerate(data["joints"]):
+        cyl = joint.get("cylinder")
+        if joint.get("clamped", False) or cyl is None:
+            joints.append({"clamped": True, "rotational_stiffness_Nm_per_rad": math.inf})
+            continue
+        th = float(angles[j])
+        ax, az = cyl["proximal_anchor_m"]  # in the proximal body's frame at the joint
+        bx, bz = cyl["distal_anchor_m"]  # in the distal link's frame, rotated by the joint angle
+        px, pz = math.cos(th) * bx - math.sin(th) * bz, math.sin(th) * bx + math.cos(th) * bz
+        length = math.hypot(px - ax, pz - az)
+        lever = ((px - ax) * -pz + (pz - az) * px) / length  # dL/dθ
+        stroke = length - cyl["retracted_length_m"]
+        a_p = math.pi * cyl["bore_m"] ** 2 / 4.0
+        a_a = math.pi * (cyl["bore_m"] ** 2 - cyl["rod_m"] ** 2) / 4.0
+        v0 = cyl["dead_volume_m3"]
+        k_oil = cyl["bulk_modulus_pa"] * (a_p**2 / (a_p * stroke + v0) + a_a**2 / (a_a * (cyl["stroke_m"] - stroke) + v0))
+        joints.append({"clamped": False, "rotational_stiffness_Nm_per_rad": k_oil * lever**2})
+        half = 0.5 * cyl.get("mass_kg", 0.0)
+        if half > 0.0:  # barrel at the proximal anchor (joint 0's on the turret), rod end at the distal one
+            if j > 0:
+                prox = data["links"][j - 1]["length_m"]
+                lumped.append({"link": j, "position_m": min(max(prox + ax, 0.0), prox), "mass_kg": half,
+                               "rot_inertia_kgm2": 0.0})
+            lumped.append({"link": j + 1, "position_m": min(max(bx, 0.0), data["links"][j]["length_m"]),
+                           "mass_kg": half, "rot_inertia_kgm2": 0.0})
+    return {"links": links, "joints": joints, "lumped_masses": lumped}
 
 
 def _beam(EI, mu, L, EA):

@@ -5,7 +5,7 @@ import json
 import numpy as np
 import pytest
 
-from boomfiles import boom40_with, cantilever
+from boomfiles import boom40_data, boom40_with, cantilever
 from boompump.boom import modal
 from boompump.boom.boomfile import DEFAULT_ELEMENTS
 from boompump.boom.describe import describe
@@ -60,12 +60,40 @@ def test_default_discretization_converged(config):
 @pytest.mark.parametrize("config", ["long-span", "high-reach", "m-fold"])
 @pytest.mark.parametrize("filled", [True, False])
 def test_describe_rebuilds_the_model_in_an_independent_fe_code(boom40, config, filled):
-    """`describe` is complete: a separate Hermite-beam FE code built from it gives the MuJoCo model's frequencies."""
+    """`describe` is complete: a separate Hermite-beam FE code gives the MuJoCo model's frequencies (gravity off).
+
+    The FE is fed from the boom file's raw data (models/boom40.toml read with tomllib, the formulas of
+    docs/boom-file.md: `fe_reference.description_from_boom_file`), not from boompump's helpers, so a fault the
+    builder and `describe` share (masses, lumped halves of the cylinders, the oil columns' k_oil r²) is caught;
+    and `describe` must report exactly that data. First 5 frequencies: at the default 3 elements per link within
+    1 % (measured -0.05 ... +0.96 %, the chain's second-order discretization error, largest on mode 5); at 4x the
+    elements, where that error is 16x smaller, modes 2-5 within 0.1 % (measured <= 0.06 %) and mode 1 within
+    0.25 % (measured -0.16 ... +0.09 %: an offset between the two models that stays at 48 elements). A 2 %
+    softer elastic hinge moves modes 2-5 of the fine chain by -0.3 ... -0.5 %; masses x1.10 move all by -2 ... -3 %."""
+    data = boom40_data()
+    raw = fe_reference.description_from_boom_file(data, config, filled)
+    fe = fe_reference.frequencies_hz(raw, elements_per_link=24, count=5)
     boom = boom40.with_pipe(filled)
-    desc = json.loads(json.dumps(describe(boom, boom.angles(config))))
-    fe = fe_reference.frequencies_hz(desc, elements_per_link=24, count=5)
     mj = modal.undamped_frequencies_hz(BoomPhysics(boom, config, gravity=False), 5)
     assert np.all(np.abs(mj / fe - 1) < 0.01), mj / fe - 1
+    n = boom.links[0].elements
+    fine_boom = boom40_with(elements=4 * n).with_pipe(filled)
+    err = modal.undamped_frequencies_hz(BoomPhysics(fine_boom, config, gravity=False), 5) / fe - 1
+    assert abs(err[0]) < 0.0025 and np.all(np.abs(err[1:]) < 0.001), err
+    # describe (what `boompump describe --json` prints) reports exactly the file's mechanics
+    desc = json.loads(json.dumps(describe(boom, boom.angles(config))))
+    for got, want in zip(desc["links"], raw["links"], strict=True):
+        for key, value in want.items():
+            assert got[key] == pytest.approx(value, rel=1e-12, abs=1e-12), (got["name"], key)
+    for got, want in zip(desc["joints"], raw["joints"], strict=True):
+        assert got["clamped"] == want["clamped"]
+        assert got["rotational_stiffness_Nm_per_rad"] == pytest.approx(want["rotational_stiffness_Nm_per_rad"],
+                                                                       rel=1e-12), got["name"]
+    key = lambda m: (m["link"], m["position_m"], m["mass_kg"], m["rot_inertia_kgm2"])  # noqa: E731
+    got, want = sorted(map(key, desc["lumped_masses"])), sorted(map(key, raw["lumped_masses"]))
+    assert len(got) == len(want)
+    for g, w in zip(got, want):
+        assert g == pytest.approx(w, rel=1e-12, abs=1e-12)
 
 
 def test_gravity_geometric_stiffness_lowers_high_reach_frequency(boom40):
