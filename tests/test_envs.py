@@ -75,11 +75,21 @@ def test_deterministic_given_seed(name):
         for k in a:
             np.testing.assert_array_equal(a[k], b[k])
     assert any(not np.array_equal(a["tip5_acceleration"], c["tip5_acceleration"]) for a, c in zip(o1, o3))
-    # a second episode of the same environment is the same as a fresh one with the seed's next draw
+    # a second episode of the same environment is the same as a fresh one with the seed's next draw: nothing of
+    # the first episode (boom state, pump, pipe forces, step counters) leaks into the second, bit for bit
     env = load(name, task_kwargs={"random": 7}, time_limit=1.0)
     _rollout(env, actions[:3])
-    o4, _ = _rollout(env, actions)
-    assert all(np.isfinite(o["tip5_acceleration"]).all() for o in o4)
+    o4, r4 = _rollout(env, actions)
+    fresh = load(name, task_kwargs={"random": 7}, time_limit=1.0)
+    fresh.reset()  # the seed's first draw, no steps
+    o5, r5 = _rollout(fresh, actions)
+    np.testing.assert_array_equal(r4, r5)
+    assert len(o4) == len(o5)
+    for a, b in zip(o4, o5):
+        assert a.keys() == b.keys()
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k], err_msg=k)
+    assert any(not np.array_equal(a["tip5_acceleration"], b["tip5_acceleration"]) for a, b in zip(o1, o4))  # a new draw
 
 
 def _tip_acc(obs):
