@@ -12,7 +12,7 @@ import scipy.linalg as sl
 
 from boompump.controllers import make_controller
 from boompump.boom.sensors import SensorNoise
-from boompump.controllers.base import closed_loop_poles, discrete_plant, natural_frequencies_hz
+from boompump.controllers.base import closed_loop_poles, discrete_plant, first_mode_damping, natural_frequencies_hz
 from boompump.controllers.harmonic import (TIP_OUTPUTS, StrokeClock, phase_margin, regularised_inverse,
                                            rotating_form, secondary_path)
 from boompump.coupling.linear_model import linear_model
@@ -174,16 +174,81 @@ def test_linear_run_cancels_and_the_pump_stop_silences_it(boom40, canceller):
     assert not canceller.stroke_clock.locked and not canceller.theta.any()
 
 
+def _modal_decay(eta: np.ndarray, dt: float) -> complex:
+    """The continuous pole s of a sampled modal coordinate η_k ∝ e^{s k dt}, measured: least-squares slopes of
+    ln|η| (decay rate) and of its unwrapped phase (damped frequency)."""
+    t = np.arange(len(eta)) * dt
+    return complex(np.polyfit(t, np.log(np.abs(eta)), 1)[0], np.polyfit(t, np.unwrap(np.angle(eta)), 1)[0])
+
+
 def test_free_decay_and_poles_see_the_damping_controller(boom40, canceller):
+    """With the pump stopped (no changeover) the canceller in the loop is the damping controller: a free decay of
+    the sampled long-span boom (released along its first open-loop mode) with the canceller on is, sample for
+    sample, the decay with its LQG alone (canceller off), and the decay measured on each closed-loop mode of the
+    first-mode band (a modal filter, the mode's left eigenvector of the loop's state matrix, applied to the
+    simulated boom and controller states) is the pole `closed_loop_poles` gives. The band holds two pole pairs:
+    the regulated first mode (ζ 96.7 % at 0.80 Hz) and the estimator's (ζ 65.5 % at 0.68 Hz, the lower, which
+    `first_mode_damping` reports; by the separation principle it does not see the command). Measured to 3e-11 and
+    6e-9, checked to 1e-6; the open-loop decay, measured the same way on the plant's first mode, is the boom's
+    1.48 %."""
     lin = linear_model("long-span", boom=boom40)
+    T = canceller.sample_time_s
+    A, Bu, _, C, _, _ = discrete_plant(lin, T)
     canceller.reset(lin.y0)
-    np.testing.assert_array_equal(closed_loop_poles(lin, canceller), closed_loop_poles(lin, canceller.base))
-    y = lin.y0.copy()
-    for _ in range(50):  # no changeover ever: the output is the damping controller's
-        canceller.stroke_clock.observe(0, 0.0)
-        u = canceller.output(y)
-        assert np.array_equal(u, canceller.base._u)
-        canceller.advance(u)
+    base = canceller.base
+    poles = closed_loop_poles(lin, canceller)
+    np.testing.assert_array_equal(poles, closed_loop_poles(lin, base))
+    f1, f2 = natural_frequencies_hz(lin.A, 2)
+    # the closed loop's state matrix on (boom, controller), as closed_loop_poles forms it, and its left eigenvectors
+    M = np.block([[A + Bu @ base.D_y @ C, Bu @ base.C],
+                  [base.B_y @ C + base.B_u @ base.D_y @ C, base.A + base.B_u @ base.C]])
+    lam, left = sl.eig(M, left=True, right=False)
+    s_cl = np.log(lam.astype(complex)) / T
+    np.testing.assert_allclose(np.sort_complex(s_cl), np.sort_complex(poles), rtol=1e-9, atol=1e-9)
+    wn = np.abs(s_cl)
+    band = np.flatnonzero((wn > 2 * np.pi * 0.3 * f1) & (wn < 2 * np.pi * 0.5 * (f1 + f2)) & (s_cl.imag >= 0))
+    zeta1 = first_mode_damping(poles, f1, f2)
+    assert len(band) == 2 and zeta1 > 0.5
+    assert min(-s_cl[band].real / wn[band]) == pytest.approx(zeta1, rel=1e-9)
+    lam_ol, left_ol, right_ol = sl.eig(A, left=True, right=True)
+    s_ol = np.log(lam_ol.astype(complex)) / T
+    k_ol = np.argmin(np.abs(s_ol - 2j * np.pi * f1))
+    x0 = right_ol[:, k_ol].real
+    tip = lin.output_names.index("link5_tip_acceleration_z_m_s2")
+    x0 *= 0.1 / abs(C[tip] @ x0)  # 0.1 m/s² at the tip: the schedule's weights stay at the pose's design
+
+    def decay(controller, n=300):
+        """Boom and controller states over n samples (3 s) of a free decay, the controller run as in a loop."""
+        nx, nc = A.shape[0], base.A.shape[0]
+        states = np.zeros((n, nx + nc))
+        x = x0.copy()
+        if controller is not None:
+            controller.reset(lin.y0)
+        for k in range(n):
+            y = C @ x + lin.y0
+            states[k, :nx] = x
+            u = np.zeros(Bu.shape[1])
+            if controller is not None:
+                states[k, nx:] = base.x
+                if hasattr(controller, "stroke_clock"):
+                    controller.stroke_clock.observe(0, k * T)  # the pump stopped: no changeover ever
+                u = controller.output(y).copy()
+                controller.advance(u)
+            x = A @ x + Bu @ u
+        return states
+
+    open_loop = _modal_decay(decay(None)[:, :A.shape[0]] @ left_ol[:, k_ol].conj(), T)
+    assert open_loop == pytest.approx(s_ol[k_ol], rel=1e-6)
+    assert -open_loop.real / abs(open_loop) == pytest.approx(0.0148, abs=5e-4)  # the boom's own 1.48 %
+    on = decay(canceller)
+    off = decay(base)
+    for states, label in ((on, "canceller on"), (off, "canceller off")):
+        for i in band:
+            measured = _modal_decay(states @ left[:, i].conj(), T)
+            assert measured == pytest.approx(s_cl[i], rel=1e-6), (label, measured, s_cl[i])
+            assert -measured.real / abs(measured) == pytest.approx(-s_cl[i].real / wn[i], rel=1e-6), label
+    np.testing.assert_array_equal(on, off)
+    assert not canceller.stroke_clock.locked and not canceller.theta.any()
 
 
 def test_parameters_are_validated(boom40):
