@@ -124,9 +124,9 @@ def decode_text(data: bytes, option: str, path: Path, what: str) -> str:
     return text
 
 
-def read_toml(path: Path, option: str, what: str, hint: str = "") -> tuple[str, dict]:
-    """Text and parsed data of a TOML input file; any failure is one `InputError` line naming the option and the
-    file: missing, a folder, unreadable, not text, malformed TOML."""
+def read_text(path: Path, option: str, what: str, hint: str = "") -> str:
+    """The text of an input file; missing, a folder, unreadable or not text is one `InputError` line naming the
+    option and the file."""
     path = Path(path)
     try:
         if path.is_dir():
@@ -136,7 +136,13 @@ def read_toml(path: Path, option: str, what: str, hint: str = "") -> tuple[str, 
         raise InputError(f"{option}: no such {what} {str(path)!r}{hint}") from None
     except OSError as exc:
         raise InputError(f"{option}: cannot read {str(path)!r}: {exc.strerror or exc}") from None
-    text = decode_text(data, option, path, what)
+    return decode_text(data, option, path, what)
+
+
+def read_toml(path: Path, option: str, what: str, hint: str = "") -> tuple[str, dict]:
+    """Text and parsed data of a TOML input file (`read_text`); malformed TOML is one `InputError` line too."""
+    path = Path(path)
+    text = read_text(path, option, what, hint)
     try:
         return text, tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:

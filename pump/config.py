@@ -9,12 +9,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import tomllib
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
 
 from boompump.errors import InputError
-from boompump.io import read_toml
+from boompump.io import read_text
 
 DEFAULTS_FILE = "defaults.toml"
 
@@ -201,7 +202,11 @@ def _build(values: dict[str, object]) -> PumpParameters:
 
 def _read(path: Path) -> dict:
     """A pump parameter file's tables (missing, a folder, not UTF-8 text, malformed: one `InputError` line)."""
-    return read_toml(Path(path), "pump parameters", "pump parameter file")[1]
+    text = read_text(Path(path), "pump parameters", "pump parameter file")
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InputError(f"pump parameter file {str(path)!r}: {exc}") from None
 
 
 def _flatten(data: dict, source: str) -> dict[str, object]:
