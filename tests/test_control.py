@@ -38,6 +38,12 @@ def scheduled_lqg(boom40):
     return make_controller("lqg", boom40)
 
 
+@pytest.fixture(scope="module")
+def nominal_f1(boom40):
+    """The first natural frequency of the nominal linear model in every configuration, Hz."""
+    return {config: open_frequencies(linear_model(config, boom=boom40))[0] for config in boom40.configurations}
+
+
 # ---------------------------------------------------------------------------------------------- linear models
 
 def test_statespace_named_and_consistent_with_modal_analysis(boom40):
@@ -115,15 +121,55 @@ def test_scheduled_lqg_between_poses(boom40, scheduled_lqg, a, b):
     assert first_mode_damping(poles, *open_frequencies(lin)) >= 0.15
 
 
-@pytest.mark.parametrize("case", ["empty", "mass+30", "mass-30", "stiffness+30", "stiffness-30", "mass+30 stiffness-30",
-                                  "mass-30 stiffness+30"])
-def test_lqg_robust_to_model_errors(boom40, scheduled_lqg, case):
-    """Designed for the full pipe and the nominal structure, evaluated on another plant: stable, damped."""
+def _error_factors(case):
+    """The links' structural mass and EI factors of a model-error case (1, 1 for the empty pipe)."""
     mass = 1.3 if "mass+30" in case else 0.7 if "mass-30" in case else 1.0
     stiff = 1.3 if "stiffness+30" in case else 0.7 if "stiffness-30" in case else 1.0
-    plant = boom40.with_pipe(False) if case == "empty" else boom40.with_structure_scaled(mass, stiff)
+    return mass, stiff
+
+
+def _plant_error(boom40, case):
+    """The plant of a model-error case: the pipe empty, or the links' structural mass and EI scaled by ±30 %."""
+    return boom40.with_pipe(False) if case == "empty" else boom40.with_structure_scaled(*_error_factors(case))
+
+
+def _expected_f1_ratio(config, case):
+    """f1(plant) / f1(nominal) of a model-error case from the independent FE code fed the boom file's raw data with
+    the same error applied (links' mass per length and EI scaled, or the pipe empty; gravity off)."""
+    import tomllib
+
+    import fe_reference
+    from boompump import models
+
+    def f1(desc):  # 8 elements per link: the ratios are within 0.26 % of 24's
+        return fe_reference.frequencies_hz(desc, elements_per_link=8, count=1)[0]
+
+    data = tomllib.loads(models.path("boom40.toml").read_text())
+    nominal = f1(fe_reference.description_from_boom_file(data, config))
+    mass, stiff = _error_factors(case)
+    for link in data["links"]:
+        link["mass_per_length_kg_m"] *= mass
+        link["EI_Nm2"] *= stiff
+    return f1(fe_reference.description_from_boom_file(data, config, filled=case != "empty")) / nominal
+
+
+# f1(plant) / f1(nominal) of the linear model against the FE's: within 1.1 % in every case and pose (largest in
+# high-reach, where gravity's geometric stiffness, absent from the FE, weighs most); the errors move f1 by 5-16 %.
+F1_RATIO_TOLERANCE = 0.02
+
+
+@pytest.mark.parametrize("case", ["empty", "mass+30", "mass-30", "stiffness+30", "stiffness-30", "mass+30 stiffness-30",
+                                  "mass-30 stiffness+30"])
+def test_lqg_robust_to_model_errors(boom40, scheduled_lqg, nominal_f1, case):
+    """Designed for the full pipe and the nominal structure, evaluated on another plant: stable, damped. The error
+    is really in the plant: its f1 moves from the nominal one as the independent FE code predicts."""
+    plant = _plant_error(boom40, case)
     for config in boom40.configurations:
         lin = linear_model(config, boom=plant)
+        ratio = open_frequencies(lin)[0] / nominal_f1[config]
+        expected = _expected_f1_ratio(config, case)
+        assert abs(expected - 1) > 0.04, (config, case)
+        assert ratio == pytest.approx(expected, rel=F1_RATIO_TOLERANCE), (config, case, ratio, expected)
         scheduled_lqg.reset(lin.y0)
         poles = closed_loop_poles(lin, scheduled_lqg)
         assert poles.real.max() < 0, config
@@ -181,13 +227,20 @@ def test_closed_loop_pumping_at_resonance_long_span():
 
 
 @pytest.mark.slow
-def test_closed_loop_robust_empty_pipe_and_mass_error(boom40):
-    """Designed for the full pipe and nominal structure: ≥ 10 dB with the pipe empty and with +30 % mass."""
+def test_closed_loop_robust_empty_pipe_and_mass_error(boom40, nominal_f1):
+    """Designed for the full pipe and nominal structure: ≥ 10 dB with the pipe empty and with +30 % mass together
+    with -30 % stiffness, each pumping at that plant's own f1 (moved by +10.2 % and -15.4 % from the nominal
+    0.470 Hz, as the independent FE code predicts: the error is in the simulated plant)."""
     from boompump.studies.control_eval import evaluate
 
-    for plant in (boom40.with_pipe(False), boom40.with_structure_scaled(1.3, 0.7)):
+    f1 = nominal_f1["long-span"]
+    for case in ("empty", "mass+30 stiffness-30"):
+        plant = _plant_error(boom40, case)
         rep = evaluate("lqg", "long-span", resonant=True, duration_s=60.0, boom=plant, design_boom=boom40)["report"]
-        assert rep["rms_reduction_db"] >= 10.0, rep["rms_reduction_db"]
+        ratio = rep["natural_frequencies_hz"][0] / f1
+        assert ratio == pytest.approx(_expected_f1_ratio("long-span", case), rel=F1_RATIO_TOLERANCE), (case, ratio)
+        assert rep["pump_frequency_hz"] == rep["natural_frequencies_hz"][0]
+        assert rep["rms_reduction_db"] >= 10.0, (case, rep["rms_reduction_db"])
 
 
 @pytest.mark.slow
