@@ -57,3 +57,23 @@ def test_plots_return_their_figure_and_draw_into_given_axes(tmp_path):
     else:
         raise AssertionError("one Axes for four panels was accepted")
     plt.close("all")
+
+
+def test_cosimulation_plots_return_figures_and_mark_the_stroke_harmonics(tmp_path):
+    import matplotlib.pyplot as plt
+
+    from boompump.cosim import plots
+    from boompump.cosim.results import plot_results
+
+    res = boompump.simulate("long-span", pump_frequency_hz=0.4, duration_s=25.0)
+    paths = plot_results(res, tmp_path)
+    assert [p.name for p in paths] == ["tip_acceleration.png", "tip_acceleration_spectrum.png", "pump.png",
+                                       "envelope.png"] and all(p.stat().st_size > 1000 for p in paths)
+    own, ax = plt.subplots()
+    assert plots.plot_spectrum(res, ax=ax) is own
+    harmonics = [ln for ln in ax.lines if ln.get_xdata()[0] == ln.get_xdata()[-1] and ln.get_color() == "C3"]
+    assert len(harmonics) == int(plots.SPECTRUM_MAX_HZ / 0.4)  # n·f up to the panel's end
+    own, axes = plt.subplots(2, 1)
+    plots.plot_envelope(res, ax=axes)
+    assert len(axes[0].lines) == 4 and axes[0].get_title().startswith("boom pose, motion about the mean magnified")
+    plt.close("all")

@@ -84,3 +84,15 @@ def weight_moment_cylinder_forces(physics) -> np.ndarray:
                 moment += m.body_mass[b] * g * (d.xipos[b][0] - x_joint)
         out[n] = moment / cylinders.lever_arm_m(physics.boom.joints[j].cylinder, d.qpos[physics.main_dofs[n]])
     return out
+
+
+def analysis_window(results) -> np.ndarray:
+    """Boolean mask of the steady part used for the summary: after the pump's ramp plus 10 s (or the second half
+    of a pumping run, whichever is later); the whole run without pumping."""
+    t = results.time_s
+    sc = results.scenario
+    if sc.pump is None:
+        return np.ones_like(t, dtype=bool)
+    start = max(sc.pump.start_s + sc.pump.ramp_s + 10.0, 0.5 * t[-1] if len(t) else 0.0)
+    mask = t >= start
+    return mask if mask.sum() >= 8 else np.ones_like(t, dtype=bool)

@@ -19,9 +19,10 @@ from pathlib import Path
 import numpy as np
 
 from boompump._version import __version__
+from boompump.cosim.analysis import analysis_window
 from boompump.boom.boomfile import Boom
 from boompump.cosim.scenario import Scenario
-from boompump.io import atomic_netcdf, atomic_save_figure, atomic_write_text, open_netcdf
+from boompump.io import atomic_netcdf, atomic_write_text, open_netcdf
 from boompump.io import read_netcdf as read_netcdf_file
 
 
@@ -53,18 +54,6 @@ class Results:
     @property
     def real_time_factor(self) -> float:
         return float(self.time_s[-1] / self.wall_time_s) if self.wall_time_s > 0 and len(self.time_s) else 0.0
-
-
-def analysis_window(results) -> np.ndarray:
-    """Boolean mask of the steady part used for the summary: after the pump's ramp plus 10 s (or the second half
-    of a pumping run, whichever is later); the whole run without pumping."""
-    t = results.time_s
-    sc = results.scenario
-    if sc.pump is None:
-        return np.ones_like(t, dtype=bool)
-    start = max(sc.pump.start_s + sc.pump.ramp_s + 10.0, 0.5 * t[-1] if len(t) else 0.0)
-    mask = t >= start
-    return mask if mask.sum() >= 8 else np.ones_like(t, dtype=bool)
 
 
 def dominant_frequency_hz(t: np.ndarray, x: np.ndarray) -> float:
@@ -184,103 +173,17 @@ def read_netcdf(path) -> dict:
 
 
 def plot_results(results, out_dir) -> list[Path]:
-    """The plots a user looks at first; returns their paths."""
-    import matplotlib
-
-    matplotlib.use("Agg")
+    """The plots a user looks at first (`boompump.cosim.plots`), written into ``out_dir``; returns their paths."""
     import matplotlib.pyplot as plt
 
-    out = Path(out_dir)
-    t = results.time_s
-    sig = results.signals
-    f_n = results.natural_frequencies_hz
+    from boompump.cosim import plots  # (matplotlib loads only when plots are drawn)
+
     paths = []
-
-    fig, ax = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
-    for k, (name, label) in enumerate((("tip5_acceleration", "tip of link 5"), ("tip3_acceleration", "tip of link 3"))):
-        ax[k].plot(t, sig[name][:, 1], lw=0.8, label="vertical")
-        ax[k].plot(t, sig[name][:, 0], lw=0.6, alpha=0.7, label="horizontal")
-        ax[k].set_ylabel("acceleration [m/s²]")
-        ax[k].set_title(label, fontsize=10)
-        ax[k].grid(alpha=0.3)
-        ax[k].legend(loc="upper right", fontsize=8)
-    ax[1].set_xlabel("time [s]")
-    fig.suptitle(f"{results.scenario.name}: tip accelerations ({results.status})")
-    fig.tight_layout()
-    paths.append(out / "tip_acceleration.png")
-    atomic_save_figure(fig, paths[-1])
-    plt.close(fig)
-
-    w = analysis_window(results)
-    fig, ax = plt.subplots(figsize=(10, 4.5))
-    for name, label in (("tip5_acceleration", "link 5 tip"), ("tip3_acceleration", "link 3 tip")):
-        x = sig[name][w, 1]
-        if len(x) >= 8:
-            x = (x - x.mean()) * np.hanning(len(x))
-            spec = 2 * np.abs(np.fft.rfft(x)) / np.hanning(len(x)).sum()
-            f = np.fft.rfftfreq(len(x), t[1] - t[0])
-            ax.semilogy(f, spec + 1e-12, lw=1.0, label=label)
-    for k, fk in enumerate(f_n[:5]):
-        ax.axvline(fk, color="k", ls="--", lw=0.8, alpha=0.6)
-        ax.text(fk, ax.get_ylim()[1], f" f{k + 1} = {fk:.3f} Hz", rotation=90, va="top", fontsize=8)
-    if results.scenario.pump is not None and results.scenario.pump.stroke_frequency_hz:
-        ax.axvline(results.scenario.pump.stroke_frequency_hz, color="C3", lw=1.2, alpha=0.7, label="stroke frequency")
-    ax.set_xlim(0, 12)
-    ax.set_xlabel("frequency [Hz]")
-    ax.set_ylabel("vertical acceleration amplitude [m/s²]")
-    ax.set_title(f"spectrum, t = {t[w][0]:.0f}-{t[w][-1]:.0f} s, natural frequencies dashed")
-    ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    paths.append(out / "tip_acceleration_spectrum.png")
-    atomic_save_figure(fig, paths[-1])
-    plt.close(fig)
-
-    fig, ax = plt.subplots(3, 1, figsize=(10, 7), sharex=True)
-    ax[0].plot(t, sig["pump_inlet_pressure"] / 1e5, lw=0.8)
-    ax[0].set_ylabel("inlet pressure [bar]")
-    ax[1].plot(t, sig["pump_concrete_flow"] * 3600, lw=0.8)
-    ax[1].set_ylabel("concrete flow [m³/h]")
-    ax[2].plot(t, sig["pipe_force_on_link"][:, :, 0].sum(1) / 1e3, lw=0.8, label="x")
-    ax[2].plot(t, sig["pipe_force_on_link"][:, :, 1].sum(1) / 1e3, lw=0.8, label="z")
-    ax[2].set_ylabel("pipe force on boom [kN]")
-    ax[2].legend(fontsize=8)
-    ax[2].set_xlabel("time [s]")
-    for a in ax:
-        a.grid(alpha=0.3)
-    fig.suptitle(f"{results.scenario.name}: pump")
-    fig.tight_layout()
-    paths.append(out / "pump.png")
-    atomic_save_figure(fig, paths[-1])
-    plt.close(fig)
-
-    path = sig["pipe_path"]
-    fig, ax = plt.subplots(2, 1, figsize=(10, 7), gridspec_kw={"height_ratios": [1.2, 1]})
-    if len(path):
-        ax[0].plot(path[0, :, 0], path[0, :, 1], color="0.5", lw=2, label="start")
-        ax[0].plot(path[-1, :, 0], path[-1, :, 1], color="k", lw=1.5, label="end")
-        tip = sig["tip5_position"]
-        ax[0].plot(tip[:, 0], tip[:, 1], color="C3", lw=0.8, label="tip 5 trace")
-        ax[0].set_aspect("equal", adjustable="datalim")
-        ax[0].set_ylabel("z [m]")
-        ax[0].legend(fontsize=8)
-        # the envelope of the motion about the mean pose, along the pipe (true scale, in mm)
-        mean = path.mean(axis=0)
-        s_along = np.r_[0.0, np.cumsum(np.hypot(*np.diff(mean, axis=0).T))]
-        dz = (path[:, :, 1] - mean[None, :, 1]) * 1e3
-        dx = (path[:, :, 0] - mean[None, :, 0]) * 1e3
-        ax[1].fill_between(s_along, dz.min(axis=0), dz.max(axis=0), color="C0", alpha=0.35, label="vertical")
-        ax[1].fill_between(s_along, dx.min(axis=0), dx.max(axis=0), color="C1", alpha=0.35, label="horizontal")
-        ax[1].set_xlabel("position along the pipe from the pump [m]")
-        ax[1].set_ylabel("motion about the mean pose [mm]")
-        ax[1].legend(fontsize=8)
-    for a in ax:
-        a.grid(alpha=0.3)
-    ax[0].set_title("boom pose and envelope of motion (min/max over the run)")
-    fig.tight_layout()
-    paths.append(out / "envelope.png")
-    atomic_save_figure(fig, paths[-1])
-    plt.close(fig)
+    for name, plot in (("tip_acceleration.png", plots.plot_tip_acceleration),
+                       ("tip_acceleration_spectrum.png", plots.plot_spectrum), ("pump.png", plots.plot_pump),
+                       ("envelope.png", plots.plot_envelope)):
+        paths.append(Path(out_dir) / name)
+        plt.close(plot(results, paths[-1]))
     return paths
 
 

@@ -1,8 +1,7 @@
 """Plots a user looks at first: the boom and its mode shapes, the pump alone (one run, and its sensitivity).
 
-Every plot function returns its matplotlib Figure and draws into the Axes it is given (``ax``: one Axes, or a
-sequence of as many as the plot has panels), or into a new figure; with ``path`` it also writes the figure
-(atomically). One unit notation everywhere: "quantity [unit]", with ², ³ and SI prefixes.
+The conventions (Figure returned, ``ax`` accepted, ``path`` written atomically, "quantity [unit]") are those of
+`boompump.figures`.
 """
 
 from __future__ import annotations
@@ -14,7 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
-from boompump.io import atomic_save_figure  # noqa: E402
+from boompump.figures import finish, panels  # noqa: E402
 
 
 def boom_polyline(physics, qpos: np.ndarray) -> np.ndarray:
@@ -27,27 +26,6 @@ def boom_polyline(physics, qpos: np.ndarray) -> np.ndarray:
     tip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"{physics.boom.links[-1].name}_tip")
     pts.append(d.site_xpos[tip][[0, 2]])
     return np.array(pts)
-
-
-def panels(ax, n: int, rows: int, cols: int, figsize, **kwargs):
-    """The figure and ``n`` Axes to draw into: those of ``ax`` (one Axes or a sequence of at least ``n``), or a new
-    ``rows`` x ``cols`` figure."""
-    if ax is None:
-        fig, axes = plt.subplots(rows, cols, figsize=figsize, squeeze=False, **kwargs)
-        axes = list(axes.flat)
-        for extra in axes[n:]:
-            extra.set_visible(False)
-        return fig, axes[:n]
-    axes = list(np.atleast_1d(ax).flat)
-    if len(axes) < n:
-        raise ValueError(f"ax: this plot has {n} panels, got {len(axes)} Axes")
-    return axes[0].figure, axes[:n]
-
-
-def finish(fig, path) -> None:
-    """Write the figure to ``path`` if given (atomically)."""
-    if path is not None:
-        atomic_save_figure(fig, path)
 
 
 def plot_modes(physics, modes, path=None, title: str = "", count: int = 4, ax=None):

@@ -183,7 +183,7 @@ def plot(result: dict, path=None, ax=None):
     """Tip acceleration against time and its spectrum (open and closed loop, the stroke harmonics n·f marked, the
     natural frequencies labelled above the panel), and the free decays; returns the Figure (``ax``: three Axes to
     draw into; ``path``: also write it)."""
-    from boompump.render.plots import finish, panels
+    from boompump.figures import finish, panels
 
     rep = result["report"]
     fig, ax = panels(ax, 3, 3, 1, (9, 9.5))

@@ -143,29 +143,27 @@ def read_sweep(path) -> dict:
     return out
 
 
-def plot_resonance_map(results: SweepResults, path, threshold_m_s2: float, quantity: str = "tip5_acceleration_rms",
-                       harmonics: int = 4, modes_drawn: int = 3) -> None:
+def plot_resonance_map(results: SweepResults, path=None, threshold_m_s2: float = 1.0,
+                       quantity: str = "tip5_acceleration_rms", harmonics: int = 4, modes_drawn: int = 3, ax=None):
     """Heat map of the response over stroke frequency and configuration, with the Campbell curves: the stroke
-    frequencies at which harmonic n of the pump's rhythm meets natural frequency k (f = f_k / n)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    frequencies at which harmonic n of the pump's rhythm meets natural frequency k (f = f_k / n), and the safe
+    bands beside it; returns the Figure (``ax``: the two Axes to draw into, map and bands; ``path``: also write it).
+    The curves' legend sits below the map, where it covers no row."""
     from matplotlib.colors import LogNorm
 
-    from boompump.io import atomic_save_figure
+    from boompump.figures import finish, panels
 
     spec = results.spec
     f = np.asarray(spec.frequencies_hz)
     z = results.values[quantity]
     nc_ = len(spec.configurations)
     y = np.array([c.parameter for c in spec.configurations]) if spec.family else np.arange(nc_, dtype=float)
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 0.9 + max(3.0, 0.45 * nc_ if not spec.family else 4.5)),
-                                 gridspec_kw={"width_ratios": [3, 1.2]}, sharey=True)
+    fig, (ax, bx) = panels(ax, 2, 1, 2, (11, 1.6 + max(3.0, 0.45 * nc_ if not spec.family else 4.5)),
+                           gridspec_kw={"width_ratios": [3, 1.2]}, sharey=True)
     finite = z[np.isfinite(z) & (z > 0)]
     norm = LogNorm(finite.min(), finite.max()) if finite.size else None
     mesh = ax.pcolormesh(_edges(f), _edges(y), np.ma.masked_invalid(z), norm=norm, cmap="magma", shading="flat")
-    fig.colorbar(mesh, ax=bx, label=f"{quantity.replace('_', ' ')} ({QUANTITIES[quantity][0].replace('m s-2', 'm/s²')})")
+    fig.colorbar(mesh, ax=bx, label=f"{quantity.replace('_', ' ')} [{QUANTITIES[quantity][0].replace('m s-2', 'm/s²')}]")
     colours = ["#3fd0ff", "#7dff7a", "#ffffff"]
     styles = ["-", (0, (5, 2)), (0, (2, 2)), (0, (1, 2))]
     for k in range(min(modes_drawn, N_MODES)):
@@ -182,15 +180,15 @@ def plot_resonance_map(results: SweepResults, path, threshold_m_s2: float, quant
                 for ci in range(nc_):
                     ax.plot([fs[ci], fs[ci]], [y[ci] - 0.45, y[ci] + 0.45], label=label if ci == 0 else None, **kw)
     ax.set_xlim(f[0] - 0.5 * _step(f), f[-1] + 0.5 * _step(f))
-    ax.set_xlabel("stroke frequency (Hz)")
+    ax.set_xlabel("stroke frequency [Hz]")
     if spec.family:
-        ax.set_ylabel(f"{spec.family}" + (" (0 m-fold .. 1 long-span)" if spec.family == "reach" else " (deg)"))
+        ax.set_ylabel(f"{spec.family}" + (" (0 m-fold .. 1 long-span)" if spec.family == "reach" else " [°]"))
     else:
         ax.set_yticks(y, [c.label for c in spec.configurations])
     ax.set_title(f"resonance map ({spec.engine} engine): harmonic n of the stroke meets mode k at f = f_k / n",
                  fontsize=9)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=7, loc="upper left", ncol=3, framealpha=0.6)
+    if ax.get_legend_handles_labels()[0]:  # below the map: a legend inside would hide a row
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=6, frameon=False)
     safe, lo, hi = safe_band(results, threshold_m_s2)
     dy = _step(y) if len(y) > 1 else 1.0
     for ci in range(nc_):
@@ -199,11 +197,11 @@ def plot_resonance_map(results: SweepResults, path, threshold_m_s2: float, quant
         if np.isfinite(lo[ci]):
             bx.plot([lo[ci], hi[ci]], [y[ci], y[ci]], color="k", lw=1.2)
     bx.set_xlim(ax.get_xlim())
-    bx.set_xlabel("stroke frequency (Hz)")
+    bx.set_xlabel("stroke frequency [Hz]")
     bx.set_title(f"safe: tip-5 RMS < {threshold_m_s2:g} m/s²\n(green; black: widest band)", fontsize=9)
     fig.tight_layout()
-    atomic_save_figure(fig, path)
-    plt.close(fig)
+    finish(fig, path)
+    return fig
 
 
 def _step(x: np.ndarray) -> float:
@@ -225,7 +223,9 @@ def write_sweep(results: SweepResults, out_dir, threshold_m_s2: float = 1.0) -> 
     out_dir = Path(out_dir)
     spec = results.spec
     write_netcdf(results, out_dir / "sweep.nc", threshold_m_s2)
-    plot_resonance_map(results, out_dir / "resonance_map.png", threshold_m_s2)
+    import matplotlib.pyplot as plt
+
+    plt.close(plot_resonance_map(results, out_dir / "resonance_map.png", threshold_m_s2))
     safe, lo, hi = safe_band(results, threshold_m_s2)
     a = results.values["tip5_acceleration_rms"]
     summary = {
