@@ -25,6 +25,7 @@ COMMAND_MODULES = (
     "boompump.cli.render",
     "boompump.cli.sweep",
     "boompump.cli.pump",
+    "boompump.cli.view",
 )
 
 
