@@ -161,13 +161,20 @@ def _cmd_identify(args) -> int:
 
 
 def _cmd_generate(args) -> int:
+    from pathlib import Path
+
     from boompump import models
-    from boompump.boom.generate import model_xml
+    from boompump.boom.generate import model_xml, scene_xml
 
     boom = load_boom(args.boom)
-    out = args.out or models.path(f"{boom.name}.xml")
+    out = Path(args.out or models.path(f"{boom.name}.xml"))
+    scene = out.with_name("scene.xml")
+    if out.name == scene.name:
+        raise InputError(f"--out {str(out)!r}: scene.xml is the scene written beside the model; name the model "
+                         f"otherwise (e.g. {boom.name}.xml)")
     atomic_write_text(out, model_xml(boom))
-    print(f"wrote {out}", file=sys.stderr)
+    atomic_write_text(scene, scene_xml(boom, model_file=out.name))
+    print(f"wrote {out} and {scene}", file=sys.stderr)
     return 0
 
 
@@ -195,8 +202,10 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print JSON instead of text")
     p.set_defaults(func=_cmd_identify)
 
-    p = sub.add_parser("generate", help="write the MuJoCo model (MJCF) generated from a boom file",
-                       description="Generate models/<name>.xml from the boom file (checked in; a test keeps it in sync).")
+    p = sub.add_parser("generate", help="write the MuJoCo model (MJCF) generated from a boom file, and its scene",
+                       description="Generate models/<name>.xml from the boom file and models/scene.xml, the viewer "
+                                   "scene that includes it (both checked in; tests keep them in sync).")
     p.add_argument("--boom", metavar="FILE", help="boom file (default: boom40)")
-    p.add_argument("--out", metavar="FILE.xml", help="output path (default: models/<name>.xml)")
+    p.add_argument("--out", metavar="FILE.xml",
+                   help="output path (default: models/<name>.xml); scene.xml is written beside it")
     p.set_defaults(func=_cmd_generate)
