@@ -55,18 +55,25 @@ def test_empty_pipe_changes_the_mass(capsys):
 
 
 def test_identify_damping_reaches_its_targets(capsys):
+    """The fit (α, β and the joint dampers over 8 targets in 3 poses: a least-squares compromise) reaches every
+    target within 12 % and all of them within 7 % RMS (measured: worst -8.9 % on m-fold mode 2, +8.6 % on
+    high-reach mode 1; RMS 5.7 %), and the boom file holds the fitted values, rounded to 3 digits (<= 0.5 %)."""
     rc, out, _ = _run(capsys, "identify-damping", "--json")
     assert rc == 0
     fit = json.loads(out)
-    assert fit["rms_relative_error"] < 0.15
+    assert fit["rms_relative_error"] < 0.07, fit["rms_relative_error"]
     for row in fit["targets"]:
-        assert abs(row["achieved"] / row["target"] - 1) < 0.25
-    # The boom file holds the fitted values (rounded to 3 digits).
+        assert abs(row["achieved"] / row["target"] - 1) < 0.12, row
+    # The boom file holds the fitted values (rounded to 3 digits; dampers that fit to ~0 are 0).
     from boompump.boom.boomfile import load_boom
 
     boom = load_boom()
-    assert boom.damping.alpha_per_s == pytest.approx(fit["alpha_per_s"], rel=0.01)
-    assert boom.damping.beta_s == pytest.approx(fit["beta_s"], rel=0.01)
+    assert boom.damping.alpha_per_s == pytest.approx(fit["alpha_per_s"], rel=0.005)
+    assert boom.damping.beta_s == pytest.approx(fit["beta_s"], rel=0.005)
+    for joint in boom.joints:
+        if joint.name in fit["joint_dampers_Nms_per_rad"]:
+            assert joint.damper_Nms_per_rad == pytest.approx(fit["joint_dampers_Nms_per_rad"][joint.name], rel=0.005,
+                                                             abs=1.0), joint.name
 
 
 BAD = [

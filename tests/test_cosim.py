@@ -26,13 +26,16 @@ def ringdown():
 
 
 def test_movement_ring_down_at_the_first_natural_frequency_and_damping(ringdown, boom40):
+    """The ring-down after the `movement` scenario (two-mode fit of the tip-5 height, pump stopped) has the modal
+    analysis's first frequency and damping ratio: measured f1 +0.035 %, ζ1 -0.012 % (0.4702 Hz, 1.483 %), checked
+    to 0.2 % and 0.5 % (a 10 % weaker α M term moves ζ1 by -8 %)."""
     md = modal.modes(BoomPhysics(boom40, "long-span"), 2)
     t = ringdown.time_s
     w = t >= 12.0  # the movement ends at 9 s
     z = ringdown.signals["tip5_position"][w, 1]
     f1, zeta1, _, _ = fit_ring_down(t[w], z - z[-500:].mean(), md.frequencies_hz, md.damping_ratios)
-    assert abs(f1 / md.frequencies_hz[0] - 1) < 0.02, (f1, md.frequencies_hz[0])
-    assert abs(zeta1 / md.damping_ratios[0] - 1) < 0.20, (zeta1, md.damping_ratios[0])
+    assert abs(f1 / md.frequencies_hz[0] - 1) < 0.002, (f1, md.frequencies_hz[0])
+    assert abs(zeta1 / md.damping_ratios[0] - 1) < 0.005, (zeta1, md.damping_ratios[0])
 
 
 def test_movement_stays_within_cylinder_force_limits(ringdown):
@@ -43,17 +46,22 @@ def test_movement_stays_within_cylinder_force_limits(ringdown):
 
 @pytest.mark.parametrize("config", ["long-span", "m-fold"])
 def test_pump_stopped_cylinder_forces_equal_statics(config):
-    """With the pump stopped and the line full, the cylinders carry the boom's weight: moment balance per joint."""
+    """With the pump stopped and the line full, the cylinders carry the boom's weight: moment balance per joint.
+    Measured within 1.6e-7 (long-span) and 1.4e-6 (m-fold, on its smallest force, 2.2 kN at joint 4), checked to
+    1e-5: the pipe forces at rest (pressure = the column's hydrostatics, carried as the boom's mass) must add
+    nothing."""
     sim = CoSimulation(parse_scenario({"name": "rest", "config": config, "duration_s": 1.0}))
     r = sim.run(progress=False)
     expected = weight_moment_cylinder_forces(sim.physics)
-    np.testing.assert_allclose(r.signals["cylinder_force"][-1], expected, rtol=0.01)
+    np.testing.assert_allclose(r.signals["cylinder_force"][-1], expected, rtol=1e-5)
 
 
 @pytest.mark.slow
 def test_pumping_resonance_and_linear_prediction(boom40):
     """0.45 Hz pumping (near f1): the spectrum peaks at the stroke frequency, the response exceeds 0.40 Hz's,
-    and the steady RMS agrees with the linearised boom times the pump force spectrum."""
+    and the steady RMS agrees with the linearised boom times the pump force spectrum within 4 % (measured -2.1 % at
+    0.45 Hz and -0.8 % at 0.40 Hz; the pump sees the boom one 20 ms coupling step late, and halving that step
+    moves the RMS by 1.3 %; a pipe-force error of 8 % moves the ratio by 8 %)."""
     out = {}
     for f in (0.40, 0.45):
         res = run_scenario(pumping_scenario("long-span", f, 130.0), progress=False)
@@ -72,7 +80,7 @@ def test_pumping_resonance_and_linear_prediction(boom40):
     assert abs(dom45 / f45 - 1) < 0.01, (dom45, f45)  # the spectrum peaks at the stroke frequency
     assert rms45 > rms40  # closer to resonance, a larger response
     for rms, lin in ((rms45, lin45), (rms40, lin40)):
-        assert abs(rms / lin - 1) < 0.10, (rms, lin)  # time domain vs frequency domain
+        assert abs(rms / lin - 1) < 0.04, (rms, lin)  # time domain vs frequency domain
     # At 0.40 Hz this boom's response is dominated by the stroke harmonic that meets mode 2 (4 x 0.39 Hz ~ f2),
     # not by the fundamental (see the issue note): both paths agree on that.
     f2 = modal.modes(BoomPhysics(boom40, "long-span"), 2).frequencies_hz[1]

@@ -1,8 +1,9 @@
 """The numba kernels (boompump/pump/_jit.py) against the pure-Python / numpy code they replace.
 
 - `advance_kernel` (pump/model.py): the numba-compiled function and its Python original (``.py_func``) run the
-  same pump for 30 s at the default and at 30 % flow; every state variable must agree to 1e-9 relative at every
-  coupling step (they are bitwise equal on this machine).
+  same pump for 30 s at the default and at 30 % flow; every state variable must be bitwise equal at every
+  coupling step (same type, same IEEE-754 bits: numba compiles without fastmath, so it does each operation of the
+  Python original in its order, and libm's functions are the same).
 - The coupling kernels (boompump/coupling.py): path, head, pipe forces and xfrc_applied against the numpy methods
   (`PipelineForces.update`, hydrostatic=False, the reference) on a deflected boom. Without numba the kernels run
   as plain Python, so these tests check the kernels' formulas in both modes.
@@ -20,8 +21,6 @@ import pytest
 from boompump.pump import _jit, load_pump, model, oil_side
 from boompump.pump.model import Pump
 
-REL = 1e-9
-
 
 def _drive(kernel, k, pump, dt_s, head_m):
     """What `Pump.advance` does, with a given kernel and constants."""
@@ -38,7 +37,7 @@ def _assert_same(a, b, where):
     for i, (x, y) in enumerate(zip(a, b)):
         assert type(x) is type(y), (where, i, x, y)
         if isinstance(x, float):
-            assert math.isclose(x, y, rel_tol=REL, abs_tol=1e-300), (where, i, x, y)
+            assert x.hex() == y.hex(), (where, i, x, y)  # bitwise (a signed zero too)
         else:
             assert x == y, (where, i, x, y)
 
