@@ -105,9 +105,9 @@ def _add_defaults(spec: mujoco.MjSpec, boom: Boom) -> _Classes:
     pipe.geom.rgba = PIPE
     beta = boom.damping.beta_s
     flex = []
-    for link in boom.links:
+    for i, link in enumerate(boom.links):
         cls = spec.add_default(f"{link.name}_flex", spec.default)
-        k = link.EI_Nm2 / (link.length_m / link.elements)
+        k = link_pieces(boom, i)[1].hinge_stiffness_Nm_per_rad  # EI/h, one value per link (structure.link_pieces)
         cls.joint.type = mujoco.mjtJoint.mjJNT_HINGE
         cls.joint.axis = _AXIS
         cls.joint.stiffness = [k, 0.0, 0.0]
