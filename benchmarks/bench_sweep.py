@@ -1,44 +1,78 @@
 """Throughput of the sweep's engines, measured in one run.
 
-    python benchmarks/bench_sweep.py [--time-points 8] [--duration 110]
+    python benchmarks/bench_sweep.py [--repeat 3] [--time-points 8] [--duration 110] [--no-time] [--no-cli]
 
-linear engine (one core, in-process, no file I/O):
-  * set-up per frequency: the pump's spectrum at one head (`sweep.pump_spectrum`), s;
-  * set-up per configuration: equilibrium, linearisation, modal projection (`sweep.configuration_model`), s;
-  * per point after the set-up: `sweep.linear_point` over a 21-configuration x 61-frequency grid, points/s;
-  * the whole `run_sweep` of that grid with 1 worker (set-up, pool-free, point files included), points/s.
-time engine: `run_sweep` of --time-points points (long-span, from 0.40 Hz) with 1 and with 2 worker processes,
-points/s each and the ratio (the worker scaling); and the machine's ceiling for that ratio: one point alone
-against two identical points in two processes at once. The load average (1 min) is printed before and after the
-time-engine part: the 2-core VM is shared, and with other work running both the ratio and the ceiling drop (e.g.
-0.98x and 1.11x at a load of 2.2-3.8, against 1.40x and 1.46x on a quiet machine).
+linear engine, on the 21-configuration x 61-frequency grid (reach:0:1:21 x 0.20:0.50:0.005, 1281 points), one
+core:
+  * set-up per frequency and head node (`sweep.pump_spectrum`), per configuration (`sweep.configuration_model`);
+    per point after the set-up, one point at a time (`sweep.linear_point`) and a configuration's row at once (what
+    `run_sweep` does);
+  * the whole `run_sweep` with 1 worker: cold (empty output folder, empty spectra cache), warm (spectra cached,
+    empty output folder) and a rerun (every point loaded from its file), points/s, the median of --repeat runs,
+    in this process (imports done, numba kernels loaded and compiled: the set-up figures above do that);
+  * cold and warm through the command line in a fresh process (`boompump sweep`, default workers: a sweep this
+    size runs in-process), interpreter start, imports and kernel loading included.
+  The spectra cache is a temporary folder (BOOMPUMP_CACHE_DIR), never the user's.
+time engine: `run_sweep` of --time-points points (long-span from 0.40 Hz, 0.005 Hz apart) with 1 worker, with 2
+workers (a pool started by the run: its start is in the time), and as two independent processes at once, each
+running half of the points with 1 worker and timed around its `run_sweep` (after its imports and a warm-up, as this
+process is warmed before its 1-worker run): points/s, the median of --repeat rounds, and the ratio of the 2-worker
+rate to the two processes' (target: at least 0.90). The load average (1 min) is printed before and after each part:
+the 2-core VM is shared, and other work running lowers every parallel figure.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
-from boompump.studies import sweep
 from boompump.boom.boomfile import load_boom
+from boompump.studies import sweep
+from boompump.studies.sweep import linear_engine
+
+GRID = dict(family="reach:0:1:21", frequencies="0.20:0.50:0.005")
+_INDEPENDENT = """
+import sys, tempfile, time
+from boompump.studies import sweep
+from boompump.studies.sweep import time_engine
+s = sweep.make_spec(configs="long-span", frequencies=sys.argv[1], engine="time", duration_s=float(sys.argv[2]))
+time_engine.warm_up()
+with tempfile.TemporaryDirectory() as d:
+    t = time.perf_counter()
+    sweep.run_sweep(s, d, workers=1)
+    print(time.perf_counter() - t)
+"""
 
 
-def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--time-points", type=int, default=8)
-    ap.add_argument("--duration", type=float, default=110.0)
-    args = ap.parse_args()
-    print(f"# {' '.join(sys.argv)}   ({os.cpu_count()} cores)")
+def _load() -> str:
+    return f"{os.getloadavg()[0]:.2f}"
+
+
+def _timed_run(spec, workers, cache: Path | None = None, out: Path | None = None) -> float:
+    if cache is not None:
+        shutil.rmtree(cache, ignore_errors=True)
+    with tempfile.TemporaryDirectory() as d:
+        t0 = time.perf_counter()
+        sweep.run_sweep(spec, out or d, workers=workers)
+        return time.perf_counter() - t0
+
+
+def linear(args, cache: Path) -> None:
     boom = load_boom()
     params = sweep.pump_parameters()
-    spec = sweep.make_spec(family="reach:0:1:21", frequencies="0.20:0.50:0.005")
+    spec = sweep.make_spec(**GRID)
     freqs = spec.frequencies_hz
+    sweep.pump_spectrum(freqs[0], 20.0, pump_params=params)  # compiles the pump run (once per process)
     t0 = time.perf_counter()
     spectra = [sweep.pump_spectrum(f, 20.0, pump_params=params) for f in freqs[:10]]
     t_spec = (time.perf_counter() - t0) / 10
@@ -46,45 +80,100 @@ def main() -> int:
     models = [sweep.configuration_model(boom, c.angles_deg) for c in spec.configurations]
     t_conf = (time.perf_counter() - t0) / len(models)
     spectra = [spectra[i % 10] for i in range(len(freqs))]
-    grids = [sweep.time_grid(s) for s in spectra]
+    n = len(models) * len(spectra)
     t0 = time.perf_counter()
     for m in models:
-        for s, E in zip(spectra, grids):
-            sweep.linear_point(m, s, E)
-    n = len(models) * len(spectra)
-    rate = n / (time.perf_counter() - t0)
-    print(f"linear: set-up {t_spec:.3f} s per pump spectrum (frequency x head node), {t_conf * 1e3:.1f} ms per "
-          f"configuration; {rate:,.0f} points/s per point after the set-up ({n} points, one core)")
-    with tempfile.TemporaryDirectory() as d:
-        t0 = time.perf_counter()
-        sweep.run_sweep(spec, d, workers=1)
-        wall = time.perf_counter() - t0
-    print(f"linear: whole run_sweep of {spec.n_points} points, 1 worker: {wall:.1f} s = {spec.n_points / wall:,.0f} "
-          f"points/s (set-up and point files included)")
-    step = 0.005  # up to 0.40 + 0.005 (N - 1): 21 points stay within the default pump's 0.509 Hz
-    hi = 0.40 + step * (args.time_points - 1)
-    tspec = sweep.make_spec(configs="long-span", frequencies=f"0.40:{hi:.2f}:{step}", engine="time",
-                            duration_s=args.duration)
-    print(f"time:   load average before: {os.getloadavg()[0]:.2f} (other processes on the {os.cpu_count()} cores)")
-    rates = {}
-    for w in (1, 2):
+        for s in spectra:
+            sweep.linear_point(m, s)
+    one = n / (time.perf_counter() - t0)
+    t0 = time.perf_counter()
+    for m in models:
+        linear_engine._points_task(m, [dict.fromkeys(sweep.head_nodes(m.head_m), s) for s in spectra])
+    row = n / (time.perf_counter() - t0)
+    print(f"linear: set-up {t_spec * 1e3:.1f} ms per pump spectrum (frequency x head node), {t_conf * 1e3:.1f} ms per "
+          f"configuration; after the set-up {one:,.0f} points/s one at a time, {row:,.0f} points/s a row at once "
+          f"({n} points, one core)")
+    print(f"linear: load average before the whole runs: {_load()}")
+    cold, warm, rerun = [], [], []
+    for _ in range(args.repeat):
+        cold.append(_timed_run(spec, 1, cache=cache))
+        warm.append(_timed_run(spec, 1))
         with tempfile.TemporaryDirectory() as d:
-            t0 = time.perf_counter()
-            sweep.run_sweep(tspec, d, workers=w)
-            rates[w] = tspec.n_points / (time.perf_counter() - t0)
-        print(f"time:   {tspec.n_points} points of {args.duration:g} s, {w} worker(s): {rates[w]:.3f} points/s")
-    print(f"time:   scaling 1 -> 2 workers: {rates[2] / rates[1]:.2f}x")
-    # The machine's own ceiling: one time point alone, then two identical ones in two processes at once.
-    code = ("import time; from boompump.studies import sweep; s = sweep.make_spec(configs='long-span', frequencies='0.4:0.4:0.1',"
-            f" engine='time'); t = time.perf_counter(); sweep.time_point(s.boom_path, s.configurations[0], 0.4, "
-            f"{args.duration!r}); print(time.perf_counter() - t)")
-    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
-    alone = float(subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True).stdout)
-    pair = [subprocess.Popen([sys.executable, "-c", code], env=env, stdout=subprocess.PIPE, text=True) for _ in (0, 1)]
-    both = max(float(p.communicate()[0]) for p in pair)
-    print(f"time:   ceiling of this machine: one point alone {alone:.2f} s, two at once {both:.2f} s each -> "
-          f"{2 * alone / both:.2f}x at most from 2 processes")
-    print(f"time:   load average after: {os.getloadavg()[0]:.2f}")
+            _timed_run(spec, 1, out=Path(d))
+            rerun.append(_timed_run(spec, 1, out=Path(d)))
+    for name, times in (("cold (empty output folder, empty spectra cache)", cold),
+                        ("warm (spectra cached, empty output folder)", warm), ("rerun (every point loaded)", rerun)):
+        med = statistics.median(times)
+        print(f"linear: run_sweep of {spec.n_points} points, 1 worker, {name}: {med:.3f} s = "
+              f"{spec.n_points / med:,.0f} points/s (median of {len(times)}: "
+              f"{', '.join(f'{spec.n_points / t:,.0f}' for t in times)})")
+    print(f"linear: load average after: {_load()}")
+    if args.no_cli:
+        return
+    argv = [sys.executable, "-m", "boompump", "sweep", "--family", GRID["family"], "--frequencies",
+            GRID["frequencies"], "--json"]
+    env = {**os.environ, "BOOMPUMP_CACHE_DIR": str(cache)}
+    walls = {}
+    for _ in range(args.repeat):
+        shutil.rmtree(cache, ignore_errors=True)
+        for name in ("cold", "warm"):
+            with tempfile.TemporaryDirectory() as d:
+                t0 = time.perf_counter()
+                out = subprocess.run([*argv, "--out", d], env=env, capture_output=True, text=True, check=True)
+                walls.setdefault(name, []).append(time.perf_counter() - t0)
+                assert json.loads(out.stdout)["computed"] == spec.n_points
+    print(f"linear: `boompump sweep --family {GRID['family']} --frequencies {GRID['frequencies']}` in a fresh process: "
+          + ", ".join(f"{name} {statistics.median(t):.2f} s ({spec.n_points / statistics.median(t):,.0f} points/s)"
+                      for name, t in walls.items())
+          + " (medians; interpreter start, imports, kernels and the output files included)")
+
+
+def time_engine_part(args) -> None:
+    step = 0.005  # up to 0.40 + 0.005 (N - 1): 21 points stay within the default pump's 0.509 Hz
+    n = args.time_points
+    f = [round(0.40 + step * i, 3) for i in range(n)]
+    tspec = sweep.make_spec(configs="long-span", frequencies=f"0.40:{f[-1]}:{step}", engine="time",
+                            duration_s=args.duration)
+    halves = (f"{f[0]}:{f[n // 2 - 1]}:{step}", f"{f[n // 2]}:{f[-1]}:{step}")
+    sweep.time_engine.warm_up()  # this process as warm as the independent processes below
+    env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    print(f"time:   load average before: {_load()} (other processes on the {os.cpu_count()} cores)")
+    rates = {"1 worker": [], "2 workers": [], "2 independent processes": []}
+    for rnd in range(args.repeat):
+        rates["1 worker"].append(n / _timed_run(tspec, 1))
+        rates["2 workers"].append(n / _timed_run(tspec, 2))
+        procs = [subprocess.Popen([sys.executable, "-c", _INDEPENDENT, h, repr(args.duration)], env=env,
+                                  stdout=subprocess.PIPE, text=True) for h in halves]
+        both = max(float(p.communicate()[0]) for p in procs)
+        rates["2 independent processes"].append(n / both)
+        print(f"time:   round {rnd + 1}: " + ", ".join(f"{k} {v[-1]:.3f}" for k, v in rates.items())
+              + f" points/s (load {_load()})")
+    med = {k: statistics.median(v) for k, v in rates.items()}
+    for k, v in med.items():
+        print(f"time:   {n} points of {args.duration:g} s, {k}: {v:.3f} points/s (median of {len(rates[k])})")
+    print(f"time:   1 -> 2 workers: {med['2 workers'] / med['1 worker']:.2f}x; two independent processes: "
+          f"{med['2 independent processes'] / med['1 worker']:.2f}x; 2 workers / 2 independent processes: "
+          f"{med['2 workers'] / med['2 independent processes']:.2f} (target >= 0.90)")
+    print(f"time:   load average after: {_load()}")
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--repeat", type=int, default=3, help="runs (rounds) per figure; medians are printed (default 3)")
+    ap.add_argument("--time-points", type=int, default=8, help="time-engine points, even (default 8)")
+    ap.add_argument("--duration", type=float, default=110.0, help="time engine: simulated s per point (default 110)")
+    ap.add_argument("--no-time", action="store_true", help="skip the time engine")
+    ap.add_argument("--no-cli", action="store_true", help="skip the fresh-process runs of the command line")
+    args = ap.parse_args()
+    if args.time_points < 2 or args.time_points % 2:
+        ap.error("--time-points: an even number, at least 2")
+    print(f"# {' '.join(sys.argv)}   ({os.cpu_count()} cores, load average {_load()})")
+    with tempfile.TemporaryDirectory() as d:
+        cache = Path(d) / "cache"
+        os.environ["BOOMPUMP_CACHE_DIR"] = str(cache)
+        linear(args, cache)
+    if not args.no_time:
+        time_engine_part(args)
     return 0
 
 

@@ -40,7 +40,9 @@ def register(sub) -> None:
     p = sub.add_parser("sweep", help="stroke frequency x configuration sweep: resonance map and safe bands",
                        description="Sweep the pump's stroke frequency against the boom's configuration. Writes "
                                    "sweep.nc (the labelled grid), resonance_map.png and summary.json into --out; "
-                                   "each finished point is kept in --out/points/, so a rerun resumes.")
+                                   "each finished point is kept in --out/points/, so a rerun resumes (a damaged "
+                                   "point file is recomputed). The linear engine's pump spectra are cached in "
+                                   "$BOOMPUMP_CACHE_DIR (default $XDG_CACHE_HOME/boompump or ~/.cache/boompump).")
     p.add_argument("--boom", metavar="FILE", help="boom file (default boom40)")
     p.add_argument("--pump", metavar="FILE|NAME",
                    help="pump parameter file (TOML overrides of pump/defaults.toml) or a shipped name: high-output "
@@ -55,7 +57,9 @@ def register(sub) -> None:
                    help="linear: linearised boom x pump spectrum (fast); time: full co-simulation (default linear)")
     p.add_argument("--duration", metavar="S", type=float, help="time engine: simulated time per point (default 110 s)")
     p.add_argument("--out", metavar="DIR", default="sweep", help="output folder (default ./sweep)")
-    p.add_argument("--workers", metavar="N", type=int, help="worker processes (default: all cores)")
+    p.add_argument("--workers", metavar="N", type=int,
+                   help="worker processes, started once per sweep (default: all cores; a linear sweep of a few "
+                        "seconds' work runs in this process, which is faster than starting workers)")
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask cluster, e.g. tcp://host:8786")
     p.add_argument("--threshold", metavar="M_S2", type=float, default=1.0,
                    help="tip-5 acceleration RMS under which a stroke frequency is safe (default 1.0 m/s²)")

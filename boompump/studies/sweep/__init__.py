@@ -30,9 +30,12 @@ configuration's natural frequencies. Two engines:
     The full nonlinear co-simulation (`boompump.cosim.simulation`) of steady pumping for ``duration_s`` (default 110 s: the
     start transient has decayed), with the steady values over the last ``STEADY_WINDOW_S`` seconds.
 
-`run_sweep` runs the points on a process pool (or a Dask cluster), persists every finished point at once in
-``DIR/points/`` (one JSON file each, written atomically, named by a hash of what defines the point), so a rerun
-with the same arguments recomputes none of the finished points; a failed point is recorded with its error.
+`run_sweep` runs the points in-process, on a process pool started once per sweep, or on a Dask cluster, persists
+every finished point at once in ``DIR/points/`` (one JSON file each, written atomically, named by a hash of what
+defines the point), so a rerun with the same arguments recomputes none of the finished points, and a damaged point
+file is recomputed (one line on stderr); a failed point is recorded with its error. The linear engine's pump
+spectra are cached on disk (`SpectrumCache`, under `cache_dir`: ``$BOOMPUMP_CACHE_DIR``, else the user's cache
+folder), keyed by the pump's parameters and file, the frequency, the head node and the pump model's code.
 `write_sweep` writes the labelled grid (netCDF) and the plots.
 """
 
@@ -44,13 +47,15 @@ from .outputs import plot_resonance_map, read_sweep, safe_band, write_netcdf, wr
 from .run import SweepResults, run_sweep
 from .spec import (HEAD_STEP_M, N_HARMONICS, N_MODES, QUANTITIES, STEADY_WINDOW_S, Configuration, SweepSpec,
                    family_configurations, make_spec, named_configurations, parse_frequencies)
-from .spectra import PumpSpectrum, head_nodes, interpolate_spectrum, pipe_head_m, pump_parameters, pump_spectrum
+from .spectra import (PumpSpectrum, SpectrumCache, cache_dir, head_nodes, interpolate_spectrum, pipe_head_m,
+                      pump_parameters, pump_spectrum)
 from .time_engine import time_point
 
 __all__ = [
     "HEAD_STEP_M", "STEADY_WINDOW_S", "N_HARMONICS", "N_MODES", "QUANTITIES",
     "Configuration", "SweepSpec", "parse_frequencies", "named_configurations", "family_configurations", "make_spec",
     "PumpSpectrum", "pump_spectrum", "interpolate_spectrum", "head_nodes", "pipe_head_m", "pump_parameters",
+    "SpectrumCache", "cache_dir",
     "ConfigurationModel", "configuration_model", "time_grid", "linear_point",
     "time_point",
     "SweepResults", "run_sweep",

@@ -3,22 +3,43 @@ pump's three force patterns as generalised forces, tip Jacobians and cylinder-fo
 the complete modal basis of the first-order system: `ConfigurationModel`, natural frequencies in Hz, static head
 in m), and the steady response at one point by modal superposition over all harmonics (`linear_point`: tip
 acceleration RMS and peak in m/s², largest cylinder force amplitude in N, the measured stroke rhythm in Hz); with
-the worker task that sets up one configuration and computes its missing frequencies.
+the worker tasks that set up configurations and compute a configuration's points.
+
+The boom's MuJoCo model is compiled once per process and boom file and shared by the poses (compiling it was three
+quarters of a pose's set-up; each pose's numbers are those of a freshly compiled model, bit for bit).
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
 
-from boompump.boom.boomfile import Boom, load_boom
+from boompump.boom.boomfile import Boom
 from boompump.coupling.linear_response import pattern_generalised_forces
 from boompump.errors import InputError, SimulationDiverged
 
-from .spec import N_MODES, Configuration
-from .spectra import PumpSpectrum, interpolate_spectrum
+from .spec import HEAD_STEP_M, N_MODES, Configuration
+from .spectra import PumpSpectrum, head_nodes
+
+_MODELS: dict[str, mujoco.MjModel] = {}  # boom file text -> its compiled model (this process)
+
+
+def _model_for(boom: Boom) -> mujoco.MjModel | None:
+    """The boom's compiled model (compiled on first use), shared by the poses: a pose's `BoomPhysics` writes every
+    model field it changes (the cylinders' gains and biases) before it uses them, so each pose's numbers are those
+    of a freshly compiled model (tests/test_sweep_resume.py). None (BoomPhysics compiles one) without a boom file."""
+    if not boom.source:
+        return None
+    if boom.source not in _MODELS:
+        from boompump.boom.mjcf import build_model
+
+        _MODELS.clear()  # one boom at a time
+        _MODELS[boom.source] = build_model(boom)
+    return _MODELS[boom.source]
+
 
 @dataclass(frozen=True)
 class ConfigurationModel:
@@ -31,15 +52,21 @@ class ConfigurationModel:
     acceleration_outputs: np.ndarray  # (4, 2nv) tip-3 (x, z), tip-5 (x, z) velocity rows (× iω: acceleration)
     force_outputs: np.ndarray  # (ncyl, 2nv) cylinder force rows
 
+    @functools.cached_property
+    def outputs(self) -> np.ndarray:
+        """The acceleration rows above the force rows, (4 + ncyl, 2nv)."""
+        return np.vstack([self.acceleration_outputs, self.force_outputs])
+
+
 
 def configuration_model(boom: Boom, angles_deg, pump_params=None) -> ConfigurationModel:
     """Equilibrium, linearisation and modal projection of one pose (the per-configuration set-up)."""
     from boompump.coupling.pipe_forces import PipeCoupling
-    from boompump.boom.modal import linearize, modes_of
+    from boompump.boom.modal import linearize
     from boompump.boom.physics import BoomPhysics
     from boompump.pump.config import load_pump
 
-    physics = BoomPhysics(boom, angles_deg=list(angles_deg))
+    physics = BoomPhysics(boom, angles_deg=list(angles_deg), model=_model_for(boom))
     m, d = physics.model, physics.data
     nv = m.nv
     lin = linearize(physics)
@@ -57,14 +84,18 @@ def configuration_model(boom: Boom, angles_deg, pump_params=None) -> Configurati
            for j in physics.cylinder_joints]
     Fq, Fv = np.zeros((len(adr), nv)), np.zeros((len(adr), nv))
     for state, out in ((d.qpos, Fq), (d.qvel, Fv)):
+        # (a velocity changes nothing of the position stage: it is kept, the same numbers as a full mj_forward)
+        step = ((lambda: mujoco.mj_forward(m, d)) if state is d.qpos else
+                (lambda: mujoco.mj_forwardSkip(m, d, mujoco.mjtStage.mjSTAGE_POS, 0)))
+        mujoco.mj_forward(m, d)
         for i in range(nv):
             x0 = state[i]
             h = 1e-6
             state[i] = x0 + h
-            mujoco.mj_forward(m, d)
+            step()
             fp = d.sensordata[adr].copy()
             state[i] = x0 - h
-            mujoco.mj_forward(m, d)
+            step()
             fm = d.sensordata[adr].copy()
             state[i] = x0
             out[:, i] = (fp - fm) / (2 * h)
@@ -74,50 +105,129 @@ def configuration_model(boom: Boom, angles_deg, pump_params=None) -> Configurati
     lam, V = np.linalg.eig(A)
     B = np.vstack([np.zeros((nv, 3)), Minv @ g])
     inputs = np.linalg.solve(V, B)
-    f_n = modes_of(lin.M, lin.R, lin.K, N_MODES).frequencies_hz
+    # the damped natural frequencies as `boompump.boom.modal.modes_of` defines them (overdamped roots skipped,
+    # lowest first), from these eigenvalues of the same matrix
+    osc = lam[lam.imag > 1e-9]
+    f_n = np.abs(osc[np.argsort(np.abs(osc))][:N_MODES]) / (2 * np.pi)
     return ConfigurationModel(f_n, coupling.head_m(), lam, inputs, J @ V[nv:], Fq @ V[:nv] + Fv @ V[nv:])
 
 
 def time_grid(spectrum: PumpSpectrum, samples: int = 256) -> np.ndarray:
-    t = np.arange(samples) * (2 * np.pi / spectrum.omega_rad_s[0]) / samples
-    return np.exp(1j * np.outer(spectrum.omega_rad_s, t))  # (N, samples)
+    """exp(1j ω_n t_s) over one stroke period, (N, samples): with ω_n = n ω_1 and t_s = s T / samples, exactly
+    exp(2πi n s / samples), whatever the rhythm (one shared, read-only array per N and samples)."""
+    return _harmonic_grid(len(spectrum.omega_rad_s), samples)
+
+
+@functools.cache
+def _harmonic_grid(n: int, samples: int) -> np.ndarray:
+    ns = np.outer(np.arange(1, n + 1), np.arange(samples)) % samples  # exact integers: no phase rounding
+    E = np.exp(2j * np.pi * ns / samples)
+    E.setflags(write=False)
+    return E
 
 
 def linear_point(model: ConfigurationModel, spectrum: PumpSpectrum, E: np.ndarray | None = None) -> dict:
     """The steady response at one (configuration, frequency): modal superposition over all harmonics."""
-    w = spectrum.omega_rad_s
-    Z = (model.inputs @ spectrum.coefficients) / (1j * w[None, :] - model.eigenvalues[:, None])  # (2nv, N)
-    acc = (model.acceleration_outputs @ Z) * (1j * w)  # (4, N) complex amplitudes
-    frc = model.force_outputs @ Z
+    return _responses(model, spectrum.omega_rad_s[None], spectrum.coefficients[None],
+                      np.array([spectrum.stroke_frequency_hz]), E)[0]
+
+
+def _responses(model: ConfigurationModel, W: np.ndarray, C: np.ndarray, rhythm: np.ndarray,
+               E: np.ndarray | None = None) -> list[dict]:
+    """The steady responses to F spectra at once: harmonics W (F, N) rad/s, coefficients C (F, 3, N), stroke
+    rhythms (F,) Hz. Each point's arithmetic is that of the point alone (elementwise operations, one matrix
+    product per point, reductions along the last axis only), so its numbers do not depend on the points computed
+    with it."""
+    jw = 1j * W[:, None, :]  # (F, 1, N)
+    Z = (model.inputs @ C) / (jw - model.eigenvalues[:, None])  # (F, 2nv, N) modal amplitudes
+    Y = model.outputs @ Z  # (F, 4 + ncyl, N): tip velocities, cylinder forces
+    Y[:, :4] *= jw  # tip accelerations
     if E is None:
-        E = time_grid(spectrum)
-    a_t = (acc @ E).real  # (4, samples) one stroke period
-    f_t = (frc @ E).real
-    mag3, mag5 = np.hypot(a_t[0], a_t[1]), np.hypot(a_t[2], a_t[3])
-    p = np.abs(acc) ** 2
-    return {
-        "tip5_acceleration_rms": float(np.sqrt(0.5 * p[2:].sum())),
-        "tip5_acceleration_peak": float(mag5.max()),
-        "tip3_acceleration_rms": float(np.sqrt(0.5 * p[:2].sum())),
-        "tip3_acceleration_peak": float(mag3.max()),
-        "max_cylinder_force_amplitude": float((0.5 * (f_t.max(axis=1) - f_t.min(axis=1))).max()),
-        "stroke_frequency_measured": spectrum.stroke_frequency_hz,
-    }
+        E = _harmonic_grid(W.shape[1], 256)
+    # over one stroke period: Re(Y E) = [Re Y, Im Y] [Re E; -Im E], one real product per point
+    y_t = np.concatenate((Y.real, Y.imag), axis=-1) @ _stacked_grid(E)  # (F, 4 + ncyl, samples)
+    p = np.abs(Y[:, :4]) ** 2
+    n = len(W)
+    rms3 = np.sqrt(0.5 * p[:, :2].reshape(n, -1).sum(axis=-1))
+    rms5 = np.sqrt(0.5 * p[:, 2:].reshape(n, -1).sum(axis=-1))
+    x = y_t[:, :4] * y_t[:, :4]
+    peak3 = np.sqrt((x[:, 0] + x[:, 1]).max(axis=-1))
+    peak5 = np.sqrt((x[:, 2] + x[:, 3]).max(axis=-1))
+    f_t = y_t[:, 4:]
+    force = (0.5 * (f_t.max(axis=-1) - f_t.min(axis=-1))).max(axis=-1)
+    return [{"tip5_acceleration_rms": a, "tip5_acceleration_peak": b, "tip3_acceleration_rms": c,
+             "tip3_acceleration_peak": d, "max_cylinder_force_amplitude": e, "stroke_frequency_measured": f}
+            for a, b, c, d, e, f in zip(rms5.tolist(), peak5.tolist(), rms3.tolist(), peak3.tolist(), force.tolist(),
+                                        np.asarray(rhythm, dtype=float).tolist())]
 
 
-def _linear_row(boom_path: str, conf: Configuration, spectra: list[dict], indices: list[int],
-                pump_file: str | None = None) -> list[dict]:
-    """Worker task of the linear engine: one configuration's set-up, then its missing frequencies."""
+def _stacked_grid(E: np.ndarray) -> np.ndarray:
+    """[Re E; -Im E], (2N, samples) (cached for the shared harmonic grid)."""
+    if E is _harmonic_grid(E.shape[0], E.shape[1]):
+        return _stacked_harmonic_grid(E.shape[0], E.shape[1])
+    return np.vstack([E.real, -E.imag])
+
+
+@functools.cache
+def _stacked_harmonic_grid(n: int, samples: int) -> np.ndarray:
+    E = _harmonic_grid(n, samples)
+    S = np.ascontiguousarray(np.vstack([E.real, -E.imag]))
+    S.setflags(write=False)
+    return S
+
+
+def pump_parameters_for(boom: Boom, pump_file: str | None = None):
+    """`spectra.pump_parameters` of this boom, on the shared compiled model (the same numbers)."""
+    from boompump.coupling.pipe_forces import PipeCoupling
+    from boompump.boom.physics import BoomPhysics
     from boompump.pump.config import load_pump
 
-    boom = load_boom(boom_path)
-    try:
-        model = configuration_model(boom, conf.angles_deg, load_pump(pump_file))
-    except (InputError, SimulationDiverged) as exc:
-        return [{"error": str(exc)} for _ in indices]
+    return PipeCoupling(BoomPhysics(boom, model=_model_for(boom)), load_pump(pump_file)).pump_params
+
+
+def _model_task(boom: Boom, confs: list[Configuration], pump_params) -> list:
+    """Worker task: the linear models of configurations, each a `ConfigurationModel` or its error (one line)."""
     out = []
-    for fi, table in zip(indices, spectra):
-        r = linear_point(model, interpolate_spectrum(table, model.head_m))
-        r["natural_frequencies_hz"] = model.natural_frequencies_hz.tolist()
-        out.append(r)
+    for conf in confs:
+        try:
+            out.append(configuration_model(boom, conf.angles_deg, pump_params))
+        except (InputError, SimulationDiverged) as exc:
+            out.append(str(exc))
     return out
+
+
+def _points_task(model: ConfigurationModel, tables: list) -> list[dict]:
+    """Worker task: one configuration's points, one per spectrum table (head node -> `PumpSpectrum`; a string: the
+    error of that frequency's pump run), all at once; each interpolated to the pose's head as
+    `interpolate_spectrum` does (elementwise: the same numbers)."""
+    out: list[dict | None] = [{"error": t} if isinstance(t, str) else None for t in tables]
+    good = [t for t in tables if not isinstance(t, str)]
+    if good:
+        lo, hi = head_nodes(model.head_m)
+        u = (model.head_m - lo) / HEAD_STEP_M
+        a, b = [t[lo] for t in good], [t[hi] for t in good]
+        W = (1 - u) * np.array([s.omega_rad_s for s in a]) + u * np.array([s.omega_rad_s for s in b])
+        C = (1 - u) * np.array([s.coefficients for s in a]) + u * np.array([s.coefficients for s in b])
+        rhythm = (1 - u) * np.array([s.stroke_frequency_hz for s in a]) + u * np.array([s.stroke_frequency_hz
+                                                                                       for s in b])
+        nat = model.natural_frequencies_hz.tolist()
+        done = iter(_responses(model, W, C, rhythm))
+        for i, r in enumerate(out):
+            if r is None:
+                r = next(done)
+                r["natural_frequencies_hz"] = list(nat)
+                out[i] = r
+    return out
+
+
+def warm_up() -> None:
+    """A linear-engine worker's start, once per process: the imports and the compiled kernels (the pipe coupling's
+    and the pump's from numba's cache, the pump-run loop compiled); nothing left to do in a warm (forked) one."""
+    from boompump.coupling import pipe_forces
+    from boompump.pump.config import load_pump
+    from boompump.pump.model import Pump
+
+    from .spectra import _pump_signals
+
+    pipe_forces._warm_up()
+    _pump_signals(Pump(load_pump()), 0.0, 0.01, 0)

@@ -2,7 +2,8 @@
 ``reach:0:1:9``, joint angles in deg) × stroke frequencies (Hz, ``START:STOP:STEP``, each within the pump's maximum),
 validated from the command line's inputs into a `SweepSpec` whose `SweepSpec.point_key` hashes what defines each
 point; and the sweep's constants: the linear engine's head grid (``HEAD_STEP_M``, m), the time engine's steady window
-(``STEADY_WINDOW_S``, s), the harmonics and modes kept, and the reported `QUANTITIES` with their units (m s-2, N, Hz).
+(``STEADY_WINDOW_S``, s), the harmonics and modes kept, and the reported `QUANTITIES` with their units (m s-2, N, Hz);
+and what a stored point record is (`check_point_record`; `DamagedRecord` says what is wrong with one).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import hashlib
 import json
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -62,13 +64,73 @@ class SweepSpec:
         """Hash of what defines point (ci, fi): the boom file, the pump file (its content), the pose, the frequency,
         the engine (and duration). Without a pump file the hash is the one of the sweeps before pump files."""
         c = self.configurations[ci]
-        spec = {"boom": hashlib.sha256(self.boom_source.encode()).hexdigest(), "angles_deg": list(c.angles_deg),
+        spec = {"boom": self._boom_hash, "angles_deg": list(c.angles_deg),
                 "frequency_hz": self.frequencies_hz[fi], "engine": self.engine,
                 "duration_s": self.duration_s if self.engine == "time" else None, "n_harmonics": N_HARMONICS,
                 "head_step_m": HEAD_STEP_M if self.engine == "linear" else None}
         if self.pump_file is not None:
-            spec["pump"] = hashlib.sha256(self.pump_source.encode()).hexdigest()
+            spec["pump"] = self._pump_hash
         return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
+
+    @cached_property
+    def _boom_hash(self) -> str:
+        return hashlib.sha256(self.boom_source.encode()).hexdigest()
+
+    @cached_property
+    def _pump_hash(self) -> str:
+        return hashlib.sha256(self.pump_source.encode()).hexdigest()
+
+
+# ------------------------------------------------------------------------------------------------ point records
+class DamagedRecord(ValueError):
+    """A stored record (point file, row file, spectrum cache entry) that cannot be used; the message says why."""
+
+
+def is_number(x) -> bool:
+    """A JSON number (int or float, not a boolean)."""
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
+
+
+_JSON_KINDS = {dict: "object", list: "array", str: "string", int: "number", float: "number", bool: "boolean",
+               type(None): "null"}
+
+
+def parse_json_record(raw: bytes) -> dict:
+    """Bytes of a stored record as a JSON object, or `DamagedRecord` (not UTF-8, truncated, not an object)."""
+    try:
+        rec = json.loads(raw.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise DamagedRecord("not UTF-8") from None
+    except ValueError:
+        raise DamagedRecord("truncated or not JSON" if raw.strip() else "empty") from None
+    if not isinstance(rec, dict):
+        raise DamagedRecord(f"a JSON {_JSON_KINDS.get(type(rec), 'value')}, not an object")
+    return rec
+
+
+def check_point_record(rec: dict, key: str) -> dict:
+    """``rec`` if it is the record of the point ``key``: its key, then either an error (a string) or every
+    quantity of `QUANTITIES` (numbers) and the natural frequencies (a list of numbers); else `DamagedRecord`."""
+    if not isinstance(rec, dict):
+        raise DamagedRecord(f"a JSON {_JSON_KINDS.get(type(rec), 'value')}, not an object")
+    if "key" not in rec:
+        raise DamagedRecord("no 'key'")
+    if rec["key"] != key:
+        raise DamagedRecord("another point's key")
+    if "error" in rec:
+        if not isinstance(rec["error"], str):
+            raise DamagedRecord("'error' is not a string")
+        return rec
+    for q in (*QUANTITIES, "natural_frequencies_hz"):
+        if q not in rec:
+            raise DamagedRecord(f"no {q!r}")
+    for q in QUANTITIES:
+        if not is_number(rec[q]):
+            raise DamagedRecord(f"{q!r} is a {_JSON_KINDS.get(type(rec[q]), 'value')}, not a number")
+    nat = rec["natural_frequencies_hz"]
+    if not (isinstance(nat, list) and all(is_number(x) for x in nat)):
+        raise DamagedRecord("'natural_frequencies_hz' is not a list of numbers")
+    return rec
 
 
 def _numbers(text: str, option: str, n: int, form: str) -> list[float]:

@@ -1,7 +1,7 @@
 """The time engine (ground truth): one sweep point by the full nonlinear co-simulation of steady pumping for
 ``duration_s`` (s), its tip accelerations (m/s², RMS and peak of the world-frame (x, z) magnitude) and cylinder
 force amplitude (N) over the last ``STEADY_WINDOW_S`` seconds, the measured stroke rhythm (Hz) and the natural
-frequencies (Hz); and the worker task that wraps it.
+frequencies (Hz); the worker task that wraps it, and a worker's start (`warm_up`: imports and compiled kernels).
 """
 
 from __future__ import annotations
@@ -51,3 +51,17 @@ def time_point(boom_path: str, conf: Configuration, frequency_hz: float, duratio
 
 def _time_task(boom_path, conf, frequency_hz, duration_s, pump_file=None):
     return [time_point(boom_path, conf, frequency_hz, duration_s, pump_file)]
+
+
+def warm_up() -> None:
+    """A time-engine worker's start, once per process: the co-simulation's imports and the compiled kernels of the
+    pump and the pipe coupling (loaded from numba's cache), so that no point pays them."""
+    import boompump.cosim.analysis  # noqa: F401
+    import boompump.cosim.scenario  # noqa: F401
+    import boompump.cosim.simulation  # noqa: F401
+    from boompump.coupling import pipe_forces
+    from boompump.pump.config import load_pump
+    from boompump.pump.model import Pump
+
+    pipe_forces._warm_up()
+    Pump(load_pump())
