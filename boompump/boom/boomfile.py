@@ -23,6 +23,7 @@ import numpy as np
 
 from boompump.boom import cylinders
 from boompump.boom.cylinders import Cylinder
+from boompump.boom.hose import Hose, parse_hose
 from boompump.errors import InputError
 from boompump.tables import Table
 
@@ -117,6 +118,7 @@ class Boom:
     configurations: dict[str, tuple[float, ...]] = field(default_factory=dict)  # radians
     default_config: str = ""
     source: str = ""  # the file's text, kept so results can store their full input
+    hose: Hose | None = None  # the end hose as a chain ([hose]); None: no hose bodies (a lumped mass, if any)
 
     @property
     def n_links(self) -> int:
@@ -331,6 +333,11 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         raise InputError(f"simulation.integrator: must be one of euler, implicit, implicitfast, rk4, got {integrator!r}")
     simulation = Simulation(timestep_s=s.number("timestep_s", 5e-4, positive=True, hi=0.01), integrator=integrator)
     s.done()
+    hose = None
+    if top.has("hose"):
+        hose = parse_hose(top.table("hose"), pipeline, simulation.timestep_s, [m.name for m in lumped])
+        # the chain replaces the point mass that stood for the hose (docs/boom-file.md, "[hose]")
+        lumped = [m for m in lumped if m.name != hose.replaces_lumped_mass]
     top.done()
 
     boom = Boom(
@@ -346,6 +353,7 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         configurations=configs,
         default_config=default_config,
         source=source,
+        hose=hose,
     )
     for cname, q in configs.items():
         check_angles(boom, np.asarray(q), f"configurations.{cname}")

@@ -26,6 +26,7 @@ import numpy as np
 
 from boompump.boom import cylinders
 from boompump.boom.boomfile import Boom
+from boompump.boom.hose import hose_layout
 from boompump.boom.structure import Piece, link_pieces
 
 _INTEGRATORS = {
@@ -37,6 +38,7 @@ _INTEGRATORS = {
 _AXIS = [0.0, -1.0, 0.0]  # boom plane x-z; positive angles raise a link
 STEEL = [0.95, 0.62, 0.10, 1.0]  # boom yellow
 PIPE = [0.55, 0.55, 0.58, 1.0]
+HOSE = [0.08, 0.08, 0.08, 1.0]  # black rubber
 CYL = [0.25, 0.25, 0.28, 1.0]
 
 
@@ -63,6 +65,8 @@ def build_spec(boom: Boom, gain_angles_rad=None) -> mujoco.MjSpec:
     _add_assets(spec)
     turret = _add_base(spec.worldbody, boom, classes)
     _add_links(boom, turret, classes)
+    if boom.hose is not None:
+        _add_hose(spec, boom, classes)
     _add_cylinders(spec, boom, cylinder_gains(boom, gain_angles_rad))
     _add_sensors(spec, boom)
     _add_cameras_and_lights(spec, boom)
@@ -205,6 +209,40 @@ def _add_piece_sites(boom: Boom, i: int, piece: Piece, n_pieces: int, body: mujo
             a = boom.joints[i + 1].cylinder.proximal_anchor_m
             body.add_site(name=f"{boom.joints[i + 1].name}_barrel",
                           pos=[piece.length_m + a[0], 0.0, a[1]], size=[0.08, 0, 0])
+
+
+def _add_hose(spec: mujoco.MjSpec, boom: Boom, classes: _Classes) -> None:
+    """The end hose (`boompump.boom.hose`): the rigid bend ``hose_bend`` welded at the last link's pipe outlet, then
+    the segments ``hose_seg00``.. on hinges ``hose_flex00``.. (the pivot at the bend first), and ``hose_outlet``."""
+    layout = hose_layout(boom)
+    last = link_pieces(boom, boom.n_links - 1)[-1]
+    bend = spec.body(last.name).add_body(name="hose_bend", pos=[last.length_m, 0.0, boom.pipeline.offset_m])
+    if layout.bend_mass_kg > 0.0:
+        i = layout.bend_rot_inertia_kgm2
+        bend.explicitinertial = True
+        bend.mass = layout.bend_mass_kg
+        bend.ipos = _xz(layout.bend_com_m)
+        bend.inertia = [max(0.5 * i, 1e-9), max(i, 1e-9), max(i, 1e-9)]
+    start = (0.0, 0.0)
+    for k, p in enumerate(layout.bend_points_m):
+        bend.add_geom(name=f"hose_bend_pipe{k}", default=classes.pipe, size=[0.08, 0.0, 0.0],
+                      fromto=[start[0], 0.0, start[1], p[0], 0.0, p[1]])
+        start = p
+    beta = boom.hose.bend_angle_rad
+    parent, pos, quat = bend, _xz(start), [np.cos(0.5 * beta), 0.0, np.sin(0.5 * beta), 0.0]  # turned down by beta
+    h = layout.segment_length_m
+    for seg in layout.segments:
+        body = parent.add_body(name=seg.name, pos=pos, quat=quat)
+        body.explicitinertial = True
+        body.mass = seg.mass_kg
+        body.ipos = [0.5 * h, 0.0, 0.0]
+        body.inertia = [0.5 * seg.rot_inertia_kgm2, seg.rot_inertia_kgm2, seg.rot_inertia_kgm2]
+        body.add_joint(name=seg.joint, type=mujoco.mjtJoint.mjJNT_HINGE, axis=_AXIS,
+                       stiffness=[seg.stiffness_Nm_per_rad, 0.0, 0.0], damping=[seg.damping_Nms_per_rad, 0.0, 0.0])
+        body.add_geom(name=f"{seg.name}_hose", default=classes.pipe, size=[layout.outer_radius_m, 0.0, 0.0],
+                      fromto=[0.0, 0.0, 0.0, h, 0.0, 0.0], rgba=HOSE)
+        parent, pos, quat = body, [h, 0.0, 0.0], [1.0, 0.0, 0.0, 0.0]
+    parent.add_site(name="hose_outlet", pos=[h, 0.0, 0.0], size=[0.06, 0, 0])
 
 
 def _add_cylinders(spec: mujoco.MjSpec, boom: Boom, gains: np.ndarray) -> None:
