@@ -242,9 +242,6 @@ def test_hanging_hinge_angles_hang_the_hose_straight_down(config):
         np.testing.assert_allclose(axis, [0.0, 0.0, -1.0], atol=1e-12)
 
 
-@pytest.mark.xfail(strict=True, raises=InputError, reason="integration step: BoomPhysics.set_configuration starts "
-                   "the hose at zero hinge angles (in line with the bend), which hangs it only in a level pose; "
-                   "seeding the hose's degrees of freedom with hose.hanging_hinge_angles makes these poses solve")
 @pytest.mark.parametrize("config", ["high-reach", "m-fold"])
 def test_equilibrium_with_the_hose_in_a_pose_whose_last_link_is_not_level(config):
     boom, _ = with_hose()

@@ -186,6 +186,12 @@ class BoomPhysics:
         strokes = np.array([cylinders.stroke_m(boom.joints[j].cylinder, q_main[j]) for j in self.cylinder_joints])
         x = np.concatenate([np.zeros(len(self.flex_dofs)), strokes])
         nf = len(self.flex_dofs)
+        if boom.hose is not None:  # start the hose hanging straight down: at zero it continues the bend
+            from boompump.boom.hose import hanging_hinge_angles
+
+            first = m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "hose_flex00")]
+            at = np.searchsorted(self.flex_dofs, first + np.arange(boom.hose.n_links))
+            x[at] = hanging_hinge_angles(boom, q_main)
 
         def apply(x):
             d.qpos[self.flex_dofs] = x[:nf]
