@@ -6,10 +6,17 @@ wave speed runs from ~30-130 m/s at the outlet to ~1000-1300 m/s at the pump, it
 2-8 Hz, among the stroke harmonics and boom modes 2-5, while the rigid column of eqs. (10)-(11) has neither.
 
 Method: staggered finite volumes, not characteristics. Cells (default 40 over a 44 m line, 1.1 m each) carry
-mass and pressure, faces between them the velocity; every step is split into sub-steps under the CFL limit of
-the stiffest cell (c dt / dx <= 0.9 at the highest pressure: 2 sub-steps per 1 ms at 1340 m/s), each a
-symplectic-Euler update (faces from the pressure difference, then the cells from the new fluxes) with the wall
-friction linearly implicit per face. Reasons:
+mass and pressure, faces between them the velocity; every step is split into sub-steps under the explicit
+stability limit of the stiffest cell (c dt / dx <= 0.9 / (c_l + sqrt(1 + c_l^2)) at the highest pressure, with
+the shock viscosity below: 3-4 sub-steps per 1 ms at 1150-1340 m/s), each a symplectic-Euler update (faces from
+the pressure difference, then the cells from the new fluxes) with the wall friction linearly implicit per face.
+Air makes the wave speed rise with pressure, so a compression (every stroke's restart into the decompressed
+line) steepens into a shock; a non-dissipative scheme rings behind it (+-40 bar on a 12 bar front, measured), so
+the faces also see a limited artificial viscosity (Caramana, Shashkov & Whalen 1998, 1-D): a pressure
+q = rho |dv| (c_q |dv| + c_l c) in compressing cells whose velocity profile is not smooth (MC limiter of the
+neighbours' velocity jumps; c_l = c_q = 1). Smooth waves keep essentially no numerical damping (the quarter-
+wave frequency within 0.005 %, a front's travel time within 0.2 %), the shock keeps its Rankine-Hugoniot
+pressure and speed (within 2 %, tests/test_line.py). Reasons for finite volumes:
 - the wave speed varies 40x along the line and with time; characteristics on a fixed grid would need
   interpolation at the feet of the characteristics (numerical damping, the very quantity to be modelled) or a
   moving grid; the staggered scheme is non-dissipative (the friction alone damps) and its discrete waves

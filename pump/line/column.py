@@ -73,8 +73,9 @@ class CompressibleLine:
         kc[K.COURANT], kc[K.POUT], kc[K.LEN0] = props.courant, pout, length
         kc[K.MU_OUT] = self._linear_density(pout)
         kc[K.HYDRO] = 1.0 if self.hydrostatic else 0.0
+        kc[K.CL], kc[K.CQ] = props.viscosity_linear, props.viscosity_quadratic
         self._kc = kc
-        self._st = np.zeros((6, n + 1))
+        self._st = np.zeros((K.N_ST, n + 1))
         self._sc = np.zeros(K.N_SC)
         self._gp = np.zeros((npt, 6))
         self._op = np.zeros((3, npt))

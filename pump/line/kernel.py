@@ -7,7 +7,8 @@ is written into the caller's buffers, whose layouts are below (`CompressibleLine
 Grid (staggered finite volumes, n cells of length ds along the arc length s in [0, L]): cell i (centre
 (i + 1/2) ds) holds its mass M[i] and pressure P[i]; face j (at j ds, j = 0..n) its velocity V[j]; face 0 is the
 inlet, face n the outlet. Per sub-step h (symplectic Euler: faces first, then the cells with the new velocities):
-    faces:  rho_f (V' - V) / h = -(p_right - p_left) / dx - rho_f g GZ[j] - f(V')     (f linearised at V)
+    faces:  rho_f (V' - V) / h = -((p + q)_right - (p + q)_left) / dx - rho_f g GZ[j] - f(V')  (f linearised
+            at V; q the limited shock viscosity of the cells, `shock_viscosity`, 0 at the boundary values)
             dx = ds inside, ds / 2 at the inlet (pressure inlet) and the outlet face, whose outer pressure is
             the boundary value; rho_f = (linear density of the adjacent cells) / A(p_f); inlet face with a flow
             inlet: V[0] = the given velocity.
@@ -30,10 +31,13 @@ friction = njit(concrete_side.friction_gradient_pa_m)
 friction_slope = njit(concrete_side.friction_gradient_slope)
 
 # kc: float constants
-(DS, AREA, RHO0, ALPHA, KM, WALL, PATM, PFLOOR, GRAV, K1, K2, VEPS, COURANT, POUT, MU_OUT, LEN0, HYDRO) = range(17)
-N_KC = 17
-# st: (6, n + 1) state and per-cell / per-face geometry rows (cells use columns 0..n-1)
-M, P, V, ZC, GZ, FR = range(6)
+(DS, AREA, RHO0, ALPHA, KM, WALL, PATM, PFLOOR, GRAV, K1, K2, VEPS, COURANT, POUT, MU_OUT, LEN0, HYDRO, CL,
+ CQ) = range(19)
+N_KC = 19
+# st: (7, n + 1) state and per-cell / per-face geometry rows (cells use columns 0..n-1): mass, pressure, velocity,
+# cell elevation, slope term, friction gradient, shock viscosity pressure
+M, P, V, ZC, GZ, FR, Q = range(7)
+N_ST = 7
 # sc: scalars
 (TIME, VIN, PIN, MASS_IN, MASS_OUT, ZIN, ZOUT, LAM, NSUB, MDOT_IN, MDOT_OUT, AIN) = range(12)
 N_SC = 12
@@ -42,6 +46,43 @@ N_SC = 12
 GX, GZP, SIG, TX, TZ, SEGL = range(6)
 # op: (3, N) per point: pressure (Pa), velocity (m/s), volume flow (m3/s)
 OP_P, OP_V, OP_Q = range(3)
+
+
+@njit
+def shock_viscosity(kc, st):
+    """The limited shock viscosity Q[i] of every cell from the face velocities (Caramana, Shashkov & Whalen 1998,
+    1-D): in compression (dv = V[i+1] - V[i] < 0), q = (1 - psi) rho |dv| (c_q |dv| + c_l c), psi the MC limiter
+    of the neighbours' dv ratios (1 where the velocity profile is smooth, so smooth waves are not damped; 0 at a
+    jump). Returns the largest |dv| in compression (for the time-step bound)."""
+    n = st.shape[1] - 1
+    cl = kc[CL]
+    cq = kc[CQ]
+    dv_max = 0.0
+    for i in range(n):
+        dv = st[V, i + 1] - st[V, i]
+        q = 0.0
+        if dv < 0.0:
+            # the end cells have one neighbour: no smoothness can be judged there, full viscosity (psi = 0)
+            r_l = (st[V, i] - st[V, i - 1]) / dv if i > 0 else 0.0
+            r_r = (st[V, i + 2] - st[V, i + 1]) / dv if i < n - 1 else 0.0
+            psi = 0.5 * (r_l + r_r)
+            if 2.0 * r_l < psi:
+                psi = 2.0 * r_l
+            if 2.0 * r_r < psi:
+                psi = 2.0 * r_r
+            if psi > 1.0:
+                psi = 1.0
+            if psi < 0.0:
+                psi = 0.0
+            if psi < 1.0:
+                p = st[P, i]
+                rho = st[M, i] / (kc[DS] * kc[AREA] * (1.0 + p * kc[WALL]))
+                c = wave_speed(p, kc[RHO0], kc[ALPHA], kc[KM], kc[WALL], kc[PATM])
+                q = (1.0 - psi) * rho * (-dv) * (cq * (-dv) + cl * c)
+            if -dv > dv_max:
+                dv_max = -dv
+        st[Q, i] = q
+    return dv_max
 
 
 @njit
@@ -142,7 +183,12 @@ def step_kernel(kc, st, sc, gp, op, forces, dt, mode, value):
         if mode == 1 and value > pmax:
             pmax = value
         c = wave_speed(pmax, rho0, alpha, k_m, wall, patm)
-        nsub = int(math.ceil(dt * c / (kc[COURANT] * ds) - 1e-9))
+        dv_max = shock_viscosity(kc, st)
+        # explicit acoustics with the viscosity's diffusion D = (c_l c + c_q dv) ds: stable for
+        # h <= ds / (c (c_l + sqrt(1 + c_l^2)) + 2 c_q dv)
+        cl = kc[CL]
+        speed = c * (cl + math.sqrt(1.0 + cl * cl)) + 2.0 * kc[CQ] * dv_max
+        nsub = int(math.ceil(dt * speed / (kc[COURANT] * ds) - 1e-9))
         if nsub < 1:
             nsub = 1
         h = dt / nsub
@@ -150,7 +196,9 @@ def step_kernel(kc, st, sc, gp, op, forces, dt, mode, value):
         if mode == 1:
             pin_c = value if value > pfloor else pfloor
             mu_in = rho0 * content_for_pressure(pin_c, area, alpha, k_m, wall, patm)
-        for _ in range(nsub):
+        for sub in range(nsub):
+            if sub > 0:
+                shock_viscosity(kc, st)
             # faces: the inlet
             if mode == 0:
                 st[V, 0] = value
@@ -158,20 +206,20 @@ def step_kernel(kc, st, sc, gp, op, forces, dt, mode, value):
                 mu = st[M, 0] * inv_ds
                 rho_f = mu / (area * (1.0 + 0.5 * (value + st[P, 0]) * wall))
                 v = st[V, 0]
-                rhs = -(st[P, 0] - value) / (0.5 * ds) - rho_f * grav * st[GZ, 0]
+                rhs = -(st[P, 0] + st[Q, 0] - value) / (0.5 * ds) - rho_f * grav * st[GZ, 0]
                 st[V, 0] = v + h * (rhs - friction(v, k1, k2, veps)) / (rho_f + h * friction_slope(v, k1, k2, veps))
             # interior faces
             for j in range(1, n):
                 mu = 0.5 * (st[M, j - 1] + st[M, j]) * inv_ds
                 rho_f = mu / (area * (1.0 + 0.5 * (st[P, j - 1] + st[P, j]) * wall))
                 v = st[V, j]
-                rhs = -(st[P, j] - st[P, j - 1]) * inv_ds - rho_f * grav * st[GZ, j]
+                rhs = -((st[P, j] + st[Q, j]) - (st[P, j - 1] + st[Q, j - 1])) * inv_ds - rho_f * grav * st[GZ, j]
                 st[V, j] = v + h * (rhs - friction(v, k1, k2, veps)) / (rho_f + h * friction_slope(v, k1, k2, veps))
             # the outlet face (half a cell to the outlet pressure)
             mu = st[M, n - 1] * inv_ds
             rho_f = mu / (area * (1.0 + 0.5 * (st[P, n - 1] + pout) * wall))
             v = st[V, n]
-            rhs = -(pout - st[P, n - 1]) / (0.5 * ds) - rho_f * grav * st[GZ, n]
+            rhs = -(pout - st[P, n - 1] - st[Q, n - 1]) / (0.5 * ds) - rho_f * grav * st[GZ, n]
             st[V, n] = v + h * (rhs - friction(v, k1, k2, veps)) / (rho_f + h * friction_slope(v, k1, k2, veps))
             # cells: mass fluxes with the new velocities, then pressures
             v = st[V, 0]
@@ -197,7 +245,8 @@ def step_kernel(kc, st, sc, gp, op, forces, dt, mode, value):
             for i in range(n):
                 st[P, i] = pressure_for_content(st[M, i] / rho0, g_cell, alpha, k_m, wall, patm, pfloor)
         sc[TIME] += dt
-    # ---- outputs
+    # ---- outputs (pressures at the points and the inlet: the normal stress p + q, as in the momentum equations)
+    shock_viscosity(kc, st)
     for j in range(n + 1):
         st[FR, j] = friction(st[V, j], k1, k2, veps)
     mu0 = st[M, 0] * inv_ds
@@ -205,7 +254,7 @@ def step_kernel(kc, st, sc, gp, op, forces, dt, mode, value):
     if mode == 0:
         a_in = (value - sc[VIN]) / dt if dt > 0.0 else 0.0
         sc[VIN] = value
-        sc[PIN] = st[P, 0] + 0.5 * ds * (rho_0 * a_in + st[FR, 0]) + rho_0 * grav * (st[ZC, 0] - sc[ZIN])
+        sc[PIN] = st[P, 0] + st[Q, 0] + 0.5 * ds * (rho_0 * a_in + st[FR, 0]) + rho_0 * grav * (st[ZC, 0] - sc[ZIN])
     else:
         a_in = (st[V, 0] - v0_old) / dt if dt > 0.0 else 0.0
         sc[VIN] = st[V, 0]
@@ -230,13 +279,13 @@ def step_kernel(kc, st, sc, gp, op, forces, dt, mode, value):
             za = sc[ZIN]
             zb = st[ZC, 0]
             pa = sc[PIN]
-            pb = st[P, 0]
+            pb = st[P, 0] + st[Q, 0]
             w = sig / (0.5 * ds)
         elif sig >= (n - 0.5) * ds:
             rho_i = st[M, n - 1] * inv_ds / (area * (1.0 + st[P, n - 1] * wall))
             za = st[ZC, n - 1]
             zb = zout
-            pa = st[P, n - 1]
+            pa = st[P, n - 1] + st[Q, n - 1]
             pb = pout
             w = (sig - (n - 0.5) * ds) / (0.5 * ds)
         else:
@@ -247,8 +296,8 @@ def step_kernel(kc, st, sc, gp, op, forces, dt, mode, value):
                 area * (1.0 + 0.5 * (st[P, i] + st[P, i + 1]) * wall))
             za = st[ZC, i]
             zb = st[ZC, i + 1]
-            pa = st[P, i]
-            pb = st[P, i + 1]
+            pa = st[P, i] + st[Q, i]
+            pb = st[P, i + 1] + st[Q, i + 1]
             w = sig * inv_ds - 0.5 - i
         zk = gp[k, GZP]
         gq = rho_i * grav

@@ -48,7 +48,9 @@ class LineProperties:
 
     air_fraction: alpha0, air (+ voids) volume fraction at atmospheric pressure; matrix_bulk_modulus_pa: K_m of the
     air-free concrete; wall_modulus_pa and wall_thickness_m: the steel pipe (math.inf modulus: a rigid wall);
-    cells: finite-volume cells along the line; courant: target c dt / dx of the sub-steps (<= 1); outlet_pressure_pa:
+    cells: finite-volume cells along the line; courant: the sub-steps' fraction of the explicit stability limit;
+    viscosity_linear, viscosity_quadratic: c_l, c_q of the limited shock viscosity (`kernel.shock_viscosity`; 0, 0:
+    none); outlet_pressure_pa:
     gauge pressure at the outlet (0: atmosphere); vapour_pressure_abs_pa: floor of the absolute pressure (below it
     the column separates: the cell holds a void at that pressure).
     """
@@ -59,6 +61,8 @@ class LineProperties:
     wall_thickness_m: float = WALL_THICKNESS_M
     cells: int = 40
     courant: float = 0.9
+    viscosity_linear: float = 1.0
+    viscosity_quadratic: float = 1.0
     outlet_pressure_pa: float = 0.0
     vapour_pressure_abs_pa: float = VAPOUR_PRESSURE_ABS_PA
 
@@ -70,6 +74,8 @@ class LineProperties:
             ("wall_thickness_m", self.wall_thickness_m > 0.0),
             ("cells", isinstance(self.cells, int) and 4 <= self.cells <= 2000),
             ("courant", 0.0 < self.courant <= 1.0),
+            ("viscosity_linear", 0.0 <= self.viscosity_linear <= 2.0),
+            ("viscosity_quadratic", 0.0 <= self.viscosity_quadratic <= 4.0),
             ("outlet_pressure_pa", -0.9e5 <= self.outlet_pressure_pa <= 1.0e8),
             ("vapour_pressure_abs_pa", 0.0 < self.vapour_pressure_abs_pa < 0.9e5),
         )
