@@ -331,6 +331,70 @@ def test_start_into_a_line_at_rest_is_the_rankine_hugoniot_shock(air, u):
     assert plateau.max() - plateau.min() < 0.05 * p2  # no ringing behind the front
 
 
+def test_pressure_inlet_drives_the_flow_the_friction_law_gives():
+    """Inlet pressure given instead of the flow (horizontal 44 m, 2 % air): the line settles at the velocity
+    whose friction gradient k1 s(v) + k2 v carries that pressure over L: 2 m/s for p_in = L (k1 + 2 k2)."""
+    params = load_pump().replace(gravity_m_s2=0.0)
+    line = straight_line(0.02, 0.0, params)
+    v = 2.0
+    p_in = L * (params.friction_k1_pa_m * v / math.hypot(v, params.yield_regularisation_m_s)
+                + params.friction_k2_pa_s_m2 * v)
+    for _ in range(4000):
+        line.advance_pressure(1e-3, p_in)
+    assert line.inlet_pressure_pa == p_in
+    assert line.inlet_velocity_m_s == pytest.approx(v, rel=0.01)
+    assert line.outlet_velocity_m_s == pytest.approx(v * hand_linear_density(p_in, 0.02, params.pipe_area_m2)
+                                                     / hand_linear_density(0.0, 0.02, params.pipe_area_m2), rel=0.01)
+
+
+def test_column_at_rest_is_hydrostatic_and_puts_no_dynamic_force():
+    """At rest on the rising path (full pipe, outlet open, 2 % air) every point holds the hydrostatic pressure of
+    the compressed column, dp = rho(p) g dz from the outlet (integrated here in 1 cm steps; the air makes it
+    1.3 % above rho0 g (z_out - z) at the foot), and with hydrostatic=False no force remains."""
+    pts = PATHS["rising"]
+    path = [pts[k:k + 1] for k in range(len(pts))]
+    params = load_pump()
+    for hydrostatic in (True, False):
+        line = CompressibleLine(path, params, LineProperties(air_fraction=0.02), hydrostatic=hydrostatic)
+        for _ in range(200):
+            line.advance(1e-3, 0.0)
+        static = []
+        for z in pts[:, 1]:
+            p, steps = 0.0, max(1, int((pts[-1, 1] - z) / 0.01))
+            for _ in range(steps):
+                p += RHO0 / hand_volume_ratio(p, 0.02) * params.gravity_m_s2 * (pts[-1, 1] - z) / steps
+            static.append(p)
+        np.testing.assert_allclose(line.pressures_pa, static, rtol=1e-3, atol=100.0)
+        biggest = np.abs(line.forces_n).max()
+        if hydrostatic:
+            assert biggest > 3e3  # N: the bends carry the column's static pressure (6 kN at the riser top)
+        else:
+            assert biggest < 5.0  # N
+
+
+def test_a_new_pose_is_used_from_the_next_step():
+    """Built on the long-span path, then given a sagged one (tip 1 m lower, same length to 0.1 %) with the step:
+    after 2 s of steady flow the forces are PipelineForces' on the new path (hydrostatic=False) within 1 %."""
+    pts = LONG_SPAN.copy()
+    sagged = pts.copy()
+    sagged[2:, 1] -= np.linspace(0.0, 1.0, len(pts) - 2) ** 2
+    length = float(np.hypot(*np.diff(pts, axis=0).T).sum())
+    params = load_pump().replace(pipeline_length_m=length)
+    line = CompressibleLine([pts[k:k + 1] for k in range(len(pts))], params,
+                            LineProperties(air_fraction=0.0, wall_modulus_pa=math.inf), hydrostatic=False)
+    line.reset(3.0)
+    new_path = [sagged[k:k + 1] for k in range(len(sagged))]
+    line.advance(1e-3, 3.0, new_path)
+    for _ in range(2000):
+        line.advance(1e-3, 3.0)
+    rigid = PipelineForces([1] * len(pts), params, hydrostatic=False)
+    forces, points, _ = rigid.update(new_path, concrete_side.inlet_pressure_pa(params, head_from_path(new_path),
+                                                                                3.0, 0.0), 3.0, 0.0)
+    np.testing.assert_allclose(line.points_m, points, atol=1e-12)
+    err = np.hypot(*(line.forces_n - forces).T)
+    assert np.all(err <= 0.01 * np.hypot(*forces.T) + 1e-3 * np.abs(forces).max())
+
+
 # ---------------------------------------------------------------------------------- 6. charge compression
 @pytest.mark.parametrize("p_bar", [10.0, 30.0, 56.0, 85.0])
 @pytest.mark.parametrize("air", [0.02, 0.05, 0.10])

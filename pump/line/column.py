@@ -15,7 +15,9 @@ Forces (see `boompump.pump.line` for the derivation):
   [(P_k - P_k+1) A - (momentum change) - M g t_z] t, eq. (10) as `PipelineForces` evaluates it for a rigid column;
 - bend at an interior point: (P + rho v^2) A (t_in - t_out) with the local P, rho, v;
 - ``hydrostatic=False`` (the co-simulation's choice: the boom carries the concrete as mass) takes the pressure
-  of the column at rest, p_out + rho0 g (z_out - z), out of the bends' P (segments carry no weight either way).
+  of the full column at rest out of the bends' P: p_rest(z) hydrostatic from the outlet pressure with the
+  compressed density rho(p) (p_out + rho0 g (z_out - z) to the concrete's compression); the segments carry no
+  weight either way. A column at rest then puts no force on the pipe.
 """
 
 from __future__ import annotations
@@ -77,7 +79,7 @@ class CompressibleLine:
         self._kc = kc
         self._st = np.zeros((K.N_ST, n + 1))
         self._sc = np.zeros(K.N_SC)
-        self._gp = np.zeros((npt, 6))
+        self._gp = np.zeros((npt, K.N_GP))
         self._op = np.zeros((3, npt))
         m = npt - 1
         k = m + max(npt - 2, 0)

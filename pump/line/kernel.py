@@ -25,7 +25,7 @@ import math
 
 from boompump.pump import concrete_side
 from boompump.pump._jit import njit
-from boompump.pump.line.material import content_for_pressure, pressure_for_content, wave_speed
+from boompump.pump.line.material import content_for_pressure, pressure_for_content, volume_ratio, wave_speed
 
 friction = njit(concrete_side.friction_gradient_pa_m)
 friction_slope = njit(concrete_side.friction_gradient_slope)
@@ -41,9 +41,11 @@ N_ST = 7
 # sc: scalars
 (TIME, VIN, PIN, MASS_IN, MASS_OUT, ZIN, ZOUT, LAM, NSUB, MDOT_IN, MDOT_OUT, AIN) = range(12)
 N_SC = 12
-# gp: (N, 6) per point: x, z, arc position sigma (on the grid's length), tangent of the segment to the next
-# point (tx, tz; forward-filled over zero-length segments), that segment's length
-GX, GZP, SIG, TX, TZ, SEGL = range(6)
+# gp: (N, 7) per point: x, z, arc position sigma (on the grid's length), tangent of the segment to the next
+# point (tx, tz; forward-filled over zero-length segments), that segment's length, the pressure of the full
+# column at rest there (hydrostatic from the outlet with the compressed density)
+GX, GZP, SIG, TX, TZ, SEGL, PREST = range(7)
+N_GP = 7
 # op: (3, N) per point: pressure (Pa), velocity (m/s), volume flow (m3/s)
 OP_P, OP_V, OP_Q = range(3)
 
@@ -87,7 +89,8 @@ def shock_viscosity(kc, st):
 
 @njit
 def geometry_kernel(kc, st, sc, gp, fpoints, pts):
-    """Geometry of the path ``pts`` (N, 2): gp, the cells' elevations ZC and slope terms GZ, z_in, z_out, the
+    """Geometry of the path ``pts`` (N, 2): gp (with the rest pressures), the cells' elevations ZC and slope terms
+    GZ, z_in, z_out, the
     length ratio LAM = L_path / L0 (arc positions are scaled onto the grid's length L0), and the application
     points ``fpoints`` (segment midpoints, then the interior points, as `PipelineForces`). Returns L_path."""
     npt = pts.shape[0]
@@ -143,6 +146,14 @@ def geometry_kernel(kc, st, sc, gp, fpoints, pts):
     for j in range(1, n):
         st[GZ, j] = (st[ZC, j] - st[ZC, j - 1]) / ds
     st[GZ, n] = (sc[ZOUT] - st[ZC, n - 1]) / (0.5 * ds)
+    # the column at rest: dp = rho(p) g dz from the outlet (predictor-corrector per segment)
+    rg = kc[RHO0] * kc[GRAV]
+    gp[m, PREST] = kc[POUT]
+    for k in range(m - 1, -1, -1):
+        p1 = gp[k + 1, PREST]
+        dz = pts[k + 1, 1] - pts[k, 1]
+        p_mid = p1 + 0.5 * dz * rg / volume_ratio(p1, kc[ALPHA], kc[KM], kc[PATM])
+        gp[k, PREST] = p1 + dz * rg / volume_ratio(p_mid, kc[ALPHA], kc[KM], kc[PATM])
     for k in range(m):
         fpoints[k, 0] = 0.5 * (pts[k, 0] + pts[k + 1, 0])
         fpoints[k, 1] = 0.5 * (pts[k, 1] + pts[k + 1, 1])
@@ -325,7 +336,7 @@ def step_kernel(kc, st, sc, gp, op, forces, dt, mode, value):
         if 0 < k < m:
             pd = p_k
             if not hydro:
-                pd = p_k - (pout + rho0 * grav * (zout - zk))
+                pd = p_k - gp[k, PREST]
             b = (pd + rho_i * v_k * v_k) * area
             forces[m + k - 1, 0] = (gp[k - 1, TX] - gp[k, TX]) * b
             forces[m + k - 1, 1] = (gp[k - 1, TZ] - gp[k, TZ]) * b
