@@ -1,8 +1,9 @@
 """The compressible line's two kernels: geometry (on a new pipe path) and one time step with its outputs.
 
 Plain loops over Python floats and numpy arrays, compiled by numba when it is installed (`boompump.pump._jit`),
-run as they are otherwise (the same function: correct, about 100x slower). They allocate nothing; every result
-is written into the caller's buffers, whose layouts are below (`CompressibleLine` builds them).
+run as they are otherwise (the same function: correct, ~200x slower, 1.3x real time at 40 cells). They allocate
+nothing; every result is written into the caller's buffers, whose layouts are below (`CompressibleLine` builds
+them).
 
 Grid (staggered finite volumes, n cells of length ds along the arc length s in [0, L]): cell i (centre
 (i + 1/2) ds) holds its mass M[i] and pressure P[i]; face j (at j ds, j = 0..n) its velocity V[j]; face 0 is the
