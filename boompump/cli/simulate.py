@@ -1,4 +1,6 @@
-"""The `boompump simulate` command: run a co-simulation scenario and write its results."""
+"""The `boompump simulate` command: run a co-simulation scenario and write its results; with ``--ensemble N`` also
+N members over the uncertain parameters (`boompump.studies.ensemble`), written beside it as ensemble.json and
+ensemble.png."""
 
 from __future__ import annotations
 
@@ -14,6 +16,7 @@ def _run(args) -> int:
 
     scenario = scenario_of(args, 60.0)
     check_output(args.out, "--out", "dir")  # before the run: nothing computed is lost to a bad location
+    plan = _ensemble_plan(args, scenario)  # validated before the nominal run too
     sim = CoSimulation(scenario)
     clip = clip_options(args, args.clip) if args.clip else None
     if clip is not None:
@@ -29,6 +32,12 @@ def _run(args) -> int:
     summary = write_results(results, args.out)
     if clip_info is not None:
         summary = {**summary, "clip": clip_info}
+    ensemble = None
+    if plan is not None and results.status == "complete":
+        from boompump.studies.ensemble import run_ensemble, write_ensemble
+
+        ensemble = run_ensemble(plan, results, workers=args.workers, progress=show)
+        summary = {**summary, "ensemble": write_ensemble(ensemble, args.out)}
     if args.json:
         print(json_text(summary, "simulate"))
     else:
@@ -39,10 +48,50 @@ def _run(args) -> int:
         print(f"  max cylinder force {summary['max_cylinder_force_n'] / 1e3:.0f} kN; results in {args.out}/")
         if clip_info is not None:
             print(f"  clip {clip_info['clip']}: {clip_info['frames']} frames at {clip_info['fps']:g} fps")
+        if ensemble is not None:
+            _print_ensemble(summary["ensemble"], args.out)
     if results.status != "complete":
         print(f"boompump simulate: {results.status}; the results up to then are in {args.out}/", file=sys.stderr)
         return 1
+    if plan is not None and results.status == "complete" and (ensemble.status != "complete" or ensemble.failed):
+        e = summary["ensemble"]
+        what = ensemble.status if ensemble.status != "complete" else (
+            f"{e['failed']} of {e['members']} members did not complete (their status is in ensemble.json)")
+        print(f"boompump simulate: ensemble {what}; the members finished are in {args.out}/ensemble.json",
+              file=sys.stderr)
+        return 1
     return 0
+
+
+def _ensemble_plan(args, scenario):
+    """The validated ensemble of --ensemble/--seed/--uncertainty (None without --ensemble); nothing is run."""
+    from boompump.errors import InputError
+
+    if args.ensemble is None:
+        for option, value in (("--seed", args.seed), ("--workers", args.workers), ("--uncertainty", args.uncertainty)):
+            if value is not None:
+                raise InputError(f"{option}: only with --ensemble N")
+        return None
+    from boompump.studies.ensemble import check_members, check_seed, check_workers, plan_ensemble
+
+    n = check_members(args.ensemble)
+    seed = check_seed(0 if args.seed is None else args.seed)
+    args.workers = check_workers(args.workers)
+    return plan_ensemble(scenario, n, seed, args.uncertainty)
+
+
+def _print_ensemble(e: dict, out) -> None:
+    print(f"  ensemble: {e['complete']} of {e['members']} members complete (seed {e['seed']}, {e['workers']} "
+          f"workers, {e['wall_time_s']:.1f} s); 5 / 50 / 95 %, nominal, most influential (Spearman rho):")
+    scale = {"m/s²": (1.0, "m/s²"), "Hz": (1.0, "Hz"), "N": (1e-3, "kN"), "Pa": (1e-5, "bar")}
+    for r in e["results"].values():
+        k, unit = scale.get(r["unit"], (1.0, r["unit"]))
+        vals = " / ".join("-" if v is None else f"{v * k:.4g}" for v in (r["p5"], r["p50"], r["p95"]))
+        top = r["ranks"][0] if r["ranks"] and r["ranks"][0]["spearman_rho"] is not None else None
+        lead = f"{top['parameter']} ({top['spearman_rho']:+.2f})" if top else "-"
+        nominal = "-" if r["nominal"] is None else f"{r['nominal'] * k:.4g}"
+        print(f"    {r['label']:<26} {vals} {unit}, nominal {nominal}; {lead}")
+    print(f"  ensemble results in {out}/ (ensemble.json, ensemble.png)")
 
 
 def register(sub) -> None:
@@ -54,4 +103,13 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
     p.add_argument("--clip", metavar="FILE", help="also render a clip of the run (.mp4 or .gif; see `boompump render`)")
     add_clip_arguments(p)
+    e = p.add_argument_group("ensemble (uncertainty of the result: docs/uncertainty.md)")
+    e.add_argument("--ensemble", metavar="N",
+                   help="also run N members (1-4096) over the uncertain parameters of the registry, quasi-random "
+                        "(scrambled Sobol'), and write ensemble.json (5/50/95 %% of every headline number with the "
+                        "nominal, Spearman ranks of the parameters) and ensemble.png into --out")
+    e.add_argument("--seed", metavar="S", help="the members' seed (default 0): the same seed, the same members")
+    e.add_argument("--workers", metavar="W", help="worker processes for the members (default: all cores)")
+    e.add_argument("--uncertainty", metavar="FILE",
+                   help="registry of uncertain parameters (default: the shipped models/uncertainty.toml)")
     p.set_defaults(func=_run)
