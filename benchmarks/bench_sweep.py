@@ -1,6 +1,7 @@
 """Throughput of the sweep's engines, measured in one run.
 
-    python benchmarks/bench_sweep.py [--repeat 3] [--time-points 8] [--duration 110] [--no-time] [--no-cli]
+    python benchmarks/bench_sweep.py [--repeat 3] [--time-points 8] [--duration 110] [--no-linear] [--no-time]
+                                     [--no-cli]
 
 linear engine, on the 21-configuration x 61-frequency grid (reach:0:1:21 x 0.20:0.50:0.005, 1281 points), one
 core:
@@ -151,9 +152,11 @@ def time_engine_part(args) -> None:
     med = {k: statistics.median(v) for k, v in rates.items()}
     for k, v in med.items():
         print(f"time:   {n} points of {args.duration:g} s, {k}: {v:.3f} points/s (median of {len(rates[k])})")
+    per_round = statistics.median(a / b for a, b in zip(rates["2 workers"], rates["2 independent processes"]))
     print(f"time:   1 -> 2 workers: {med['2 workers'] / med['1 worker']:.2f}x; two independent processes: "
           f"{med['2 independent processes'] / med['1 worker']:.2f}x; 2 workers / 2 independent processes: "
-          f"{med['2 workers'] / med['2 independent processes']:.2f} (target >= 0.90)")
+          f"{med['2 workers'] / med['2 independent processes']:.2f} (medians; median of the rounds' ratios "
+          f"{per_round:.2f}; target >= 0.90)")
     print(f"time:   load average after: {_load()}")
 
 
@@ -162,6 +165,7 @@ def main() -> int:
     ap.add_argument("--repeat", type=int, default=3, help="runs (rounds) per figure; medians are printed (default 3)")
     ap.add_argument("--time-points", type=int, default=8, help="time-engine points, even (default 8)")
     ap.add_argument("--duration", type=float, default=110.0, help="time engine: simulated s per point (default 110)")
+    ap.add_argument("--no-linear", action="store_true", help="skip the linear engine")
     ap.add_argument("--no-time", action="store_true", help="skip the time engine")
     ap.add_argument("--no-cli", action="store_true", help="skip the fresh-process runs of the command line")
     args = ap.parse_args()
@@ -171,7 +175,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as d:
         cache = Path(d) / "cache"
         os.environ["BOOMPUMP_CACHE_DIR"] = str(cache)
-        linear(args, cache)
+        if not args.no_linear:
+            linear(args, cache)
     if not args.no_time:
         time_engine_part(args)
     return 0
