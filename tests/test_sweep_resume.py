@@ -339,6 +339,14 @@ def test_the_shared_compiled_model_gives_the_fresh_models_configuration_model(mo
     fresh = sweep.configuration_model(boom, angles)
     for field in dataclasses.fields(fresh):
         np.testing.assert_array_equal(getattr(shared[1], field.name), getattr(fresh, field.name))
+    # a variant of the boom (the same file's text) is another model
+    stiff = boom.with_structure_scaled(stiffness=1.2)
+    assert stiff.source == boom.source
+    monkeypatch.undo()
+    varied = sweep.configuration_model(stiff, angles)
+    assert varied.natural_frequencies_hz[0] > 1.02 * fresh.natural_frequencies_hz[0]  # stiffer: higher f1
+    monkeypatch.setattr(linear_engine, "_model_for", lambda boom: None)
+    np.testing.assert_array_equal(varied.eigenvalues, sweep.configuration_model(stiff, angles).eigenvalues)
     # the natural frequencies are modal.modes_of's
     from boompump.boom.modal import linearize, modes_of
     from boompump.boom.physics import BoomPhysics

@@ -5,12 +5,13 @@ in m), and the steady response at one point by modal superposition over all harm
 acceleration RMS and peak in m/s², largest cylinder force amplitude in N, the measured stroke rhythm in Hz); with
 the worker tasks that set up configurations and compute a configuration's points.
 
-The boom's MuJoCo model is compiled once per process and boom file and shared by the poses (compiling it was three
-quarters of a pose's set-up; each pose's numbers are those of a freshly compiled model, bit for bit).
+The boom's MuJoCo model is compiled once per process and boom and copied for each pose (compiling it was three
+quarters of a pose's set-up; a copy of the compiled model is the same model, bit for bit).
 """
 
 from __future__ import annotations
 
+import copy
 import functools
 from dataclasses import dataclass
 
@@ -24,21 +25,18 @@ from boompump.errors import InputError, SimulationDiverged
 from .spec import HEAD_STEP_M, N_MODES, Configuration
 from .spectra import PumpSpectrum, head_nodes
 
-_MODELS: dict[str, mujoco.MjModel] = {}  # boom file text -> its compiled model (this process)
+_COMPILED: list = []  # [(boom, its compiled model)], the last boom's (this process)
 
 
-def _model_for(boom: Boom) -> mujoco.MjModel | None:
-    """The boom's compiled model (compiled on first use), shared by the poses: a pose's `BoomPhysics` writes every
-    model field it changes (the cylinders' gains and biases) before it uses them, so each pose's numbers are those
-    of a freshly compiled model (tests/test_sweep_resume.py). None (BoomPhysics compiles one) without a boom file."""
-    if not boom.source:
-        return None
-    if boom.source not in _MODELS:
+def _model_for(boom: Boom) -> mujoco.MjModel:
+    """A copy of the boom's compiled model: the boom is compiled once per process (compiling was three quarters of
+    a pose's set-up) and each pose gets a pristine copy, the same model bit for bit. The boom is compared by value
+    (a variant such as `Boom.with_structure_scaled` keeps the file's text but is another model)."""
+    if not (_COMPILED and (_COMPILED[0][0] is boom or _COMPILED[0][0] == boom)):
         from boompump.boom.mjcf import build_model
 
-        _MODELS.clear()  # one boom at a time
-        _MODELS[boom.source] = build_model(boom)
-    return _MODELS[boom.source]
+        _COMPILED[:] = [(boom, build_model(boom))]
+    return copy.copy(_COMPILED[0][1])
 
 
 @dataclass(frozen=True)
