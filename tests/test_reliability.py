@@ -120,6 +120,7 @@ def test_simulate_checks_output_locations_before_the_run(tmp_path, case):
     ["render", "--config", "long-span", "--duration", "3600", "--out", "{file}/clip.mp4"],
     ["modes", "--plot", "{dir}"],
     ["pump", "--duration", "3600", "--plot", "{file}/p.png"],
+    ["sweep", "--configs", "long-span", "--engine", "time", "--duration", "3600", "--out", "{file}"],
 ])
 def test_every_command_checks_its_outputs_first(tmp_path, argv):
     f = tmp_path / "a-file"
@@ -244,7 +245,9 @@ def test_cli_version_suggestions_and_json_keys(tmp_path):
     assert_one_line(run("modes", "--confg", "long-span"), 2, "did you mean --config?")
     assert_one_line(run("simulat"), 2, "did you mean simulate?")
     for argv, keys in ((["describe", "--json"], ["links", "joints"]), (["modes", "--json"], ["frequencies_hz"]),
-                       (["pump", "--duration", "3", "--json"], ["stroke_frequency_hz"])):
+                       (["pump", "--duration", "3", "--json"], ["stroke_frequency_hz"]),
+                       (["sweep", "--configs", "long-span", "--frequencies", "0.4:0.41:0.01", "--out",
+                         str(tmp_path / "sw"), "--json"], ["configurations"])):
         r = run(*argv)
         data = json.loads(r.stdout)
         assert data["command"] == argv[0] and data["boompump_version"]

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
-import json
 import sys
+
+from boompump.cli.options import json_text
 
 
 def _run(args) -> int:
     from boompump.errors import InputError
+    from boompump.io import check_output
     from boompump.studies.sweep import make_spec, run_sweep, write_sweep
 
     spec = make_spec(args.boom, args.configs, args.family, args.frequencies, args.engine, args.duration, args.pump)
@@ -17,11 +19,12 @@ def _run(args) -> int:
         raise InputError("--workers/--scheduler: give one of them")
     if not (args.threshold > 0):
         raise InputError(f"--threshold: must be a positive acceleration in m/s², got {args.threshold}")
+    check_output(args.out, "--out", "dir")  # before any point: nothing computed is lost to a bad location
     show = (not args.json) and sys.stderr.isatty()
     results = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler, progress=show)
     summary = write_sweep(results, args.out, args.threshold)
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(json_text(summary, "sweep"))
     else:
         print(f"sweep ({spec.engine}): {spec.n_points} points, {results.computed} computed, "
               f"{spec.n_points - results.computed} loaded, {len(results.errors)} failed, {results.wall_time_s:.1f} s")
