@@ -35,6 +35,32 @@ DOCS = "docs/boom-file.md"
 GRAVITY_M_S2 = 9.81
 
 
+# The allowed ranges of the magnitudes other code may override (the uncertainty ensembles), as the keyword bounds of
+# `boompump.tables.Table.number`; documented in docs/boom-file.md. The other keys carry their bounds inline.
+RANGES: dict[str, dict[str, float | bool]] = {
+    "pipeline.steel_mass_per_length_kg_m": {"nonneg": True, "hi": 1e3},
+    "pipeline.concrete_density_kg_m3": {"positive": True, "lo": 500.0, "hi": 5000.0},
+    "damping.alpha_per_s": {"nonneg": True, "hi": 10.0},
+    "damping.beta_s": {"nonneg": True, "hi": 1.0},
+    "links[].EI_Nm2": {"positive": True, "lo": 1e4, "hi": 1e15},
+    "links[].mass_per_length_kg_m": {"positive": True, "hi": 1e4},
+    "joints[].damper_Nms_per_rad": {"nonneg": True, "hi": 1e10},
+    "joints[].cylinder.bulk_modulus_pa": {"positive": True, "lo": 1e7, "hi": 1e10},
+    "joints[].cylinder.dead_volume_m3": {"positive": True, "hi": 1.0},
+    "joints[].cylinder.valve_time_constant_s": {"positive": True, "hi": 10.0},
+    "joints[].cylinder.max_force_n": {"positive": True, "hi": 1e8},
+    "lumped_masses[].mass_kg": {"positive": True, "hi": 1e5},
+    "lumped_masses[].rot_inertia_kgm2": {"nonneg": True, "hi": 1e7},
+}
+
+
+def range_of(key: str) -> tuple[float, float, bool]:
+    """(lowest, highest, whether the lowest itself is allowed) of a `RANGES` key."""
+    r = RANGES[key]
+    lo = float(r.get("lo", 0.0))
+    return lo, float(r["hi"]), bool("lo" in r or r.get("nonneg", False))
+
+
 @dataclass(frozen=True)
 class Link:
     name: str
@@ -191,10 +217,10 @@ def _parse_cylinder(t: Table) -> Cylinder:
         rod_m=rod,
         retracted_length_m=t.number("retracted_length_m", positive=True, hi=20.0),
         stroke_m=t.number("stroke_m", positive=True, hi=20.0),
-        max_force_n=t.number("max_force_n", positive=True, hi=1e8),
-        bulk_modulus_pa=t.number("bulk_modulus_pa", positive=True, lo=1e7, hi=1e10),
-        dead_volume_m3=t.number("dead_volume_m3", positive=True, hi=1.0),
-        valve_time_constant_s=t.number("valve_time_constant_s", positive=True, hi=10.0),
+        max_force_n=t.number("max_force_n", **RANGES["joints[].cylinder.max_force_n"]),
+        bulk_modulus_pa=t.number("bulk_modulus_pa", **RANGES["joints[].cylinder.bulk_modulus_pa"]),
+        dead_volume_m3=t.number("dead_volume_m3", **RANGES["joints[].cylinder.dead_volume_m3"]),
+        valve_time_constant_s=t.number("valve_time_constant_s", **RANGES["joints[].cylinder.valve_time_constant_s"]),
         mass_kg=t.number("mass_kg", nonneg=True, hi=1e5),
     )
     t.done()
@@ -234,8 +260,8 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
             Link(
                 name=t.string("name", f"link{len(links) + 1}"),
                 length_m=t.number("length_m", positive=True, hi=100.0),
-                EI_Nm2=t.number("EI_Nm2", positive=True, lo=1e4, hi=1e15),
-                mass_per_length_kg_m=t.number("mass_per_length_kg_m", positive=True, hi=1e4),
+                EI_Nm2=t.number("EI_Nm2", **RANGES["links[].EI_Nm2"]),
+                mass_per_length_kg_m=t.number("mass_per_length_kg_m", **RANGES["links[].mass_per_length_kg_m"]),
                 elements=t.integer("elements", DEFAULT_ELEMENTS, lo=1, hi=200),
                 section_height_m=t.number("section_height_m", 0.5, positive=True, hi=5.0),
                 section_width_m=t.number("section_width_m", 0.4, positive=True, hi=5.0),
@@ -267,7 +293,7 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         joint = Joint(
             name=t.string("name", f"joint{i}"),
             limits_rad=limits,
-            damper_Nms_per_rad=t.number("damper_Nms_per_rad", 0.0, nonneg=True, hi=1e10),
+            damper_Nms_per_rad=t.number("damper_Nms_per_rad", 0.0, **RANGES["joints[].damper_Nms_per_rad"]),
             cylinder=cyl,
         )
         t.done()
@@ -278,8 +304,8 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
     p = top.table("pipeline")
     pipeline = Pipeline(
         inner_diameter_m=p.number("inner_diameter_m", positive=True, hi=1.0),
-        steel_mass_per_length_kg_m=p.number("steel_mass_per_length_kg_m", nonneg=True, hi=1e3),
-        concrete_density_kg_m3=p.number("concrete_density_kg_m3", positive=True, lo=500.0, hi=5000.0),
+        steel_mass_per_length_kg_m=p.number("steel_mass_per_length_kg_m", **RANGES["pipeline.steel_mass_per_length_kg_m"]),
+        concrete_density_kg_m3=p.number("concrete_density_kg_m3", **RANGES["pipeline.concrete_density_kg_m3"]),
         filled=p.boolean("filled"),
         offset_m=p.number("offset_m", 0.4, nonneg=True, hi=5.0),
     )
@@ -296,8 +322,8 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
                 name=t.string("name", f"mass{len(lumped)}"),
                 link=link,
                 position_m=pos,
-                mass_kg=t.number("mass_kg", positive=True, hi=1e5),
-                rot_inertia_kgm2=t.number("rot_inertia_kgm2", 0.0, nonneg=True, hi=1e7),
+                mass_kg=t.number("mass_kg", **RANGES["lumped_masses[].mass_kg"]),
+                rot_inertia_kgm2=t.number("rot_inertia_kgm2", 0.0, **RANGES["lumped_masses[].rot_inertia_kgm2"]),
             )
         )
         t.done()
@@ -321,8 +347,8 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         targets.append(DampingTarget(config=cfg, mode=t.integer("mode", lo=1, hi=50), ratio=t.number("ratio", lo=0.0, hi=1.0)))
         t.done()
     damping = Damping(
-        alpha_per_s=d.number("alpha_per_s", 0.0, nonneg=True, hi=10.0),
-        beta_s=d.number("beta_s", 0.0, nonneg=True, hi=1.0),
+        alpha_per_s=d.number("alpha_per_s", 0.0, **RANGES["damping.alpha_per_s"]),
+        beta_s=d.number("beta_s", 0.0, **RANGES["damping.beta_s"]),
         targets=tuple(targets),
     )
     d.done()

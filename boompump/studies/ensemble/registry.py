@@ -24,6 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from boompump import models
+from boompump.boom.boomfile import RANGES, range_of
 from boompump.errors import InputError
 from boompump.io import read_toml
 from boompump.tables import Table
@@ -33,23 +34,9 @@ REGISTRY_FILE = "uncertainty.toml"
 DISTRIBUTIONS = ("uniform", "log-uniform")
 MODES = ("value", "scale")
 
-#: Boom-file keys a parameter may override, with the range the boom file allows for them (docs/boom-file.md):
-#: key -> (lowest, highest, lowest allowed itself).
-BOOM_KEYS: dict[str, tuple[float, float, bool]] = {
-    "pipeline.steel_mass_per_length_kg_m": (0.0, 1000.0, True),
-    "pipeline.concrete_density_kg_m3": (500.0, 5000.0, True),
-    "damping.alpha_per_s": (0.0, 10.0, True),
-    "damping.beta_s": (0.0, 1.0, True),
-    "links[].EI_Nm2": (1e4, 1e15, True),
-    "links[].mass_per_length_kg_m": (0.0, 1e4, False),
-    "joints[].damper_Nms_per_rad": (0.0, 1e10, True),
-    "joints[].cylinder.bulk_modulus_pa": (1e7, 1e10, True),
-    "joints[].cylinder.dead_volume_m3": (0.0, 1.0, False),
-    "joints[].cylinder.valve_time_constant_s": (0.0, 10.0, False),
-    "joints[].cylinder.max_force_n": (0.0, 1e8, False),
-    "lumped_masses[].mass_kg": (0.0, 1e5, False),
-    "lumped_masses[].rot_inertia_kgm2": (0.0, 1e7, True),
-}
+#: Boom-file keys a parameter may override, with the range the boom file allows for them (`boomfile.RANGES`, one
+#: source): key -> (lowest, highest, lowest allowed itself).
+BOOM_KEYS: dict[str, tuple[float, float, bool]] = {key: range_of(key) for key in RANGES}
 
 
 @lru_cache(maxsize=1)
