@@ -175,25 +175,25 @@ class Executor:
                 self._pool = ProcessPoolExecutor(self.workers, mp_context=mp.get_context(method),
                                                  initializer=_init_worker, initargs=(self._warm, method == "fork"))
             futures = {self._pool.submit(fn, *args): tag for tag, fn, args in tasks}
-        try:
-            for fut in as_completed(futures):
-                yield futures[fut], fut.result()
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
+        yield from _drain(futures, as_completed)
 
     def _imap_dask(self, tasks):
         from distributed import as_completed
 
         futures = {self._client.submit(fn, *args, pure=False): tag for tag, fn, args in tasks}
-        try:
-            for fut in as_completed(futures):
-                yield futures[fut], fut.result()
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
+        yield from _drain(futures, as_completed)
+
+
+def _drain(futures: dict, as_completed):
+    """(tag, result) of each future as it completes (a process pool's or Dask's ``as_completed``); on any error or
+    Ctrl-C the futures not yet run are cancelled."""
+    try:
+        for fut in as_completed(futures):
+            yield futures[fut], fut.result()
+    except BaseException:
+        for f in futures:
+            f.cancel()
+        raise
 
 
 def _connect(scheduler: str):
