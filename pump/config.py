@@ -73,7 +73,21 @@ _RULES: dict[str, tuple[str, float, float, bool]] = {
     "adaptive_velocity_change_m_s": ("operation", 0.0, 10.0, False),
     "gravity_m_s2": ("operation", 0.0, 100.0, True),
     "atmospheric_pressure_pa": ("operation", 0.0, 2.0e5, False),
+    # [line]: the compressible concrete line (boompump.pump.line; used when line.model = "compressible")
+    "air_fraction": ("line", 0.0, 0.5, True),
+    "fill_void_fraction": ("line", 0.0, 0.5, True),
+    "matrix_bulk_modulus_pa": ("line", 1.0e6, 1.0e12, True),
+    "wall_modulus_pa": ("line", 1.0e8, 1.0e13, True),
+    "wall_thickness_m": ("line", 0.0, 0.1, False),
+    "cells": ("line", 4.0, 2000.0, True),
+    "exchange_step_s": ("line", 0.0, 0.02, False),
 }
+
+# Keys whose value is one of a few words: key -> (section, TOML key, allowed).
+_CHOICES: dict[str, tuple[str, str, tuple[str, ...]]] = {
+    "line_model": ("line", "model", ("rigid", "compressible")),
+}
+LINE_MODELS = _CHOICES["line_model"][2]
 
 
 @dataclass(frozen=True)
@@ -132,6 +146,19 @@ class PumpParameters:
     adaptive_velocity_change_m_s: float
     gravity_m_s2: float
     atmospheric_pressure_pa: float
+    air_fraction: float
+    fill_void_fraction: float
+    matrix_bulk_modulus_pa: float
+    wall_modulus_pa: float
+    wall_thickness_m: float
+    cells: float
+    exchange_step_s: float
+    line_model: str = "rigid"
+
+    @property
+    def compressible(self) -> bool:
+        """True when the concrete line is the compressible, distributed one (line.model = "compressible")."""
+        return self.line_model == "compressible"
 
     # Derived areas, m2.
     @property
@@ -182,8 +209,18 @@ def _check(key: str, value: object) -> float:
     return value
 
 
+def _choice(key: str, value: object) -> str:
+    section, toml_key, allowed = _CHOICES[key]
+    if value not in allowed:
+        raise InputError(f"{section}.{toml_key} must be one of {', '.join(repr(a) for a in allowed)}, got {value!r}")
+    return str(value)
+
+
 def _build(values: dict[str, object]) -> PumpParameters:
-    checked = {key: _check(key, values[key]) for key in _RULES}
+    checked: dict[str, object] = {key: _check(key, values[key]) for key in _RULES}
+    checked.update({key: _choice(key, values.get(key, "rigid")) for key in _CHOICES})
+    if checked["cells"] != int(checked["cells"]):
+        raise InputError(f"line.cells must be a whole number, got {checked['cells']:g}")
     params = PumpParameters(**checked)
     if params.rod_diameter_m >= params.cylinder_bore_m:
         raise InputError("hydraulics.rod_diameter_m must be smaller than hydraulics.cylinder_bore_m")
@@ -215,6 +252,10 @@ def _flatten(data: dict, source: str) -> dict[str, object]:
         if not isinstance(table, dict):
             raise InputError(f"{source}: top-level key {section!r} must be a [section]")
         for key, value in table.items():
+            choice = next((k for k, (sec, tk, _) in _CHOICES.items() if sec == section and tk == key), None)
+            if choice is not None:
+                flat[choice] = value
+                continue
             rule = _RULES.get(key)
             if rule is None or rule[0] != section:
                 raise InputError(f"{source}: unknown pump parameter {section}.{key}")

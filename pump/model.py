@@ -21,16 +21,19 @@ from boompump.errors import InputError
 from boompump.pump import changeover, concrete_side, oil_side
 from boompump.pump._jit import JIT_ACTIVE, njit
 from boompump.pump.config import PumpParameters
+from boompump.pump.line.material import pressure_for_content
 
 
 @njit
-def advance_kernel(k, state, dt_s, head_m, q, p_in, acc, h_ad, relief):
+def advance_kernel(k, state, dt_s, head_m, q, p_in, acc, h_ad, relief, j_in=0.0, z_in=1.0):
     """The body of `Pump.advance` (documented there): advance the state by dt_s (s) with the head head_m (m).
 
     ``k`` holds the constants (`Pump._k`, floats, in the order unpacked below; a tuple, or the same values as a
     float64 array for the numba-compiled version), ``state`` the state tuple (`Pump._state`), q the main oil
     flow (m3/s), and p_in (Pa), acc (m/s2), h_ad (s), relief (bool) the inlet pressure, concrete acceleration,
-    next adaptive step and relief flag of the last internal step. Returns ``(state, p_in, acc, h_ad, relief)``.
+    next adaptive step and relief flag of the last internal step; j_in (Pa) and z_in (Pa s/m) the compressible
+    line's inlet, used only with the compressible line (k's lmode = 1; `Pump.advance_into_line`): the line answers
+    an inlet velocity v with the pressure j_in + z_in v over the call. Returns ``(state, p_in, acc, h_ad, relief)``.
     Only Python floats, ints and bools, no helper calls: compiled by numba when available (`boompump.pump._jit`),
     else run as it is; both give the same numbers (tests/test_kernels.py). Every variable keeps one type (ints
     stay ints, floats floats) for numba's type inference.
@@ -38,7 +41,7 @@ def advance_kernel(k, state, dt_s, head_m, q, p_in, acc, h_ad, relief):
     (Ap, Ar, Ad, L2, Vd, beta, kappa, m, mcol, grav, pmin, prel, g_rel, line, y_lo, y_hi, y_trip, y_duct,
      A_pipe, p_sep, pt, cvv, cvd, preg2, leak, fc, dfs, vs, s0, s1, s2, k1, k2, veps2, rho_line, ks, cs,
      t_swing, ad_line, mtot, y_cz, cz, t_close, czl, t_fine, fine_ratio, tau_c, psl, g_sl, h_max, h_big, dp_tol,
-     dv_tol, rho_g) = k
+     dv_tol, rho_g, lmode, alpha_l, alpha_v, k_m, l_ch, patm) = k
     n = int(math.ceil(dt_s / h_max - 1e-9))
     if n < 1:
         n = 1
@@ -48,7 +51,9 @@ def advance_kernel(k, state, dt_s, head_m, q, p_in, acc, h_ad, relief):
     h_nom = h
     damp = s1 + s2
     (y1, y2, v1, v2, z1, z2, p1, ps, p4, vcol, gap, c, coupled, swinging, swing_t, t, strokes, delivered, fine,
-     pulse_a, pulse_t) = state
+     pulse_a, pulse_t, ch_c, ch_g, p_ch, vin_mean) = state
+    line_mode = lmode > 0.5
+    vin_int = 0.0
     inv_h = 1.0 / h
     inv_tau = 1.0 / tau_c
     t_left = dt_s
@@ -241,70 +246,125 @@ def advance_kernel(k, state, dt_s, head_m, q, p_in, acc, h_ad, relief):
             b2 -= h * cz * v2 * v2
         # Concrete on the connected piston's face.
         vp = v1 if c == 0 else v2
-        if coupled:
-            # Column in contact: P_in = rho g h + L (k1 s(v) + k2 v) + rho L dv/dt with v = kappa y'; the
-            # friction is linearised at v0 = kappa y', the inertia is the added mass mcol.
-            v0 = kappa * vp
-            sq = v0 * v0 + veps2
-            rs = math.sqrt(sq)
-            grad = k1 * v0 / rs + k2 * v0
-            slope = k1 * veps2 / (sq * rs) + k2
-            cd = h * ad_line * slope * kappa
-            if c == 0:
-                a11 += mcol + cd
-                b1 += mcol * v1 + cd * v1 - h * Ad * (rgh + line * grad)
+        if line_mode:
+            # Compressible line: the piston pushes the charge (the cylinder's concrete, atmospheric volume ch_c
+            # with alpha_l air, plus ch_g of fill voids' gas), a compressible volume g = A_d (l_ch - y) at the
+            # pressure p_ch, into the line, which answers v = (p - j_in) / z_in (closed, v = 0, while the S-valve
+            # swings). Linearly implicit in p: p' = p + G (A_d y' - A_pipe v), G = h / (g C(p)) with C the
+            # charge's compressibility (isothermal gas, concrete matrix); so p' = P0 + S y', a spring-damper on
+            # the piston solved together with the oil side.
+            yc = y1 if c == 0 else y2
+            g = Ad * (l_ch - yc)
+            if g < 1e-6 * Ad * l_ch:
+                g = 1e-6 * Ad * l_ch
+            ae = (alpha_l * ch_c + ch_g) / (ch_c + ch_g)
+            pa = patm + p_ch
+            vr = (1.0 - ae) * (1.0 - p_ch / k_m) + ae * patm / pa
+            gg = h * vr / (g * ((1.0 - ae) / k_m + ae * patm / (pa * pa)))
+            if swinging:
+                p0c = p_ch
+                sc_ = gg * Ad
             else:
-                a22 += mcol + cd
-                b2 += mcol * v2 + cd * v2 - h * Ad * (rgh + line * grad)
+                den = 1.0 + gg * A_pipe / z_in
+                p0c = (p_ch + gg * A_pipe * j_in / z_in) / den
+                sc_ = gg * Ad / den
+            if c == 0:
+                a11 += h * Ad * sc_
+                b1 -= h * Ad * p0c
+            else:
+                a22 += h * Ad * sc_
+                b2 -= h * Ad * p0c
             det = a11 * a22 - ar2gs * ar2gs
             v1n = (b1 * a22 - ar2gs * b2) / det
             v2n = (a11 * b2 - ar2gs * b1) / det
-            vn = kappa * (v1n if c == 0 else v2n)
-            p_in = rgh + line * (grad + slope * (vn - v0)) + rho_line * (vn - vcol) * inv_h
-            if p_in < p_sep:
-                # The piston brakes faster than the column can: the column separates (gap opens). Undo
-                # the column terms and solve again with the face at the separation pressure.
-                coupled = False
-                gap = 0.0
+            pf = p0c + sc_ * (v1n if c == 0 else v2n)
+            if pf < p_sep:
+                # The piston retreats faster than the charge expands: the face sees the vapour pressure (a void
+                # opens in the charge, `pressure_for_content` below keeps it at p_sep).
                 if c == 0:
-                    a11 -= mcol + cd
-                    b1 -= mcol * v1 + cd * v1 - h * Ad * (rgh + line * grad)
+                    a11 -= h * Ad * sc_
+                    b1 += h * Ad * (p0c - p_sep)
                 else:
-                    a22 -= mcol + cd
-                    b2 -= mcol * v2 + cd * v2 - h * Ad * (rgh + line * grad)
-        if not coupled:
-            if c == 0:
-                b1 -= h * Ad * p_sep
-            else:
-                b2 -= h * Ad * p_sep
-            det = a11 * a22 - ar2gs * ar2gs
-            v1n = (b1 * a22 - ar2gs * b2) / det
-            v2n = (a11 * b2 - ar2gs * b1) / det
-            # Free column: rho L dv/dt = p_sep - rho g h - L (k1 s(v) + k2 v), linearly implicit.
-            sq = vcol * vcol + veps2
-            rs = math.sqrt(sq)
-            grad = k1 * vcol / rs + k2 * vcol
-            slope = k1 * veps2 / (sq * rs) + k2
-            vn = vcol + h * (p_sep - rgh - line * grad) / (rho_line + h * line * slope)
-            p_in = p_sep
-            gap += h * (vn * inv_kappa - (v1n if c == 0 else v2n))
+                    a22 -= h * Ad * sc_
+                    b2 += h * Ad * (p0c - p_sep)
+                det = a11 * a22 - ar2gs * ar2gs
+                v1n = (b1 * a22 - ar2gs * b2) / det
+                v2n = (a11 * b2 - ar2gs * b1) / det
+                pf = p_sep
+            vn = 0.0 if swinging else (pf - j_in) / z_in
+            # the volume that left (entered, v < 0) is line concrete at pf: its atmospheric volume
+            pa = patm + pf
+            ch_c -= h * A_pipe * vn / ((1.0 - alpha_l) * (1.0 - pf / k_m) + alpha_l * patm / pa)
+            if ch_c < 0.0:
+                ch_c = 0.0
+            p_in = pf
             acc = (vn - vcol) * inv_h
-            if gap <= 0.0:
-                # Contact closes: plastic impact of piston (m) and column (mcol), momentum conserved. Its
-                # pressure impulse rho L dv goes to the read-outs as a pulse of duration tau_c (below).
-                vp = (m * (v1n if c == 0 else v2n) + mcol * vn * inv_kappa) / mtot
-                if c == 0:
-                    v1n = vp
-                else:
-                    v2n = vp
-                dv = kappa * vp - vn
-                pulse_a += dv * inv_tau
-                pulse_t = tau_c
-                vn = kappa * vp
-                gap = 0.0
-                coupled = True
+            vin_int += vn * h
         else:
-            acc = (vn - vcol) * inv_h
+            if coupled:
+                # Column in contact: P_in = rho g h + L (k1 s(v) + k2 v) + rho L dv/dt with v = kappa y'; the
+                # friction is linearised at v0 = kappa y', the inertia is the added mass mcol.
+                v0 = kappa * vp
+                sq = v0 * v0 + veps2
+                rs = math.sqrt(sq)
+                grad = k1 * v0 / rs + k2 * v0
+                slope = k1 * veps2 / (sq * rs) + k2
+                cd = h * ad_line * slope * kappa
+                if c == 0:
+                    a11 += mcol + cd
+                    b1 += mcol * v1 + cd * v1 - h * Ad * (rgh + line * grad)
+                else:
+                    a22 += mcol + cd
+                    b2 += mcol * v2 + cd * v2 - h * Ad * (rgh + line * grad)
+                det = a11 * a22 - ar2gs * ar2gs
+                v1n = (b1 * a22 - ar2gs * b2) / det
+                v2n = (a11 * b2 - ar2gs * b1) / det
+                vn = kappa * (v1n if c == 0 else v2n)
+                p_in = rgh + line * (grad + slope * (vn - v0)) + rho_line * (vn - vcol) * inv_h
+                if p_in < p_sep:
+                    # The piston brakes faster than the column can: the column separates (gap opens). Undo
+                    # the column terms and solve again with the face at the separation pressure.
+                    coupled = False
+                    gap = 0.0
+                    if c == 0:
+                        a11 -= mcol + cd
+                        b1 -= mcol * v1 + cd * v1 - h * Ad * (rgh + line * grad)
+                    else:
+                        a22 -= mcol + cd
+                        b2 -= mcol * v2 + cd * v2 - h * Ad * (rgh + line * grad)
+            if not coupled:
+                if c == 0:
+                    b1 -= h * Ad * p_sep
+                else:
+                    b2 -= h * Ad * p_sep
+                det = a11 * a22 - ar2gs * ar2gs
+                v1n = (b1 * a22 - ar2gs * b2) / det
+                v2n = (a11 * b2 - ar2gs * b1) / det
+                # Free column: rho L dv/dt = p_sep - rho g h - L (k1 s(v) + k2 v), linearly implicit.
+                sq = vcol * vcol + veps2
+                rs = math.sqrt(sq)
+                grad = k1 * vcol / rs + k2 * vcol
+                slope = k1 * veps2 / (sq * rs) + k2
+                vn = vcol + h * (p_sep - rgh - line * grad) / (rho_line + h * line * slope)
+                p_in = p_sep
+                gap += h * (vn * inv_kappa - (v1n if c == 0 else v2n))
+                acc = (vn - vcol) * inv_h
+                if gap <= 0.0:
+                    # Contact closes: plastic impact of piston (m) and column (mcol), momentum conserved. Its
+                    # pressure impulse rho L dv goes to the read-outs as a pulse of duration tau_c (below).
+                    vp = (m * (v1n if c == 0 else v2n) + mcol * vn * inv_kappa) / mtot
+                    if c == 0:
+                        v1n = vp
+                    else:
+                        v2n = vp
+                    dv = kappa * vp - vn
+                    pulse_a += dv * inv_tau
+                    pulse_t = tau_c
+                    vn = kappa * vp
+                    gap = 0.0
+                    coupled = True
+            else:
+                acc = (vn - vcol) * inv_h
         # Chamber pressures at the new velocities, floored at the oil vapour pressure (cavitation).
         p1_old = p1
         p4_old = p4
@@ -341,6 +401,13 @@ def advance_kernel(k, state, dt_s, head_m, q, p_in, acc, h_ad, relief):
         y1 += h * v1
         y2 += h * v2
         vcol = vn
+        if line_mode:
+            # the charge's pressure from its content at the new volume (exact inverse of the material law)
+            g = Ad * (l_ch - (y1 if c == 0 else y2))
+            if g < 1e-6 * Ad * l_ch:
+                g = 1e-6 * Ad * l_ch
+            p_ch = pressure_for_content(ch_c + ch_g, g, (alpha_l * ch_c + ch_g) / (ch_c + ch_g), k_m, 0.0, patm,
+                                        p_sep)
         if pulse_t > 0.0:
             # Impact pulse: the impulse of a plastic impact spread over tau_c (the compliance of the
             # incompletely filled cylinder), so the read-outs do not depend on the step (impulse kept).
@@ -362,7 +429,13 @@ def advance_kernel(k, state, dt_s, head_m, q, p_in, acc, h_ad, relief):
                 # The S-valve now joins the column to the other cylinder's concrete, in contact with its
                 # piston: if the column moves back onto it (or the piston is faster), a plastic impact.
                 vp = v1 if c == 0 else v2
-                if vcol * inv_kappa <= vp:
+                if line_mode:
+                    # a fresh charge at atmospheric pressure: concrete and the fill voids' gas
+                    g = Ad * (l_ch - (y1 if c == 0 else y2))
+                    ch_c = (1.0 - alpha_v) * g
+                    ch_g = alpha_v * g
+                    p_ch = 0.0
+                elif vcol * inv_kappa <= vp:
                     vp = (m * vp + mcol * vcol * inv_kappa) / mtot
                     if c == 0:
                         v1 = vp
@@ -381,8 +454,9 @@ def advance_kernel(k, state, dt_s, head_m, q, p_in, acc, h_ad, relief):
             swing_t = 0.0
             strokes += 1
             fine = t_fine
+    vin_mean = vin_int / dt_s
     return ((y1, y2, v1, v2, z1, z2, p1, ps, p4, vcol, gap, c, coupled, swinging, swing_t, t, strokes, delivered,
-             fine, pulse_a, pulse_t), p_in, acc, h_ad, relief)
+             fine, pulse_a, pulse_t, ch_c, ch_g, p_ch, vin_mean), p_in, acc, h_ad, relief)
 
 
 class Pump:
@@ -436,6 +510,8 @@ class Pump:
             p.slave_relief_pressure_pa, oil_side.max_oil_flow_m3_s(p) / p.slave_relief_override_pa,
             p.internal_step_s, p.max_internal_step_s, p.adaptive_pressure_change_pa, p.adaptive_velocity_change_m_s,
             p.concrete_density_kg_m3 * p.gravity_m_s2,
+            1.0 if p.compressible else 0.0, p.air_fraction, p.fill_void_fraction, p.matrix_bulk_modulus_pa,
+            p.stroke_m + p.end_clearance_m, p.atmospheric_pressure_pa,
         ))
         # The kernel's constants: the tuple for the pure-Python loop (its floats are the fastest to unpack
         # there), the same values as one float64 array for the numba-compiled kernel (an array argument is
@@ -455,8 +531,12 @@ class Pump:
         pt = p.tank_pressure_pa
         # y1, y2, v1, v2, z1, z2, p1, ps, p4, v_col, gap, connected, coupled, swinging, swing_t, t, strokes, delivered
         # (types fixed: floats, c and strokes int, coupled and swinging bool; the numba kernel is typed on them)
+        # then the compressible line's charge of the connected cylinder (atmospheric volumes of its concrete and
+        # of its fill voids' gas, m3; its pressure, Pa) and the mean line-inlet velocity of the last call (m/s)
+        g = p.delivery_area_m2 * (p.stroke_m + p.end_clearance_m)
         self._state = (0.0, float(p.stroke_m), 0.0, 0.0, 0.0, 0.0, float(pt), float(pt), float(pt), 0.0, 0.0,
-                       int(changeover.CYLINDER_1), True, False, 0.0, 0.0, 0, 0.0, 0.0, 0.0, 0.0)
+                       int(changeover.CYLINDER_1), True, False, 0.0, 0.0, 0, 0.0, 0.0, 0.0, 0.0,
+                       float((1.0 - p.fill_void_fraction) * g), float(p.fill_void_fraction * g), 0.0, 0.0)
         self._a_col = 0.0
         self._p_in = 0.0
         self._h_ad = 0.0  # adaptive step (s) for the next quiet step; 0: start from the nominal step

@@ -32,7 +32,7 @@ from boompump.boom.physics import BoomPhysics
 from boompump.cosim.recorder import SIGNALS, Recorder
 from boompump.cosim.results import Results
 from boompump.cosim.scenario import Scenario
-from boompump.coupling.pipe_forces import PipeCoupling
+from boompump.coupling.line_forces import make_coupling
 from boompump.errors import InputError, SimulationDiverged
 from boompump.progress import ProgressBar
 from boompump.pump import config as pump_config
@@ -93,7 +93,7 @@ class CoSimulation:
         self.start_angles_rad = self.physics.target_angles_rad.copy()
         self.start_commands = self.physics.data.ctrl.copy()
         self._plan_movements()
-        self.coupling = PipeCoupling(self.physics, pump_config.load_pump(scenario.pump_file))
+        self.coupling = make_coupling(self.physics, pump_config.load_pump(scenario.pump_file))
         params = self.coupling.pump_params
         self.nominal_oil_flow_m3_s = 0.0  # the schedule's steady oil flow (at the profile's first frequency)
         if scenario.pump is not None:
@@ -219,7 +219,7 @@ class CoSimulation:
         coupling, pump, Tc = self.coupling, self.pump, self.scenario.coupling_step_s
         coupling.update_path()
         for _ in range(int(round(2.0 / Tc))):
-            pump.advance(Tc, coupling.head_m())
+            coupling.advance_pump(pump, Tc, coupling.head_m())
         coupling.compute(pump)
         coupling.write_xfrc()
 
@@ -250,7 +250,7 @@ class CoSimulation:
                     recorder.next_row()
                 break
             flow.apply(t)
-            pump.advance(Tc, head)  # the pump first, with the boom's head at t_k ...
+            coupling.advance_pump(pump, Tc, head)  # the pump first, with the boom's path and head at t_k ...
             coupling.compute(pump)  # ... then the boom, with the pump's forces at t_k + T_c
             if sampling:
                 commands.step_boom(recorder.sensors_then_load)  # samples t_k, then loads the new forces

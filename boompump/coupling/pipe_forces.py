@@ -186,7 +186,17 @@ class PipeCoupling:
             for piece in link_pieces(boom, i):
                 bodies.append(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, piece.name))
                 local.append((piece.length_m, 0.0, offset))
-        self.piece_bodies = np.array(bodies, dtype=int)
+        self.piece_bodies = np.array(bodies, dtype=int)  # the links' pieces (path points 2 .. 2 + n_pieces - 1)
+        hose_bodies = []
+        if boom.hose is not None:  # the tip bend and the hose's segments continue the path to the hose outlet
+            from boompump.boom.hose import pipe_anchors
+
+            for name, lx, lz in pipe_anchors(boom):
+                hose_bodies.append(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name))
+                local.append((lx, 0.0, lz))
+        self.hose_bodies = np.array(hose_bodies, dtype=int)  # bend and hose segments (the path's last points)
+        bodies = bodies + hose_bodies
+        self.path_bodies = np.array(bodies, dtype=int)
         self._local = np.array(local)  # (n, 3) pipe point in each piece's frame
         n = len(bodies)
         turret = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "turret")
@@ -200,19 +210,21 @@ class PipeCoupling:
         self._lx, self._lz = self._local[:, 0].copy(), self._local[:, 2].copy()
         self._tmp1 = np.zeros(n)
         self._px_out, self._pz_out = self._points[2:, 0], self._points[2:, 1]  # views: written in place
-        # Pipe length (riser + boom) for the pump's friction and column inertia: straight-line along the path.
+        # Pipe length (riser + boom + bend and hose) for the pump's friction and column inertia: along the path.
         length = float(np.hypot(*(self._fixed_points[1] - self._fixed_points[0]))) + sum(l.length_m for l in boom.links)
+        if boom.hose is not None:
+            length += boom.hose.bend_radius_m * boom.hose.bend_angle_rad + boom.hose.length_m
         self.pipe_length_m = length
         self.pump_params = pump_params.replace(pipeline_length_m=length)
         # The concrete is carried as mass by the boom (its weight acts through the boom's gravity), so the pipe
         # forces exclude the static column weight (hydrostatic=False), or it would be counted twice.
         self.forces = PipelineForces([1] * (n + 2), self.pump_params, hydrostatic=False)
         # Which body each force acts on: group 0 is the truck (world), group 1 the turret, group k+2 piece k.
-        group_body = np.r_[0, turret, self.piece_bodies]
+        group_body = np.r_[0, turret, self.path_bodies]
         self.force_body = group_body[self.forces.link_index]
         k = len(self.force_body)
         self._scatter = np.zeros((m.nbody, k))  # constant 0/1 matrix: body totals = S @ per-force values
-        on_boom = np.isin(self.force_body, self.piece_bodies)
+        on_boom = np.isin(self.force_body, self.path_bodies)
         self._scatter[self.force_body[on_boom], np.nonzero(on_boom)[0]] = 1.0
         self._com = np.zeros((k, 3))
         self._torque = np.zeros(k)
@@ -229,7 +241,7 @@ class PipeCoupling:
         # on the boom, dropped), the float constants (see _NC) and the output buffers of the numpy methods.
         d = physics.data
         self._xpos, self._xmat_d, self._xipos = d.xpos, d.xmat, d.xipos
-        self._bodies = np.ascontiguousarray(self.piece_bodies, dtype=np.int64)
+        self._bodies = np.ascontiguousarray(self.path_bodies, dtype=np.int64)
         self._force_body_k = np.where(on_boom, self.force_body, -1).astype(np.int64)
         pp = self.pump_params
         self._kc = np.r_[pp.pipe_area_m2, pp.concrete_density_kg_m3, pp.gravity_m_s2, pp.friction_k1_pa_m,
@@ -253,8 +265,8 @@ class PipeCoupling:
 
     def _update_path_numpy(self) -> list[np.ndarray]:
         d = self.physics.data
-        np.take(d.xmat, self.piece_bodies, axis=0, out=self._xmat)
-        np.take(d.xpos, self.piece_bodies, axis=0, out=self._xyz)
+        np.take(d.xmat, self.path_bodies, axis=0, out=self._xmat)
+        np.take(d.xpos, self.path_bodies, axis=0, out=self._xyz)
         # world point = xpos + R (lx, 0, lz): x = x0 + lx R00 + lz R02, z = z0 + lx R20 + lz R22 (R row-major)
         R = self._xmat
         px, pz, lx, lz, tmp = self._px_out, self._pz_out, self._lx, self._lz, self._tmp1
@@ -292,6 +304,11 @@ class PipeCoupling:
         self._compute_numpy(pump)
         self._write_xfrc_numpy()
         return self.head_m()
+
+    def advance_pump(self, pump, dt_s: float, head_m: float) -> None:
+        """The pump from t_k to t_k + dt_s with the head of the boom's path at t_k (`LineCoupling` also moves the
+        line)."""
+        pump.advance(dt_s, head_m)
 
     def apply(self, pump) -> None:
         """Compute the pipe forces for the pump's current state and write them into xfrc_applied."""

@@ -139,6 +139,13 @@ class CompressibleLine:
             np.copyto(view, a)
         self._geometry()
 
+    def set_path_points(self, points_m: np.ndarray) -> None:
+        """A new pipe path as one (n_points, 2) array in flow order (the points of all links, as at construction),
+        used from the next step on: `set_path` without the per-link lists (one copy; for a caller that keeps the
+        path in one array, such as the co-simulation's coupling)."""
+        np.copyto(self._pts, points_m)
+        self._geometry()
+
     def reset(self, velocity_m_s: float = 0.0, pressure_pa=None) -> None:
         """Restart at time 0. ``pressure_pa`` None: the steady state of this inlet velocity (at 0: the column at
         rest, hydrostatic, full pipe); else the cells' pressures (scalar or (n,)) with every face at

@@ -165,9 +165,11 @@ def geometry_kernel(kc, st, sc, gp, fpoints, pts):
 
 
 @njit
-def step_kernel(kc, st, sc, gp, op, forces, dt, mode, value):
+def step_kernel(kc, st, sc, gp, op, forces, dt, mode, value, points=True):
     """Advance the line by dt (s) and write its outputs; mode 0: inlet velocity ``value`` (m/s, held over dt),
-    mode 1: inlet pressure ``value`` (gauge Pa). dt = 0 only recomputes the outputs. Returns the sub-steps."""
+    mode 1: inlet pressure ``value`` (gauge Pa). dt = 0 only recomputes the outputs. ``points`` False skips the
+    per-point outputs (pressure, velocity, flow and the pipe forces; the inlet's scalars are still written): for the
+    intermediate steps of a caller that reads them only at its last. Returns the sub-steps."""
     n = st.shape[1] - 1
     ds = kc[DS]
     area = kc[AREA]
@@ -273,6 +275,8 @@ def step_kernel(kc, st, sc, gp, op, forces, dt, mode, value):
         sc[PIN] = value
     sc[AIN] = a_in
     sc[NSUB] = nsub
+    if not points:
+        return nsub
     npt = gp.shape[0]
     m = npt - 1
     lam = sc[LAM]

@@ -1,0 +1,71 @@
+"""The boom/pump interaction through the compressible concrete line (issue 14, item 2): `LineCoupling`.
+
+`PipeCoupling` with the rigid column of eqs. (10)-(11) replaced by `boompump.pump.line.CompressibleLine` on the
+same pipe path (the pump outlet, the riser top, one point per link piece and, with a ``[hose]``, the tip bend's and
+the hose segments' points to the hose outlet). Each coupling step the line takes the boom's path at t_k, the pump
+and the line advance together to t_k + T_c (`boompump.pump.line.delivery.Delivery`: the delivery piston, its
+compressible charge and the line's inlet solved together every exchange), and the line's own pipe forces (the wall
+shear of each segment's cells, the bend thrusts (p + rho v^2) A (t_in - t_out) with the local pressure, beyond the
+column at rest, ``hydrostatic=False``: the boom carries the concrete as mass) go into ``xfrc_applied`` by the
+same kernels and body mapping as the rigid forces (the layouts are the same). The head h is then only a read-out:
+the line carries gravity cell by cell (full pipe: downhill legs such as the hanging hose regain hydrostatic
+pressure, unlike the rigid model's highest-point rule).
+"""
+
+from __future__ import annotations
+
+from boompump.boom.physics import BoomPhysics
+from boompump.coupling.pipe_forces import PipeCoupling
+from boompump.pump.line import CompressibleLine, LineProperties
+from boompump.pump.line.delivery import Delivery
+from boompump.pump.model import Pump
+
+
+def line_properties(params) -> LineProperties:
+    """The `LineProperties` of a pump file's [line] section (`PumpParameters`)."""
+    return LineProperties(air_fraction=params.air_fraction, matrix_bulk_modulus_pa=params.matrix_bulk_modulus_pa,
+                          wall_modulus_pa=params.wall_modulus_pa, wall_thickness_m=params.wall_thickness_m,
+                          cells=int(params.cells))
+
+
+class LineCoupling(PipeCoupling):
+    """`PipeCoupling` whose pipe forces come from the compressible line fed by the pump (module docstring)."""
+
+    def __init__(self, physics: BoomPhysics, pump_params):
+        if not pump_params.compressible:
+            pump_params = pump_params.replace(line_model="compressible")
+        super().__init__(physics, pump_params)
+        self._update_path_numpy()
+        self.line = CompressibleLine(self._groups, self.pump_params, line_properties(self.pump_params),
+                                     hydrostatic=False)
+        # the line's outputs replace PipelineForces' (same layout: one point per group, segments then bends)
+        self.forces = self.line
+        self._f_out, self._p_out, self._pr_out = self.line.forces_n, self.line.points_m, self.line.pressures_pa
+        f, p = self.line.forces_n, self.line.points_m
+        self._fxs, self._fzs = f[:, 0], f[:, 1]
+        self._px, self._pz = p[:, 0], p[:, 1]
+        self._delivery = None
+        Delivery(Pump(self.pump_params, oil_flow_m3_s=0.0), self.line)  # compiles the kernels now, not in a run
+
+    def advance_pump(self, pump, dt_s: float, head_m: float) -> None:
+        """The pump and the line from t_k to t_k + dt_s on the path of the last `update_path` (head_m unused: the
+        line carries gravity)."""
+        d = self._delivery
+        if d is None or d.pump is not pump:
+            d = self._delivery = Delivery(pump, self.line)
+        self.line.set_path_points(self._points)
+        d.advance(dt_s)
+
+    def compute(self, pump) -> None:
+        """Nothing to do: the line's last step wrote its pipe forces (`advance_pump`)."""
+
+    def exchange(self, pump) -> float:
+        """The path from the current MjData and the line's pipe forces into xfrc_applied; returns the head, m."""
+        self.update_path()
+        self.write_xfrc()
+        return self.head_m()
+
+
+def make_coupling(physics: BoomPhysics, pump_params) -> PipeCoupling:
+    """The coupling a pump file asks for: `LineCoupling` for line.model = "compressible", else `PipeCoupling`."""
+    return LineCoupling(physics, pump_params) if pump_params.compressible else PipeCoupling(physics, pump_params)

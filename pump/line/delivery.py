@@ -1,0 +1,95 @@
+"""The pump delivering into the compressible line: `Delivery(pump, line)`, both advanced together.
+
+Coupling (issue 14, item 2): within each ``advance(dt)`` the two models exchange every ``exchange_step_s`` (about
+one cell's transit time, 1 ms by default). Over an exchange interval the line's inlet answers an inlet velocity v
+with the pressure
+
+    p = J + Z v,   Z = rho(p_0) c(p_0)  (Pa s/m),   J = p_0 - Z v_1    (the C- characteristic, `inlet_impedance`)
+
+from its state at the start of the interval (p_in, v_in, cell 0's pressure p_0): the acoustic impedance of a pipe
+end, the same relation the method of characteristics uses at a boundary. The pump's kernel
+(`boompump.pump.model.advance_kernel`, with lmode = 1) takes it into its implicit piston solve: the delivery
+piston pushes the charge (its cylinder's concrete and fill voids, a compressible volume) and the charge pushes the
+line, so the piston, the oil, the charge and the line's inlet move together, implicitly, in every internal step.
+Then the line advances the interval with the pump's mean inlet velocity over it (volume-consistent: the line
+receives what left the charge). The scheme is explicit only in J, over one transit time of the first cell, as at
+any characteristics boundary; halving the exchange step changes the steady tip response by < 1 % (tests).
+
+With numba the whole exchange loop is one compiled call (`delivery_kernel`); without it the same function runs as
+Python (slow but identical).
+"""
+
+from __future__ import annotations
+
+import math
+
+from boompump.pump._jit import JIT_ACTIVE, njit
+from boompump.pump.line import kernel as K
+from boompump.pump.line.column import CompressibleLine
+from boompump.pump.line.material import wave_speed
+from boompump.pump.model import Pump, advance_kernel
+
+
+@njit
+def inlet_impedance(kc, st, sc):
+    """(J, Z) of the line's inlet from its current state: Z = rho c at cell 0's pressure p_0 (Pa s/m) and
+    J = p_0 - Z v_1 (Pa; v_1 the velocity of the face between cells 0 and 1): the inlet pressure of a velocity v into
+    cell 0 is p_0 + Z (v - v_1), the characteristic relation across the half cell. (J from the inlet's own
+    p_in - Z v_in would carry the half cell's inertia rho ds/2 dv/dt of the last interval, lagged: at low pressure,
+    where Z is small, that lag made the exchange oscillate.)"""
+    p0 = st[K.P, 0]
+    mu0 = st[K.M, 0] / kc[K.DS]
+    rho = mu0 / (kc[K.AREA] * (1.0 + p0 * kc[K.WALL]))
+    if rho <= 0.0:
+        rho = kc[K.RHO0]
+    z = rho * wave_speed(p0, kc[K.RHO0], kc[K.ALPHA], kc[K.KM], kc[K.WALL], kc[K.PATM])
+    return p0 + st[K.Q, 0] - z * st[K.V, 1], z
+
+
+@njit
+def delivery_kernel(pk, state, dt_s, q, p_in, acc, h_ad, relief, kc, st, sc, gp, op, forces, n_exchange):
+    """``n_exchange`` exchanges of dt_s / n_exchange each: the pump (`advance_kernel`, head 0: the line carries the
+    gravity) on the line's (J, Z), then the line (`kernel.step_kernel`, flow inlet) with the pump's mean inlet
+    velocity. Returns the pump's ``(state, p_in, acc, h_ad, relief)``."""
+    h = dt_s / n_exchange
+    for i in range(n_exchange):
+        j_in, z_in = inlet_impedance(kc, st, sc)
+        state, p_in, acc, h_ad, relief = advance_kernel(pk, state, h, 0.0, q, p_in, acc, h_ad, relief, j_in, z_in)
+        K.step_kernel(kc, st, sc, gp, op, forces, h, 0, state[24], i == n_exchange - 1)
+    return state, p_in, acc, h_ad, relief
+
+
+class Delivery:
+    """A `Pump` (built with line.model = "compressible") feeding a `CompressibleLine`; ``advance(dt_s)`` moves both.
+
+    The pump's read-outs (inlet pressure: the charge's, at the S-valve outlet; concrete velocity: the line's inlet
+    velocity) and the line's (pressure, velocity and flow at every pipe point, the pipe forces) describe the state
+    after the call. This class reads the pump's kernel state directly (same package: the pump's stepping is the
+    kernel's, not a copy)."""
+
+    def __init__(self, pump: Pump, line: CompressibleLine, exchange_step_s: float | None = None):
+        if not pump.params.compressible:
+            raise ValueError("Delivery needs a pump with line.model = 'compressible'")
+        self.pump, self.line = pump, line
+        self.exchange_step_s = float(pump.params.exchange_step_s if exchange_step_s is None else exchange_step_s)
+        if JIT_ACTIVE and not delivery_kernel.signatures:
+            # compile (or load from numba's cache) once per process, on copies: nothing of the models changes
+            delivery_kernel(pump._kernel_k, pump._state, 1e-6, pump.oil_flow_m3_s, pump._p_in, pump._a_col,
+                            pump._h_ad, pump._relief, line._kc.copy(), line._st.copy(), line._sc.copy(),
+                            line._gp.copy(), line._op.copy(), line.forces_n.copy(), 1)
+
+    def _call(self, dt_s: float, n: int) -> None:
+        pump, line = self.pump, self.line
+        pump._state, pump._p_in, pump._a_col, pump._h_ad, pump._relief = delivery_kernel(
+            pump._kernel_k, pump._state, float(dt_s), pump.oil_flow_m3_s, pump._p_in, pump._a_col, pump._h_ad,
+            pump._relief, line._kc, line._st, line._sc, line._gp, line._op, line.forces_n, n)
+
+    def advance(self, dt_s: float) -> None:
+        """Advance the pump and the line by dt_s (s), exchanging every ``exchange_step_s`` (or more often, so that
+        the exchanges are equal)."""
+        self._call(dt_s, max(1, int(math.ceil(dt_s / self.exchange_step_s - 1e-9))))
+
+    def reset(self) -> None:
+        """Pump at its reset state, line at rest (hydrostatic, full)."""
+        self.pump.reset()
+        self.line.reset()
