@@ -4,7 +4,7 @@ Coupling (issue 14, item 2): within each ``advance(dt)`` the two models exchange
 one cell's transit time, 1 ms by default). Over an exchange interval the line's inlet answers an inlet velocity v
 with the pressure
 
-    p = J + Z v,   Z = rho(p_0) c(p_0)  (Pa s/m),   J = p_0 - Z v_1    (the C- characteristic, `inlet_impedance`)
+    p = J + Z v,   Z = rho(p_0) c(p_0)  (Pa s/m),   J = p_0 + dp_half - Z v_1  (`inlet_impedance`)
 
 from its state at the start of the interval (p_in, v_in, cell 0's pressure p_0): the acoustic impedance of a pipe
 end, the same relation the method of characteristics uses at a boundary. The pump's kernel
@@ -33,8 +33,10 @@ from boompump.pump.model import Pump, advance_kernel
 @njit
 def inlet_impedance(kc, st, sc):
     """(J, Z) of the line's inlet from its current state: Z = rho c at cell 0's pressure p_0 (Pa s/m) and
-    J = p_0 - Z v_1 (Pa; v_1 the velocity of the face between cells 0 and 1): the inlet pressure of a velocity v into
-    cell 0 is p_0 + Z (v - v_1), the characteristic relation across the half cell. (J from the inlet's own
+    J = p_0 + dp_half - Z v_1 (Pa; v_1 the velocity of the face between cells 0 and 1, dp_half the friction and
+    weight of the half cell between the inlet and cell 0's centre, as the line's own inlet pressure has them): the
+    inlet pressure of a velocity v into cell 0 is p_0 + dp_half + Z (v - v_1), the characteristic relation across
+    the half cell. (J from the inlet's own
     p_in - Z v_in would carry the half cell's inertia rho ds/2 dv/dt of the last interval, lagged: at low pressure,
     where Z is small, that lag made the exchange oscillate.)"""
     p0 = st[K.P, 0]
@@ -43,7 +45,9 @@ def inlet_impedance(kc, st, sc):
     if rho <= 0.0:
         rho = kc[K.RHO0]
     z = rho * wave_speed(p0, kc[K.RHO0], kc[K.ALPHA], kc[K.KM], kc[K.WALL], kc[K.PATM])
-    return p0 + st[K.Q, 0] - z * st[K.V, 1], z
+    # the half cell from the inlet to cell 0's centre: its friction (at the inlet's last velocity) and weight
+    half = 0.5 * kc[K.DS] * st[K.FR, 0] + rho * kc[K.GRAV] * (st[K.ZC, 0] - sc[K.ZIN])
+    return p0 + st[K.Q, 0] + half - z * st[K.V, 1], z
 
 
 @njit
