@@ -89,11 +89,11 @@ def test_registry_error_on_the_command_line_is_one_line_before_any_run(tmp_path,
     assert not (tmp_path / "o").exists()
 
 
-@pytest.mark.parametrize("n", ["0", "-3", "abc", "2.5", "5000", "1e3", ""])
+@pytest.mark.parametrize("n", ["0", "1", "-3", "abc", "2.5", "5000", "1e3", ""])
 def test_bad_member_counts_are_one_line(tmp_path, capsys, n):
     assert main(["simulate", "--duration", "3600", "--out", str(tmp_path / "o"), "--ensemble", n]) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "--ensemble: must be an integer number of members from 1 to 4096" in err
+    assert err.count("\n") == 1 and "--ensemble: must be an integer number of members from 2 to 4096" in err
 
 
 @pytest.mark.parametrize("extra, expect", [(["--seed", "3"], "--seed: only with --ensemble N"),

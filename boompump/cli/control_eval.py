@@ -1,4 +1,6 @@
-"""The `boompump control-eval` command: a controller against open loop on the same scenario."""
+"""The `boompump control-eval` command: a controller against open loop on the same scenario; with ``--ensemble N``
+also the same nominal design judged on N members of the uncertain parameters (`boompump.studies.ensemble.control`),
+written beside it as ensemble.json and ensemble.png."""
 
 from __future__ import annotations
 
@@ -18,6 +20,7 @@ def _run(args) -> int:
     boom = load_boom(args.boom) if args.boom else None
     if args.duration is not None and not (args.duration >= 20.0):
         raise InputError(f"--duration: must be at least 20 s (the steady state is the second half), got {args.duration}")
+    plan = _ensemble_plan(args, boom)  # validated before the nominal run
     import warnings
 
     with warnings.catch_warnings():  # Riccati solvers' conditioning notes and the decay fit's trial points
@@ -27,13 +30,21 @@ def _run(args) -> int:
                           params={"reject_harmonics": True} if args.reject_harmonics else None, pump_file=args.pump)
     rep = result["report"]
     out.mkdir(parents=True, exist_ok=True)
-    atomic_write_text(out / "control_eval.json", json.dumps(rep, indent=2) + "\n")
     import matplotlib.pyplot as plt
 
     plt.close(plot(result, out / "control_eval.png"))
+    ens = None
+    if plan is not None:
+        ens, summary = _run_ensemble(args, plan, rep, boom)
+        rep = {**rep, "ensemble": summary}
+    atomic_write_text(out / "control_eval.json", json.dumps(rep, indent=2) + "\n")
+    status = 0
+    if ens is not None and (ens["status"] != "complete" or ens["failed"]):
+        status = 1
     if args.json:
         print(json_text(rep, "control-eval"))
-        return 0
+        _ensemble_failure(ens, rep, out)
+        return status
     print(f"{rep['controller']}{' + harmonic cancellation' if rep['harmonic_cancellation'] else ''} in "
           f"{rep['config']}, pumping at {rep['pump_frequency_hz']:.3f} Hz"
           + (f" (pump {Path(rep['pump_file']).stem})" if rep["pump_file"] else ""))
@@ -49,7 +60,80 @@ def _run(args) -> int:
           + f" of the valves'; largest correction {rep['max_correction_m'] * 1e3:.2f} mm; "
             f"{rep['saturated_samples']} of {rep['controller_samples']} samples limited")
     print(f"  written: {out}/control_eval.json, {out}/control_eval.png")
-    return 0
+    if ens is not None:
+        _print_ensemble(rep["ensemble"], out)
+    _ensemble_failure(ens, rep, out)
+    return status
+
+
+def _ensemble_plan(args, boom):
+    """The validated ensemble of --ensemble/--seed/--workers/--uncertainty (None without --ensemble): around the
+    boom and the pump the nominal evaluation starts from; nothing is run."""
+    from boompump.errors import InputError
+
+    if args.ensemble is None:
+        for option, value in (("--seed", args.seed), ("--workers", args.workers), ("--uncertainty", args.uncertainty)):
+            if value is not None:
+                raise InputError(f"{option}: only with --ensemble N")
+        return None
+    from boompump.boom.boomfile import load_boom
+    from boompump.cosim.scenario import resolve_pump_file
+    from boompump.pump.config import load_pump
+    from boompump.studies.ensemble import check_members, check_seed, check_workers
+    from boompump.studies.ensemble.run import plan_members
+
+    n = check_members(args.ensemble)
+    seed = check_seed(0 if args.seed is None else args.seed)
+    args.workers = check_workers(args.workers)
+    pump = load_pump(resolve_pump_file(args.pump, "--pump") if args.pump else None)
+    return plan_members(boom or load_boom(), pump, n, seed, args.uncertainty)
+
+
+def _run_ensemble(args, plan, rep: dict, boom):
+    """The members with the nominal design: the nominal's stroke frequency and pump file (``--resonant`` may have
+    chosen the high-output pump), the design on the nominal boom (pipe as the nominal's)."""
+    import sys
+
+    from boompump.boom.boomfile import load_boom
+    from boompump.pump.config import load_pump
+    from boompump.studies.ensemble.control import control_ensemble, write_control_ensemble
+    from boompump.studies.ensemble.run import plan_members
+
+    if rep["pump_file"] is not None and load_pump(rep["pump_file"]) != plan.pump:
+        plan = plan_members(plan.boom, load_pump(rep["pump_file"]), plan.n, plan.seed, plan.registry)
+    nominal_boom = boom or load_boom()
+    design = nominal_boom.with_pipe(False) if args.empty else nominal_boom
+    options = {"controller_name": args.controller, "config": rep["config"], "pump_frequency_hz": rep["pump_frequency_hz"],
+               "duration_s": args.duration or 60.0, "params": {"reject_harmonics": True} if args.reject_harmonics else None,
+               "pipe_filled": False if args.empty else None}
+    show = (not args.json) and sys.stderr.isatty()
+    ens = control_ensemble(plan, rep, options, design, workers=args.workers, progress=show)
+    return ens, write_control_ensemble(plan, ens, args.out)
+
+
+def _ensemble_failure(ens, rep: dict, out) -> None:
+    import sys
+
+    if ens is None or (ens["status"] == "complete" and not ens["failed"]):
+        return
+    e = rep["ensemble"]
+    what = ens["status"] if ens["status"] != "complete" else (
+        f"{e['failed']} of {e['members']} members did not complete (their status is in ensemble.json)")
+    print(f"boompump control-eval: ensemble {what}; the members finished are in {out}/ensemble.json",
+          file=sys.stderr)
+
+
+def _print_ensemble(e: dict, out) -> None:
+    print(f"  ensemble: {e['complete']} of {e['members']} members complete, {e['closed_loop_stable_members']} "
+          f"closed-loop stable (seed {e['seed']}, {e['workers']} workers, {e['wall_time_s']:.1f} s); controller "
+          f"designed on the nominal model; 5 / 50 / 95 %, nominal, most influential (Spearman rho):")
+    for r in e["results"].values():
+        vals = " / ".join("-" if v is None else f"{v:.4g}" for v in (r["p5"], r["p50"], r["p95"]))
+        top = r["ranks"][0] if r["ranks"] and r["ranks"][0]["spearman_rho"] is not None else None
+        lead = f"{top['parameter']} ({top['spearman_rho']:+.2f})" if top else "-"
+        nominal = "-" if r["nominal"] is None else f"{r['nominal']:.4g}"
+        print(f"    {r['label']:<54} {vals} {r['unit']}, nominal {nominal}; {lead}")
+    print(f"  ensemble results in {out}/ (ensemble.json, ensemble.png)")
 
 
 def register(sub) -> None:
@@ -74,4 +158,13 @@ def register(sub) -> None:
     add_boom_argument(p)
     p.add_argument("--out", metavar="DIR", default="out", help="output folder (default ./out)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
+    e = p.add_argument_group("ensemble (robustness of the nominal design: docs/uncertainty.md)")
+    e.add_argument("--ensemble", metavar="N",
+                   help="also judge the controller, designed on the nominal model, on N members (2-4096) over the "
+                        "uncertain parameters of the registry (scrambled Sobol'), and write ensemble.json (5/50/95 %% "
+                        "of every headline number with the nominal, Spearman ranks) and ensemble.png into --out")
+    e.add_argument("--seed", metavar="S", help="the members' seed (default 0): the same seed, the same members")
+    e.add_argument("--workers", metavar="W", help="worker processes for the members (default: all cores)")
+    e.add_argument("--uncertainty", metavar="FILE",
+                   help="registry of uncertain parameters (default: the shipped models/uncertainty.toml)")
     p.set_defaults(func=_run)

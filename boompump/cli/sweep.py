@@ -1,4 +1,6 @@
-"""The `boompump sweep` command: stroke frequency × configuration grids, resonance maps and safe bands."""
+"""The `boompump sweep` command: stroke frequency × configuration grids, resonance maps and safe bands; with
+``--ensemble N`` also the map's band over N members of the uncertain parameters (`boompump.studies.ensemble.sweep`),
+written beside it as ensemble.nc, ensemble.json and ensemble_map.png."""
 
 from __future__ import annotations
 
@@ -20,9 +22,23 @@ def _run(args) -> int:
     if not (args.threshold > 0):
         raise InputError(f"--threshold: must be a positive acceleration in m/s², got {args.threshold}")
     check_output(args.out, "--out", "dir")  # before any point: nothing computed is lost to a bad location
+    plan = _ensemble_plan(args, spec)  # validated before any point too
     show = (not args.json) and sys.stderr.isatty()
     results = run_sweep(spec, args.out, workers=args.workers, scheduler=args.scheduler, progress=show)
     summary = write_sweep(results, args.out, args.threshold)
+    ens = None
+    if plan is not None:
+        import json
+        from pathlib import Path
+
+        from boompump.io import atomic_write_text
+        from boompump.studies.ensemble.sweep import sweep_ensemble
+        from boompump.studies.ensemble.sweep_outputs import FILES, write_sweep_ensemble
+
+        ens = sweep_ensemble(plan, results, args.threshold, workers=args.workers, scheduler=args.scheduler,
+                             progress=show)
+        summary = {**summary, "files": summary["files"] + FILES, "ensemble": write_sweep_ensemble(ens, args.out)}
+        atomic_write_text(Path(args.out) / "summary.json", json.dumps(summary, indent=2))
     if args.json:
         print(json_text(summary, "sweep"))
     else:
@@ -36,7 +52,60 @@ def _run(args) -> int:
             f1 = c["natural_frequencies_hz"][0]
             print(f"  {c['label']:<16} f1 {f1:.3f} Hz  max tip RMS {peak_s}  safe (< {args.threshold:g} m/s²) {band_s}")
         print(f"  results in {args.out}/ (sweep.nc, resonance_map.png, summary.json)")
+        if ens is not None:
+            _print_ensemble(summary["ensemble"], args.out)
+    if ens is not None and (ens.status != "complete" or ens.failed):
+        e = summary["ensemble"]
+        what = ens.status if ens.status != "complete" else (
+            f"{e['failed']} of {e['members']} members did not complete (their status is in ensemble.json)")
+        print(f"boompump sweep: ensemble {what}; the members finished are in {args.out}/ensemble.nc",
+              file=sys.stderr)
+        return 1
     return 1 if results.errors else 0
+
+
+def _ensemble_plan(args, spec):
+    """The validated ensemble of --ensemble/--seed/--uncertainty (None without --ensemble); nothing is run."""
+    from boompump.errors import InputError
+
+    if args.ensemble is None:
+        for option, value in (("--seed", args.seed), ("--uncertainty", args.uncertainty)):
+            if value is not None:
+                raise InputError(f"{option}: only with --ensemble N")
+        return None
+    from boompump.pump.config import load_pump
+    from boompump.studies.ensemble import check_members, check_seed
+    from boompump.studies.ensemble.run import plan_members
+    from boompump.studies.sweep.run import _boom_of
+
+    n = check_members(args.ensemble)
+    seed = check_seed(0 if args.seed is None else args.seed)
+    if spec.engine != "linear":
+        raise InputError("--ensemble: a sweep ensemble runs on the linear engine only (--engine linear); "
+                         "`simulate --ensemble N` runs co-simulation members")
+    return plan_members(_boom_of(spec), load_pump(spec.pump_file), n, seed, args.uncertainty)
+
+
+def _print_ensemble(e: dict, out) -> None:
+    m = e["map"]
+    width = "-" if m["band_width_db_median"] is None else f"{m['band_width_db_median']:.1f} dB"
+    print(f"  ensemble: {e['complete']} of {e['members']} members complete (seed {e['seed']}, {e['workers']} "
+          f"workers, {e['wall_time_s']:.1f} s, {e['member_evaluations_per_s'] or 0:,.0f} member-points/s); "
+          f"nominal inside the 5-95 % tip-RMS band at {m['nominal_inside_band']} of {m['points_banded']} points; "
+          f"median band width {width}")
+    print("  per configuration, 5 / 50 / 95 % (nominal), most influential (Spearman rho):")
+    for c in e["configurations"]:
+        for key, scale, unit in (("peak_tip5_acceleration_rms", 1.0, "m/s²"), ("peak_frequency", 1.0, "Hz"),
+                                 ("first_natural_frequency", 1.0, "Hz")):
+            r = c["results"][key]
+            vals = " / ".join("-" if v is None else f"{v * scale:.4g}" for v in (r["p5"], r["p50"], r["p95"]))
+            ranks = [x for x in r["ranks"][:2] if x["spearman_rho"] is not None]
+            lead = ", ".join(f"{x['parameter']} ({x['spearman_rho']:+.2f})" for x in ranks) or "-"
+            nominal = "-" if r["nominal"] is None else f"{r['nominal'] * scale:.4g}"
+            name = {"peak_tip5_acceleration_rms": "peak tip RMS", "peak_frequency": "at",
+                    "first_natural_frequency": "f1"}[key]
+            print(f"    {c['label']:<16} {name:<13} {vals} {unit} ({nominal}); {lead}")
+    print(f"  ensemble results in {out}/ (ensemble.nc, ensemble.json, ensemble_map.png)")
 
 
 def register(sub) -> None:
@@ -67,4 +136,12 @@ def register(sub) -> None:
     p.add_argument("--threshold", metavar="M_S2", type=float, default=1.0,
                    help="tip-5 acceleration RMS under which a stroke frequency is safe (default 1.0 m/s²)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
+    e = p.add_argument_group("ensemble (the map's uncertainty band: docs/uncertainty.md)")
+    e.add_argument("--ensemble", metavar="N",
+                   help="also compute the grid for N members (2-4096) over the uncertain parameters of the registry "
+                        "(scrambled Sobol', linear engine, on the same workers or --scheduler) and write ensemble.nc "
+                        "(5/50/95 %% per point, Spearman ranks), ensemble.json and ensemble_map.png into --out")
+    e.add_argument("--seed", metavar="S", help="the members' seed (default 0): the same seed, the same members")
+    e.add_argument("--uncertainty", metavar="FILE",
+                   help="registry of uncertain parameters (default: the shipped models/uncertainty.toml)")
     p.set_defaults(func=_run)

@@ -160,11 +160,21 @@ def member_inputs(boom: Boom, pump: PumpParameters, registry: Registry, values, 
 
 def pump_file_text(params: PumpParameters) -> str:
     """A pump parameter file (TOML) holding every parameter of ``params`` under its defaults.toml section; floats
-    are written with ``repr``, so the file reads back to ``params`` exactly."""
+    are written with ``repr`` and words (such as ``[line] model``) quoted, so the file reads back to ``params``
+    exactly."""
+    import json
+
+    from boompump.pump import config as pump_config
+
     sections = pump_sections()
+    words = getattr(pump_config, "_CHOICES", {})  # keys whose value is a word: key -> (section, TOML key, allowed)
     tables: dict[str, list[str]] = {}
     for key, value in dataclasses.asdict(params).items():
-        tables.setdefault(sections[key], []).append(f"{key} = {float(value)!r}")
+        if key in words:
+            section, name, _ = words[key]
+            tables.setdefault(section, []).append(f"{name} = {json.dumps(value)}")
+        else:
+            tables.setdefault(sections[key], []).append(f"{key} = {float(value)!r}")
     return "\n".join(f"[{s}]\n" + "\n".join(lines) + "\n" for s, lines in tables.items())
 
 

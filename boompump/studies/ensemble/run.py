@@ -33,7 +33,7 @@ from boompump.pump.config import PumpParameters, load_pump
 from . import members as mb
 from .registry import Registry, load_registry
 
-MAX_MEMBERS = 4096
+MIN_MEMBERS, MAX_MEMBERS = 2, 4096  # one member has no band
 PERCENTILES = (5.0, 50.0, 95.0)
 SAMPLER = "scrambled Sobol' sequence (scipy.stats.qmc.Sobol), first N points of 2^ceil(log2 N)"
 
@@ -49,11 +49,12 @@ def _integer(value) -> int | None:
 
 
 def check_members(value, option: str = "--ensemble") -> int:
-    """The number of members: an integer from 1 to `MAX_MEMBERS` (an int or its decimal text), or one
-    `InputError` line."""
+    """The number of members: an integer from `MIN_MEMBERS` (one member has no band) to `MAX_MEMBERS` (an int or
+    its decimal text), or one `InputError` line."""
     n = _integer(value)
-    if n is None or not 1 <= n <= MAX_MEMBERS:
-        raise InputError(f"{option}: must be an integer number of members from 1 to {MAX_MEMBERS}, got {value!r}")
+    if n is None or not MIN_MEMBERS <= n <= MAX_MEMBERS:
+        raise InputError(f"{option}: must be an integer number of members from {MIN_MEMBERS} to {MAX_MEMBERS}, "
+                         f"got {value!r}")
     return n
 
 
@@ -117,9 +118,20 @@ def _scenario_value(p, boom: Boom, pump: PumpParameters) -> float | None:
 def plan_ensemble(scenario, n, seed=0, registry: Registry | str | None = None) -> Plan:
     """Validate an ensemble of ``n`` members around ``scenario`` (a `boompump.cosim.scenario.Scenario`) and draw its
     parameters; nothing is simulated. ``registry``: a `Registry`, a registry file, or None for the shipped one."""
+    return plan_members(load_boom(scenario.boom), load_pump(scenario.pump_file), n, seed, registry, scenario)
+
+
+def plan_members(boom: Boom, pump: PumpParameters, n, seed=0, registry: Registry | str | None = None,
+                 scenario=None) -> Plan:
+    """`plan_ensemble` around a nominal ``boom`` and ``pump`` (what `sweep` and `control-eval` ensembles start
+    from); ``scenario``: kept in the plan (None: none)."""
     n, seed = check_members(n), check_seed(seed)
-    reg = registry if isinstance(registry, Registry) else load_registry(registry)
-    boom, pump = load_boom(scenario.boom), load_pump(scenario.pump_file)
+    try:
+        reg = registry if isinstance(registry, Registry) else load_registry(registry)
+    except InputError as exc:  # a registry file's problem names the option that gave it
+        if registry is None or str(exc).startswith("--uncertainty"):
+            raise
+        raise InputError(f"--uncertainty: {exc}") from None
     for end, values in (("low", [p.low for p in reg.parameters]), ("high", [p.high for p in reg.parameters])):
         try:
             mb.member_inputs(boom, pump, reg, values)
@@ -266,10 +278,9 @@ def summary_of(ens: Ensemble) -> dict:
             "wall_time_s": ens.wall_time_s, "results": ens.stats["results"]}
 
 
-def to_json(ens: Ensemble) -> dict:
-    """Everything ensemble.json holds: the summary, the parameters with their ranges, sources and values in the
-    nominal run's files, the planned parameters, the spectrum band, and every member's values and numbers."""
-    plan = ens.plan
+def registry_json(plan: Plan) -> tuple[list[dict], list[dict]]:
+    """The plan's parameters (range, distribution, source, their value in the nominal's files) and the planned
+    ones, as ensemble.json lists them."""
     params = []
     for p in plan.registry.parameters:
         params.append({"name": p.name, "description": p.description, "unit": p.unit, "nominal": p.nominal,
@@ -278,6 +289,14 @@ def to_json(ens: Ensemble) -> dict:
                        "source": p.source})
     planned = [{"name": q.name, "unit": q.unit, "low": q.low, "high": q.high, "needs": q.needs, "source": q.source}
                for q in plan.registry.planned]
+    return params, planned
+
+
+def to_json(ens: Ensemble) -> dict:
+    """Everything ensemble.json holds: the summary, the parameters with their ranges, sources and values in the
+    nominal run's files, the planned parameters, the spectrum band, and every member's values and numbers."""
+    plan = ens.plan
+    params, planned = registry_json(plan)
     members = []
     for i, m in enumerate(ens.members):
         rec = {"member": i, "parameters": dict(zip(plan.registry.names, map(float, plan.samples[i])))}
