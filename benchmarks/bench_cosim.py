@@ -2,7 +2,7 @@
 
     taskset -c 0 python benchmarks/bench_cosim.py [--duration 30] [--repeats 5] [--coupling-step 0.01]
                                                   [--controller lqg|imsc|decentralized [--reject-harmonics]]
-                                                  [--baseline-python PY]
+                                                  [--baseline-python PY] [--pump FILE|NAME] [--boom FILE]
 
 Prints bare mj_step steps/s of the co-simulation's own MjModel, the co-simulation's boom steps/s over the
 default pumping scenario (long-span, 0.40 Hz), their ratio and the real-time factor. The two are measured in
@@ -45,6 +45,9 @@ def main() -> int:
     ap.add_argument("--coupling-step", type=float, default=None)
     ap.add_argument("--controller", default=None)
     ap.add_argument("--reject-harmonics", action="store_true")
+    ap.add_argument("--pump", metavar="FILE|NAME", default=None,
+                    help="pump file (e.g. one with [line] model = \"rigid\" or \"compressible\")")
+    ap.add_argument("--boom", metavar="FILE", default=None, help="boom file (e.g. with a [hose] table)")
     ap.add_argument("--baseline-python", metavar="PY", help="interpreter with an earlier boompump, measured in turns")
     ap.add_argument("--one-turn", action="store_true", help=argparse.SUPPRESS)  # the baseline side of a turn
     args = ap.parse_args()
@@ -57,6 +60,10 @@ def main() -> int:
                                      **({"reject_harmonics": True} if args.reject_harmonics else {}))
     print(f"# {' '.join(sys.argv)}   (mujoco {mujoco.__version__})")
     sc = dataclasses.replace(load_scenario("pumping"), duration_s=args.duration)
+    if args.pump:
+        sc = dataclasses.replace(sc, pump_file=args.pump)
+    if args.boom:
+        sc = dataclasses.replace(sc, boom=args.boom)
     if args.coupling_step:
         sc = dataclasses.replace(sc, coupling_step_s=args.coupling_step, sample_rate_hz=min(sc.sample_rate_hz, 1 / args.coupling_step))
     if args.one_turn:
@@ -76,6 +83,7 @@ def main() -> int:
             cmd = [args.baseline_python, __file__, "--one-turn", "--duration", str(args.duration)]
             if args.coupling_step:
                 cmd += ["--coupling-step", str(args.coupling_step)]
+            cmd += (["--pump", args.pump] if args.pump else []) + (["--boom", args.boom] if args.boom else [])
             if args.controller:
                 cmd += ["--controller", args.controller] + (["--reject-harmonics"] if args.reject_harmonics else [])
             out = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout.split()
@@ -90,7 +98,8 @@ def main() -> int:
     from boompump.pump._jit import JIT_ACTIVE
 
     print(f"numba kernels: {'active' if JIT_ACTIVE else 'off (pure Python)'}; controller: "
-          f"{controller.name if controller is not None else 'none'}")
+          f"{controller.name if controller is not None else 'none'}; pump file {sc.pump_file or 'defaults'} "
+          f"(line: {CoSimulation(sc).coupling.pump_params.line_model}); boom {sc.boom or 'boom40'}")
     print(f"ratio co-simulation / bare mj_step: median {statistics.median(ratios):.2f} "
           f"(turns {', '.join(f'{r:.2f}' for r in ratios)})")
     print(f"real-time factor: median {statistics.median(rates):.1f}x on one core")
