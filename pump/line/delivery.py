@@ -34,9 +34,9 @@ from boompump.pump.model import Pump, advance_kernel
 def inlet_impedance(kc, st, sc):
     """(J, Z) of the line's inlet from its current state: Z = rho c at cell 0's pressure p_0 (Pa s/m) and
     J = p_0 + dp_half - Z v_1 (Pa; v_1 the velocity of the face between cells 0 and 1, dp_half the friction and
-    weight of the half cell between the inlet and cell 0's centre, as the line's own inlet pressure has them): the
-    inlet pressure of a velocity v into cell 0 is p_0 + dp_half + Z (v - v_1), the characteristic relation across
-    the half cell. (J from the inlet's own
+    weight of the half cell between the inlet and cell 0's centre, as the line's own inlet pressure has them, the
+    friction linearised at the last inlet velocity, its slope added to Z): the inlet pressure of a velocity v into
+    cell 0 is p_0 + dp_half + Z (v - v_1), the characteristic relation across the half cell. (J from the inlet's own
     p_in - Z v_in would carry the half cell's inertia rho ds/2 dv/dt of the last interval, lagged: at low pressure,
     where Z is small, that lag made the exchange oscillate.)"""
     p0 = st[K.P, 0]
@@ -45,9 +45,15 @@ def inlet_impedance(kc, st, sc):
     if rho <= 0.0:
         rho = kc[K.RHO0]
     z = rho * wave_speed(p0, kc[K.RHO0], kc[K.ALPHA], kc[K.KM], kc[K.WALL], kc[K.PATM])
-    # the half cell from the inlet to cell 0's centre: its friction (at the inlet's last velocity) and weight
-    half = 0.5 * kc[K.DS] * st[K.FR, 0] + rho * kc[K.GRAV] * (st[K.ZC, 0] - sc[K.ZIN])
-    return p0 + st[K.Q, 0] + half - z * st[K.V, 1], z
+    # the half cell from the inlet to cell 0's centre: its weight, and its friction linearised at the inlet's last
+    # velocity v0 (implicit: its slope joins Z; explicit, it would make the exchange oscillate at low pressure,
+    # where 0.5 ds k2 is as large as rho c)
+    v0 = sc[K.VIN]
+    half_ds = 0.5 * kc[K.DS]
+    slope = half_ds * K.friction_slope(v0, kc[K.K1], kc[K.K2], kc[K.VEPS])
+    half = half_ds * K.friction(v0, kc[K.K1], kc[K.K2], kc[K.VEPS]) - slope * v0 + \
+        rho * kc[K.GRAV] * (st[K.ZC, 0] - sc[K.ZIN])
+    return p0 + st[K.Q, 0] + half - z * st[K.V, 1], z + slope
 
 
 @njit
