@@ -134,22 +134,25 @@ def test_exchange_step_converged():
 
 
 def test_cosimulation_with_the_compressible_line(tmp_path):
-    """The co-simulation runs with line.model = "compressible": finite results, the pipe forces from the line, the
-    mean tip response within a factor of two of the rigid column's (the same pump, the same pose)."""
+    """The co-simulation runs with line.model = "compressible": complete and finite, the line's pipe forces on the
+    boom, and the mean inlet pressure over the steady window that of the rigid column within 5 % (the same oil
+    flow delivers the same mean concrete flow through the same friction: eta 0.9 either way)."""
     from boompump.coupling.line_forces import LineCoupling
-    from boompump.cosim.scenario import load_scenario
     from boompump.cosim.results import summary
     from boompump.cosim.simulation import CoSimulation
+    from boompump.cosim.scenario import load_scenario
 
     pump_file = tmp_path / "compressible.toml"
     pump_file.write_text('[line]\nmodel = "compressible"\n', encoding="utf-8")
     sc = dataclasses.replace(load_scenario("pumping"), duration_s=16.0)
-    rigid = CoSimulation(sc).run(progress=False)
+    rigid = CoSimulation(dataclasses.replace(sc, pump_file=None)).run(progress=False)
     sim = CoSimulation(dataclasses.replace(sc, pump_file=str(pump_file)))
     assert isinstance(sim.coupling, LineCoupling)
     res = sim.run(progress=False)
     assert res.status == "complete"
-    a, b = summary(res), summary(rigid)
-    assert np.isfinite(a["tip_acceleration_rms_m_s2"])
-    assert 0.5 < a["tip_acceleration_rms_m_s2"] / b["tip_acceleration_rms_m_s2"] < 2.0
-    assert a["max_inlet_pressure_pa"] < load_pump().max_concrete_pressure_pa * 1.05
+    assert np.isfinite(summary(res)["tip_acceleration_rms_m_s2"])
+    assert np.abs(sim.physics.data.xfrc_applied[sim.coupling.piece_bodies]).max() > 1e3
+    window = res.time_s >= 8.0
+    p_line = res.signals["pump_inlet_pressure"][window].mean()
+    p_rigid = rigid.signals["pump_inlet_pressure"][window].mean()
+    assert p_line == pytest.approx(p_rigid, rel=0.05)
