@@ -156,3 +156,20 @@ def test_cosimulation_with_the_compressible_line(tmp_path):
     p_line = res.signals["pump_inlet_pressure"][window].mean()
     p_rigid = rigid.signals["pump_inlet_pressure"][window].mean()
     assert p_line == pytest.approx(p_rigid, rel=0.05)
+
+
+def test_cells_converged_in_the_cosimulation(tmp_path):
+    """Refining the line (40 -> 80 cells) moves the steady tip-acceleration RMS of long-span pumping at 0.40 Hz and
+    the peak inlet pressure by less than 1 % (measured 0.3 %; 20 cells are within 1 % of 80 too)."""
+    from boompump.cosim.results import summary
+    from boompump.cosim.simulation import CoSimulation
+    from boompump.cosim.scenario import load_scenario
+
+    out = []
+    for cells in (40, 80):
+        f = tmp_path / f"line{cells}.toml"
+        f.write_text(f'[line]\nmodel = "compressible"\ncells = {cells}\n', encoding="utf-8")
+        sc = dataclasses.replace(load_scenario("pumping"), duration_s=30.0, pump_file=str(f))
+        out.append(summary(CoSimulation(sc).run(progress=False)))
+    assert out[0]["tip_acceleration_rms_m_s2"] == pytest.approx(out[1]["tip_acceleration_rms_m_s2"], rel=0.01)
+    assert out[0]["max_inlet_pressure_pa"] == pytest.approx(out[1]["max_inlet_pressure_pa"], rel=0.01)
