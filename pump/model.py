@@ -470,10 +470,15 @@ class Pump:
         ``params.stroke_frequency_hz``.
     stroke_frequency_hz : float, optional
         Target stroke frequency, strokes/s (one stroke = one delivery stroke of one piston = one pulse).
+    into_line : bool
+        False (default): the pump alone against the rigid column of eqs. (10)-(11), whatever the pump file's
+        line.model (the paper's pump model: `advance` with a head). True: the delivery piston pushes a compressible
+        charge into the compressible line, and the pump advances only through
+        `boompump.pump.line.delivery.Delivery` (which passes the line's inlet to the kernel); `advance` refuses.
     """
 
     def __init__(self, params: PumpParameters, oil_flow_m3_s: float | None = None,
-                 stroke_frequency_hz: float | None = None):
+                 stroke_frequency_hz: float | None = None, into_line: bool = False):
         if oil_flow_m3_s is not None and stroke_frequency_hz is not None:
             raise InputError("give either oil_flow_m3_s or stroke_frequency_hz, not both")
         if oil_flow_m3_s is None:
@@ -481,6 +486,7 @@ class Pump:
             oil_flow_m3_s = oil_side.oil_flow_for_stroke_frequency(params, f)
         self.params = params
         self.oil_flow_m3_s = oil_side.check_oil_flow(params, oil_flow_m3_s)
+        self.into_line = bool(into_line)
         p = params
         kappa = concrete_side.velocity_ratio(p)
         mcol = concrete_side.column_added_mass_kg(p)
@@ -510,7 +516,7 @@ class Pump:
             p.slave_relief_pressure_pa, oil_side.max_oil_flow_m3_s(p) / p.slave_relief_override_pa,
             p.internal_step_s, p.max_internal_step_s, p.adaptive_pressure_change_pa, p.adaptive_velocity_change_m_s,
             p.concrete_density_kg_m3 * p.gravity_m_s2,
-            1.0 if p.compressible else 0.0, p.air_fraction, p.fill_void_fraction, p.matrix_bulk_modulus_pa,
+            1.0 if into_line else 0.0, p.air_fraction, p.fill_void_fraction, p.matrix_bulk_modulus_pa,
             p.stroke_m + p.end_clearance_m, p.atmospheric_pressure_pa,
         ))
         # The kernel's constants: the tuple for the pure-Python loop (its floats are the fastest to unpack
@@ -570,6 +576,8 @@ class Pump:
         5. Positions y' = y + h v' (implicit Euler overall: unconditionally stable for the stiff modes),
            then the changeover logic.
         """
+        if self.into_line:
+            raise RuntimeError("a pump built with into_line=True advances through boompump.pump.line.delivery.Delivery")
         if JIT_ACTIVE:  # numba would compile another version for a Python int (int64)
             dt_s, head_m = float(dt_s), float(head_m)
         self._state, self._p_in, self._a_col, self._h_ad, self._relief = advance_kernel(

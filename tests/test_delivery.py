@@ -25,7 +25,7 @@ HEAD_M = 5.0
 def _delivery(**changes):
     p = load_pump().replace(line_model="compressible", pipeline_length_m=45.0, **changes)
     line = CompressibleLine(PATH, p, line_properties(p), hydrostatic=False)
-    return p, Delivery(Pump(p), line)
+    return p, Delivery(Pump(p, into_line=True), line)
 
 
 def _mid_stroke(pump, stroke_m):

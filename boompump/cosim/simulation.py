@@ -29,10 +29,11 @@ import numpy as np
 
 from boompump.boom.boomfile import Boom, load_boom
 from boompump.boom.physics import BoomPhysics
+from boompump.boom.valves import ProportionalValves
 from boompump.cosim.recorder import SIGNALS, Recorder
 from boompump.cosim.results import Results
 from boompump.cosim.scenario import Scenario
-from boompump.coupling.line_forces import make_coupling
+from boompump.coupling.line_forces import make_coupling, make_pump
 from boompump.errors import InputError, SimulationDiverged
 from boompump.progress import ProgressBar
 from boompump.pump import config as pump_config
@@ -103,7 +104,7 @@ class CoSimulation:
             else:
                 f = sched.stroke_frequency_hz if sched.profile is None else sched.profile[0][1]
                 self.nominal_oil_flow_m3_s = oil_side.oil_flow_for_stroke_frequency(params, f)
-        self.pump = Pump(params, oil_flow_m3_s=0.0)
+        self.pump = make_pump(self.coupling, oil_flow_m3_s=0.0)
         if controller is None and scenario.controller is not None:
             from boompump.controllers import make_controller
 
@@ -127,6 +128,9 @@ class CoSimulation:
                                             SensorNoise() if noise == "default" else noise,
                                             limits if limits is not None else ActuatorLimits(), controller_start,
                                             stroke_counter=self.pump.stroke_count)
+        # the cylinders' proportional valves (`boompump.boom.valves`), commissioned at the starting equilibrium: from
+        # here on the stroke commands reach the cylinders through them (`_Commands`)
+        self.valves = ProportionalValves(self.physics)
 
     # ------------------------------------------------------------------ movements
     def _plan_movements(self) -> None:
@@ -287,12 +291,13 @@ class CoSimulation:
 
 class _Commands:
     """Step 1 of the loop: the operator's stroke commands plus the controller's held corrections, clamped to the
-    actuators' ranges, into the cylinders' controls; and the boom's advance over a coupling step, with the
+    actuators' ranges, through the cylinders' proportional valves (`boompump.boom.valves`, updated once per coupling
+    step, or per controller sample when that is shorter); and the boom's advance over a coupling step, with the
     controller sampled inside it when its sample time is shorter than the step."""
 
     def __init__(self, sim: CoSimulation):
         physics = sim.physics
-        m, d = physics.model, physics.data
+        m = physics.model
         actuators = physics.actuators
         self._sim, self._physics = sim, physics
         self._u_lo = m.actuator_ctrlrange[actuators, 0].copy()
@@ -302,10 +307,10 @@ class _Commands:
         self._P = sim.control_steps if self._loop is not None else self._K
         self._sub = self._K // self._P if self._P < self._K else 1  # controller samples per coupling step
         self._u_cmd = np.zeros(len(actuators))
-        # the cylinders' controls as a view when they are contiguous (they are in generated models)
-        a0 = int(actuators[0])
-        contiguous = np.array_equal(actuators, np.arange(a0, a0 + len(actuators)))
-        self._ctrl = d.ctrl[a0 : a0 + len(actuators)] if contiguous else _Scatter(d.ctrl, actuators)
+        self._valves = sim.valves
+        dt = sim.boom.simulation.timestep_s
+        # the valves' command interval: the coupling step, or the controller's sample time inside it
+        self._interval_s = (self._P if self._sub > 1 else self._K) * dt
 
     def apply(self, k: int, t: float) -> None:
         u = self._sim.commands_at(t)
@@ -317,7 +322,7 @@ class _Commands:
             u = self._u_cmd
         np.maximum(u, self._u_lo, out=u)  # (np.clip's wrapper costs several µs per call)
         np.minimum(u, self._u_hi, out=u)
-        self._ctrl[:] = u
+        self._valves.command(u, self._interval_s)
 
     def step_boom(self, after) -> None:
         """Advance the boom one coupling step (``after``: `BoomPhysics.step`'s hook inside its first step)."""
@@ -332,7 +337,7 @@ class _Commands:
             np.add(u_op, loop.correction, out=u_cmd)
             np.maximum(u_cmd, self._u_lo, out=u_cmd)
             np.minimum(u_cmd, self._u_hi, out=u_cmd)
-            self._ctrl[:] = u_cmd
+            self._valves.command(u_cmd, self._interval_s)
             self._physics.step(self._P)
 
 

@@ -45,7 +45,7 @@ class LineCoupling(PipeCoupling):
         self._fxs, self._fzs = f[:, 0], f[:, 1]
         self._px, self._pz = p[:, 0], p[:, 1]
         self._delivery = None
-        Delivery(Pump(self.pump_params, oil_flow_m3_s=0.0), self.line)  # compiles the kernels now, not in a run
+        Delivery(Pump(self.pump_params, oil_flow_m3_s=0.0, into_line=True), self.line)  # compiles the kernels now
 
     def advance_pump(self, pump, dt_s: float, head_m: float) -> None:
         """The pump and the line from t_k to t_k + dt_s on the path of the last `update_path` (head_m unused: the
@@ -56,6 +56,11 @@ class LineCoupling(PipeCoupling):
         self.line.set_path_points(self._points)
         d.advance(dt_s)
 
+    def reset(self) -> None:
+        """The line at rest on the path of the last `update_path` (hydrostatic, full)."""
+        self.line.set_path_points(self._points)
+        self.line.reset()
+
     def compute(self, pump) -> None:
         """Nothing to do: the line's last step wrote its pipe forces (`advance_pump`)."""
 
@@ -64,6 +69,12 @@ class LineCoupling(PipeCoupling):
         self.update_path()
         self.write_xfrc()
         return self.head_m()
+
+
+def make_pump(coupling: PipeCoupling, **kwargs) -> Pump:
+    """The pump for this coupling: feeding the line (`LineCoupling`) or against the rigid column (`PipeCoupling`);
+    ``kwargs`` as `Pump` (oil_flow_m3_s or stroke_frequency_hz)."""
+    return Pump(coupling.pump_params, into_line=isinstance(coupling, LineCoupling), **kwargs)
 
 
 def make_coupling(physics: BoomPhysics, pump_params) -> PipeCoupling:

@@ -42,7 +42,7 @@ from dm_env import specs
 
 from boompump.boom.boomfile import Boom, load_boom
 from boompump.cosim.simulation import minimum_jerk
-from boompump.coupling.pipe_forces import PipeCoupling
+from boompump.coupling.line_forces import make_coupling, make_pump
 from boompump.errors import SimulationDiverged
 from boompump.boom.mjcf import build_spec
 from boompump.boom.physics import BoomPhysics
@@ -236,13 +236,12 @@ class BoomTask(base.Task):
             return
         from boompump.pump import config as pump_config
         from boompump.pump import oil_side
-        from boompump.pump.model import Pump
 
-        self.coupling = PipeCoupling(physics.boom_physics, pump_config.load_pump())
+        self.coupling = make_coupling(physics.boom_physics, pump_config.load_pump())
         params = self.coupling.pump_params
         self._q_full = oil_side.oil_flow_for_stroke_frequency(params, self.pump_frequency_hz) \
             if self.pump_frequency_hz else 0.0
-        self.pump = Pump(params, oil_flow_m3_s=0.0)
+        self.pump = make_pump(self.coupling, oil_flow_m3_s=0.0)
         self._u_lo, self._u_hi = physics.stroke_command_range()
         self._bound_to = physics.boom_physics
 
@@ -265,8 +264,9 @@ class BoomTask(base.Task):
         pump.set_oil_flow(0.0)
         self._q_set = 0.0
         coupling.update_path()
+        coupling.reset()
         for _ in range(int(round(PUMP_PREROLL_S / self.control_timestep_s))):
-            pump.advance(self.control_timestep_s, coupling.head_m())
+            coupling.advance_pump(pump, self.control_timestep_s, coupling.head_m())
         coupling.compute(pump)
         coupling.write_xfrc()
         self._last_action = np.zeros(physics.n_cylinders)
@@ -283,7 +283,7 @@ class BoomTask(base.Task):
             self.pump.set_oil_flow(q)
             self._q_set = q
         self.coupling.update_path()
-        self.pump.advance(self.control_timestep_s, self.coupling.head_m())
+        self.coupling.advance_pump(self.pump, self.control_timestep_s, self.coupling.head_m())
         self.coupling.compute(self.pump)
         self.coupling.write_xfrc()
 

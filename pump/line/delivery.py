@@ -70,7 +70,7 @@ def delivery_kernel(pk, state, dt_s, q, p_in, acc, h_ad, relief, kc, st, sc, gp,
 
 
 class Delivery:
-    """A `Pump` (built with line.model = "compressible") feeding a `CompressibleLine`; ``advance(dt_s)`` moves both.
+    """A `Pump` (built with ``into_line=True``) feeding a `CompressibleLine`; ``advance(dt_s)`` moves both.
 
     The pump's read-outs (inlet pressure: the charge's, at the S-valve outlet; concrete velocity: the line's inlet
     velocity) and the line's (pressure, velocity and flow at every pipe point, the pipe forces) describe the state
@@ -78,8 +78,8 @@ class Delivery:
     kernel's, not a copy)."""
 
     def __init__(self, pump: Pump, line: CompressibleLine, exchange_step_s: float | None = None):
-        if not pump.params.compressible:
-            raise ValueError("Delivery needs a pump with line.model = 'compressible'")
+        if not pump.into_line:
+            raise ValueError("Delivery needs a pump built with into_line=True")
         self.pump, self.line = pump, line
         self.exchange_step_s = float(pump.params.exchange_step_s if exchange_step_s is None else exchange_step_s)
         if JIT_ACTIVE and not delivery_kernel.signatures:
