@@ -6,8 +6,10 @@ Euler-Bernoulli frame elements (consistent mass, axially near-rigid), rotational
 joints, lumped masses on the link axes. It shares no code with boompump's MuJoCo model:
 `description_from_boom_file` derives its input (the same keys `describe` prints) from the parsed TOML of a
 boom file alone, with the formulas of docs/boom-file.md (pipe and concrete mass per length, each cylinder's
-half masses at its anchors, the locked cylinder's k_oil r(θ)² from its anchors), so that an error in boompump's
-own helpers (boompump.boom.structure, cylinders, describe) shows as a mismatch instead of being copied.
+half masses at its anchors, the locked cylinder's k_oil r(θ)² from its anchors and its chambers' pressures), so
+that an error in boompump's own helpers (boompump.boom.structure, cylinders, chambers, describe) shows as a mismatch
+instead of being copied. The cylinders' static forces, which set the chamber pressures, are an input (the elastic
+equilibrium's, as `describe` reports them) or, by default, this module's own rigid-body statics (`rigid_cylinder_forces_n`).
 """
 
 from __future__ import annotations
@@ -18,9 +20,61 @@ import numpy as np
 import scipy.linalg as sl
 
 
-def description_from_boom_file(data: dict, config: str, filled: bool | None = None) -> dict:
+P_ATM = 101_325.0
+
+
+def _chamber_stiffness(cyl: dict, hyd: dict, stroke: float, force: float) -> float:
+    """k_p + k_r (N/m) of a locked cylinder holding ``force`` at rest: the rod chamber at the back pressure, the piston
+    chamber carrying the load (or at the vapour pressure, the rod then carrying it), each chamber beta(p) A^2/V with
+    1/beta(p) = 1/beta_0 + x(p)/p, x(p) = x0 p_atm/(x0 p_atm + (1 - x0) p) (docs/boom-file.md, [hydraulics])."""
+    a_p = math.pi * cyl["bore_m"] ** 2 / 4.0
+    a_a = math.pi * (cyl["bore_m"] ** 2 - cyl["rod_m"] ** 2) / 4.0
+    v0 = cyl["dead_volume_m3"]
+    x0, pb, pv = hyd.get("air_content", 0.01), hyd.get("rod_back_pressure_pa", 10e5), hyd.get("vapour_pressure_pa", 2.5e3)
+    p_rod = P_ATM + pb
+    p_piston = P_ATM + (force + pb * a_a) / a_p
+    if p_piston < pv:
+        p_piston = pv
+        p_rod = P_ATM + ((pv - P_ATM) * a_p - force) / a_a
+
+    def beta(p):
+        x = x0 * P_ATM / (x0 * P_ATM + (1.0 - x0) * p)
+        return 1.0 / (1.0 / cyl["bulk_modulus_pa"] + x / p)
+
+    return beta(p_piston) * a_p**2 / (a_p * stroke + v0) + beta(p_rod) * a_a**2 / (a_a * (cyl["stroke_m"] - stroke) + v0)
+
+
+def rigid_cylinder_forces_n(desc: dict, data: dict) -> list[float]:
+    """Each joint's cylinder force (N) holding the straight (rigid) pose of ``desc`` against gravity: the weight
+    moment of everything distal to the joint (distributed link masses at mid-link, lumped masses) over the lever arm
+    (virtual work). 0 for clamped joints."""
+    g = 9.81
+    roots, x = [], 0.0
+    for link in desc["links"]:
+        roots.append(x)
+        x += math.cos(link["angle_rad"]) * link["length_m"]
+    forces = []
+    for j, joint in enumerate(desc["joints"]):
+        if joint["clamped"]:
+            forces.append(0.0)
+            continue
+        moment = 0.0
+        for i in range(j, len(desc["links"])):
+            link = desc["links"][i]
+            c = math.cos(link["angle_rad"])
+            moment += link["mass_per_length_kg_m"] * link["length_m"] * (roots[i] + 0.5 * c * link["length_m"] - roots[j])
+            for m in desc["lumped_masses"]:
+                if m["link"] == i + 1:
+                    moment += m["mass_kg"] * (roots[i] + c * m["position_m"] - roots[j])
+        forces.append(g * moment / joint["lever_arm_m"])
+    return forces
+
+
+def description_from_boom_file(data: dict, config: str, filled: bool | None = None, cylinder_forces_n=None) -> dict:
     """The FE input (links, joints, lumped masses, as `describe` prints them) of a boom file's parsed TOML ``data``
-    (`tomllib`) at a named configuration, pipe full or empty (default: the file's ``filled``). No boompump code."""
+    (`tomllib`) at a named configuration, pipe full or empty (default: the file's ``filled``). No boompump code.
+    ``cylinder_forces_n``: the cylinders' static forces (one per joint) that set the chamber pressures; default: the
+    rigid-body statics of `rigid_cylinder_forces_n`."""
     pipe = data["pipeline"]
     filled = pipe.get("filled", True) if filled is None else filled
     bore = pipe["inner_diameter_m"]
@@ -48,11 +102,7 @@ def description_from_boom_file(data: dict, config: str, filled: bool | None = No
         length = math.hypot(px - ax, pz - az)
         lever = ((px - ax) * -pz + (pz - az) * px) / length  # dL/dθ
         stroke = length - cyl["retracted_length_m"]
-        a_p = math.pi * cyl["bore_m"] ** 2 / 4.0
-        a_a = math.pi * (cyl["bore_m"] ** 2 - cyl["rod_m"] ** 2) / 4.0
-        v0 = cyl["dead_volume_m3"]
-        k_oil = cyl["bulk_modulus_pa"] * (a_p**2 / (a_p * stroke + v0) + a_a**2 / (a_a * (cyl["stroke_m"] - stroke) + v0))
-        joints.append({"clamped": False, "rotational_stiffness_Nm_per_rad": k_oil * lever**2})
+        joints.append({"clamped": False, "lever_arm_m": lever, "stroke_m": stroke, "cylinder": cyl})
         half = 0.5 * cyl.get("mass_kg", 0.0)
         if half > 0.0:  # barrel at the proximal anchor (joint 0's on the turret), rod end at the distal one
             if j > 0:
@@ -61,7 +111,16 @@ def description_from_boom_file(data: dict, config: str, filled: bool | None = No
                                "rot_inertia_kgm2": 0.0})
             lumped.append({"link": j + 1, "position_m": min(max(bx, 0.0), data["links"][j]["length_m"]),
                            "mass_kg": half, "rot_inertia_kgm2": 0.0})
-    return {"links": links, "joints": joints, "lumped_masses": lumped}
+    desc = {"links": links, "joints": joints, "lumped_masses": lumped}
+    forces = rigid_cylinder_forces_n(desc, data) if cylinder_forces_n is None else cylinder_forces_n
+    hyd = data.get("hydraulics", {})
+    for joint, force in zip(joints, forces):
+        if not joint["clamped"]:
+            cyl = joint.pop("cylinder")
+            k_oil = _chamber_stiffness(cyl, hyd, joint["stroke_m"], float(force))
+            joint["static_force_n"] = float(force)
+            joint["rotational_stiffness_Nm_per_rad"] = k_oil * joint["lever_arm_m"] ** 2
+    return desc
 
 
 def _beam(EI, mu, L, EA):

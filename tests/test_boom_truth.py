@@ -71,9 +71,16 @@ def test_describe_rebuilds_the_model_in_an_independent_fe_code(boom40, config, f
     0.25 % (measured -0.16 ... +0.09 %: an offset between the two models that stays at 48 elements). A 2 %
     softer elastic hinge moves modes 2-5 of the fine chain by -0.3 ... -0.5 %; masses x1.10 move all by -2 ... -3 %."""
     data = boom40_data()
-    raw = fe_reference.description_from_boom_file(data, config, filled)
-    fe = fe_reference.frequencies_hz(raw, elements_per_link=24, count=5)
     boom = boom40.with_pipe(filled)
+    desc = json.loads(json.dumps(describe(boom, boom.angles(config))))
+    # the chamber pressures follow the cylinders' static forces: the elastic equilibrium's, as describe reports them,
+    # within 1 % of each cylinder's rating of the FE's own rigid-body statics (measured <= 0.8 %: the links' sag)
+    forces = [j.get("static_force_n", 0.0) for j in desc["joints"]]
+    rigid = fe_reference.rigid_cylinder_forces_n(fe_reference.description_from_boom_file(data, config, filled), data)
+    for f, r, joint in zip(forces, rigid, data["joints"]):
+        assert abs(f - r) < 0.01 * joint["cylinder"]["max_force_n"], (f, r)
+    raw = fe_reference.description_from_boom_file(data, config, filled, cylinder_forces_n=forces)
+    fe = fe_reference.frequencies_hz(raw, elements_per_link=24, count=5)
     mj = modal.undamped_frequencies_hz(BoomPhysics(boom, config, gravity=False), 5)
     assert np.all(np.abs(mj / fe - 1) < 0.01), mj / fe - 1
     n = boom.links[0].elements
@@ -81,7 +88,6 @@ def test_describe_rebuilds_the_model_in_an_independent_fe_code(boom40, config, f
     err = modal.undamped_frequencies_hz(BoomPhysics(fine_boom, config, gravity=False), 5) / fe - 1
     assert abs(err[0]) < 0.0025 and np.all(np.abs(err[1:]) < 0.001), err
     # describe (what `boompump describe --json` prints) reports exactly the file's mechanics
-    desc = json.loads(json.dumps(describe(boom, boom.angles(config))))
     for got, want in zip(desc["links"], raw["links"], strict=True):
         for key, value in want.items():
             assert got[key] == pytest.approx(value, rel=1e-12, abs=1e-12), (got["name"], key)
@@ -110,10 +116,11 @@ def test_empty_pipe_raises_frequencies(boom40):
 
 
 def test_locked_cylinder_stiffness_single_joint():
-    """One stiff link on one cylinder: f = sqrt(k_oil r^2 / J_root)/2pi (joint stiffness analytic)."""
+    """One stiff link on one cylinder: f = sqrt(k_oil r^2 / J_root)/2pi (joint stiffness analytic: k_oil from the
+    chambers' pressures that hold the link's weight moment mu L g (L/2) cos(theta) / r, eqs. 2-4 of chambers.py)."""
     from boomfiles import boom40_data
     from boompump.boom.boomfile import parse_boom
-    from boompump.boom import cylinders
+    from boompump.boom import chambers, cylinders
 
     data = boom40_data()
     data["links"] = [dict(data["links"][0], EI_Nm2=1e13, elements=2)]
@@ -129,5 +136,8 @@ def test_locked_cylinder_stiffness_single_joint():
         f = modal.undamped_frequencies_hz(physics)[0]
         link = boom.links[0]
         J = boom.link_mass_per_length_kg_m(0) * link.length_m**3 / 3
-        k = cylinders.joint_stiffness_nm_per_rad(boom.joints[0].cylinder, th)
+        cyl = boom.joints[0].cylinder
+        r = cylinders.lever_arm_m(cyl, th)
+        force = boom.link_mass_per_length_kg_m(0) * link.length_m * 9.81 * 0.5 * link.length_m * np.cos(th) / r
+        k = chambers.locked_stiffness_n_per_m(cyl, boom.hydraulics, cylinders.stroke_m(cyl, th), force) * r**2
         assert abs(f / (np.sqrt(k / J) / (2 * np.pi)) - 1) < 1e-3

@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from boompump.boom import cylinders
+from boompump.boom.chambers import Hydraulics
 from boompump.boom.cylinders import Cylinder
 from boompump.boom.hose import Hose, parse_hose
 from boompump.errors import InputError
@@ -48,6 +49,12 @@ RANGES: dict[str, dict[str, float | bool]] = {
     "joints[].cylinder.bulk_modulus_pa": {"positive": True, "lo": 1e7, "hi": 1e10},
     "joints[].cylinder.dead_volume_m3": {"positive": True, "hi": 1.0},
     "joints[].cylinder.valve_time_constant_s": {"positive": True, "hi": 10.0},
+    "joints[].cylinder.valve_rated_flow_m3_s": {"positive": True, "hi": 1.0},
+    "joints[].cylinder.valve_bandwidth_hz": {"positive": True, "lo": 0.5, "hi": 500.0},
+    "joints[].cylinder.valve_deadband": {"nonneg": True, "hi": 0.5},
+    "hydraulics.air_content": {"nonneg": True, "hi": 0.2},
+    "hydraulics.rod_back_pressure_pa": {"nonneg": True, "hi": 100e5},
+    "hydraulics.supply_pressure_pa": {"positive": True, "lo": 10e5, "hi": 1000e5},
     "joints[].cylinder.max_force_n": {"positive": True, "hi": 1e8},
     "lumped_masses[].mass_kg": {"positive": True, "hi": 1e5},
     "lumped_masses[].rot_inertia_kgm2": {"nonneg": True, "hi": 1e7},
@@ -145,6 +152,7 @@ class Boom:
     default_config: str = ""
     source: str = ""  # the file's text, kept so results can store their full input
     hose: Hose | None = None  # the end hose as a chain ([hose]); None: no hose bodies (a lumped mass, if any)
+    hydraulics: Hydraulics = Hydraulics()  # the cylinders' circuit: oil air content, back and supply pressures
 
     @property
     def n_links(self) -> int:
@@ -222,9 +230,34 @@ def _parse_cylinder(t: Table) -> Cylinder:
         dead_volume_m3=t.number("dead_volume_m3", **RANGES["joints[].cylinder.dead_volume_m3"]),
         valve_time_constant_s=t.number("valve_time_constant_s", **RANGES["joints[].cylinder.valve_time_constant_s"]),
         mass_kg=t.number("mass_kg", nonneg=True, hi=1e5),
+        valve_rated_flow_m3_s=t.number("valve_rated_flow_m3_s", Cylinder.valve_rated_flow_m3_s,
+                                       **RANGES["joints[].cylinder.valve_rated_flow_m3_s"]),
+        valve_bandwidth_hz=t.number("valve_bandwidth_hz", Cylinder.valve_bandwidth_hz,
+                                    **RANGES["joints[].cylinder.valve_bandwidth_hz"]),
+        valve_deadband=t.number("valve_deadband", Cylinder.valve_deadband, **RANGES["joints[].cylinder.valve_deadband"]),
     )
     t.done()
     return c
+
+
+def _parse_hydraulics(t: Table) -> Hydraulics:
+    """The ``[hydraulics]`` table (every key optional: `Hydraulics`' defaults, documented in docs/boom-file.md)."""
+    d = Hydraulics()
+    supply = t.number("supply_pressure_pa", d.supply_pressure_pa, **RANGES["hydraulics.supply_pressure_pa"])
+    h = Hydraulics(
+        air_content=t.number("air_content", d.air_content, **RANGES["hydraulics.air_content"]),
+        rod_back_pressure_pa=t.number("rod_back_pressure_pa", d.rod_back_pressure_pa,
+                                      **RANGES["hydraulics.rod_back_pressure_pa"]),
+        vapour_pressure_pa=t.number("vapour_pressure_pa", d.vapour_pressure_pa, positive=True, hi=0.5e5),
+        supply_pressure_pa=supply,
+        valve_rated_pressure_drop_pa=t.number("valve_rated_pressure_drop_pa", d.valve_rated_pressure_drop_pa,
+                                              positive=True, lo=1e5, hi=supply),
+    )
+    if h.rod_back_pressure_pa >= supply:
+        raise InputError(f"{t._name('rod_back_pressure_pa')}: must be below supply_pressure_pa ({supply:g} Pa), "
+                         f"got {h.rod_back_pressure_pa:g}")
+    t.done()
+    return h
 
 
 def _check_cylinder_reach(joint: Joint, path: str) -> None:
@@ -359,6 +392,7 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         raise InputError(f"simulation.integrator: must be one of euler, implicit, implicitfast, rk4, got {integrator!r}")
     simulation = Simulation(timestep_s=s.number("timestep_s", 5e-4, positive=True, hi=0.01), integrator=integrator)
     s.done()
+    hydraulics = _parse_hydraulics(top.table("hydraulics", {}))
     hose = None
     if top.has("hose"):
         hose = parse_hose(top.table("hose"), pipeline, simulation.timestep_s, [m.name for m in lumped])
@@ -380,6 +414,7 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         default_config=default_config,
         source=source,
         hose=hose,
+        hydraulics=hydraulics,
     )
     for cname, q in configs.items():
         check_angles(boom, np.asarray(q), f"configurations.{cname}")

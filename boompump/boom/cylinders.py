@@ -34,10 +34,13 @@ class Cylinder:
     retracted_length_m: float  # pin-to-pin length at zero stroke
     stroke_m: float  # full stroke
     max_force_n: float  # push (piston side) force limit; pull scales with the annulus area
-    bulk_modulus_pa: float  # effective oil bulk modulus (oil, hoses, steel)
+    bulk_modulus_pa: float  # air-free effective bulk modulus β_0 (oil in its steel barrel, tubes and hoses)
     dead_volume_m3: float  # oil volume per chamber that the piston never sweeps (ports, lines)
-    valve_time_constant_s: float  # first-order lag from stroke command to stroke set-point
+    valve_time_constant_s: float  # the stroke loop's small-signal time constant (a first-order lag in MuJoCo)
     mass_kg: float  # barrel + rod + oil; half lumped at each anchor
+    valve_rated_flow_m3_s: float = 150e-3 / 60.0  # the proportional valve's flow at full spool and rated drop
+    valve_bandwidth_hz: float = 10.0  # spool: first-order lag of corner frequency f_b (τ_s = 1/(2π f_b))
+    valve_deadband: float = 0.02  # spool overlap left after the amplifier's compensation, fraction of full spool
 
     @property
     def piston_area_m2(self) -> float:

@@ -1,7 +1,11 @@
 """The complete mechanical description of the linear boom model at a configuration (what `boompump describe`
 prints): links (length, EI, mass per length, absolute angle), joints (locked-cylinder rotational stiffness, lever
-arm, stroke, oil stiffness, damper), lumped masses and the Rayleigh coefficients, in SI units, so that an
-independent code can rebuild the linear model from it alone.
+arm, stroke, oil stiffness, damper, and the chamber pressures behind the stiffness), lumped masses and the Rayleigh
+coefficients, in SI units, so that an independent code can rebuild the linear model from it alone.
+
+The cylinders' chamber pressures are those of the pose's static equilibrium under gravity (the cylinder forces
+MuJoCo reports at `BoomPhysics.set_configuration`'s equilibrium, eq. 2 of `boompump.boom.chambers`); each chamber's
+β(p) (eq. 3) and stiffness β A²/V at the geometric stroke give the locked stiffness (eq. 4) and k r².
 """
 
 from __future__ import annotations
@@ -10,7 +14,7 @@ import math
 
 import numpy as np
 
-from boompump.boom import cylinders
+from boompump.boom import chambers, cylinders
 from boompump.boom.boomfile import Boom
 from boompump.boom.structure import all_lumped_masses
 
@@ -32,17 +36,32 @@ def describe(boom: Boom, angles_rad: np.ndarray) -> dict:
             }
         )
     joints = []
+    hyd = boom.hydraulics
+    statics = _static_state(boom, angles_rad)
     for j, joint in enumerate(boom.joints):
         cyl = joint.cylinder
         entry = {"name": joint.name, "index": j, "angle_rad": float(angles_rad[j]), "clamped": cyl is None}
         if cyl is not None:
             th = float(angles_rad[j])
             s = float(cylinders.stroke_m(cyl, th))
+            force, p_p, p_r = statics[j]
+            k_p, k_r = chambers.chamber_stiffness_n_per_m(cyl, hyd, s, p_p, p_r)
+            k = float(k_p + k_r)
+            r = float(cylinders.lever_arm_m(cyl, th))
             entry.update(
-                rotational_stiffness_Nm_per_rad=float(cylinders.joint_stiffness_nm_per_rad(cyl, th)),
-                lever_arm_m=float(cylinders.lever_arm_m(cyl, th)),
+                rotational_stiffness_Nm_per_rad=k * r * r,
+                lever_arm_m=r,
                 stroke_m=s,
-                oil_stiffness_N_per_m=float(cylinders.oil_stiffness_n_per_m(cyl, s)),
+                oil_stiffness_N_per_m=k,
+                piston_chamber_stiffness_N_per_m=float(k_p),
+                rod_chamber_stiffness_N_per_m=float(k_r),
+                static_force_n=force,
+                piston_pressure_pa=p_p,
+                rod_pressure_pa=p_r,
+                piston_pressure_gauge_pa=p_p - chambers.P_ATM_PA,
+                rod_pressure_gauge_pa=p_r - chambers.P_ATM_PA,
+                piston_bulk_modulus_pa=float(chambers.effective_bulk_modulus_pa(cyl.bulk_modulus_pa, hyd.air_content, p_p)),
+                rod_bulk_modulus_pa=float(chambers.effective_bulk_modulus_pa(cyl.bulk_modulus_pa, hyd.air_content, p_r)),
                 damper_Nms_per_rad=joint.damper_Nms_per_rad,
             )
         else:
@@ -61,9 +80,24 @@ def describe(boom: Boom, angles_rad: np.ndarray) -> dict:
         "joints": joints,
         "lumped_masses": lumped,
         "damping": {"alpha_per_s": boom.damping.alpha_per_s, "beta_s": boom.damping.beta_s},
+        "hydraulics": {"air_content": hyd.air_content, "rod_back_pressure_pa": hyd.rod_back_pressure_pa,
+                       "vapour_pressure_pa": hyd.vapour_pressure_pa, "atmospheric_pressure_pa": chambers.P_ATM_PA},
         "notes": (
             "Links are Euler-Bernoulli beams along their chords at angle_rad from horizontal; joint j sits at the root of "
-            "link j+1 and is a rotational spring (the locked cylinder's oil column k_oil * lever_arm^2); the elastic hinge "
+            "link j+1 and is a rotational spring (the locked cylinder's oil column k_oil * lever_arm^2, k_oil the sum of its "
+            "chambers' beta(p) A^2/V at the pressures that hold the pose's static cylinder force); the elastic hinge "
             "chain of each link has springs EI/h at element midpoints; lumped masses sit on the link axis."
         ),
     }
+
+
+def _static_state(boom: Boom, angles_rad) -> dict[int, tuple[float, float, float]]:
+    """Per cylinder-driven joint: (static force N, piston and rod chamber pressures Pa absolute) at the pose's
+    equilibrium under gravity (`BoomPhysics.set_configuration`)."""
+    from boompump.boom.physics import BoomPhysics
+
+    physics = BoomPhysics(boom, angles_deg=list(np.degrees(np.asarray(angles_rad, dtype=float))))
+    forces = physics.data.actuator_force[physics.actuators]
+    ch = physics.chambers
+    return {j: (float(forces[n]), float(ch.piston0_pa[n]), float(ch.rod0_pa[n]))
+            for n, j in enumerate(physics.cylinder_joints)}

@@ -24,7 +24,7 @@ from typing import NamedTuple
 import mujoco
 import numpy as np
 
-from boompump.boom import cylinders
+from boompump.boom import chambers, cylinders, statics
 from boompump.boom.boomfile import Boom
 from boompump.boom.hose import hose_layout
 from boompump.boom.structure import Piece, link_pieces
@@ -47,11 +47,15 @@ def _xz(v) -> list[float]:
 
 
 def cylinder_gains(boom: Boom, angles_rad) -> np.ndarray:
-    """Oil-column stiffness k_oil (N/m) of each main joint's cylinder at these joint angles (0 for clamped joints)."""
+    """Locked oil-column stiffness k (N/m) of each main joint's cylinder at these joint angles (0 for clamped joints):
+    eq. (4) of `boompump.boom.chambers`, each chamber's β(p) at the pressures that hold the pose's static cylinder
+    force (`statics.cylinder_forces_n`, rigid links), at the geometric stroke."""
     k = np.zeros(boom.n_links)
+    forces = statics.cylinder_forces_n(boom, angles_rad)
     for j, joint in enumerate(boom.joints):
         if joint.cylinder is not None:
-            k[j] = cylinders.oil_stiffness_n_per_m(joint.cylinder, cylinders.stroke_m(joint.cylinder, angles_rad[j]))
+            k[j] = chambers.locked_stiffness_n_per_m(joint.cylinder, boom.hydraulics,
+                                                     cylinders.stroke_m(joint.cylinder, angles_rad[j]), forces[j])
     return k
 
 

@@ -6,13 +6,15 @@
   ``qfrc_applied = −α M q̇`` (``mj_mulM``, no allocation). ``qfrc_applied`` is therefore owned by
   the structure; external loads (the pump's pipe forces) go through ``xfrc_applied``.
   The term is explicit; it is in every linear model that `boompump.boom.modal` builds.
-* The stroke-dependent oil-column stiffness of each locked cylinder (`boompump.boom.cylinders`),
-  refreshed from the current strokes every ``stiffness_update_steps`` steps.
+* The locked oil-column stiffness of each cylinder, per chamber β(p) A²/V (`boompump.boom.chambers`, eq. 4): the
+  pressures are those of the pose's static equilibrium (held in `chambers`, a `ChamberPressures`; the proportional
+  valves of the co-simulation move them while they pass flow), the volumes those of the held stroke, refreshed
+  every ``stiffness_update_steps`` steps.
 * Static equilibrium under gravity at a configuration: the elastic hinge angles and the
   stroke commands that hold the main joints at the configured angles (Newton iterations).
 
 Read-outs speak the domain's language: `joint_angles_rad`, `link_inclination_rad`,
-`tip_acceleration_m_s2`, `cylinder_stroke_m`, `cylinder_force_n`, `total_energy_j`.
+`tip_acceleration_m_s2`, `cylinder_stroke_m`, `cylinder_force_n`, `chamber_pressures_pa`, `total_energy_j`.
 """
 
 from __future__ import annotations
@@ -22,8 +24,9 @@ import math
 import mujoco
 import numpy as np
 
-from boompump.boom import cylinders
+from boompump.boom import cylinders, statics
 from boompump.boom.boomfile import Boom, check_angles
+from boompump.boom.chambers import ChamberPressures
 from boompump.errors import InputError, SimulationDiverged
 from boompump.boom.mjcf import build_model, cylinder_gains
 
@@ -58,6 +61,7 @@ class BoomPhysics:
                  gravity: bool = True, model: mujoco.MjModel | None = None, data: mujoco.MjData | None = None):
         self.boom = boom
         self.model = build_model(boom) if model is None else model
+        self._gravity = self.model.opt.gravity.copy()  # the chamber pressures of a pose are always under gravity
         if not gravity:
             self.model.opt.gravity[:] = 0.0
         self.data = mujoco.MjData(self.model) if data is None else data
@@ -94,10 +98,13 @@ class BoomPhysics:
             "Ap2": np.array([c.piston_area_m2**2 for c in cyls]),
             "Aa2": np.array([c.annulus_area_m2**2 for c in cyls]),
             "V0": np.array([c.dead_volume_m3 for c in cyls]),
-            "bulk": np.array([c.bulk_modulus_pa for c in cyls]),
             "Lret": self._retracted,
         }
         self._cyl_buf = {key: np.zeros(len(cyls)) for key in ("s", "vp", "va", "k")}
+        #: the chambers' pressures: the reference (the pose's static equilibrium) sets each chamber's β(p)
+        self.chambers = ChamberPressures(boom.hydraulics, cyls)
+        #: the proportional valves driving the cylinders, when a co-simulation attaches them (`boompump.boom.valves`)
+        self.valves = None
         self._stroke_max = np.array([boom.joints[j].cylinder.stroke_m for j in self.cylinder_joints])
         self._tip_sites = {
             i: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"{link.name}_tip") for i, link in enumerate(boom.links)
@@ -127,13 +134,15 @@ class BoomPhysics:
             m.actuator_biasprm[a, 2] = -self.beta_s * k
 
     def refresh_cylinder_stiffness(self) -> None:
-        """Oil-column stiffness at the strokes the valves hold (`cylinders.oil_stiffness_n_per_m`, vectorised).
+        """Oil-column stiffness at the strokes the valves hold: eq. (4) of `boompump.boom.chambers`, vectorised.
 
-        The trapped oil volumes are set by the valve state (the filtered stroke set-point), not by the
-        vibration: while the valves hold, the stiffness is constant and the oil columns are conservative
-        springs; when the set-point moves, the stiffness follows the new chamber volumes. No allocation.
+        k = β(p_p) A_p²/V_p + β(p_r) A_a²/V_r with the chambers' reference pressures (`chambers`: the static
+        equilibrium of the pose) and the volumes of the held stroke. The trapped oil volumes are set by the valve
+        state (the stroke set-point), not by the vibration: while the valves hold, the stiffness is constant and the
+        oil columns are conservative springs; when the set-point moves, the stiffness follows the new chamber
+        volumes. No allocation.
         """
-        c, b = self._cyl, self._cyl_buf
+        c, b, ch = self._cyl, self._cyl_buf, self.chambers
         np.take(self.data.act, c["actadr"], out=b["s"])
         np.clip(b["s"], 0.0, c["stroke"], out=b["s"])
         np.multiply(c["Ap"], b["s"], out=b["vp"])
@@ -142,9 +151,11 @@ class BoomPhysics:
         b["va"] *= c["Aa"]
         b["va"] += c["V0"]
         np.divide(c["Ap2"], b["vp"], out=b["vp"])
+        b["vp"] *= ch.beta_piston_pa
         np.divide(c["Aa2"], b["va"], out=b["va"])
+        b["va"] *= ch.beta_rod_pa
+        ch.set_stiffness(b["vp"], b["va"])
         np.add(b["vp"], b["va"], out=b["k"])
-        b["k"] *= c["bulk"]
         m = self.model
         gain, bias = m.actuator_gainprm, m.actuator_biasprm
         idx = self.actuators
@@ -181,6 +192,7 @@ class BoomPhysics:
         m, d = self.model, self.data
         mujoco.mj_resetData(m, d)
         if pose_stiffness:
+            self.chambers.reference(statics.cylinder_forces_n(boom, q_main)[self.cylinder_joints])
             self.set_cylinder_stiffness(cylinder_gains(boom, q_main)[self.cylinder_joints])
         d.qpos[self.main_dofs] = q_main[self.cylinder_joints]
         strokes = np.array([cylinders.stroke_m(boom.joints[j].cylinder, q_main[j]) for j in self.cylinder_joints])
@@ -198,16 +210,30 @@ class BoomPhysics:
             d.ctrl[self.actuators] = x[nf:]
             d.act[self.actuators] = x[nf:]
 
+        # The chamber pressures are those of the loaded pose: without gravity (the linear model `describe` prints)
+        # the cylinders keep them, so they are solved under gravity first.
+        no_gravity = pose_stiffness and not m.opt.gravity.any() and self._gravity.any()
+        if no_gravity:
+            m.opt.gravity[:] = self._gravity
         x = self._newton(x, apply, tol_n)
         if pose_stiffness and len(self.actuators):
-            # The oil stiffness follows the held stroke (the trimmed command), which the solve has just moved by
-            # F/k: fixed-point passes make stiffness and equilibrium consistent (the change is ~1e-3 of k).
-            for _ in range(20):
-                k_before = self.model.actuator_gainprm[self.actuators, 0].copy()
-                self.refresh_cylinder_stiffness()
-                x = self._newton(x, apply, tol_n)
-                if np.max(np.abs(self.model.actuator_gainprm[self.actuators, 0] / k_before - 1)) < 1e-13:
-                    break
+            # The stiffness follows the held stroke (the trimmed command, which the solve has just moved by F/k) and
+            # the chamber pressures of the equilibrium's cylinder forces: fixed-point passes make stiffness, pressures
+            # and equilibrium consistent (the change is ~1e-3 of k).
+            for phase in ((True, False) if no_gravity else (True,)):
+                if not phase:
+                    m.opt.gravity[:] = 0.0
+                    x = self._newton(x, apply, tol_n)
+                for _ in range(20):
+                    k_before = self.model.actuator_gainprm[self.actuators, 0].copy()
+                    if phase:
+                        apply(x)
+                        mujoco.mj_forward(m, d)
+                        self.chambers.reference(d.actuator_force[self.actuators])
+                    self.refresh_cylinder_stiffness()
+                    x = self._newton(x, apply, tol_n)
+                    if np.max(np.abs(self.model.actuator_gainprm[self.actuators, 0] / k_before - 1)) < 1e-13:
+                        break
         apply(x)
         mujoco.mj_forward(m, d)
         for idx, j in enumerate(self.cylinder_joints):
@@ -332,6 +358,13 @@ class BoomPhysics:
     def cylinder_force_n(self, j: int) -> float:
         """Force of joint j's cylinder (positive pushing), N."""
         return float(self.sensor(f"cylinder{j}_force")[0])
+
+    def chamber_pressures_pa(self) -> tuple[np.ndarray, np.ndarray]:
+        """Absolute piston- and rod-chamber pressures (Pa, one per cylinder) at the current cylinder forces: eq. (5)
+        of `boompump.boom.chambers` about the reference state (at rest, the static equilibrium's eq. 2). Copies."""
+        mujoco.mj_forward(self.model, self.data)
+        self.chambers.update(self.data.actuator_force[self.actuators])
+        return self.chambers.piston_pa.copy(), self.chambers.rod_pa.copy()
 
     def cylinder_pressure_pa(self, j: int) -> float:
         """Load pressure of joint j's cylinder, force over the piston (push) or annulus (pull) area, Pa."""

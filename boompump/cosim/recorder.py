@@ -27,6 +27,11 @@ SIGNALS = {
     "cylinder_stroke_command": ("m", "stroke commands (operator profile plus any controller correction)"),
     "cylinder_force": ("N", "cylinder forces, positive pushing"),
     "cylinder_pressure": ("Pa", "cylinder load pressure: force over piston (push) or annulus (pull) area"),
+    "cylinder_piston_pressure": ("Pa", "absolute pressure of each cylinder's piston chamber (boompump.boom.chambers, "
+                                       "eq. 5: about the static equilibrium, the rod side held at its back pressure)"),
+    "cylinder_rod_pressure": ("Pa", "absolute pressure of each cylinder's rod chamber (boompump.boom.chambers, eq. 5)"),
+    "cylinder_valve_opening": ("1", "metering opening of each cylinder's proportional valve over the coming interval "
+                                    "(-1..1, positive extending; boompump.boom.valves)"),
     "pump_inlet_pressure": ("Pa", "pipeline inlet pressure, gauge"),
     "pump_concrete_flow": ("m3 s-1", "concrete flow into the line"),
     "pump_oil_flow": ("m3 s-1", "main oil flow command"),
@@ -57,6 +62,7 @@ class Recorder:
         shapes = {"tip3_acceleration": (2,), "tip5_acceleration": (2,), "tip3_position": (2,), "tip5_position": (2,),
                   "inclination": (nl,), "joint_angle": (nj,), "cylinder_stroke": (nj,),
                   "cylinder_stroke_command": (nj,), "cylinder_force": (nj,), "cylinder_pressure": (nj,),
+                  "cylinder_piston_pressure": (nj,), "cylinder_rod_pressure": (nj,), "cylinder_valve_opening": (nj,),
                   "pump_inlet_pressure": (), "pump_concrete_flow": (), "pump_oil_flow": (),
                   "pump_chamber_pressure": (4,), "pump_piston_position": (2,), "pump_s_valve": (), "head": (),
                   "pipe_force_on_link": (nl, 2), "pipe_path": (coupling.path_points_m.shape[0], 2),
@@ -83,13 +89,19 @@ class Recorder:
         self._piston = np.array([c.piston_area_m2 for c in cyl])
         self._annulus = np.array([c.annulus_area_m2 for c in cyl])
         self._vel_stage = mujoco.mjtStage.mjSTAGE_VEL
+        self._force = np.zeros(nj)
 
     # ------------------------------------------------------------------ in the loop (no allocation)
     def record(self) -> None:
         """Raw copies of the signals at the sampled instant (the boom's sensors follow in the next step)."""
         i, rec, d, pump = self.row, self.rec, self._d, self._pump
         np.take(d.qpos, self._main_dofs, out=rec["joint_angle"][i])
-        np.take(d.ctrl, self._actuators, out=rec["cylinder_stroke_command"][i])
+        valves = self._physics.valves
+        if valves is not None:  # the controls carry the valves' set-point rates; the commands are the valves'
+            np.copyto(rec["cylinder_stroke_command"][i], valves.command_m)
+            np.copyto(rec["cylinder_valve_opening"][i], valves.opening)
+        else:
+            np.take(d.ctrl, self._actuators, out=rec["cylinder_stroke_command"][i])
         rec["pump_inlet_pressure"][i] = pump.inlet_pressure_pa()
         rec["pump_concrete_flow"][i] = pump.concrete_flow_m3_s()
         rec["pump_oil_flow"][i] = pump.oil_flow_m3_s
@@ -107,6 +119,11 @@ class Recorder:
         i = self.row
         np.copyto(self._raw_sensor[i], self._d.sensordata)
         np.take(self._d.site_xpos, self._tips, axis=0, out=self._raw_tips[i])
+        chambers = self._physics.chambers  # the chamber pressures at this instant's cylinder forces
+        np.take(self._d.actuator_force, self._actuators, out=self._force)
+        chambers.update(self._force)
+        np.copyto(self.rec["cylinder_piston_pressure"][i], chambers.piston_pa)
+        np.copyto(self.rec["cylinder_rod_pressure"][i], chambers.rod_pa)
 
     def sensors_then_load(self) -> None:
         """Inside the first step of a sampled coupling interval (`BoomPhysics.step`'s ``between``): the

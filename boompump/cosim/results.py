@@ -96,7 +96,8 @@ def summary(results) -> dict:
 # the labelled dimensions of the signals beyond time: signal -> its dimension (then "axis" for (x, z) pairs)
 _DIMENSION = {"inclination": "link", "joint_angle": "joint", "cylinder_stroke": "joint",
               "cylinder_stroke_command": "joint", "control_correction": "joint", "cylinder_force": "joint",
-              "cylinder_pressure": "joint", "pump_chamber_pressure": "chamber", "pump_piston_position": "piston",
+              "cylinder_pressure": "joint", "cylinder_piston_pressure": "joint", "cylinder_rod_pressure": "joint",
+              "cylinder_valve_opening": "joint", "pump_chamber_pressure": "chamber", "pump_piston_position": "piston",
               "pipe_force_on_link": "link", "pipe_path": "pipe_point", "tip3_acceleration": "axis",
               "tip5_acceleration": "axis", "tip3_position": "axis", "tip5_position": "axis"}
 

@@ -1,0 +1,231 @@
+"""The boom cylinders' oil chambers: pressures, the pressure-dependent bulk modulus, and the locked stiffness.
+
+Each boom cylinder has a piston chamber (area A_p, volume V_p = A_p s + V_0) and a rod chamber (annulus A_a,
+volume V_r = A_a (S − s) + V_0) at stroke s (m). Pressures are absolute (Pa) unless a name says ``gauge``;
+p_atm = 101 325 Pa. The force on the rod (N, positive pushing) balances the gauge pressures, since the
+atmosphere acts on the rod's end area A_p − A_a:
+
+    F = (p_p − p_atm) A_p − (p_r − p_atm) A_a                                               (1)
+
+**Load holding at rest** (`equilibrium_pressures_pa`). The rod chamber of a locked boom cylinder is held by its
+load-holding (counterbalance) valve at a back pressure p_b (gauge, ``[hydraulics] rod_back_pressure_pa``;
+5-30 bar: the pilot pressure (setting − load)/pilot ratio a counterbalance valve needs, or the return line's
+back pressure, review 3.3), and the piston chamber carries the load:
+
+    p_r = p_atm + p_b,    p_p = p_atm + (F + p_b A_a) / A_p                                   (2)
+
+If (2) would put the piston chamber below the vapour (gaseous cavitation) pressure p_v (absolute, 2-3 kPa), the
+load pulls: the piston chamber sits at p_v and the rod chamber carries it, p_r = p_atm + ((p_v − p_atm) A_p − F)/A_a.
+A chamber's absolute pressure is never below p_v > 0.
+
+**Effective bulk modulus** (`effective_bulk_modulus_pa`). Oil with entrained free air in a compliant barrel,
+Merritt, *Hydraulic Control Systems* (1967), section 2.6: the compliances add,
+1/β_e = 1/β_c + 1/β_l + (V_g/V_t)/β_g. Here β_0 (the cylinder's ``bulk_modulus_pa``) is the air-free part,
+1/β_0 = 1/β_l + 1/β_c (mineral oil β_l 1.5-1.8 GPa; steel barrel, tubes and short hoses β_c ≈ 8-15 GPa), and the
+air is isothermal (β_g = p) with the free-air volume fraction x_0 at atmospheric pressure (``air_content``,
+0.5-2 %; Merritt; Gholizadeh, Burton and Schoenau, "Fluid bulk modulus: a literature survey", Int. J. Fluid
+Power 12(3), 2011), compressed by Boyle's law to the fraction x(p) of the mixture at p:
+
+    x(p) = x_0 p_atm / (x_0 p_atm + (1 − x_0) p),     1/β(p) = 1/β_0 + x(p) / p     [Pa, p absolute]    (3)
+
+With 1 % air, β is 0.64 GPa at 11 bar absolute and within 0.3 % of β_0 above 200 bar; with x_0 = 0, β = β_0.
+
+**Locked stiffness** (`chamber_stiffness_n_per_m`). Each trapped chamber is a spring β(p) A²/V (eq. 6 of the paper
+with no flow, dp = −β dV/V), so the cylinder's axial stiffness is
+
+    k = k_p + k_r = β(p_p) A_p² / V_p + β(p_r) A_a² / V_r                [N/m]                           (4)
+
+with the pressures (2) of the pose's static equilibrium; with x_0 = 0 it is `cylinders.oil_stiffness_n_per_m`.
+
+**Pressures while the boom moves** (`ChamberPressures`). About a reference state (F_0, p_p0, p_r0) both trapped
+chambers are springs: a change F − F_0 of the cylinder force compresses the column by (F − F_0)/k, so
+
+    p_p = p_p0 + (k_p/k)(F − F_0)/A_p,     p_r = p_r0 − (k_r/k)(F − F_0)/A_a                          (5)
+
+which balances (1) exactly; a chamber that (5) would take below p_v stays at p_v and the other carries the load
+(the rod side of a pushing cylinder cavitates first). While its valve passes flow the cylinder's rod chamber is
+connected through the valve to the return line at p_b again, so the reference follows the force (2).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: Standard atmospheric pressure, Pa (absolute).
+P_ATM_PA = 101_325.0
+
+
+@dataclass(frozen=True)
+class Hydraulics:
+    """The boom's hydraulic circuit (``[hydraulics]`` of the boom file; docs/boom-file.md).
+
+    Pressures named ``_gauge`` or back/supply pressures are gauge (above atmospheric); ``vapour_pressure_pa`` is
+    absolute.
+    """
+
+    air_content: float = 0.01  # free air volume fraction at atmospheric pressure (0.5-2 %)
+    rod_back_pressure_pa: float = 10.0e5  # gauge, the rod chamber of a load-held cylinder (5-30 bar)
+    vapour_pressure_pa: float = 2.5e3  # absolute, where the oil cavitates (2-3 kPa)
+    supply_pressure_pa: float = 350.0e5  # gauge, the boom valves' supply (the cylinders' rating)
+    valve_rated_pressure_drop_pa: float = 35.0e5  # the pressure drop at which a valve's rated flow is specified
+
+
+def effective_bulk_modulus_pa(bulk_modulus_pa, air_content: float, pressure_pa):
+    """β(p) of eq. (3), Pa: oil (air-free modulus ``bulk_modulus_pa``) with ``air_content`` free air at
+    atmospheric pressure, isothermal, at absolute ``pressure_pa`` (scalars or arrays)."""
+    p = np.asarray(pressure_pa, dtype=float)
+    if air_content == 0.0:
+        return np.broadcast_to(np.asarray(bulk_modulus_pa, dtype=float), p.shape) * 1.0
+    x = air_content * P_ATM_PA / (air_content * P_ATM_PA + (1.0 - air_content) * p)
+    return 1.0 / (1.0 / np.asarray(bulk_modulus_pa, dtype=float) + x / p)
+
+
+def equilibrium_pressures_pa(hyd: Hydraulics, piston_area_m2, annulus_area_m2, force_n):
+    """(p_p, p_r), absolute Pa, of cylinders holding ``force_n`` (N, positive pushing) at rest: eq. (2) with the
+    vapour floor (scalars or arrays)."""
+    ap, aa = np.asarray(piston_area_m2, dtype=float), np.asarray(annulus_area_m2, dtype=float)
+    f = np.asarray(force_n, dtype=float)
+    pb = hyd.rod_back_pressure_pa
+    p_rod_g = np.full(np.broadcast(ap, f).shape, pb)
+    p_piston_g = (f + pb * aa) / ap
+    floor_g = hyd.vapour_pressure_pa - P_ATM_PA
+    pulled = p_piston_g < floor_g
+    p_piston_g = np.where(pulled, floor_g, p_piston_g)
+    p_rod_g = np.where(pulled, (floor_g * ap - f) / aa, p_rod_g)
+    return p_piston_g + P_ATM_PA, p_rod_g + P_ATM_PA
+
+
+def chamber_volumes_m3(cyl, stroke_m):
+    """(V_p, V_r) of a cylinder at a stroke (clipped to its range), m³."""
+    s = np.clip(stroke_m, 0.0, cyl.stroke_m)
+    return cyl.piston_area_m2 * s + cyl.dead_volume_m3, cyl.annulus_area_m2 * (cyl.stroke_m - s) + cyl.dead_volume_m3
+
+
+def chamber_stiffness_n_per_m(cyl, hyd: Hydraulics, stroke_m, piston_pressure_pa, rod_pressure_pa):
+    """(k_p, k_r) of eq. (4), N/m: the two trapped chambers of ``cyl`` at ``stroke_m`` and absolute pressures."""
+    v_p, v_r = chamber_volumes_m3(cyl, stroke_m)
+    b_p = effective_bulk_modulus_pa(cyl.bulk_modulus_pa, hyd.air_content, piston_pressure_pa)
+    b_r = effective_bulk_modulus_pa(cyl.bulk_modulus_pa, hyd.air_content, rod_pressure_pa)
+    return b_p * cyl.piston_area_m2**2 / v_p, b_r * cyl.annulus_area_m2**2 / v_r
+
+
+def locked_stiffness_n_per_m(cyl, hyd: Hydraulics, stroke_m, force_n) -> float:
+    """k of eq. (4), N/m: the locked cylinder at ``stroke_m`` holding ``force_n`` at rest (pressures of eq. 2)."""
+    p_p, p_r = equilibrium_pressures_pa(hyd, cyl.piston_area_m2, cyl.annulus_area_m2, force_n)
+    k_p, k_r = chamber_stiffness_n_per_m(cyl, hyd, stroke_m, p_p, p_r)
+    return float(k_p + k_r)
+
+
+class ChamberPressures:
+    """The chamber pressures of a set of cylinders about a reference state, eq. (5), allocation-free.
+
+    ``reference(force_n)`` sets the reference state: the forces and the pressures of eq. (2) at them, and each
+    chamber's β(p) of eq. (3) at its reference pressure (``beta_piston_pa``, ``beta_rod_pa``: what the locked
+    stiffness uses); ``set_stiffness(k_p, k_r)`` gives the chambers' stiffnesses (N/m) whose shares split a change of
+    force in eq. (5); ``update(force_n, open_mask)`` writes ``piston_pa`` and ``rod_pa`` (absolute) at the current
+    forces, first moving the reference of the cylinders whose valve passes flow (``open_mask``) to their force.
+    """
+
+    def __init__(self, hyd: Hydraulics, cyls):
+        n = len(cyls)
+        self._hyd = hyd
+        self._ap = np.array([c.piston_area_m2 for c in cyls], dtype=float)
+        self._aa = np.array([c.annulus_area_m2 for c in cyls], dtype=float)
+        self._inv_beta0 = 1.0 / np.array([c.bulk_modulus_pa for c in cyls], dtype=float)
+        self._pb = hyd.rod_back_pressure_pa
+        self._floor_g = hyd.vapour_pressure_pa - P_ATM_PA
+        self._x0 = hyd.air_content
+        self.force0_n = np.zeros(n)
+        self.piston0_pa = np.full(n, P_ATM_PA)
+        self.rod0_pa = np.full(n, P_ATM_PA)
+        self.beta_piston_pa = 1.0 / self._inv_beta0
+        self.beta_rod_pa = 1.0 / self._inv_beta0
+        self._share_p = self._ap / (self._ap**2 + self._aa**2)  # (k_p/k)/A_p until set_stiffness
+        self._share_r = self._aa / (self._ap**2 + self._aa**2)
+        self.piston_pa = np.zeros(n)
+        self.rod_pa = np.zeros(n)
+        self._t = np.zeros(n)
+        self._u = np.zeros(n)
+        self._low = np.zeros(n, dtype=bool)
+        self.reference(np.zeros(n))
+
+    def reference(self, force_n) -> None:
+        """The reference state at ``force_n`` (N): the pressures of eq. (2) and the chambers' β(p)."""
+        self.update(np.asarray(force_n, dtype=float), np.ones(len(self._ap), dtype=bool))
+
+    def set_stiffness(self, k_p: np.ndarray, k_r: np.ndarray) -> None:
+        """The chambers' stiffnesses (N/m) whose shares split a change of force between them (eq. 5)."""
+        t = self._t
+        np.add(k_p, k_r, out=t)
+        np.divide(k_p, t, out=self._share_p)
+        self._share_p /= self._ap
+        np.divide(k_r, t, out=self._share_r)
+        self._share_r /= self._aa
+
+    def _beta(self, p: np.ndarray, out: np.ndarray) -> None:
+        """β(p) of eq. (3) into ``out`` (allocation-free)."""
+        x0, t, u = self._x0, self._t, self._u
+        if x0 == 0.0:
+            np.divide(1.0, self._inv_beta0, out=out)
+            return
+        np.multiply(p, 1.0 - x0, out=t)
+        t += x0 * P_ATM_PA
+        np.divide(x0 * P_ATM_PA, t, out=u)  # x(p)
+        u /= p
+        u += self._inv_beta0
+        np.divide(1.0, u, out=out)
+
+    def update(self, force_n: np.ndarray, open_mask: np.ndarray | None = None) -> None:
+        """Pressures (5) at the current forces (N); the reference follows the force where ``open_mask`` is True."""
+        t, low, ap, aa, fl = self._t, self._low, self._ap, self._aa, self._floor_g
+        pp, pr = self.piston_pa, self.rod_pa
+        if open_mask is not None and open_mask.any():
+            # eq. (2) at the current force for the open cylinders (gauge in pp/pr, then absolute)
+            np.copyto(self.force0_n, force_n, where=open_mask)
+            pr.fill(self._pb)
+            np.multiply(pr, aa, out=t)
+            t += self.force0_n
+            np.divide(t, ap, out=pp)
+            np.less(pp, fl, out=low)
+            if low.any():
+                np.copyto(pp, fl, where=low)
+                np.multiply(pp, ap, out=t)
+                t -= self.force0_n
+                t /= aa
+                np.copyto(pr, t, where=low)
+            pp += P_ATM_PA
+            pr += P_ATM_PA
+            np.copyto(self.piston0_pa, pp, where=open_mask)
+            np.copyto(self.rod0_pa, pr, where=open_mask)
+            self._beta(self.piston0_pa, pp)
+            np.copyto(self.beta_piston_pa, pp, where=open_mask)
+            self._beta(self.rod0_pa, pr)
+            np.copyto(self.beta_rod_pa, pr, where=open_mask)
+        # eq. (5) about the reference
+        np.subtract(force_n, self.force0_n, out=t)
+        np.multiply(t, self._share_p, out=pp)
+        pp += self.piston0_pa
+        np.multiply(t, self._share_r, out=pr)
+        np.subtract(self.rod0_pa, pr, out=pr)
+        # the vapour floor: the other chamber carries the load
+        floor = fl + P_ATM_PA
+        np.less(pr, floor, out=low)
+        if low.any():
+            np.copyto(pr, floor, where=low)
+            np.multiply(pr, aa, out=t)  # p_p,g = (F + p_r,g A_a)/A_p
+            t -= P_ATM_PA * aa
+            t += force_n
+            t /= ap
+            t += P_ATM_PA
+            np.copyto(pp, t, where=low)
+        np.less(pp, floor, out=low)
+        if low.any():
+            np.copyto(pp, floor, where=low)
+            np.multiply(pp, ap, out=t)  # p_r,g = (p_p,g A_p − F)/A_a
+            t -= P_ATM_PA * ap
+            t -= force_n
+            t /= aa
+            t += P_ATM_PA
+            np.copyto(pr, t, where=low)
