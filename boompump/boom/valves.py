@@ -7,8 +7,9 @@ the oil column's unstrained length, MuJoCo's actuator state, `boompump.boom.mjcf
 1. **Stroke loop** (the valve amplifier's electronics, sampled once per command interval h, the coupling step or
    the controller's sample time if shorter): spool command c = sat(K (u − a)), |c| ≤ 1, with the gain K
    commissioned separately for each direction so that a small step settles with the time constant
-   ``valve_time_constant_s`` (τ_v) at the pressures of the pose the run starts in,
-   K = (1 − d) / (τ_v G_0), G_0 the hydraulic gain (m/s per unit opening, below) at those pressures. The
+   ``valve_time_constant_s`` (τ_v) at the pressures of the pose the run starts in: the sampled loop's pole is
+   e^{−h/τ_v}, K = (1 − d)(1 − e^{−h/τ_v}) / (h G_0) (→ (1 − d)/(τ_v G_0) for h ≪ τ_v), G_0 the hydraulic gain
+   (m/s per unit opening, below) at those pressures. The
    controllers' linear models keep exactly this first-order servo (τ_v), so the small-signal actuator they were
    designed on is the valve's; spool lag, deadband, saturation and load-dependent flow are what they meet in
    addition.
@@ -89,15 +90,15 @@ class ProportionalValves:
         ch = physics.chambers
         g_ext = self.hydraulic_gain_m_s(ch.piston0_pa, extend=True)
         g_ret = self.hydraulic_gain_m_s(ch.rod0_pa, extend=False)
-        tau_v = np.array([c.valve_time_constant_s for c in cyls])
-        self._k_ext = (1.0 - self._deadband) / (tau_v * g_ext)
-        self._k_ret = (1.0 - self._deadband) / (tau_v * g_ret)
+        self._tau_loop = np.array([c.valve_time_constant_s for c in cyls])
+        self._k_ext = (1.0 - self._deadband) / g_ext  # per unit of (1 − e^{−h/τ_v})/h: `_lags`
+        self._k_ret = (1.0 - self._deadband) / g_ret
         self.command_m = d.act[self._adr].copy()
         self.spool = np.zeros(n)
         self.opening = np.zeros(n)
         self._a, self._f, self._e, self._c, self._t, self._u = (np.zeros(n) for _ in range(6))
         self._neg, self._open = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
-        self._lag: dict[float, tuple[np.ndarray, np.ndarray]] = {}
+        self._lag: dict[float, tuple[np.ndarray, ...]] = {}
         self._write_rate(np.zeros(n))
         physics.valves = self
 
@@ -107,12 +108,19 @@ class ProportionalValves:
         dp = np.maximum(self._supply_abs - np.asarray(chamber_pressure_pa, dtype=float), 0.05 * self._dp_rated)
         return self._q_rated * np.sqrt(dp / self._dp_rated) / (self._ap if extend else self._aa)
 
-    def _lags(self, interval_s: float) -> tuple[np.ndarray, np.ndarray]:
+    def _lags(self, interval_s: float) -> tuple[np.ndarray, ...]:
+        """Per interval length: the spool's decay and mean factors, and the loop gains K of each direction."""
         lag = self._lag.get(interval_s)
         if lag is None:
             e = np.exp(-interval_s / self._tau_spool)
-            lag = self._lag[interval_s] = (e, (1.0 - e) * self._tau_spool / interval_s)
+            pole = -np.expm1(-interval_s / self._tau_loop) / interval_s
+            lag = self._lag[interval_s] = (e, (1.0 - e) * self._tau_spool / interval_s, self._k_ext * pole,
+                                           self._k_ret * pole)
         return lag
+
+    def loop_gain_per_m(self, interval_s: float, extend: bool = True) -> np.ndarray:
+        """The stroke loop's gain K (spool command per m of stroke error) at this command interval. A copy."""
+        return self._lags(interval_s)[2 if extend else 3].copy()
 
     def _write_rate(self, rate: np.ndarray) -> None:
         if self._ctrl is not None:
@@ -134,13 +142,13 @@ class ProportionalValves:
         # 1. the stroke loop
         np.take(d.act, self._adr, out=a)
         np.subtract(u_m, a, out=e)
+        decay, mean, k_ext, k_ret = self._lags(interval_s)
         np.less(e, 0.0, out=neg)
-        np.copyto(c, self._k_ext)
-        np.copyto(c, self._k_ret, where=neg)
+        np.copyto(c, k_ext)
+        np.copyto(c, k_ret, where=neg)
         c *= e
         np.clip(c, -1.0, 1.0, out=c)
         # 2. the spool, exact over the interval: mean opening into t, end position into spool
-        decay, mean = self._lags(interval_s)
         np.subtract(self.spool, c, out=t)
         np.multiply(t, decay, out=self.spool)
         self.spool += c

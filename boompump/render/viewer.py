@@ -268,7 +268,7 @@ class ViewerLoop:
         state = "paused" if paused else f"{c.speed:g}x asked, {self.achieved_speed():.2f}x"
         nudges = " ".join(f"{1e3 * v:+.0f}" for v in c.nudges_m)
         left = "time\nspeed\ncylinder\nnudges\nkeys"
-        right = (f"{self._d.time:.2f} s\n{state}\ncylinder{j}: command {self._d.ctrl[a]:.3f} m, stroke "
+        right = (f"{self._d.time:.2f} s\n{state}\ncylinder{j}: command {c.sim.valves.command_m[i]:.3f} m, stroke "
                  f"{bp.cylinder_stroke_m(j):.3f} m\n{nudges} mm\nspace, 1-{len(c.actuators)}, up/down "
                  f"({1e3 * c.nudge_m:g} mm), 0, = -")
         return (None, None, left, right)
