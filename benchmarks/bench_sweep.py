@@ -1,7 +1,7 @@
 """Throughput of the sweep's engines, measured in one run.
 
-    python benchmarks/bench_sweep.py [--repeat 3] [--time-points 8] [--duration 110] [--no-linear] [--no-time]
-                                     [--no-cli]
+    python benchmarks/bench_sweep.py [--repeat 3] [--time-points 8] [--duration 110] [--members 16] [--no-linear]
+                                     [--no-time] [--no-cli] [--no-ensemble]
 
 linear engine, on the 21-configuration x 61-frequency grid (reach:0:1:21 x 0.20:0.50:0.005, 1281 points), one
 core:
@@ -14,6 +14,13 @@ core:
   * cold and warm through the command line in a fresh process (`boompump sweep`, default workers: a sweep this
     size runs in-process), interpreter start, imports and kernel loading included.
   The spectra cache is a temporary folder (BOOMPUMP_CACHE_DIR), never the user's.
+ensemble (the banded map, `sweep --ensemble N` on the linear engine): `sweep_ensemble` of --members members over
+the same 1281-point grid and over a small named grid (long-span, high-reach, m-fold x 0.20:0.50:0.01, 93 points),
+with 1 and 2 workers, the median of --repeat runs, the nominal sweep not included. Two rates, because a point of the
+banded map is one (configuration, frequency) with all N of its members: banded-map points/s (points / wall time) and
+member evaluations/s (N x points / wall time: one member at one point, what "points/s" means for the nominal linear
+engine; the floor of issue 14 is >= 1000 of these). And one member's cost split into its parts (f1 calibration, the
+configurations' modal models, the pump spectra, the points), medians over 4 members on one core.
 time engine: `run_sweep` of --time-points points (long-span from 0.40 Hz, 0.005 Hz apart) with 1 worker, with 2
 workers (a pool started by the run: its start is in the time), and as two independent processes at once, each
 running half of the points with 1 worker and timed around its `run_sweep` (after its imports and a warm-up, as this
@@ -129,6 +136,64 @@ def linear(args, cache: Path) -> None:
           + " (medians; interpreter start, imports, kernels and the output files included)")
 
 
+def ensemble_part(args) -> None:
+    from boompump.pump.config import load_pump
+    from boompump.studies.ensemble import members as mb
+    from boompump.studies.ensemble.run import plan_members
+    from boompump.studies.ensemble.sweep import sweep_ensemble
+    from boompump.studies.sweep.run import _boom_of
+    from boompump.studies.sweep.spectra import _spectra_task, head_nodes
+
+    grids = {"reach:0:1:21 x 0.20:0.50:0.005": sweep.make_spec(**GRID),
+             "long-span,high-reach,m-fold x 0.20:0.50:0.01": sweep.make_spec(configs="long-span,high-reach,m-fold",
+                                                                            frequencies="0.20:0.50:0.01")}
+    linear_engine.warm_up()
+    for name, spec in grids.items():
+        with tempfile.TemporaryDirectory() as d:
+            nominal = sweep.run_sweep(spec, d, workers=1)
+        plan = plan_members(_boom_of(spec), load_pump(spec.pump_file), args.members, 0)
+        # one member's parts, one core (the member task's steps, timed one by one)
+        parts = {"calibration": [], "modal models": [], "pump spectra": [], "points": []}
+        length = linear_engine.pump_parameters_for(plan.boom).pipeline_length_m
+        n_spectra = 0
+        for i in range(4):
+            t0 = time.perf_counter()
+            inp = mb.member_inputs(plan.boom, plan.pump, plan.registry, plan.samples[i], plan.f1_target_hz)
+            params = inp.pump.replace(pipeline_length_m=length)
+            t1 = time.perf_counter()
+            models = linear_engine._model_task(inp.boom, list(spec.configurations), params)
+            t2 = time.perf_counter()
+            nodes = sorted({h for m in models for h in head_nodes(m.head_m)})
+            jobs = [(f, h) for f in spec.frequencies_hz for h in nodes]
+            table = dict(zip(jobs, _spectra_task(jobs, params)))
+            n_spectra = len(jobs)
+            t3 = time.perf_counter()
+            for m in models:
+                linear_engine._points_task(m, [{h: table[f, h] for h in head_nodes(m.head_m)}
+                                               for f in spec.frequencies_hz])
+            t4 = time.perf_counter()
+            for key, dt in zip(parts, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
+                parts[key].append(dt)
+        med = {k: statistics.median(v) for k, v in parts.items()}
+        total = sum(med.values())
+        print(f"ensemble: {name} ({spec.n_points} points): one member {total:.3f} s on one core = "
+              + ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in med.items())
+              + f" ({len(spec.configurations)} models, {n_spectra} pump spectra; medians of 4 members)")
+        print(f"ensemble: load average before: {_load()}")
+        for workers in (1, 2):
+            walls = []
+            for _ in range(args.repeat):
+                t0 = time.perf_counter()
+                ens = sweep_ensemble(plan, nominal, workers=workers)
+                walls.append(time.perf_counter() - t0)
+                assert len(ens.complete) == plan.n
+            w = statistics.median(walls)
+            print(f"ensemble: {name}, {plan.n} members, {workers} worker{'s' if workers > 1 else ''}: {w:.2f} s = "
+                  f"{spec.n_points / w:,.1f} banded-map points/s (a point with all {plan.n} members), "
+                  f"{plan.n * spec.n_points / w:,.0f} member evaluations/s (floor 1000) (median of {len(walls)}: "
+                  + ", ".join(f"{t:.2f} s" for t in walls) + f"; load {_load()})")
+
+
 def time_engine_part(args) -> None:
     step = 0.005  # up to 0.40 + 0.005 (N - 1): 21 points stay within the default pump's 0.509 Hz
     n = args.time_points
@@ -168,6 +233,8 @@ def main() -> int:
     ap.add_argument("--no-linear", action="store_true", help="skip the linear engine")
     ap.add_argument("--no-time", action="store_true", help="skip the time engine")
     ap.add_argument("--no-cli", action="store_true", help="skip the fresh-process runs of the command line")
+    ap.add_argument("--no-ensemble", action="store_true", help="skip the banded map (sweep ensembles)")
+    ap.add_argument("--members", type=int, default=16, help="ensemble: members (default 16)")
     args = ap.parse_args()
     if args.time_points < 2 or args.time_points % 2:
         ap.error("--time-points: an even number, at least 2")
@@ -177,6 +244,8 @@ def main() -> int:
         os.environ["BOOMPUMP_CACHE_DIR"] = str(cache)
         if not args.no_linear:
             linear(args, cache)
+        if not args.no_ensemble:
+            ensemble_part(args)
     if not args.no_time:
         time_engine_part(args)
     return 0

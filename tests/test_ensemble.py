@@ -211,6 +211,7 @@ def test_same_seed_same_band_bit_for_bit_whatever_the_workers(tmp_path, capsys):
     r = e["results"]["tip_acceleration_rms_m_s2"]
     assert r["p5"] <= r["p50"] <= r["p95"] and r["nominal"] == out["tip_acceleration_rms_m_s2"]
     assert sorted(x["parameter"] for x in r["ranks"]) == sorted(e["parameters"])
+    assert summary["ensemble"]["results"] == e["results"]  # the bands and ranks in the results folder's summary too
     assert [m["parameters"] for m in a["member_runs"]] == [dict(zip(e["parameters"], row))
                                                             for row in sample(load_registry(), 4, 11).tolist()]
 

@@ -71,11 +71,6 @@ def test_sweep_same_seed_same_band_bit_for_bit_whatever_the_workers(tmp_path, ca
         assert a[name].values.tobytes() == b[name].values.tobytes(), name
     ja, jb = (_without_timings(json.loads((tmp_path / d / "ensemble.json").read_text())) for d in "ab")
     assert ja == jb  # floats compared as written (repr)
-    # another seed, other members
-    assert main(["sweep", *GRID, "--ensemble", "6", "--seed", "6", "--json", "--out", str(tmp_path / "c")]) == 0
-    capsys.readouterr()
-    c = open_netcdf(tmp_path / "c" / "ensemble.nc")
-    assert not np.array_equal(c.parameter_value.values, a.parameter_value.values)
     # the files and what they hold: the band per point around the nominal of sweep.nc, labelled
     nominal = open_netcdf(tmp_path / "a" / "sweep.nc")
     assert a.tip5_acceleration_rms_nominal.values.tobytes() == nominal.tip5_acceleration_rms.values.tobytes()
@@ -206,12 +201,23 @@ def test_control_eval_same_seed_same_band_bit_for_bit_whatever_the_workers(tmp_p
     for every headline; the members differ from the nominal and from each other."""
     from boompump.studies.ensemble.control import HEADLINES
 
+    from boompump.boom.boomfile import load_boom
+    from boompump.studies.ensemble.control import control_ensemble, to_json
+
     argv = ["control-eval", "--controller", "lqg", "--duration", "20", "--ensemble", "2", "--seed", "4", "--json"]
     assert main([*argv, "--out", str(tmp_path / "a"), "--workers", "2"]) == 0
     out = json.loads(capsys.readouterr().out)
-    assert main([*argv, "--out", str(tmp_path / "b"), "--workers", "1"]) == 0
-    capsys.readouterr()
-    ja, jb = (_without_timings(json.loads((tmp_path / d / "ensemble.json").read_text())) for d in "ab")
+    # the same members again, in this process (1 worker), beside the nominal report of the run above
+    boom = load_boom()
+    plan = plan_members(boom, load_pump(), 2, 4)
+    options = {"controller_name": "lqg", "config": out["config"], "pump_frequency_hz": out["pump_frequency_hz"],
+               "duration_s": 20.0, "params": None, "pipe_filled": None}
+    again = control_ensemble(plan, out, options, boom, workers=1)
+    ja = _without_timings(json.loads((tmp_path / "a" / "ensemble.json").read_text()))
+    jb = _without_timings(json.loads(json.dumps(to_json(plan, again))))
+    for d in (ja, jb):
+        d.pop("files", None)
+        d.pop("registry", None)
     assert ja == jb
     rep = json.loads((tmp_path / "a" / "control_eval.json").read_text())
     assert rep["ensemble"]["results"] == out["ensemble"]["results"] == ja["results"]

@@ -38,6 +38,7 @@ def _run(args) -> int:
 
         ensemble = run_ensemble(plan, results, workers=args.workers, progress=show)
         summary = {**summary, "ensemble": write_ensemble(ensemble, args.out)}
+        _add_to_summary_file(args.out, summary["ensemble"])
     if args.json:
         print(json_text(summary, "simulate"))
     else:
@@ -61,6 +62,19 @@ def _run(args) -> int:
               file=sys.stderr)
         return 1
     return 0
+
+
+def _add_to_summary_file(out, ensemble: dict) -> None:
+    """summary.json with the ensemble's summary (bands and ranks) added under "ensemble" (rewritten atomically)."""
+    import json
+    from pathlib import Path
+
+    from boompump.io import atomic_write_text
+
+    path = Path(out) / "summary.json"
+    data = json.loads(path.read_text(encoding="utf-8"))
+    data["ensemble"] = ensemble
+    atomic_write_text(path, json.dumps(data, indent=2, allow_nan=True) + "\n")  # (as write_results: NaN allowed)
 
 
 def _ensemble_plan(args, scenario):

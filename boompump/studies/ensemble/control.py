@@ -211,7 +211,7 @@ def plot_control_ensemble(data: dict, path=None, ax=None):
     a_mat.set_title("rank correlation of each headline number with each parameter", fontsize=10)
     fig.suptitle(f"{data['members']} members (seed {data['seed']}), controller designed on the nominal model",
                  fontsize=10)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     finish(fig, path)
     return fig
 

@@ -191,7 +191,7 @@ def plot_map(ens: SweepEnsemble, path=None, ax=None):
     fig.colorbar(im, ax=a_rank, label="Spearman rank correlation [1]")
     a_rank.set_title("rank correlation with the peak tip-5 RMS of each configuration", fontsize=10)
     fig.suptitle(f"banded resonance map: {ens.plan.n} members (seed {ens.plan.seed}), linear engine", fontsize=11)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0, 1, 0.97))
     finish(fig, path)
     return fig
 
