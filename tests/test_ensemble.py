@@ -34,16 +34,18 @@ def test_shipped_registry_holds_todays_values_and_the_planned_parameters():
     reg = load_registry()
     boom, pump = load_boom(), load_pump()
     assert reg.names == ("friction_k1", "friction_k2", "replenishment", "damping_scale", "cylinder_bulk_modulus",
-                         "concrete_density")
+                         "concrete_density", "oil_air_content", "rod_side_back_pressure")
     today = {"friction_k1": pump.friction_k1_pa_m, "friction_k2": pump.friction_k2_pa_s_m2,
              "replenishment": pump.replenishment, "damping_scale": 1.0,
              "cylinder_bulk_modulus": {j.cylinder.bulk_modulus_pa for j in boom.joints if j.cylinder}.pop(),
-             "concrete_density": boom.pipeline.concrete_density_kg_m3}
+             "concrete_density": boom.pipeline.concrete_density_kg_m3,
+             "oil_air_content": boom.hydraulics.air_content,
+             "rod_side_back_pressure": boom.hydraulics.rod_back_pressure_pa}
     assert pump.concrete_density_kg_m3 == boom.pipeline.concrete_density_kg_m3
     for p in reg.parameters:
         assert p.nominal == today[p.name], p.name
         assert p.low < p.nominal < p.high and len(p.source) > 40
-    assert {q.name for q in reg.planned} == {"air_content", "end_hose_pressure", "rod_side_back_pressure"}
+    assert {q.name for q in reg.planned} == {"air_content", "end_hose_pressure"}
     assert reg.hold_first_frequency and reg.calibration_config == "long-span"
 
 
@@ -136,12 +138,15 @@ def test_overrides_reach_the_boom_the_pump_and_the_simulation(tmp_path):
     boom, pump = load_boom(), load_pump()
     reg = _registry(hold=False)
     values = {"friction_k1": 1000.0, "friction_k2": 70000.0, "replenishment": 0.87, "damping_scale": 1.8,
-              "cylinder_bulk_modulus": 0.85e9, "concrete_density": 2480.0}
+              "cylinder_bulk_modulus": 0.85e9, "concrete_density": 2480.0, "oil_air_content": 0.015,
+              "rod_side_back_pressure": 8.0e5}
     m = member_inputs(boom, pump, reg, [values[n] for n in reg.names])
     undamped = member_inputs(boom, pump, reg, [1.0 if n == "damping_scale" else values[n] for n in reg.names])
     assert m.values == values and m.ei_scale == 1.0
     assert [j.cylinder.bulk_modulus_pa for j in m.boom.joints] == [0.85e9] * 5
     assert m.boom.pipeline.concrete_density_kg_m3 == 2480.0 == m.pump.concrete_density_kg_m3
+    assert (m.boom.hydraulics.air_content, m.boom.hydraulics.rod_back_pressure_pa) == (0.015, 8.0e5)
+    assert m.boom.hydraulics.supply_pressure_pa == boom.hydraulics.supply_pressure_pa
     assert m.boom.damping.alpha_per_s == boom.damping.alpha_per_s * 1.8
     assert m.boom.damping.beta_s == boom.damping.beta_s * 1.8
     assert [j.damper_Nms_per_rad for j in m.boom.joints] == [j.damper_Nms_per_rad * 1.8 for j in boom.joints]
@@ -176,8 +181,10 @@ def test_calibration_holds_the_first_frequency():
         assert mb.first_frequency_hz(m.boom, "long-span") == pytest.approx(f1, rel=1e-7)
         np.testing.assert_allclose([l.EI_Nm2 / l0.EI_Nm2 for l, l0 in zip(m.boom.links, boom.links)], m.ei_scale,
                                    rtol=1e-12)
-    # softer oil needs stiffer links (the review's table, section 3.3: 0.8 GPa -> EI x 2.90 / 1.89 = 1.53)
-    assert 1.4 < low.ei_scale < 1.7 and high.ei_scale < 1.0
+    # softer cylinders need stiffer links: every parameter at its low end (modulus 1.2 GPa, rod side at 5 bar; the
+    # air's low end, 0.5 %, stiffens, but less) is softer than the nominal, at its high end stiffer (the review's
+    # table, section 3.3, had EI x 1.53 for 0.8 GPa of one linear spring)
+    assert low.ei_scale > 1.2 and high.ei_scale < 0.9
 
 
 def _ensemble_json(path) -> dict:

@@ -79,7 +79,9 @@ def test_sweep_same_seed_same_band_bit_for_bit_whatever_the_workers(tmp_path, ca
     assert band.dims == ("percentile", "configuration", "frequency")
     assert (band.sel(percentile=5) <= band.sel(percentile=50)).all() and (band.sel(percentile=50)
                                                                          <= band.sel(percentile=95)).all()
-    np.testing.assert_array_equal(band.values, np.percentile(a.tip5_acceleration_rms.values, [5, 50, 95], axis=0))
+    ok = a.member_ok.values == 1  # (a member that contradicts the measured f1 is rejected: NaN, left out)
+    assert ok.sum() >= 4
+    np.testing.assert_array_equal(band.values, np.percentile(a.tip5_acceleration_rms.values[ok], [5, 50, 95], axis=0))
     assert a.tip5_acceleration_rms_band.attrs["units"] == "m s-2" and a.attrs["Conventions"] == "CF-1.8"
     assert float(band.sel(percentile=95, configuration="m-fold", frequency=0.4, method="nearest")) > 0
     assert isinstance(a, xr.Dataset) and (tmp_path / "a" / "ensemble_map.png").stat().st_size > 20_000
@@ -87,7 +89,7 @@ def test_sweep_same_seed_same_band_bit_for_bit_whatever_the_workers(tmp_path, ca
     summary = json.loads((tmp_path / "a" / "summary.json").read_text())
     assert summary["ensemble"]["configurations"] == out["ensemble"]["configurations"]
     e = out["ensemble"]
-    assert e["members"] == e["complete"] == 6 and e["seed"] == 5
+    assert e["members"] == e["complete"] + e["rejected"] == 6 and e["failed"] == 0 and e["seed"] == 5
     assert {"configurations", "errors", "files", "boompump_version", "command"} <= set(out)
     from boompump.studies.ensemble.sweep import HEADLINES
 
@@ -135,11 +137,11 @@ def test_map_band_converges_at_a_point(tmp_path):
     spec = make_spec(configs="long-span", frequencies="0.40:0.40:0.01")
     nominal = run_sweep(spec, tmp_path / "s", workers=1)
     ens = sweep_ensemble(_plan(spec, 512, seed=0), nominal, workers=2)
-    assert len(ens.complete) == 512
+    assert len(ens.complete) + len(ens.rejected) == 512 and len(ens.complete) > 450
     for j, q in enumerate(_quantities()):
-        y = ens.values[:, 0, 0, j]
-        w2 = np.subtract(*np.percentile(y, [95, 5]))
-        w1 = np.subtract(*np.percentile(y[:256], [95, 5]))
+        y = ens.values[:, 0, 0, j]  # (NaN: rejected, left out)
+        w2 = np.subtract(*np.nanpercentile(y, [95, 5]))
+        w1 = np.subtract(*np.nanpercentile(y[:256], [95, 5]))
         assert abs(w1 - w2) <= 0.10 * w2, (q, w1, w2)
         b, nom = ens.band[q][:, 0, 0], nominal.values[q][0, 0]
         assert b[0] <= nom <= b[2], (q, b, nom)
@@ -235,3 +237,32 @@ def test_control_eval_same_seed_same_band_bit_for_bit_whatever_the_workers(tmp_p
     assert [m["results"]["first_mode_damping_ratio_open_loop"] for m in runs] != [out[
         "first_mode_damping_ratio_open_loop"]] * 2  # each member's own plant, not the nominal
     assert (tmp_path / "a" / "ensemble.png").stat().st_size > 20_000
+
+
+def test_a_member_that_contradicts_the_measured_f1_is_rejected_not_failed(tmp_path):
+    """Oil columns too soft for any EI factor in the calibration's range to give the nominal f1 (much air, a rod
+    side near tank pressure): `CalibrationImpossible`, the member's status "rejected: ...", left out of the bands
+    and not counted as failed."""
+    from boompump.studies.ensemble import members as mb
+    from boompump.studies.ensemble.sweep import SweepEnsemble, reduce, sweep_member
+    from boompump.studies.sweep.linear_engine import pump_parameters_for
+
+    spec = make_spec(configs="long-span", frequencies="0.40:0.40:0.01")
+    plan = _plan(spec, 2)
+    soft = [{"oil_air_content": 0.1, "rod_side_back_pressure": 1.0e5}.get(p.name, p.nominal)
+            for p in plan.registry.parameters]
+    with pytest.raises(mb.CalibrationImpossible, match=r"no EI factor in \[0.25, 4\] gives f1"):
+        mb.member_inputs(plan.boom, plan.pump, plan.registry, soft, plan.f1_target_hz)
+    length = pump_parameters_for(plan.boom).pipeline_length_m
+    rec = sweep_member(0, plan.boom, plan.pump, plan.registry, soft, plan.f1_target_hz, spec.configurations,
+                       spec.frequencies_hz, length)
+    assert rec["status"].startswith("rejected: uncertainty: calibration:") and np.isnan(rec["values"]).all()
+    ok = sweep_member(1, plan.boom, plan.pump, plan.registry, plan.samples[1], plan.f1_target_hz,
+                      spec.configurations, spec.frequencies_hz, length)
+    nominal = run_sweep(spec, tmp_path / "s", workers=1)
+    ens = SweepEnsemble(plan, nominal, 1.0, [rec, ok], np.stack([rec["values"], ok["values"]]),
+                        np.stack([rec["natural_frequencies_hz"], ok["natural_frequencies_hz"]]),
+                        np.full((2, 1, 8), np.nan), np.zeros(0))
+    reduce(ens)
+    assert ens.rejected == [0] and ens.failed == [] and ens.complete == [1]
+    assert ens.band["tip5_acceleration_rms"][:, 0, 0].tolist() == [ok["values"][0, 0, 0]] * 3

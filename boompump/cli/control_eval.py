@@ -124,7 +124,7 @@ def _ensemble_failure(ens, rep: dict, out) -> None:
 
 
 def _print_ensemble(e: dict, out) -> None:
-    print(f"  ensemble: {e['complete']} of {e['members']} members complete, {e['closed_loop_stable_members']} "
+    print(f"  ensemble: {e['complete']} of {e['members']} members complete{_rejected(e)}, {e['closed_loop_stable_members']} "
           f"closed-loop stable (seed {e['seed']}, {e['workers']} workers, {e['wall_time_s']:.1f} s); controller "
           f"designed on the nominal model; 5 / 50 / 95 %, nominal, most influential (Spearman rho):")
     for r in e["results"].values():
@@ -168,3 +168,9 @@ def register(sub) -> None:
     e.add_argument("--uncertainty", metavar="FILE",
                    help="registry of uncertain parameters (default: the shipped models/uncertainty.toml)")
     p.set_defaults(func=_run)
+
+
+def _rejected(e: dict) -> str:
+    """", k rejected (...)" when members contradict the measured f1 (docs/uncertainty.md), else ""."""
+    k = e.get("rejected", 0)
+    return f", {k} rejected (no EI factor gives them the measured f1)" if k else ""

@@ -95,7 +95,7 @@ def _ensemble_plan(args, scenario):
 
 
 def _print_ensemble(e: dict, out) -> None:
-    print(f"  ensemble: {e['complete']} of {e['members']} members complete (seed {e['seed']}, {e['workers']} "
+    print(f"  ensemble: {e['complete']} of {e['members']} members complete{_rejected(e)} (seed {e['seed']}, {e['workers']} "
           f"workers, {e['wall_time_s']:.1f} s); 5 / 50 / 95 %, nominal, most influential (Spearman rho):")
     scale = {"m/s²": (1.0, "m/s²"), "Hz": (1.0, "Hz"), "N": (1e-3, "kN"), "Pa": (1e-5, "bar")}
     for r in e["results"].values():
@@ -127,3 +127,9 @@ def register(sub) -> None:
     e.add_argument("--uncertainty", metavar="FILE",
                    help="registry of uncertain parameters (default: the shipped models/uncertainty.toml)")
     p.set_defaults(func=_run)
+
+
+def _rejected(e: dict) -> str:
+    """", k rejected (...)" when members contradict the measured f1 (docs/uncertainty.md), else ""."""
+    k = e.get("rejected", 0)
+    return f", {k} rejected (no EI factor gives them the measured f1)" if k else ""

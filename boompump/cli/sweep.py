@@ -89,7 +89,7 @@ def _ensemble_plan(args, spec):
 def _print_ensemble(e: dict, out) -> None:
     m = e["map"]
     width = "-" if m["band_width_db_median"] is None else f"{m['band_width_db_median']:.1f} dB"
-    print(f"  ensemble: {e['complete']} of {e['members']} members complete (seed {e['seed']}, {e['workers']} "
+    print(f"  ensemble: {e['complete']} of {e['members']} members complete{_rejected(e)} (seed {e['seed']}, {e['workers']} "
           f"workers, {e['wall_time_s']:.1f} s, {e['member_evaluations_per_s'] or 0:,.0f} member-points/s); "
           f"nominal inside the 5-95 % tip-RMS band at {m['nominal_inside_band']} of {m['points_banded']} points; "
           f"median band width {width}")
@@ -145,3 +145,9 @@ def register(sub) -> None:
     e.add_argument("--uncertainty", metavar="FILE",
                    help="registry of uncertain parameters (default: the shipped models/uncertainty.toml)")
     p.set_defaults(func=_run)
+
+
+def _rejected(e: dict) -> str:
+    """", k rejected (...)" when members contradict the measured f1 (docs/uncertainty.md), else ""."""
+    k = e.get("rejected", 0)
+    return f", {k} rejected (no EI factor gives them the measured f1)" if k else ""

@@ -76,7 +76,7 @@ def control_member(index: int, options: dict, boom, design_boom, pump, registry,
     try:
         inputs = mb.member_inputs(boom, pump, registry, values, f1_target_hz)
     except InputError as exc:
-        return record(f"refused: {exc}")
+        return record(mb.input_status(exc))
     with tempfile.TemporaryDirectory(prefix="boompump-member-") as tmp:
         path = Path(tmp) / f"member{index}.pump.toml"
         path.write_text(mb.pump_file_text(inputs.pump), encoding="utf-8")
@@ -127,14 +127,16 @@ def control_ensemble(plan: Plan, nominal_report: dict, options: dict, design_boo
     return {"status": status, "workers": workers, "wall_time_s": time.perf_counter() - t0, "members": records,
             "results": results, "nominal": nominal, "complete": ok,
             "stable": sum(1 for i in ok if records[i]["closed_loop_stable"]),
-            "failed": [i for i, r in enumerate(records) if r is not None and r["status"] != "complete"]}
+            "failed": [i for i, r in enumerate(records) if r is not None and r["status"] != "complete"
+                       and not mb.is_rejected(r["status"])],
+            "rejected": [i for i, r in enumerate(records) if r is not None and mb.is_rejected(r["status"])]}
 
 
 def summary_of(plan: Plan, ens: dict) -> dict:
     """The short summary (the ``ensemble`` key of control_eval.json and of ``control-eval --json``)."""
     reg = plan.registry
     return {"status": ens["status"], "members": plan.n, "complete": len(ens["complete"]),
-            "failed": len(ens["failed"]), "closed_loop_stable_members": ens["stable"], "seed": plan.seed,
+            "failed": len(ens["failed"]), "rejected": len(ens["rejected"]), "closed_loop_stable_members": ens["stable"], "seed": plan.seed,
             "sampler": SAMPLER, "registry": reg.path, "parameters": list(reg.names),
             "hold_first_frequency": reg.hold_first_frequency, "design": "nominal model (the controller designed once, "
             "on the nominal boom; each member is a plant it was not designed for)", "workers": ens["workers"],

@@ -49,17 +49,22 @@ def linear_response(boom, pump, angles_deg, frequency_hz: float) -> dict[str, fl
 
 
 def linear_member(index: int, boom, pump, registry, values, f1_target_hz, angles_deg, frequency_hz: float) -> dict:
-    """One member on the linear engine (a worker task): {"member", "results" (`OUTPUTS`), "ei_scale"}."""
-    inputs = mb.member_inputs(boom, pump, registry, values, f1_target_hz)
-    return {"member": index, "results": linear_response(inputs.boom, inputs.pump, angles_deg, frequency_hz),
-            "ei_scale": inputs.ei_scale}
+    """One member on the linear engine (a worker task): {"member", "status", "results" (`OUTPUTS`; NaN for a member
+    rejected by the f1 calibration, `members.CalibrationImpossible`), "ei_scale"}."""
+    try:
+        inputs = mb.member_inputs(boom, pump, registry, values, f1_target_hz)
+    except mb.CalibrationImpossible as exc:
+        return {"member": index, "status": mb.input_status(exc), "results": dict.fromkeys(OUTPUTS, float("nan")),
+                "ei_scale": float("nan")}
+    return {"member": index, "status": "complete",
+            "results": linear_response(inputs.boom, inputs.pump, angles_deg, frequency_hz), "ei_scale": inputs.ei_scale}
 
 
 def linear_ensemble(plan: Plan, frequency_hz: float, config: str | None = None, workers: int | None = None,
                     count: int | None = None) -> dict:
     """The plan's first ``count`` members (default: all) on the linear engine at ``config`` (default: the plan's
     scenario's, else the boom's default) and ``frequency_hz``, with the nominal: {"nominal": outputs,
-    "values": (n, k) array in `OUTPUTS` order, "results": {output: `band_of`}}."""
+    "values": (n, k) array in `OUTPUTS` order (NaN: rejected), "results": {output: `band_of`}}."""
     n = plan.n if count is None else min(int(count), plan.n)
     config = config or getattr(plan.scenario, "config", None) or plan.boom.default_config
     angles = np.degrees(plan.boom.angles(config)).tolist()

@@ -101,31 +101,46 @@ def first_frequency_hz(boom: Boom, config: str) -> float:
     return float(modal.undamped_frequencies_hz(BoomPhysics(boom.with_pipe(True), config), 1)[0])
 
 
+class CalibrationImpossible(InputError):
+    """No EI factor within the calibration's range gives a member the nominal first frequency: the member's other
+    parameters contradict the measured f1 whatever its steel (it is rejected, not failed)."""
+
+
+EI_RANGE = (0.25, 4.0)  # the calibration's EI factors: beyond them the box sections would not be the boom's
+
+
 def _hold_first_frequency(boom: Boom, config: str, target_hz: float) -> tuple[Boom, float]:
     """The boom with every link's EI scaled by one factor s so that `first_frequency_hz` is ``target_hz`` to 1e-8
-    (secant steps on log s from s = 1, 4-6 modal analyses; Brent's method within [1/4, 4] should they not
-    converge); returns it and s."""
+    (secant steps on log s from s = 1, 4-6 modal analyses, kept within `EI_RANGE`; Brent's method there should they
+    not converge); returns it and s. `CalibrationImpossible` when no s in `EI_RANGE` gives it (the cylinders' oil
+    columns alone can hold f1 below the target: their stiffness does not scale with EI)."""
+    lo, hi = math.log(EI_RANGE[0]), math.log(EI_RANGE[1])
+
     def gap(log_s: float) -> float:
-        return math.log(first_frequency_hz(boom.with_structure_scaled(stiffness=math.exp(log_s)), config) / target_hz)
+        f = first_frequency_hz(boom.with_structure_scaled(stiffness=math.exp(log_s)), config)
+        return math.log(f / target_hz) if math.isfinite(f) and f > 0 else float("nan")
+
+    def inside(x: float) -> float:
+        return min(max(x, lo), hi)
 
     x0, g0 = 0.0, gap(0.0)
-    x1 = -g0 / 0.4  # f1 grows about as EI^0.4 here (the oil columns do not scale)
+    x1 = inside(-g0 / 0.4) if math.isfinite(g0) else 0.0  # f1 grew about as EI^0.4 with one linear oil spring
     for _ in range(10):
-        if abs(g0) < 1e-8:
+        if abs(g0) < 1e-8 or x1 == x0:
             break
         g1 = gap(x1)
         if g1 == g0 or not math.isfinite(g1):
             break
-        x0, g0, x1 = x1, g1, x1 - g1 * (x1 - x0) / (g1 - g0)
-    if abs(g0) >= 1e-8 or abs(x0) > math.log(4.0):
+        x0, g0, x1 = x1, g1, inside(x1 - g1 * (x1 - x0) / (g1 - g0))
+    if not abs(g0) < 1e-8:
         from scipy.optimize import brentq
 
-        lo, hi = math.log(0.25), math.log(4.0)
         g_lo, g_hi = gap(lo), gap(hi)
-        if g_lo * g_hi > 0:
-            raise InputError(f"uncertainty: calibration: no EI factor in [0.25, 4] gives f1 = {target_hz:.4f} Hz "
-                             f"in {config} (f1 spans {target_hz * math.exp(g_lo):.4f}-"
-                             f"{target_hz * math.exp(g_hi):.4f} Hz)")
+        if not (math.isfinite(g_lo) and math.isfinite(g_hi)) or g_lo * g_hi > 0:
+            raise CalibrationImpossible(
+                f"uncertainty: calibration: no EI factor in [{EI_RANGE[0]:g}, {EI_RANGE[1]:g}] gives f1 = "
+                f"{target_hz:.4f} Hz in {config} (f1 spans {target_hz * math.exp(g_lo):.4f}-"
+                f"{target_hz * math.exp(g_hi):.4f} Hz)")
         x0 = brentq(gap, lo, hi, xtol=1e-9)
     s = math.exp(x0)
     return boom.with_structure_scaled(stiffness=s), s
@@ -156,6 +171,17 @@ def member_inputs(boom: Boom, pump: PumpParameters, registry: Registry, values, 
     # the file's text no longer describes this boom: dropped, so that nothing keyed on it (a compiled-model cache)
     # takes the member for the nominal
     return MemberInputs(dataclasses.replace(boom, source=""), pump, named, scale)
+
+
+def input_status(exc: InputError) -> str:
+    """A member's status when its inputs are not run: "rejected: ..." when it contradicts the measured f1 (its
+    calibration is impossible: left out as the measurement conditions it away, not a failure), else
+    "refused: ..."."""
+    return f"{'rejected' if isinstance(exc, CalibrationImpossible) else 'refused'}: {exc}"
+
+
+def is_rejected(status: str) -> bool:
+    return status.startswith("rejected: ")
 
 
 def pump_file_text(params: PumpParameters) -> str:
@@ -221,7 +247,7 @@ def run_member(index: int, scenario, boom: Boom, pump: PumpParameters, registry:
     try:
         inputs = member_inputs(boom, pump, registry, values, f1_target_hz)
     except InputError as exc:
-        return {"member": index, "status": f"refused: {exc}", "results": nan, "spectrum": np.zeros(0),
+        return {"member": index, "status": input_status(exc), "results": nan, "spectrum": np.zeros(0),
                 "ei_scale": float("nan"), "wall_time_s": time.perf_counter() - t0}
     with tempfile.TemporaryDirectory(prefix="boompump-member-") as tmp:
         path = Path(tmp) / f"member{index}.pump.toml"

@@ -167,7 +167,15 @@ class Ensemble:
 
     @property
     def failed(self) -> list[int]:
-        return [i for i, m in enumerate(self.members) if m is not None and m["status"] != "complete"]
+        """Members that did not complete, the rejected ones aside."""
+        return [i for i, m in enumerate(self.members) if m is not None and m["status"] != "complete"
+                and not mb.is_rejected(m["status"])]
+
+    @property
+    def rejected(self) -> list[int]:
+        """Members whose parameters contradict the measured f1 (`members.CalibrationImpossible`): left out of the
+        statistics, as conditioning on the measurement does, and not a failure."""
+        return [i for i, m in enumerate(self.members) if m is not None and mb.is_rejected(m["status"])]
 
 
 def _ignore_sigint() -> None:
@@ -273,6 +281,7 @@ def summary_of(ens: Ensemble) -> dict:
     ranks of every headline number."""
     reg = ens.plan.registry
     return {"status": ens.status, "members": ens.plan.n, "complete": len(ens.complete), "failed": len(ens.failed),
+            "rejected": len(ens.rejected),
             "seed": ens.plan.seed, "sampler": SAMPLER, "registry": reg.path, "parameters": list(reg.names),
             "hold_first_frequency": reg.hold_first_frequency, "workers": ens.workers,
             "wall_time_s": ens.wall_time_s, "results": ens.stats["results"]}

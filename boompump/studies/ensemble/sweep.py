@@ -81,7 +81,7 @@ def sweep_member(index: int, boom, pump, registry, values, f1_target_hz, configu
         inputs = mb.member_inputs(boom, pump, registry, values, f1_target_hz)
         params = inputs.pump.replace(pipeline_length_m=pipeline_length_m)
     except InputError as exc:
-        return {"member": index, "status": f"refused: {exc}", "values": out, "natural_frequencies_hz": nat,
+        return {"member": index, "status": mb.input_status(exc), "values": out, "natural_frequencies_hz": nat,
                 "failed_points": out.shape[0] * out.shape[1], "ei_scale": float("nan"),
                 "wall_time_s": time.perf_counter() - t0}
     models = linear_engine._model_task(inputs.boom, list(configurations), params)
@@ -195,7 +195,14 @@ class SweepEnsemble:
 
     @property
     def failed(self) -> list[int]:
-        return [i for i, m in enumerate(self.members) if m is not None and m["status"] != "complete"]
+        """Members that did not complete, the rejected ones aside."""
+        return [i for i, m in enumerate(self.members) if m is not None and m["status"] != "complete"
+                and not mb.is_rejected(m["status"])]
+
+    @property
+    def rejected(self) -> list[int]:
+        """Members whose parameters contradict the measured f1 (`members.CalibrationImpossible`)."""
+        return [i for i, m in enumerate(self.members) if m is not None and mb.is_rejected(m["status"])]
 
 
 def sweep_ensemble(plan: Plan, nominal, threshold_m_s2: float = 1.0, workers: int | None = None,
@@ -293,7 +300,7 @@ def summary_of(ens: SweepEnsemble) -> dict:
     configuration the band and ranks of every headline."""
     reg = ens.plan.registry
     return {"status": ens.status, "engine": "linear", "members": ens.plan.n, "complete": len(ens.complete),
-            "failed": len(ens.failed), "seed": ens.plan.seed, "sampler": SAMPLER, "registry": reg.path,
+            "failed": len(ens.failed), "rejected": len(ens.rejected), "seed": ens.plan.seed, "sampler": SAMPLER, "registry": reg.path,
             "parameters": list(reg.names), "hold_first_frequency": reg.hold_first_frequency,
             "workers": ens.workers, "wall_time_s": ens.wall_time_s,
             "member_evaluations_per_s": (len(ens.complete) * ens.nominal.spec.n_points / ens.wall_time_s
