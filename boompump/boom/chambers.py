@@ -45,6 +45,12 @@ chambers are springs: a change F − F_0 of the cylinder force compresses the co
 which balances (1) exactly; a chamber that (5) would take below p_v stays at p_v and the other carries the load
 (the rod side of a pushing cylinder cavitates first). While its valve passes flow the cylinder's rod chamber is
 connected through the valve to the return line at p_b again, so the reference follows the force (2).
+
+The moduli β(p) that set the stiffness (4) follow the quasi-static load only: they are evaluated at eq. (2) of the
+reference force seen through a first-order lag of ``BETA_LAG_S`` (2 s, four periods of the first mode), so that a
+locked spring keeps its stiffness over a vibration cycle (MuJoCo's spring is linear: a stiffness that followed
+the vibrating force would pump energy in and out, and a chamber swinging to p_v would lose its stiffness in one
+refresh) while a movement to another pose (the unfolding takes 20 s) brings the moduli of the new pose.
 """
 
 from __future__ import annotations
@@ -55,6 +61,8 @@ import numpy as np
 
 #: Standard atmospheric pressure, Pa (absolute).
 P_ATM_PA = 101_325.0
+#: Time constant (s) of the lag through which the moduli β(p) of the locked stiffness follow the load (module doc).
+BETA_LAG_S = 2.0
 
 
 @dataclass(frozen=True)
@@ -125,7 +133,8 @@ class ChamberPressures:
     chamber's β(p) of eq. (3) at its reference pressure (``beta_piston_pa``, ``beta_rod_pa``: what the locked
     stiffness uses); ``set_stiffness(k_p, k_r)`` gives the chambers' stiffnesses (N/m) whose shares split a change of
     force in eq. (5); ``update(force_n, open_mask)`` writes ``piston_pa`` and ``rod_pa`` (absolute) at the current
-    forces, first moving the reference of the cylinders whose valve passes flow (``open_mask``) to their force.
+    forces, first moving the reference of the cylinders whose valve passes flow (``open_mask``) to their force;
+    ``follow_load(interval_s)`` lets the moduli follow the reference force through their lag (module doc).
     """
 
     def __init__(self, hyd: Hydraulics, cyls):
@@ -138,6 +147,7 @@ class ChamberPressures:
         self._floor_g = hyd.vapour_pressure_pa - P_ATM_PA
         self._x0 = hyd.air_content
         self.force0_n = np.zeros(n)
+        self.force_beta_n = np.zeros(n)  # the reference force through the lag BETA_LAG_S: what β(p) is taken at
         self.piston0_pa = np.full(n, P_ATM_PA)
         self.rod0_pa = np.full(n, P_ATM_PA)
         self.beta_piston_pa = 1.0 / self._inv_beta0
@@ -149,11 +159,46 @@ class ChamberPressures:
         self._t = np.zeros(n)
         self._u = np.zeros(n)
         self._low = np.zeros(n, dtype=bool)
+        self._pp_beta, self._pr_beta = np.zeros(n), np.zeros(n)
+        self._lag: dict[float, float] = {}
         self.reference(np.zeros(n))
 
     def reference(self, force_n) -> None:
-        """The reference state at ``force_n`` (N): the pressures of eq. (2) and the chambers' β(p)."""
-        self.update(np.asarray(force_n, dtype=float), np.ones(len(self._ap), dtype=bool))
+        """The reference state at ``force_n`` (N): the pressures of eq. (2) and the chambers' β(p) at them."""
+        f = np.asarray(force_n, dtype=float)
+        self.update(f, np.ones(len(self._ap), dtype=bool))
+        self.force_beta_n[:] = f
+        self._update_beta()
+
+    def _update_beta(self) -> None:
+        """β of each chamber at the pressures (2) of ``force_beta_n``."""
+        pp, pr, t, low, ap, aa = self._pp_beta, self._pr_beta, self._t, self._low, self._ap, self._aa
+        pr.fill(self._pb)
+        np.multiply(pr, aa, out=t)
+        t += self.force_beta_n
+        np.divide(t, ap, out=pp)
+        np.less(pp, self._floor_g, out=low)
+        if low.any():
+            np.copyto(pp, self._floor_g, where=low)
+            np.multiply(pp, ap, out=t)
+            t -= self.force_beta_n
+            t /= aa
+            np.copyto(pr, t, where=low)
+        pp += P_ATM_PA
+        pr += P_ATM_PA
+        self._beta(pp, self.beta_piston_pa)
+        self._beta(pr, self.beta_rod_pa)
+
+    def follow_load(self, interval_s: float) -> None:
+        """Advance the moduli's lag by ``interval_s`` (s) towards the reference force, and update β (no allocation)."""
+        c = self._lag.get(interval_s)
+        if c is None:
+            c = self._lag[interval_s] = -float(np.expm1(-interval_s / BETA_LAG_S))
+        t = self._t
+        np.subtract(self.force0_n, self.force_beta_n, out=t)
+        t *= c
+        self.force_beta_n += t
+        self._update_beta()
 
     def set_stiffness(self, k_p: np.ndarray, k_r: np.ndarray) -> None:
         """The chambers' stiffnesses (N/m) whose shares split a change of force between them (eq. 5)."""
@@ -199,10 +244,6 @@ class ChamberPressures:
             pr += P_ATM_PA
             np.copyto(self.piston0_pa, pp, where=open_mask)
             np.copyto(self.rod0_pa, pr, where=open_mask)
-            self._beta(self.piston0_pa, pp)
-            np.copyto(self.beta_piston_pa, pp, where=open_mask)
-            self._beta(self.rod0_pa, pr)
-            np.copyto(self.beta_rod_pa, pr, where=open_mask)
         # eq. (5) about the reference
         np.subtract(force_n, self.force0_n, out=t)
         np.multiply(t, self._share_p, out=pp)

@@ -40,7 +40,7 @@ class Cylinder:
     mass_kg: float  # barrel + rod + oil; half lumped at each anchor
     valve_rated_flow_m3_s: float = 150e-3 / 60.0  # the proportional valve's flow at full spool and rated drop
     valve_bandwidth_hz: float = 10.0  # spool: first-order lag of corner frequency f_b (τ_s = 1/(2π f_b))
-    valve_deadband: float = 0.02  # spool overlap left after the amplifier's compensation, fraction of full spool
+    valve_deadband: float = 0.01  # spool overlap left after the amplifier's compensation, fraction of full spool
 
     @property
     def piston_area_m2(self) -> float:

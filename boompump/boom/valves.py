@@ -42,7 +42,8 @@ interval. The update allocates nothing. The sampling (50 Hz at the default 20 ms
 digital loop; it adds at most half an interval of delay to a loop of τ_v = 50 ms.
 
 While a valve passes flow (x_e ≠ 0) its cylinder's rod chamber is open to the return line, so the chambers'
-reference state follows the force (eq. 2 of `boompump.boom.chambers`); closed, both chambers are trapped.
+reference state follows the force (eq. 2 of `boompump.boom.chambers`); closed, both chambers are trapped. The
+moduli of the locked stiffness follow that reference through their 2 s lag (`ChamberPressures.follow_load`).
 """
 
 from __future__ import annotations
@@ -139,6 +140,7 @@ class ProportionalValves:
         np.not_equal(self.opening, 0.0, out=is_open)
         np.take(d.actuator_force, self._acts, out=f)
         ch.update(f, is_open)
+        ch.follow_load(interval_s)
         # 1. the stroke loop
         np.take(d.act, self._adr, out=a)
         np.subtract(u_m, a, out=e)

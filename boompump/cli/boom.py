@@ -67,13 +67,19 @@ def _cmd_describe(args) -> int:
     for li in desc["links"]:
         print(f"{li['name']:8} {li['length_m']:9.3f} {li['EI_Nm2']:10.3e} {li['mass_per_length_kg_m']:8.1f} "
               f"{li['elements']:5d} {math.degrees(li['angle_rad']):10.2f}")
-    print(f"{'joint':8} {'k_rot_Nm/rad':>13} {'arm_m':>7} {'stroke_m':>9} {'damper':>10}")
+    print(f"{'joint':8} {'k_rot_Nm/rad':>13} {'arm_m':>7} {'stroke_m':>9} {'damper':>10} {'force_kN':>9} "
+          f"{'p_piston_bar':>12} {'p_rod_bar':>9} {'rod_share':>9}")
     for jt in desc["joints"]:
         if jt["clamped"]:
             print(f"{jt['name']:8} {'clamped':>13}")
         else:
+            share = jt["rod_chamber_stiffness_N_per_m"] / jt["oil_stiffness_N_per_m"]
             print(f"{jt['name']:8} {jt['rotational_stiffness_Nm_per_rad']:13.4e} {jt['lever_arm_m']:7.3f} "
-                  f"{jt['stroke_m']:9.3f} {jt['damper_Nms_per_rad']:10.3e}")
+                  f"{jt['stroke_m']:9.3f} {jt['damper_Nms_per_rad']:10.3e} {jt['static_force_n'] / 1e3:9.1f} "
+                  f"{jt['piston_pressure_gauge_pa'] / 1e5:12.1f} {jt['rod_pressure_gauge_pa'] / 1e5:9.1f} "
+                  f"{100 * share:8.0f}%")
+    print("chamber pressures gauge, at the static equilibrium (boompump/boom/chambers.py); rod_share: the rod "
+          "chamber's part of the locked stiffness")
     print("lumped masses:")
     for m in desc["lumped_masses"]:
         print(f"  {m['name']:26} link {m['link']} at {m['position_m']:6.3f} m: {m['mass_kg']:7.1f} kg, J {m['rot_inertia_kgm2']:.1f} kg m^2")
