@@ -266,3 +266,30 @@ def test_a_member_that_contradicts_the_measured_f1_is_rejected_not_failed(tmp_pa
     reduce(ens)
     assert ens.rejected == [0] and ens.failed == [] and ens.complete == [1]
     assert ens.band["tip5_acceleration_rms"][:, 0, 0].tolist() == [ok["values"][0, 0, 0]] * 3
+
+
+def test_partial_rank_correlation_discounts_what_a_parameter_borrows_from_another():
+    """A 64-member scrambled Sobol' set in 8 dimensions has a rank correlation of 0.375 between the friction's k2
+    and the rod side's back pressure (seed 0; under 0.02 from 128 members on). A number that depends on the back
+    pressure alone then shows a Spearman rho for k2 of about 0.375 of the back pressure's; the partial rank
+    correlation, with the other parameters' ranks regressed out, leaves k2 at the noise level."""
+    from scipy.stats import rankdata, spearmanr
+
+    from boompump.studies.ensemble import load_registry, sample
+    from boompump.studies.ensemble.run import partial_rank_correlations, rank_correlations
+
+    reg = load_registry()
+    x = sample(reg, 64, 0)
+    k2, rod = reg.names.index("friction_k2"), reg.names.index("rod_side_back_pressure")
+    assert spearmanr(x[:, k2], x[:, rod]).statistic > 0.3  # the sample's own correlation
+    assert np.abs(np.triu(spearmanr(sample(reg, 128, 0)).statistic, 1)).max() < 0.02
+    y = np.log(x[:, rod]) + 0.3 * np.random.default_rng(1).standard_normal(64)
+    ranks = {r["parameter"]: r for r in rank_correlations(x, y, reg.names)}
+    assert ranks["rod_side_back_pressure"]["spearman_rho"] > 0.8 and ranks["friction_k2"]["spearman_rho"] > 0.25
+    assert abs(ranks["friction_k2"]["partial_rho"]) < 0.2 < 0.8 < ranks["rod_side_back_pressure"]["partial_rho"]
+    # the definition, independently: residuals of least squares on the other columns' ranks (with an intercept)
+    r, ry = rankdata(x, axis=0), rankdata(y)
+    others = np.column_stack([np.ones(64), np.delete(r, k2, axis=1)])
+    ex = r[:, k2] - others @ np.linalg.lstsq(others, r[:, k2], rcond=None)[0]
+    ey = ry - others @ np.linalg.lstsq(others, ry, rcond=None)[0]
+    assert partial_rank_correlations(x, y)[k2] == pytest.approx(np.corrcoef(ex, ey)[0, 1], abs=1e-10)

@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from boompump.cli.options import add_boom_argument, add_pump_argument, json_text
+from boompump.cli.options import add_boom_argument, add_pump_argument, json_text, rank_text
 
 
 def _run(args) -> int:
@@ -124,13 +124,14 @@ def _ensemble_failure(ens, rep: dict, out) -> None:
 
 
 def _print_ensemble(e: dict, out) -> None:
-    print(f"  ensemble: {e['complete']} of {e['members']} members complete{_rejected(e)}, {e['closed_loop_stable_members']} "
-          f"closed-loop stable (seed {e['seed']}, {e['workers']} workers, {e['wall_time_s']:.1f} s); controller "
-          f"designed on the nominal model; 5 / 50 / 95 %, nominal, most influential (Spearman rho):")
+    print(f"  ensemble: {e['complete']} of {e['members']} members complete{_rejected(e)}, "
+          f"{e['closed_loop_stable_members']} closed-loop stable (seed {e['seed']}, {e['workers']} workers, "
+          f"{e['wall_time_s']:.1f} s); controller designed on the nominal model")
+    print("  5 / 50 / 95 %, nominal, most influential (Spearman rho, partial rank correlation):")
     for r in e["results"].values():
         vals = " / ".join("-" if v is None else f"{v:.4g}" for v in (r["p5"], r["p50"], r["p95"]))
         top = r["ranks"][0] if r["ranks"] and r["ranks"][0]["spearman_rho"] is not None else None
-        lead = f"{top['parameter']} ({top['spearman_rho']:+.2f})" if top else "-"
+        lead = rank_text(top) if top else "-"
         nominal = "-" if r["nominal"] is None else f"{r['nominal']:.4g}"
         print(f"    {r['label']:<54} {vals} {r['unit']}, nominal {nominal}; {lead}")
     print(f"  ensemble results in {out}/ (ensemble.json, ensemble.png)")

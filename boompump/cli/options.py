@@ -15,6 +15,14 @@ def json_text(obj: dict, command: str, **kwargs) -> str:
     return json.dumps({**obj, "boompump_version": __version__, "command": command}, indent=2, **kwargs)
 
 
+def rank_text(entry: dict) -> str:
+    """An ensemble's rank entry as text: "friction_k2 (+0.66, partial +0.71)" (Spearman's rho, then the partial
+    rank correlation when it is defined)."""
+    partial = entry.get("partial_rho")
+    return (f"{entry['parameter']} ({entry['spearman_rho']:+.2f}"
+            + (f", partial {partial:+.2f})" if partial is not None else ")"))
+
+
 def add_boom_argument(p) -> None:
     p.add_argument("--boom", metavar="FILE", help="boom file (default: the scenario's, or boom40)")
 

@@ -6,7 +6,8 @@ from __future__ import annotations
 
 import sys
 
-from boompump.cli.options import add_clip_arguments, add_scenario_arguments, clip_options, json_text, scenario_of
+from boompump.cli.options import (add_clip_arguments, add_scenario_arguments, clip_options, json_text, rank_text,
+                                  scenario_of)
 
 
 def _run(args) -> int:
@@ -95,14 +96,15 @@ def _ensemble_plan(args, scenario):
 
 
 def _print_ensemble(e: dict, out) -> None:
-    print(f"  ensemble: {e['complete']} of {e['members']} members complete{_rejected(e)} (seed {e['seed']}, {e['workers']} "
-          f"workers, {e['wall_time_s']:.1f} s); 5 / 50 / 95 %, nominal, most influential (Spearman rho):")
+    print(f"  ensemble: {e['complete']} of {e['members']} members complete{_rejected(e)} (seed {e['seed']}, "
+          f"{e['workers']} workers, {e['wall_time_s']:.1f} s); 5 / 50 / 95 %, nominal, most influential (Spearman "
+          f"rho, partial rank correlation):")
     scale = {"m/s²": (1.0, "m/s²"), "Hz": (1.0, "Hz"), "N": (1e-3, "kN"), "Pa": (1e-5, "bar")}
     for r in e["results"].values():
         k, unit = scale.get(r["unit"], (1.0, r["unit"]))
         vals = " / ".join("-" if v is None else f"{v * k:.4g}" for v in (r["p5"], r["p50"], r["p95"]))
         top = r["ranks"][0] if r["ranks"] and r["ranks"][0]["spearman_rho"] is not None else None
-        lead = f"{top['parameter']} ({top['spearman_rho']:+.2f})" if top else "-"
+        lead = rank_text(top) if top else "-"
         nominal = "-" if r["nominal"] is None else f"{r['nominal'] * k:.4g}"
         print(f"    {r['label']:<26} {vals} {unit}, nominal {nominal}; {lead}")
     print(f"  ensemble results in {out}/ (ensemble.json, ensemble.png)")

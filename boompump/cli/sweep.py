@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import sys
 
-from boompump.cli.options import json_text
+from boompump.cli.options import json_text, rank_text
 
 
 def _run(args) -> int:
@@ -93,14 +93,14 @@ def _print_ensemble(e: dict, out) -> None:
           f"workers, {e['wall_time_s']:.1f} s, {e['member_evaluations_per_s'] or 0:,.0f} member-points/s); "
           f"nominal inside the 5-95 % tip-RMS band at {m['nominal_inside_band']} of {m['points_banded']} points; "
           f"median band width {width}")
-    print("  per configuration, 5 / 50 / 95 % (nominal), most influential (Spearman rho):")
+    print("  per configuration, 5 / 50 / 95 % (nominal), most influential (Spearman rho, partial rank correlation):")
     for c in e["configurations"]:
         for key, scale, unit in (("peak_tip5_acceleration_rms", 1.0, "m/s²"), ("peak_frequency", 1.0, "Hz"),
                                  ("first_natural_frequency", 1.0, "Hz")):
             r = c["results"][key]
             vals = " / ".join("-" if v is None else f"{v * scale:.4g}" for v in (r["p5"], r["p50"], r["p95"]))
             ranks = [x for x in r["ranks"][:2] if x["spearman_rho"] is not None]
-            lead = ", ".join(f"{x['parameter']} ({x['spearman_rho']:+.2f})" for x in ranks) or "-"
+            lead = ", ".join(rank_text(x) for x in ranks) or "-"
             nominal = "-" if r["nominal"] is None else f"{r['nominal'] * scale:.4g}"
             name = {"peak_tip5_acceleration_rms": "peak tip RMS", "peak_frequency": "at",
                     "first_natural_frequency": "f1"}[key]

@@ -136,7 +136,8 @@ def summary_of(plan: Plan, ens: dict) -> dict:
     """The short summary (the ``ensemble`` key of control_eval.json and of ``control-eval --json``)."""
     reg = plan.registry
     return {"status": ens["status"], "members": plan.n, "complete": len(ens["complete"]),
-            "failed": len(ens["failed"]), "rejected": len(ens["rejected"]), "closed_loop_stable_members": ens["stable"], "seed": plan.seed,
+            "failed": len(ens["failed"]), "rejected": len(ens["rejected"]),
+            "closed_loop_stable_members": ens["stable"], "seed": plan.seed,
             "sampler": SAMPLER, "registry": reg.path, "parameters": list(reg.names),
             "hold_first_frequency": reg.hold_first_frequency, "design": "nominal model (the controller designed once, "
             "on the nominal boom; each member is a plant it was not designed for)", "workers": ens["workers"],

@@ -232,10 +232,33 @@ def _band(values: np.ndarray) -> list[float | None]:
     return [_finite(v) for v in np.percentile(values, PERCENTILES)]
 
 
+def partial_rank_correlations(x: np.ndarray, y: np.ndarray) -> list[float | None]:
+    """Partial rank correlation (PRCC) of each parameter (columns of ``x``) with ``y``: the correlation of the
+    ranks of x_j and of y once both are freed, by least squares, of the linear effect of the other parameters'
+    ranks. It discounts what a parameter only borrows from another through the sample's own correlation between
+    columns (a scrambled Sobol' set of 16-64 points in 8 dimensions has column rank correlations of up to 0.4-0.85;
+    from 128 points on below 0.02). None with fewer than d + 3 members or a constant ``y``."""
+    n, d = x.shape
+    if n < d + 3 or np.ptp(y) == 0:
+        return [None] * d
+    from scipy.stats import rankdata
+
+    r, ry = rankdata(x, axis=0), rankdata(y)
+    out: list[float | None] = []
+    for j in range(d):
+        q, _ = np.linalg.qr(np.column_stack([np.ones(n), np.delete(r, j, axis=1)]))
+        ex, ey = r[:, j] - q @ (q.T @ r[:, j]), ry - q @ (q.T @ ry)
+        den = math.sqrt(float(ex @ ex) * float(ey @ ey))
+        out.append(_finite(max(-1.0, min(1.0, float(ex @ ey) / den))) if den > 0 else None)
+    return out
+
+
 def rank_correlations(x: np.ndarray, y: np.ndarray, names) -> list[dict]:
-    """The parameters (columns of ``x``) ranked by |Spearman ρ| with ``y``, signed; ρ is None when it is undefined
-    (fewer than 3 members, or ``y`` or a column constant), ranked last."""
+    """The parameters (columns of ``x``) ranked by |Spearman ρ| with ``y``, signed, each with its partial rank
+    correlation beside it (`partial_rank_correlations`); ρ is None when it is undefined (fewer than 3 members, or
+    ``y`` or a column constant), ranked last."""
     out = []
+    partial = partial_rank_correlations(x, y) if len(y) else [None] * len(names)
     for j, name in enumerate(names):
         rho = None
         if len(y) >= 3 and np.ptp(y) > 0 and np.ptp(x[:, j]) > 0:
@@ -244,7 +267,7 @@ def rank_correlations(x: np.ndarray, y: np.ndarray, names) -> list[dict]:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 rho = _finite(spearmanr(x[:, j], y).statistic)
-        out.append({"parameter": name, "spearman_rho": rho})
+        out.append({"parameter": name, "spearman_rho": rho, "partial_rho": partial[j]})
     return sorted(out, key=lambda r: -abs(r["spearman_rho"]) if r["spearman_rho"] is not None else 1.0)
 
 

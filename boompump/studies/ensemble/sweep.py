@@ -300,7 +300,8 @@ def summary_of(ens: SweepEnsemble) -> dict:
     configuration the band and ranks of every headline."""
     reg = ens.plan.registry
     return {"status": ens.status, "engine": "linear", "members": ens.plan.n, "complete": len(ens.complete),
-            "failed": len(ens.failed), "rejected": len(ens.rejected), "seed": ens.plan.seed, "sampler": SAMPLER, "registry": reg.path,
+            "failed": len(ens.failed), "rejected": len(ens.rejected), "seed": ens.plan.seed, "sampler": SAMPLER,
+            "registry": reg.path,
             "parameters": list(reg.names), "hold_first_frequency": reg.hold_first_frequency,
             "workers": ens.workers, "wall_time_s": ens.wall_time_s,
             "member_evaluations_per_s": (len(ens.complete) * ens.nominal.spec.n_points / ens.wall_time_s

@@ -80,8 +80,11 @@ def to_dataset(ens: SweepEnsemble, written_by: str = "boompump.studies.ensemble.
     for k, (h, (units, long_name)) in enumerate(HEADLINES.items()):
         res = [ens.results[c.label][h] for c in spec.configurations]
         band = np.array([[np.nan if r[f"p{p:g}"] is None else r[f"p{p:g}"] for r in res] for p in PERCENTILES])
-        ranks = np.array([[next((np.nan if x["spearman_rho"] is None else x["spearman_rho"])
-                                for x in r["ranks"] if x["parameter"] == name) for r in res] for name in reg.names])
+        def by_parameter(key: str) -> np.ndarray:
+            return np.array([[next((np.nan if x[key] is None else x[key]) for x in r["ranks"]
+                                   if x["parameter"] == name) for r in res] for name in reg.names])
+
+        ranks, partial = by_parameter("spearman_rho"), by_parameter("partial_rho")
         data[h] = (("member", "configuration"), ens.headlines[..., k], {"units": units, "long_name": long_name})
         data[f"{h}_nominal"] = ("configuration", ens.nominal_headlines[:, k],
                                 {"units": units, "long_name": f"{long_name}, nominal"})
@@ -89,6 +92,10 @@ def to_dataset(ens: SweepEnsemble, written_by: str = "boompump.studies.ensemble.
                              {"units": units, "long_name": f"{long_name}, percentiles over the members"})
         data[f"{h}_rank_correlation"] = (("parameter", "configuration"), ranks,
                                          {**rho, "long_name": rho["long_name"].format(long_name)})
+        data[f"{h}_partial_rank_correlation"] = (
+            ("parameter", "configuration"), partial,
+            {"units": "1", "long_name": f"partial rank correlation of the parameter with {long_name} (the other "
+                                        "parameters' ranks regressed out)"})
     b, nom = ens.band["tip5_acceleration_rms"], data["tip5_acceleration_rms_nominal"][1]
     data["nominal_inside_band"] = (grid, ((b[0] <= nom) & (nom <= b[2])).astype("i1"),
                                    {"units": "1", "flag_values": np.array([0, 1], dtype="i1"),
