@@ -188,12 +188,30 @@ def test_nothing_flows_inside_the_deadband_and_a_small_step_settles_with_the_loo
     assert abs(moved[-1] - (1 - residual)) < 0.01
 
 
+def test_the_servo_model_is_the_first_order_stroke_servo_of_the_linear_models():
+    boom = load_boom()
+    boom = dataclasses.replace(boom, hydraulics=dataclasses.replace(boom.hydraulics, valve_model="servo"))
+    physics = BoomPhysics(boom, "long-span")
+    valves = ProportionalValves(physics)
+    m, d = physics.model, physics.data
+    assert all(m.actuator_dyntype[a] == mujoco.mjtDyn.mjDYN_FILTEREXACT for a in physics.actuators)
+    u = valves.command_m + 1e-3
+    valves.command(u, 0.02)
+    np.testing.assert_array_equal(d.ctrl[physics.actuators], u)
+    adr = m.actuator_actadr[physics.actuators]
+    a0 = d.act[adr].copy()
+    physics.step(20)
+    tau = boom.joints[0].cylinder.valve_time_constant_s
+    np.testing.assert_allclose(d.act[adr] - a0, 1e-3 * (1 - np.exp(-0.02 / tau)), rtol=1e-9)
+
+
 BAD = [
     (("hydraulics", "air_content", -0.01), r"hydraulics\.air_content: must be"),
     (("hydraulics", "rod_back_pressure_pa", 400e5), r"hydraulics\.rod_back_pressure_pa: must be"),
     (("hydraulics", "valve_rated_pressure_drop_pa", 0.0), r"hydraulics\.valve_rated_pressure_drop_pa: must be"),
     (("hydraulics", "vapour_pressure_pa", "low"), r"hydraulics\.vapour_pressure_pa: must be"),
     (("hydraulics", "air_contnet", 0.01), r"hydraulics\.air_contnet"),
+    (("hydraulics", "valve_model", "ideal"), r"hydraulics\.valve_model: must be proportional or servo"),
     (("cylinder", "valve_deadband", 0.7), r"joints\[0\]\.cylinder\.valve_deadband: must be"),
     (("cylinder", "valve_bandwidth_hz", 0.0), r"joints\[0\]\.cylinder\.valve_bandwidth_hz: must be"),
     (("cylinder", "valve_rated_flow_m3_s", -1.0), r"joints\[0\]\.cylinder\.valve_rated_flow_m3_s: must be"),

@@ -252,7 +252,10 @@ def _parse_hydraulics(t: Table) -> Hydraulics:
         supply_pressure_pa=supply,
         valve_rated_pressure_drop_pa=t.number("valve_rated_pressure_drop_pa", d.valve_rated_pressure_drop_pa,
                                               positive=True, lo=1e5, hi=supply),
+        valve_model=t.string("valve_model", d.valve_model),
     )
+    if h.valve_model not in ("proportional", "servo"):
+        raise InputError(f"{t._name('valve_model')}: must be proportional or servo, got {h.valve_model!r}")
     if h.rod_back_pressure_pa >= supply:
         raise InputError(f"{t._name('rod_back_pressure_pa')}: must be below supply_pressure_pa ({supply:g} Pa), "
                          f"got {h.rod_back_pressure_pa:g}")

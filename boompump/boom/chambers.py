@@ -78,6 +78,7 @@ class Hydraulics:
     vapour_pressure_pa: float = 2.5e3  # absolute, where the oil cavitates (2-3 kPa)
     supply_pressure_pa: float = 350.0e5  # gauge, the boom valves' supply (the cylinders' rating)
     valve_rated_pressure_drop_pa: float = 35.0e5  # the pressure drop at which a valve's rated flow is specified
+    valve_model: str = "proportional"  # the co-simulation's actuator: "proportional" valves or the ideal "servo"
 
 
 def effective_bulk_modulus_pa(bulk_modulus_pa, air_content: float, pressure_pa):

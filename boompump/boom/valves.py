@@ -41,6 +41,10 @@ set-point rate, so a ramps linearly within the interval (no force steps) and MuJ
 interval. The update allocates nothing. The sampling (50 Hz at the default 20 ms coupling) is the amplifier's
 digital loop; it adds at most half an interval of delay to a loop of τ_v = 50 ms.
 
+``[hydraulics] valve_model = "servo"`` replaces the valves by the ideal stroke servo the controllers are designed on
+(the command straight into MuJoCo's first-order lag ``valve_time_constant_s``; no spool, deadband or orifice), to
+separate what a design achieves from what the valves let it achieve (benchmarks/valve_sensitivity.py).
+
 While a valve passes flow (x_e ≠ 0) its cylinder's rod chamber is open to the return line, so the chambers'
 reference state follows the force (eq. 2 of `boompump.boom.chambers`); closed, both chambers are trapped. The
 moduli of the locked stiffness follow that reference through their 2 s lag (`ChamberPressures.follow_load`).
@@ -73,9 +77,11 @@ class ProportionalValves:
         self._physics, self._d = physics, d
         self._acts = np.asarray(physics.actuators, dtype=int)
         self._adr = np.array([m.actuator_actadr[a] for a in self._acts], dtype=int)
-        for a in self._acts:  # ȧ = ctrl: the set-point rate, written by `command`
-            m.actuator_dyntype[a] = mujoco.mjtDyn.mjDYN_INTEGRATOR
-            m.actuator_ctrllimited[a] = 0
+        self.servo = hyd.valve_model == "servo"
+        if not self.servo:
+            for a in self._acts:  # ȧ = ctrl: the set-point rate, written by `command`
+                m.actuator_dyntype[a] = mujoco.mjtDyn.mjDYN_INTEGRATOR
+                m.actuator_ctrllimited[a] = 0
         a0 = int(self._acts[0]) if n else 0
         contiguous = n and np.array_equal(self._acts, np.arange(a0, a0 + n))
         self._ctrl = d.ctrl[a0:a0 + n] if contiguous else None
@@ -100,7 +106,7 @@ class ProportionalValves:
         self._a, self._f, self._e, self._c, self._t, self._u = (np.zeros(n) for _ in range(6))
         self._neg, self._open = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
         self._lag: dict[float, tuple[np.ndarray, ...]] = {}
-        self._write_rate(np.zeros(n))
+        self._write_ctrl(self.command_m if self.servo else np.zeros(n))
         physics.valves = self
 
     def hydraulic_gain_m_s(self, chamber_pressure_pa, extend: bool) -> np.ndarray:
@@ -123,7 +129,7 @@ class ProportionalValves:
         """The stroke loop's gain K (spool command per m of stroke error) at this command interval. A copy."""
         return self._lags(interval_s)[2 if extend else 3].copy()
 
-    def _write_rate(self, rate: np.ndarray) -> None:
+    def _write_ctrl(self, rate: np.ndarray) -> None:
         if self._ctrl is not None:
             self._ctrl[:] = rate
         else:
@@ -136,6 +142,9 @@ class ProportionalValves:
         a, f, e, c, t, u = self._a, self._f, self._e, self._c, self._t, self._u
         neg, is_open = self._neg, self._open
         np.copyto(self.command_m, u_m)
+        if self.servo:  # the ideal servo: the command is MuJoCo's control (its first-order lag)
+            self._write_ctrl(u_m)
+            return
         # the live chamber pressures; the reference follows the force where the valve passed flow
         np.not_equal(self.opening, 0.0, out=is_open)
         np.take(d.actuator_force, self._acts, out=f)
@@ -182,9 +191,11 @@ class ProportionalValves:
         np.subtract(self._stroke, a, out=u)
         u /= interval_s
         np.minimum(t, u, out=t)
-        self._write_rate(t)
+        self._write_ctrl(t)
 
     def flow_m3_s(self) -> np.ndarray:
         """The valves' flows of the current interval (m³/s, positive into the piston chamber): ȧ A_in. A copy."""
+        if self.servo:
+            return np.zeros(len(self._acts))
         rate = self._d.ctrl[self._acts]
         return rate * np.where(self.opening < 0.0, self._aa, self._ap)
