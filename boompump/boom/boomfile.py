@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from boompump.boom import cylinders
-from boompump.boom.chambers import Hydraulics
+from boompump.boom.chambers import Hydraulics, parse_hydraulics
 from boompump.boom.cylinders import Cylinder
 from boompump.boom.hose import Hose, parse_hose
 from boompump.errors import InputError
@@ -240,29 +240,6 @@ def _parse_cylinder(t: Table) -> Cylinder:
     return c
 
 
-def _parse_hydraulics(t: Table) -> Hydraulics:
-    """The ``[hydraulics]`` table (every key optional: `Hydraulics`' defaults, documented in docs/boom-file.md)."""
-    d = Hydraulics()
-    supply = t.number("supply_pressure_pa", d.supply_pressure_pa, **RANGES["hydraulics.supply_pressure_pa"])
-    h = Hydraulics(
-        air_content=t.number("air_content", d.air_content, **RANGES["hydraulics.air_content"]),
-        rod_back_pressure_pa=t.number("rod_back_pressure_pa", d.rod_back_pressure_pa,
-                                      **RANGES["hydraulics.rod_back_pressure_pa"]),
-        vapour_pressure_pa=t.number("vapour_pressure_pa", d.vapour_pressure_pa, positive=True, hi=0.5e5),
-        supply_pressure_pa=supply,
-        valve_rated_pressure_drop_pa=t.number("valve_rated_pressure_drop_pa", d.valve_rated_pressure_drop_pa,
-                                              positive=True, lo=1e5, hi=supply),
-        valve_model=t.string("valve_model", d.valve_model),
-    )
-    if h.valve_model not in ("proportional", "servo"):
-        raise InputError(f"{t._name('valve_model')}: must be proportional or servo, got {h.valve_model!r}")
-    if h.rod_back_pressure_pa >= supply:
-        raise InputError(f"{t._name('rod_back_pressure_pa')}: must be below supply_pressure_pa ({supply:g} Pa), "
-                         f"got {h.rod_back_pressure_pa:g}")
-    t.done()
-    return h
-
-
 def _check_cylinder_reach(joint: Joint, path: str) -> None:
     """The cylinder must reach the joint's whole range within its stroke, with a lever arm of one sign."""
     cyl = joint.cylinder
@@ -395,7 +372,7 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         raise InputError(f"simulation.integrator: must be one of euler, implicit, implicitfast, rk4, got {integrator!r}")
     simulation = Simulation(timestep_s=s.number("timestep_s", 5e-4, positive=True, hi=0.01), integrator=integrator)
     s.done()
-    hydraulics = _parse_hydraulics(top.table("hydraulics", {}))
+    hydraulics = parse_hydraulics(top.table("hydraulics", {}), RANGES)
     hose = None
     if top.has("hose"):
         hose = parse_hose(top.table("hose"), pipeline, simulation.timestep_s, [m.name for m in lumped])

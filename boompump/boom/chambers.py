@@ -59,6 +59,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from boompump.errors import InputError
+
 #: Standard atmospheric pressure, Pa (absolute).
 P_ATM_PA = 101_325.0
 #: Time constant (s) of the lag through which the moduli β(p) of the locked stiffness follow the load (module doc).
@@ -79,6 +81,30 @@ class Hydraulics:
     supply_pressure_pa: float = 350.0e5  # gauge, the boom valves' supply (the cylinders' rating)
     valve_rated_pressure_drop_pa: float = 35.0e5  # the pressure drop at which a valve's rated flow is specified
     valve_model: str = "proportional"  # the co-simulation's actuator: "proportional" valves or the ideal "servo"
+
+
+def parse_hydraulics(t, ranges: dict) -> Hydraulics:
+    """The boom file's ``[hydraulics]`` table (a `boompump.tables.Table`; every key optional: `Hydraulics`' defaults,
+    documented in docs/boom-file.md), with the overridable ranges ``ranges`` (`boomfile.RANGES`)."""
+    d = Hydraulics()
+    supply = t.number("supply_pressure_pa", d.supply_pressure_pa, **ranges["hydraulics.supply_pressure_pa"])
+    h = Hydraulics(
+        air_content=t.number("air_content", d.air_content, **ranges["hydraulics.air_content"]),
+        rod_back_pressure_pa=t.number("rod_back_pressure_pa", d.rod_back_pressure_pa,
+                                      **ranges["hydraulics.rod_back_pressure_pa"]),
+        vapour_pressure_pa=t.number("vapour_pressure_pa", d.vapour_pressure_pa, positive=True, hi=0.5e5),
+        supply_pressure_pa=supply,
+        valve_rated_pressure_drop_pa=t.number("valve_rated_pressure_drop_pa", d.valve_rated_pressure_drop_pa,
+                                              positive=True, lo=1e5, hi=supply),
+        valve_model=t.string("valve_model", d.valve_model),
+    )
+    if h.valve_model not in ("proportional", "servo"):
+        raise InputError(f"{t._name('valve_model')}: must be proportional or servo, got {h.valve_model!r}")
+    if h.rod_back_pressure_pa >= supply:
+        raise InputError(f"{t._name('rod_back_pressure_pa')}: must be below supply_pressure_pa ({supply:g} Pa), "
+                         f"got {h.rod_back_pressure_pa:g}")
+    t.done()
+    return h
 
 
 def effective_bulk_modulus_pa(bulk_modulus_pa, air_content: float, pressure_pa):
