@@ -25,6 +25,51 @@ if os.environ.get("BOOMPUMP_NO_JIT", "") != "1":
         _numba = None
 
 
+# Kernels call kernels of other modules (the delivery loop calls the pump's and the line's, the line's the material
+# law's), but numba's on-disk cache checks only the calling function's own source file: an edited callee would run
+# stale inside a cached caller. So the cache of every kernel folder is dropped whenever any of these sources changed
+# (a fingerprint of their sizes and modification times, kept beside the cache).
+_KERNEL_DIRS = ("", "line")  # pump/ and pump/line/, relative to this file
+_STAMP = "boompump-kernels.stamp"
+
+
+def _purge_stale_caches() -> None:
+    here = os.path.dirname(os.path.abspath(__file__))
+    dirs = [os.path.join(here, d) for d in _KERNEL_DIRS]
+    dirs.append(os.path.join(os.path.dirname(here), "coupling"))  # boompump/coupling (pipe_forces' kernels)
+    stamp = []
+    for d in dirs:
+        try:
+            names = sorted(n for n in os.listdir(d) if n.endswith(".py"))
+        except OSError:
+            continue
+        for n in names:
+            st = os.stat(os.path.join(d, n))
+            stamp.append(f"{os.path.basename(d)}/{n}:{st.st_size}:{st.st_mtime_ns}")
+    text = "\n".join(stamp)
+    for d in dirs:
+        cache = os.path.join(d, "__pycache__")
+        marker = os.path.join(cache, _STAMP)
+        try:
+            with open(marker, encoding="utf-8") as f:
+                if f.read() == text:
+                    continue
+        except OSError:
+            pass
+        try:
+            for n in os.listdir(cache):
+                if n.endswith((".nbi", ".nbc")):
+                    os.remove(os.path.join(cache, n))
+            with open(marker, "w", encoding="utf-8") as f:
+                f.write(text)
+        except OSError:  # no cache folder yet, or read-only (numba then caches elsewhere): nothing to drop here
+            pass
+
+
+if JIT_ACTIVE:
+    _purge_stale_caches()
+
+
 def njit(fn):
     """``numba.njit(cache=True)(fn)`` when `JIT_ACTIVE`, else ``fn`` (compiled lazily, on the first call)."""
     if not JIT_ACTIVE:

@@ -80,6 +80,7 @@ _RULES: dict[str, tuple[str, float, float, bool]] = {
     "wall_modulus_pa": ("line", 1.0e8, 1.0e13, True),
     "wall_thickness_m": ("line", 0.0, 0.1, False),
     "cells": ("line", 4.0, 2000.0, True),
+    "static_yield_stress_pa": ("line", 0.0, 1.0e4, True),
     "exchange_step_s": ("line", 0.0, 0.02, False),
 }
 
@@ -152,6 +153,7 @@ class PumpParameters:
     wall_modulus_pa: float
     wall_thickness_m: float
     cells: float
+    static_yield_stress_pa: float
     exchange_step_s: float
     line_model: str = "rigid"
 

@@ -548,6 +548,21 @@ class Pump:
         self._h_ad = 0.0  # adaptive step (s) for the next quiet step; 0: start from the nominal step
         self._relief = False  # relief valve active in the last step
 
+    def settle_charge(self, pressure_pa: float) -> None:
+        """The connected cylinder's charge compressed to ``pressure_pa`` (gauge) at the piston's position, as a piston
+        that holds a line at rest has it: its fill voids' gas isothermally, its concrete by the material law (the
+        compressible line's start; no effect on the rigid column)."""
+        p = self.params
+        s = self._state
+        y = s[0] if s[11] == changeover.CYLINDER_1 else s[1]
+        g = p.delivery_area_m2 * (p.stroke_m + p.end_clearance_m - y)
+        pa = p.atmospheric_pressure_pa
+        pr = max(float(pressure_pa), 0.0)
+        gas = s[22] * pa / (pa + pr)  # the voids' gas at pr, m3
+        a = p.air_fraction
+        vr = (1.0 - a) * (1.0 - pr / p.matrix_bulk_modulus_pa) + a * pa / (pa + pr)
+        self._state = s[:21] + (float((g - gas) / vr), s[22], pr, s[24])
+
     def set_oil_flow(self, oil_flow_m3_s: float) -> None:
         """Change the main oil flow (validated)."""
         self.oil_flow_m3_s = oil_side.check_oil_flow(self.params, oil_flow_m3_s)

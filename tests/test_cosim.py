@@ -17,7 +17,7 @@ from boompump.boom.physics import BoomPhysics
 from boompump.pump.config import load_pump
 from boompump.pump.model import Pump
 from boompump.cosim.results import dominant_frequency_hz, read_netcdf, write_results
-from boompump.cosim.scenario import load_scenario, parse_scenario, pumping_scenario
+from boompump.cosim.scenario import load_scenario, parse_scenario, pumping_scenario, resolve_pump_file
 
 
 @pytest.fixture(scope="module")
@@ -44,13 +44,19 @@ def test_movement_stays_within_cylinder_force_limits(ringdown):
     assert np.all(f.max(axis=0) < 0.9 * push)
 
 
-@pytest.mark.parametrize("config", ["long-span", "m-fold"])
-def test_pump_stopped_cylinder_forces_equal_statics(config):
+@pytest.mark.parametrize("config,line", [("long-span", "rigid-column"), ("m-fold", "rigid-column"),
+                                         ("long-span", None)])
+def test_pump_stopped_cylinder_forces_equal_statics(config, line):
     """With the pump stopped and the line full, the cylinders carry the boom's weight: moment balance per joint.
     Measured within 1.6e-7 (long-span) and 1.4e-6 (m-fold, on its smallest force, 2.2 kN at joint 4), checked to
     1e-5: the pipe forces at rest (pressure = the column's hydrostatics, carried as the boom's mass) must add
-    nothing."""
-    sim = CoSimulation(parse_scenario({"name": "rest", "config": config, "duration_s": 1.0}))
+    nothing. The compressible line (the default, None) at rest in long-span too; in m-fold its top lies 12 m above
+    the outlet, where a full column would hang in tension, so the line holds a void there (docs/pump.md) and the
+    premise "line full" does not hold."""
+    sc = parse_scenario({"name": "rest", "config": config, "duration_s": 1.0})
+    if line is not None:
+        sc = dataclasses.replace(sc, pump_file=resolve_pump_file(line, "--pump"))
+    sim = CoSimulation(sc)
     r = sim.run(progress=False)
     expected = weight_moment_cylinder_forces(sim.physics)
     np.testing.assert_allclose(r.signals["cylinder_force"][-1], expected, rtol=1e-5)
@@ -63,14 +69,16 @@ def test_pumping_resonance_and_linear_prediction(boom40):
     0.45 Hz and -0.8 % at 0.40 Hz; the pump sees the boom one 20 ms coupling step late, and halving that step
     moves the RMS by 1.3 %; a pipe-force error of 8 % moves the ratio by 8 %)."""
     out = {}
+    rigid = resolve_pump_file("rigid-column", "--pump")  # the linear prediction is the rigid column's
     for f in (0.40, 0.45):
-        res = run_scenario(pumping_scenario("long-span", f, 130.0), progress=False)
+        res = run_scenario(dataclasses.replace(pumping_scenario("long-span", f, 130.0), pump_file=rigid),
+                           progress=False)
         assert res.status == "complete"
         w = res.time_s >= 70.0
         t = res.time_s
         f_actual = stroke_frequency_hz(res, 70.0)  # the pump's own stroke rhythm in this run
         p = BoomPhysics(boom40, "long-span")
-        c = PipeCoupling(p, load_pump())
+        c = PipeCoupling(p, load_pump(rigid))
         lin = harmonic_response(p, c, Pump(c.pump_params, stroke_frequency_hz=f), f)
         dom = dominant_frequency_hz(t[w], res.signals["tip5_acceleration"][w, 1])
         out[f] = (steady_rms(res, 70.0), lin.rms_m_s2, dom, f_actual)
@@ -119,7 +127,8 @@ def test_results_files_are_complete_self_describing_and_deterministic(tmp_path):
 
 
 def test_xfrc_applied_is_rewritten_not_accumulated():
-    sc = pumping_scenario("long-span", 0.45, 1.0)
+    sc = dataclasses.replace(pumping_scenario("long-span", 0.45, 1.0),
+                             pump_file=resolve_pump_file("rigid-column", "--pump"))
     sim = CoSimulation(sc)
     sim.coupling.update_path()
     sim.pump.advance(0.01, sim.coupling.head_m())

@@ -77,7 +77,11 @@ def deflected():
     from boompump.cosim.simulation import CoSimulation
     from boompump.cosim.scenario import load_scenario
 
-    sim = CoSimulation(dataclasses.replace(load_scenario("pumping"), duration_s=2.0))
+    from boompump.cosim.scenario import resolve_pump_file
+
+    # the rigid column's coupling kernels (the compressible line has its own, tests/test_line.py)
+    sim = CoSimulation(dataclasses.replace(load_scenario("pumping"), duration_s=2.0,
+                                           pump_file=resolve_pump_file("rigid-column", "--pump")))
     res = sim.run(progress=False)
     assert res.status == "complete"
     return sim

@@ -470,3 +470,23 @@ def test_pure_python_fallback_agrees_with_numba(tmp_path):
         subprocess.run([sys.executable, "-c", script, str(target)], env=env, check=True, timeout=300)
         out[jit] = np.load(target)
     np.testing.assert_allclose(out["0"], out["1"], rtol=1e-9, atol=1e-6)
+
+
+@pytest.mark.parametrize("tau0_pa, holds", [(1000.0, True), (0.0, False)])
+def test_static_yield_holds_a_hanging_column_at_rest(tau0_pa, holds):
+    """A level line ending in a 6 m hanging leg, at rest, the inlet closed: with the plug's static yield
+    (tau0 = 1000 Pa: 2 tau0 / R = 32 kPa/m > rho g = 23.5 kPa/m) nothing moves over 2 s; without it the hanging leg's
+    weight (the regularised lubrication-layer law holds nothing at rest) sets it moving at decimetres per second,
+    concrete leaves the outlet and a void opens at its top."""
+    p = load_pump()
+    path = [np.array([[0.0, 0.0]]), np.array([[20.0, 0.0]]), np.array([[20.0, -6.0]])]
+    ks = 4.0 * tau0_pa / p.pipe_diameter_m
+    line = CompressibleLine(path, p, LineProperties(static_yield_gradient_pa_m=ks, cells=26), hydrostatic=False)
+    for _ in range(2000):
+        line.advance(1e-3, 0.0)
+    v = np.abs(line.face_velocities_m_s).max()
+    if holds:
+        assert v < 1e-9
+        assert line.mass_out_kg < 1e-6
+    else:
+        assert v > 0.05 and line.mass_out_kg > 0.01

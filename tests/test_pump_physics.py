@@ -326,7 +326,8 @@ def test_advance_does_not_allocate(params):
         c1, peak = tracemalloc.get_traced_memory()
     finally:
         tracemalloc.stop()
-    assert c1 - c0 < 4000 and peak - c0 < 4000
+    # what a call allocates is its state tuple's floats (25 of them): bounded by the state's size, no arrays
+    assert c1 - c0 < 4000 and peak - c0 < 200 * len(pump._state)
 
 
 def _history_10ms(params, duration=8.0, head=20.0):

@@ -106,8 +106,10 @@ def test_head_interpolated_spectrum_within_2_percent(config):
 
 @pytest.mark.slow
 def test_linear_and_time_engines_agree_within_15_percent(tmp_path):
-    """Long-span and high-reach at 0.40, 0.435 and 0.47 Hz: the long-span resonance (f1 = 0.47 Hz) and off-resonance."""
-    kw = dict(configs="long-span,high-reach", frequencies="0.40:0.47:0.035")
+    """Long-span and high-reach at 0.40, 0.435 and 0.47 Hz: the long-span resonance (f1 = 0.47 Hz) and off-resonance.
+    Both with the rigid column: the linear engine's pump spectra are the rigid column's (the compressible line's
+    difference is a physics result, README "The forcing")."""
+    kw = dict(configs="long-span,high-reach", frequencies="0.40:0.47:0.035", pump_file="rigid-column")
     lin = sweep.run_sweep(sweep.make_spec(engine="linear", **kw), tmp_path / "lin", workers=2)
     tim = sweep.run_sweep(sweep.make_spec(engine="time", duration_s=110.0, **kw), tmp_path / "time", workers=2)
     a_lin, a_time = lin.values["tip5_acceleration_rms"], tim.values["tip5_acceleration_rms"]

@@ -222,6 +222,7 @@ class CoSimulation:
         so that the pump's start-up from zero pressure does not knock the boom at t = 0)."""
         coupling, pump, Tc = self.coupling, self.pump, self.scenario.coupling_step_s
         coupling.update_path()
+        coupling.start(pump)
         for _ in range(int(round(2.0 / Tc))):
             coupling.advance_pump(pump, Tc, coupling.head_m())
         coupling.compute(pump)

@@ -22,10 +22,12 @@ from boompump.pump.model import Pump
 
 
 def line_properties(params) -> LineProperties:
-    """The `LineProperties` of a pump file's [line] section (`PumpParameters`)."""
+    """The `LineProperties` of a pump file's [line] section (`PumpParameters`); the static yield gradient
+    2 tau_0 / R = 4 tau_0 / D, Pa/m."""
     return LineProperties(air_fraction=params.air_fraction, matrix_bulk_modulus_pa=params.matrix_bulk_modulus_pa,
                           wall_modulus_pa=params.wall_modulus_pa, wall_thickness_m=params.wall_thickness_m,
-                          cells=int(params.cells))
+                          cells=int(params.cells),
+                          static_yield_gradient_pa_m=4.0 * params.static_yield_stress_pa / params.pipe_diameter_m)
 
 
 class LineCoupling(PipeCoupling):
@@ -56,10 +58,13 @@ class LineCoupling(PipeCoupling):
         self.line.set_path_points(self._points)
         d.advance(dt_s)
 
-    def reset(self) -> None:
-        """The line at rest on the path of the last `update_path` (hydrostatic, full)."""
+    def start(self, pump) -> None:
+        """The line at rest on the path of the last `update_path` (hydrostatic, full), held by the pump: the
+        connected cylinder's charge compressed to the line's inlet pressure (else the column would first flow back
+        into a charge at atmospheric pressure)."""
         self.line.set_path_points(self._points)
         self.line.reset()
+        pump.settle_charge(self.line.inlet_pressure_pa)
 
     def compute(self, pump) -> None:
         """Nothing to do: the line's last step wrote its pipe forces (`advance_pump`)."""

@@ -305,8 +305,9 @@ class PipeCoupling:
         self._write_xfrc_numpy()
         return self.head_m()
 
-    def reset(self) -> None:
-        """The concrete at rest (nothing to do for the rigid column: its state is the pump's)."""
+    def start(self, pump) -> None:
+        """The concrete at rest on the path of the last `update_path`, held by the pump (nothing to do for the rigid
+        column: its state is the pump's)."""
 
     def advance_pump(self, pump, dt_s: float, head_m: float) -> None:
         """The pump from t_k to t_k + dt_s with the head of the boom's path at t_k (`LineCoupling` also moves the

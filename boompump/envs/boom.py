@@ -264,7 +264,7 @@ class BoomTask(base.Task):
         pump.set_oil_flow(0.0)
         self._q_set = 0.0
         coupling.update_path()
-        coupling.reset()
+        coupling.start(pump)
         for _ in range(int(round(PUMP_PREROLL_S / self.control_timestep_s))):
             coupling.advance_pump(pump, self.control_timestep_s, coupling.head_m())
         coupling.compute(pump)

@@ -76,6 +76,7 @@ class CompressibleLine:
         kc[K.MU_OUT] = self._linear_density(pout)
         kc[K.HYDRO] = 1.0 if self.hydrostatic else 0.0
         kc[K.CL], kc[K.CQ] = props.viscosity_linear, props.viscosity_quadratic
+        kc[K.KS] = props.static_yield_gradient_pa_m
         self._kc = kc
         self._st = np.zeros((K.N_ST, n + 1))
         self._sc = np.zeros(K.N_SC)
@@ -182,7 +183,9 @@ class CompressibleLine:
         return out
 
     def _steady_pressures(self, v_in: float) -> np.ndarray:
-        """Cell pressures of the steady flow (friction and gravity), marched from the outlet; fixed-point."""
+        """Cell pressures of the steady flow (friction and gravity), marched from the outlet; fixed-point. Never below
+        the vapour pressure: upstream of a void the march restarts from it (the rest state of a line whose top lies
+        far above its outlet: the riser's column stands on the pump, the top holds a void)."""
         n, ds, st = self.n_cells, self.cell_length_m, self._st
         pr, kc = self.params, self._kc
         f = concrete_side.friction_gradient_pa_m
@@ -195,14 +198,14 @@ class CompressibleLine:
                 mu_c = self._linear_density(p[n - 1])
                 v = mdot / (min(mu_out, mu_c) if v_in > 0.0 else mu_out)
                 rho_f = mu_c / (area * (1.0 + 0.5 * (p[n - 1] + pout) * wall))
-                p[n - 1] = pout + 0.5 * ds * (f(v, k1, k2, veps) + rho_f * g * st[K.GZ, n])
+                p[n - 1] = max(pout + 0.5 * ds * (f(v, k1, k2, veps) + rho_f * g * st[K.GZ, n]), self._pfloor)
             for j in range(n - 1, 0, -1):
                 mu_r = self._linear_density(p[j])
                 for it in range(4):
                     mu_l = self._linear_density(p[j - 1])
                     v = mdot / (mu_l if v_in > 0.0 else mu_r)
                     rho_f = 0.5 * (mu_l + mu_r) / (area * (1.0 + 0.5 * (p[j - 1] + p[j]) * wall))
-                    p[j - 1] = p[j] + ds * (f(v, k1, k2, veps) + rho_f * g * st[K.GZ, j])
+                    p[j - 1] = max(p[j] + ds * (f(v, k1, k2, veps) + rho_f * g * st[K.GZ, j]), self._pfloor)
         return p
 
     # ------------------------------------------------------------------ stepping

@@ -11,7 +11,8 @@ inlet, face n the outlet. Per sub-step h (symplectic Euler: faces first, then th
     faces:  rho_f (V' - V) / h = -((p + q)_right - (p + q)_left) / dx - rho_f g GZ[j] - f(V')  (f linearised
             at V; q the limited shock viscosity of the cells, `shock_viscosity`, 0 at the boundary values)
             dx = ds inside, ds / 2 at the inlet (pressure inlet) and the outlet face, whose outer pressure is
-            the boundary value; rho_f = (linear density of the adjacent cells) / A(p_f); inlet face with a flow
+            the boundary value; with a static yield ks a face at rest stays there while |rhs| <= ks
+            (`face_velocity`); rho_f = (linear density of the adjacent cells) / A(p_f); inlet face with a flow
             inlet: V[0] = the given velocity.
     cells:  M[i] += h (F[i] - F[i+1]), F the mass flux: upwind linear density x V inside and at the inlet
             (cell 0), the outlet state's (at the outlet pressure) at the outlet;
@@ -33,8 +34,8 @@ friction_slope = njit(concrete_side.friction_gradient_slope)
 
 # kc: float constants
 (DS, AREA, RHO0, ALPHA, KM, WALL, PATM, PFLOOR, GRAV, K1, K2, VEPS, COURANT, POUT, MU_OUT, LEN0, HYDRO, CL,
- CQ) = range(19)
-N_KC = 19
+ CQ, KS) = range(20)
+N_KC = 20
 # st: (7, n + 1) state and per-cell / per-face geometry rows (cells use columns 0..n-1): mass, pressure, velocity,
 # cell elevation, slope term, friction gradient, shock viscosity pressure
 M, P, V, ZC, GZ, FR, Q = range(7)
@@ -49,6 +50,19 @@ GX, GZP, SIG, TX, TZ, SEGL, PREST = range(7)
 N_GP = 7
 # op: (3, N) per point: pressure (Pa), velocity (m/s), volume flow (m3/s)
 OP_P, OP_V, OP_Q = range(3)
+
+
+@njit
+def face_velocity(v, rhs, rho_f, h, k1, k2, veps, ks):
+    """A face's new velocity (m/s) over the sub-step h from the driving force per volume ``rhs`` (Pa/m: the pressure
+    and gravity terms): rho_f (v' - v) / h = rhs - f(v'), f linearised at v. With the plug's static yield ks (Pa/m,
+    0: none) a face creeping (|v| below the yield's regularisation velocity veps) or one the step would bring through
+    zero stops at 0 when the force that stops it within the step, |rho_f v / h + rhs|, is within ks: the column at
+    rest holds like a yield-stress plug (implicit Coulomb)."""
+    vn = v + h * (rhs - friction(v, k1, k2, veps)) / (rho_f + h * friction_slope(v, k1, k2, veps))
+    if ks > 0.0 and (abs(v) < veps or vn * v <= 0.0) and abs(rho_f * v / h + rhs) <= ks:
+        return 0.0
+    return vn
 
 
 @njit
@@ -147,7 +161,9 @@ def geometry_kernel(kc, st, sc, gp, fpoints, pts):
     for j in range(1, n):
         st[GZ, j] = (st[ZC, j] - st[ZC, j - 1]) / ds
     st[GZ, n] = (sc[ZOUT] - st[ZC, n - 1]) / (0.5 * ds)
-    # the column at rest: dp = rho(p) g dz from the outlet (predictor-corrector per segment)
+    # the full column at rest: dp = rho(p) g dz from the outlet (predictor-corrector per segment): the weight a full,
+    # flowing line carries by its pressure (where it would fall below the vapour pressure, as at the top of an m-fold
+    # at rest, the line holds a void instead and the plug's yield carries the rest: docs/pump.md)
     rg = kc[RHO0] * kc[GRAV]
     gp[m, PREST] = kc[POUT]
     for k in range(m - 1, -1, -1):
@@ -185,6 +201,7 @@ def step_kernel(kc, st, sc, gp, op, forces, dt, mode, value, points=True):
     veps = kc[VEPS]
     pout = kc[POUT]
     mu_out = kc[MU_OUT]
+    ks = kc[KS]
     g_cell = area * ds
     inv_ds = 1.0 / ds
     v0_old = st[V, 0]
@@ -221,20 +238,20 @@ def step_kernel(kc, st, sc, gp, op, forces, dt, mode, value, points=True):
                 rho_f = mu / (area * (1.0 + 0.5 * (value + st[P, 0]) * wall))
                 v = st[V, 0]
                 rhs = -(st[P, 0] + st[Q, 0] - value) / (0.5 * ds) - rho_f * grav * st[GZ, 0]
-                st[V, 0] = v + h * (rhs - friction(v, k1, k2, veps)) / (rho_f + h * friction_slope(v, k1, k2, veps))
+                st[V, 0] = face_velocity(v, rhs, rho_f, h, k1, k2, veps, ks)
             # interior faces
             for j in range(1, n):
                 mu = 0.5 * (st[M, j - 1] + st[M, j]) * inv_ds
                 rho_f = mu / (area * (1.0 + 0.5 * (st[P, j - 1] + st[P, j]) * wall))
                 v = st[V, j]
                 rhs = -((st[P, j] + st[Q, j]) - (st[P, j - 1] + st[Q, j - 1])) * inv_ds - rho_f * grav * st[GZ, j]
-                st[V, j] = v + h * (rhs - friction(v, k1, k2, veps)) / (rho_f + h * friction_slope(v, k1, k2, veps))
+                st[V, j] = face_velocity(v, rhs, rho_f, h, k1, k2, veps, ks)
             # the outlet face (half a cell to the outlet pressure)
             mu = st[M, n - 1] * inv_ds
             rho_f = mu / (area * (1.0 + 0.5 * (st[P, n - 1] + pout) * wall))
             v = st[V, n]
             rhs = -(pout - st[P, n - 1] - st[Q, n - 1]) / (0.5 * ds) - rho_f * grav * st[GZ, n]
-            st[V, n] = v + h * (rhs - friction(v, k1, k2, veps)) / (rho_f + h * friction_slope(v, k1, k2, veps))
+            st[V, n] = face_velocity(v, rhs, rho_f, h, k1, k2, veps, ks)
             # cells: mass fluxes with the new velocities, then pressures
             v = st[V, 0]
             if mode == 1 and v > 0.0:

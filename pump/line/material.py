@@ -52,7 +52,9 @@ class LineProperties:
     viscosity_linear, viscosity_quadratic: c_l, c_q of the limited shock viscosity (`kernel.shock_viscosity`; 0, 0:
     none); outlet_pressure_pa:
     gauge pressure at the outlet (0: atmosphere); vapour_pressure_abs_pa: floor of the absolute pressure (below it
-    the column separates: the cell holds a void at that pressure).
+    the column separates: the cell holds a void at that pressure); static_yield_gradient_pa_m: the pressure gradient
+    a column at rest holds before it moves, 2 tau_0 / R of the concrete's (bulk, plug) yield stress (0: none; the
+    flowing law k1 + k2 v applies once it moves).
     """
 
     air_fraction: float = 0.02
@@ -65,6 +67,7 @@ class LineProperties:
     viscosity_quadratic: float = 1.0
     outlet_pressure_pa: float = 0.0
     vapour_pressure_abs_pa: float = VAPOUR_PRESSURE_ABS_PA
+    static_yield_gradient_pa_m: float = 0.0
 
     def __post_init__(self):
         checks = (
@@ -78,6 +81,7 @@ class LineProperties:
             ("viscosity_quadratic", 0.0 <= self.viscosity_quadratic <= 4.0),
             ("outlet_pressure_pa", -0.9e5 <= self.outlet_pressure_pa <= 1.0e8),
             ("vapour_pressure_abs_pa", 0.0 < self.vapour_pressure_abs_pa < 0.9e5),
+            ("static_yield_gradient_pa_m", 0.0 <= self.static_yield_gradient_pa_m <= 1.0e6),
         )
         for name, ok in checks:
             if not ok:
