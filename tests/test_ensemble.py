@@ -34,18 +34,20 @@ def test_shipped_registry_holds_todays_values_and_the_planned_parameters():
     reg = load_registry()
     boom, pump = load_boom(), load_pump()
     assert reg.names == ("friction_k1", "friction_k2", "replenishment", "damping_scale", "cylinder_bulk_modulus",
-                         "concrete_density", "oil_air_content", "rod_side_back_pressure")
+                         "concrete_density", "oil_air_content", "rod_side_back_pressure", "concrete_air_content",
+                         "fill_void_fraction")
     today = {"friction_k1": pump.friction_k1_pa_m, "friction_k2": pump.friction_k2_pa_s_m2,
              "replenishment": pump.replenishment, "damping_scale": 1.0,
              "cylinder_bulk_modulus": {j.cylinder.bulk_modulus_pa for j in boom.joints if j.cylinder}.pop(),
              "concrete_density": boom.pipeline.concrete_density_kg_m3,
              "oil_air_content": boom.hydraulics.air_content,
-             "rod_side_back_pressure": boom.hydraulics.rod_back_pressure_pa}
+             "rod_side_back_pressure": boom.hydraulics.rod_back_pressure_pa,
+             "concrete_air_content": pump.air_fraction, "fill_void_fraction": pump.fill_void_fraction}
     assert pump.concrete_density_kg_m3 == boom.pipeline.concrete_density_kg_m3
     for p in reg.parameters:
         assert p.nominal == today[p.name], p.name
         assert p.low < p.nominal < p.high and len(p.source) > 40
-    assert {q.name for q in reg.planned} == {"air_content", "end_hose_pressure"}
+    assert {q.name for q in reg.planned} == {"end_hose_pressure"}
     assert reg.hold_first_frequency and reg.calibration_config == "long-span"
 
 
@@ -139,7 +141,7 @@ def test_overrides_reach_the_boom_the_pump_and_the_simulation(tmp_path):
     reg = _registry(hold=False)
     values = {"friction_k1": 1000.0, "friction_k2": 70000.0, "replenishment": 0.87, "damping_scale": 1.8,
               "cylinder_bulk_modulus": 0.85e9, "concrete_density": 2480.0, "oil_air_content": 0.015,
-              "rod_side_back_pressure": 8.0e5}
+              "rod_side_back_pressure": 8.0e5, "concrete_air_content": 0.035, "fill_void_fraction": 0.05}
     m = member_inputs(boom, pump, reg, [values[n] for n in reg.names])
     undamped = member_inputs(boom, pump, reg, [1.0 if n == "damping_scale" else values[n] for n in reg.names])
     assert m.values == values and m.ei_scale == 1.0
@@ -151,9 +153,11 @@ def test_overrides_reach_the_boom_the_pump_and_the_simulation(tmp_path):
     assert m.boom.damping.beta_s == boom.damping.beta_s * 1.8
     assert [j.damper_Nms_per_rad for j in m.boom.joints] == [j.damper_Nms_per_rad * 1.8 for j in boom.joints]
     assert (m.pump.friction_k1_pa_m, m.pump.friction_k2_pa_s_m2, m.pump.replenishment) == (1000.0, 70000.0, 0.87)
+    assert (m.pump.air_fraction, m.pump.fill_void_fraction) == (0.035, 0.05)
     assert dataclasses.replace(m.pump, friction_k1_pa_m=pump.friction_k1_pa_m, friction_k2_pa_s_m2=pump.friction_k2_pa_s_m2,
-                               replenishment=pump.replenishment,
-                               concrete_density_kg_m3=pump.concrete_density_kg_m3) == pump  # nothing else
+                               replenishment=pump.replenishment, concrete_density_kg_m3=pump.concrete_density_kg_m3,
+                               air_fraction=pump.air_fraction,
+                               fill_void_fraction=pump.fill_void_fraction) == pump  # nothing else
     # the physics sees them: every modal damping ratio x1.8 (light damping: first order exact), softer oil -> lower f1
     nominal, ref, member = (modal.modes(BoomPhysics(b, "long-span"), 3) for b in (boom, undamped.boom, m.boom))
     np.testing.assert_allclose(member.damping_ratios / ref.damping_ratios, 1.8, rtol=0.01)
@@ -229,7 +233,8 @@ def test_nominal_run_lies_inside_its_band():
     sc = scenario_from_options(None, "long-span", 0.40, 20.0)
     plan = plan_ensemble(sc, 16, seed=0)
     ens = run_ensemble(plan, CoSimulation(sc).run(progress=False), workers=2)
-    assert ens.status == "complete" and len(ens.complete) == 16
+    assert ens.status == "complete" and not ens.failed and len(ens.complete) + len(ens.rejected) == 16
+    assert len(ens.complete) >= 10  # (a member no EI factor gives the measured f1 is rejected)
     for key in ("tip_acceleration_rms_m_s2", "tip_acceleration_peak_m_s2", "max_cylinder_force_n",
                 "max_inlet_pressure_pa", "dominant_frequency_hz"):
         r = ens.stats["results"][key]
