@@ -204,8 +204,9 @@ def test_cli_writes_a_labelled_grid_and_the_map(tmp_path, capsys):
     safe = nc["tip5_acceleration_rms"] < 2.0
     np.testing.assert_array_equal(nc["safe"].astype(bool), safe)
     assert (out / "resonance_map.png").stat().st_size > 10_000
-    # named configurations; the long-span row's largest response is at its first natural frequency
-    rc = main(["sweep", "--configs", "long-span,high-reach", "--frequencies", "0.44:0.50:0.01", "--out",
+    # named configurations; the long-span row's largest response is at its first natural frequency (up to 0.49 Hz:
+    # at 0.50 Hz the third stroke harmonic meets mode 2, 1.512 Hz = 3 x 0.504 Hz, and the row rises again)
+    rc = main(["sweep", "--configs", "long-span,high-reach", "--frequencies", "0.44:0.49:0.01", "--out",
                str(tmp_path / "n"), "--workers", "1", "--json"])
     assert rc == 0
     nc = sweep.read_sweep(tmp_path / "n" / "sweep.nc")

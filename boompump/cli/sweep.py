@@ -44,6 +44,7 @@ def _run(args) -> int:
     else:
         print(f"sweep ({spec.engine}): {spec.n_points} points, {results.computed} computed, "
               f"{spec.n_points - results.computed} loaded, {len(results.errors)} failed, {results.wall_time_s:.1f} s")
+        print(f"  forcing: {summary['forcing']}")
         for c in summary["configurations"]:
             band = c["safe_band_hz"]
             band_s = f"{band[0]:.3f}-{band[1]:.3f} Hz" if band else "none"

@@ -23,6 +23,16 @@ if TYPE_CHECKING:
     from .run import SweepResults
 
 # ------------------------------------------------------------------------------------------------ results on disk
+
+def forcing_of(spec, params) -> str:
+    """The concrete-side forcing behind a sweep's numbers: the linear engine's pump spectra are always the rigid
+    column's (eqs. 10-11); the time engine runs the co-simulation with the pump file's line.model. With the
+    compressible line (the default) the time engine measured 0.7-5.6 dB above the linear engine in long-span and
+    high-reach at 0.40-0.47 Hz (README, "The forcing"), the rigid column's time engine within 1 dB of it."""
+    if spec.engine == "linear":
+        return "rigid column (the linear engine's pump spectra)"
+    return "compressible line" if params.compressible else "rigid column"
+
 def safe_band(results: SweepResults, threshold_m_s2: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Per configuration: the mask of frequencies whose tip-5 acceleration RMS stays under the threshold, and the
     widest contiguous safe band (low, high Hz; NaN when no frequency is safe)."""
@@ -106,6 +116,7 @@ def to_dataset(results: SweepResults, threshold_m_s2: float,
         "source": f"boompump {__version__}",
         "history": history(written_by),
         "engine": spec.engine,
+        "forcing": forcing_of(spec, params),
         "boom_file": spec.boom_path,
         "boom_toml": spec.boom_source,
         "pump_file": spec.pump_file or "",
@@ -229,7 +240,8 @@ def write_sweep(results: SweepResults, out_dir, threshold_m_s2: float = 1.0) -> 
     safe, lo, hi = safe_band(results, threshold_m_s2)
     a = results.values["tip5_acceleration_rms"]
     summary = {
-        "engine": spec.engine, "points": spec.n_points, "computed": results.computed,
+        "engine": spec.engine, "forcing": forcing_of(spec, pump_parameters(spec.boom_path, spec.pump_file)),
+        "points": spec.n_points, "computed": results.computed,
         "loaded": spec.n_points - results.computed, "failed": len(results.errors),
         "wall_time_s": results.wall_time_s, "threshold_m_s2": threshold_m_s2, "pump_file": spec.pump_file,
         "frequencies_hz": [spec.frequencies_hz[0], spec.frequencies_hz[-1], len(spec.frequencies_hz)],
