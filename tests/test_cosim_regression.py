@@ -20,10 +20,12 @@ from boompump.cosim.simulation import CoSimulation
 from boompump.pump._jit import JIT_ACTIVE
 
 HASHES = {  # JIT_ACTIVE -> case -> sha256 of the signals
-    True: {"moving-pumping": "b04ab134715928119b514178dd85ecbb6a92d1c6991a0fe9764b8693669ba5c2",
-           "lqg": "ba3e2ff924cdda8c50586f7b3d95698bc98fc7f7624289d8caa291324afc1e44"},
-    False: {"moving-pumping": "a3c1cc31f552584cdcfd8385189a97cf8fb6c5acf85fae0c17cfbfc5ea17ddf0",
-            "lqg": "4feb7025bd76c706c06016edba7fa537944642961dba854b60781b3963676577"},
+    # issue 14 item 3: the cylinders' chambers (beta(p), EI recalibrated, damping refitted), the proportional valves and
+    # the chamber-pressure and valve-opening signals; with the compressible line as the default forcing (fe78cbc)
+    True: {"moving-pumping": "fc842cba8616bd2f416f5d999e0e5a07c7ad553b0072573460aaffada88b07e0",
+           "lqg": "c12db276fe2db6be526152766c8f36a9dde76266298295e00f19dd7a63ecfd14"},
+    False: {"moving-pumping": "bb99169b9ae3fadbaf4adbf36835eeac23df348b9f45265cf93292dc29d9fc3d",
+            "lqg": "c12db276fe2db6be526152766c8f36a9dde76266298295e00f19dd7a63ecfd14"},
 }
 
 

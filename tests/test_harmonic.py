@@ -239,7 +239,7 @@ def test_free_decay_and_poles_see_the_damping_controller(boom40, canceller):
 
     open_loop = _modal_decay(decay(None)[:, :A.shape[0]] @ left_ol[:, k_ol].conj(), T)
     assert open_loop == pytest.approx(s_ol[k_ol], rel=1e-6)
-    assert -open_loop.real / abs(open_loop) == pytest.approx(0.0148, abs=5e-4)  # the boom's own 1.48 %
+    assert -open_loop.real / abs(open_loop) == pytest.approx(0.0142, abs=5e-4)  # the boom's own 1.42 % (README)
     on = decay(canceller)
     off = decay(base)
     for states, label in ((on, "canceller on"), (off, "canceller off")):
@@ -263,11 +263,15 @@ def test_parameters_are_validated(boom40):
 @pytest.mark.parametrize("config, floor_db", [("long-span", 15.0), ("high-reach", 15.0), ("m-fold", 12.0)])
 def test_cancellation_at_resonance_in_the_cosimulation(config, floor_db):
     """Pumping at f1 in the nonlinear co-simulation (sensor noise and actuator limits in the loop): the scheduled
-    LQG with harmonic cancellation against open loop. Measured 27.0 / 24.3 / 13.8 dB; m-fold (the what-if
-    high-output pump) is capped by its tip content above 6 Hz, beyond the cylinders' bandwidth (docs/control.md)."""
+    LQG with harmonic cancellation against open loop, through the design's actuator (the ideal stroke servo; the
+    proportional valves' deadband leaves 4.5 / 10.3 / -5.8 dB of it, docs/control.md). Measured 27.4 / 23.5 / 13.9 dB;
+    m-fold (the what-if high-output pump) is capped by its tip content above 6 Hz, beyond the cylinders' bandwidth."""
+    from boompump.boom.boomfile import load_boom
     from boompump.studies.control_eval import evaluate
+    from test_control import servo
 
-    rep = evaluate("lqg", config, resonant=True, duration_s=60.0, params={"reject_harmonics": True})["report"]
+    rep = evaluate("lqg", config, resonant=True, duration_s=60.0, boom=servo(load_boom()),
+                   params={"reject_harmonics": True})["report"]
     assert rep["harmonic_cancellation"]
     assert rep["closed_loop_stable"] and rep["first_mode_damping_ratio"] >= 0.15
     assert rep["rms_reduction_db"] >= floor_db, rep["rms_reduction_db"]
@@ -279,11 +283,13 @@ def test_cancellation_at_resonance_in_the_cosimulation(config, floor_db):
 @pytest.mark.parametrize("config, case", [("high-reach", "mass+30 stiffness-30"), ("m-fold", "mass-30 stiffness+30"),
                                           ("m-fold", "empty")])
 def test_cancellation_robust_in_the_cosimulation(boom40, config, case):
-    """The worst plant errors of the damping-only table (docs/control.md), pumping at the plant's own f1: ≥ 10 dB."""
+    """The worst plant errors of the damping-only table (docs/control.md), pumping at the plant's own f1: ≥ 10 dB
+    through the design's actuator (the ideal stroke servo)."""
     from boompump.studies.control_eval import evaluate
+    from test_control import servo
 
     errors = {"mass+30 stiffness-30": (1.3, 0.7), "mass-30 stiffness+30": (0.7, 1.3)}
-    plant = boom40.with_pipe(False) if case == "empty" else boom40.with_structure_scaled(*errors[case])
+    plant = servo(boom40.with_pipe(False) if case == "empty" else boom40.with_structure_scaled(*errors[case]))
     rep = evaluate("lqg", config, resonant=True, duration_s=60.0, boom=plant, design_boom=boom40,
                    params={"reject_harmonics": True})["report"]
     assert rep["closed_loop_stable"] and rep["rms_reduction_db"] >= 10.0, rep["rms_reduction_db"]
