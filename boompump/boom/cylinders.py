@@ -12,7 +12,9 @@ a spring of stiffness β A²/V (eq. 6 with no flow: dP = −β dV/V), so the axi
 
     k_oil(s) = β (A_p² / (A_p s + V_0) + A_a² / (A_a (S − s) + V_0))      [N/m]
 
-and the joint sees the rotational stiffness ``k_oil(s) r(θ)²`` (N m/rad).
+and the joint sees the rotational stiffness ``k_oil(s) r(θ)²`` (N m/rad). This is the limit of the chamber model
+(`boompump.boom.chambers`, with the pressures of the pose and β(p) of oil with entrained air, which the boom uses)
+for oil without air, β = β_0.
 """
 
 from __future__ import annotations
