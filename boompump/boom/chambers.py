@@ -173,6 +173,7 @@ class ChamberPressures:
         self._pb = hyd.rod_back_pressure_pa
         self._floor_g = hyd.vapour_pressure_pa - P_ATM_PA
         self._x0 = hyd.air_content
+        self._patm_ap, self._patm_aa = P_ATM_PA * self._ap, P_ATM_PA * self._aa
         self.force0_n = np.zeros(n)
         self.force_beta_n = np.zeros(n)  # the reference force through the lag BETA_LAG_S: what β(p) is taken at
         self.piston0_pa = np.full(n, P_ATM_PA)
@@ -283,7 +284,7 @@ class ChamberPressures:
         if low.any():
             np.copyto(pr, floor, where=low)
             np.multiply(pr, aa, out=t)  # p_p,g = (F + p_r,g A_a)/A_p
-            t -= P_ATM_PA * aa
+            t -= self._patm_aa
             t += force_n
             t /= ap
             t += P_ATM_PA
@@ -292,7 +293,7 @@ class ChamberPressures:
         if low.any():
             np.copyto(pp, floor, where=low)
             np.multiply(pp, ap, out=t)  # p_r,g = (p_p,g A_p − F)/A_a
-            t -= P_ATM_PA * ap
+            t -= self._patm_ap
             t -= force_n
             t /= aa
             t += P_ATM_PA
