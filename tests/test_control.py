@@ -346,7 +346,7 @@ def test_stroke_frequency_selector_leaves_the_resonant_band(boom40):
 def test_changeover_shaping_lowers_the_response(boom40, tmp_path):
     """The pump-side study finds a softer changeover; the co-simulation confirms the predicted reduction. Both with
     the rigid column: the study's pump spectra are the rigid column's (with the compressible line the co-simulation
-    measures 1.2 dB instead of 4.9: README, "The forcing")."""
+    measures 1.2 dB instead of 5.7: README, "The forcing")."""
     import dataclasses
 
     from boompump.cosim.analysis import stroke_frequency_hz
