@@ -61,7 +61,9 @@ def main() -> int:
     print(f"# {' '.join(sys.argv)}   (mujoco {mujoco.__version__})")
     sc = dataclasses.replace(load_scenario("pumping"), duration_s=args.duration)
     if args.pump:
-        sc = dataclasses.replace(sc, pump_file=args.pump)
+        from boompump.cosim.scenario import resolve_pump_file
+
+        sc = dataclasses.replace(sc, pump_file=resolve_pump_file(args.pump, "--pump"))
     if args.boom:
         sc = dataclasses.replace(sc, boom=args.boom)
     if args.coupling_step:

@@ -109,7 +109,7 @@ def main() -> int:
         for k in range(1, 13):
             ax.axvline(0.40 * k, color="0.8", lw=0.5, zorder=0)
         ax.set_xlim(0, 6)
-        ax.set_ylim(1e-4, 3)
+        ax.set_ylim(1e-4, 10)
         ax.set_xlabel("frequency [Hz]")
         ax.set_ylabel("vertical tip acceleration amplitude [m/s²]")
         ax.set_title("long-span, pumping at 0.40 Hz: link-5 tip spectrum by forcing model (grey: n x 0.40 Hz)",
