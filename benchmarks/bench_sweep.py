@@ -156,9 +156,16 @@ def ensemble_part(args) -> None:
         parts = {"calibration": [], "modal models": [], "pump spectra": [], "points": []}
         length = linear_engine.pump_parameters_for(plan.boom).pipeline_length_m
         n_spectra = 0
-        for i in range(4):
+        timed: list[int] = []  # the first 4 members the calibration does not reject
+        for i in range(plan.n):
+            if len(timed) == 4:
+                break
             t0 = time.perf_counter()
-            inp = mb.member_inputs(plan.boom, plan.pump, plan.registry, plan.samples[i], plan.f1_target_hz)
+            try:
+                inp = mb.member_inputs(plan.boom, plan.pump, plan.registry, plan.samples[i], plan.f1_target_hz)
+            except mb.CalibrationImpossible:
+                continue
+            timed.append(i)
             params = inp.pump.replace(pipeline_length_m=length)
             t1 = time.perf_counter()
             models = linear_engine._model_task(inp.boom, list(spec.configurations), params)
@@ -186,11 +193,12 @@ def ensemble_part(args) -> None:
                 t0 = time.perf_counter()
                 ens = sweep_ensemble(plan, nominal, workers=workers)
                 walls.append(time.perf_counter() - t0)
-                assert len(ens.complete) == plan.n
-            w = statistics.median(walls)
-            print(f"ensemble: {name}, {plan.n} members, {workers} worker{'s' if workers > 1 else ''}: {w:.2f} s = "
-                  f"{spec.n_points / w:,.1f} banded-map points/s (a point with all {plan.n} members), "
-                  f"{plan.n * spec.n_points / w:,.0f} member evaluations/s (floor 1000) (median of {len(walls)}: "
+                assert not ens.failed
+            w, done = statistics.median(walls), len(ens.complete)  # (a rejected member costs its calibration only)
+            print(f"ensemble: {name}, {plan.n} members ({done} run, {len(ens.rejected)} rejected), {workers} "
+                  f"worker{'s' if workers > 1 else ''}: {w:.2f} s = "
+                  f"{spec.n_points / w:,.1f} banded-map points/s (a point with all {done} members), "
+                  f"{done * spec.n_points / w:,.0f} member evaluations/s (floor 1000) (median of {len(walls)}: "
                   + ", ".join(f"{t:.2f} s" for t in walls) + f"; load {_load()})")
 
 
