@@ -184,6 +184,28 @@ def is_rejected(status: str) -> bool:
     return status.startswith("rejected: ")
 
 
+class MemberStatuses:
+    """The members' split by status, for an ensemble whose ``members`` is a list of records (or None where not run):
+    `complete`, `failed` (did not complete, the rejected aside) and `rejected` (parameters that contradict the
+    measured f1, `CalibrationImpossible`: left out of the statistics, as conditioning on the measurement does, and
+    not a failure)."""
+
+    members: list
+
+    @property
+    def complete(self) -> list[int]:
+        return [i for i, m in enumerate(self.members) if m is not None and m["status"] == "complete"]
+
+    @property
+    def failed(self) -> list[int]:
+        return [i for i, m in enumerate(self.members) if m is not None and m["status"] != "complete"
+                and not is_rejected(m["status"])]
+
+    @property
+    def rejected(self) -> list[int]:
+        return [i for i, m in enumerate(self.members) if m is not None and is_rejected(m["status"])]
+
+
 def pump_file_text(params: PumpParameters) -> str:
     """A pump parameter file (TOML) holding every parameter of ``params`` under its defaults.toml section; floats
     are written with ``repr`` and words (such as ``[line] model``) quoted, so the file reads back to ``params``

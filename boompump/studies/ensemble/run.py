@@ -147,7 +147,7 @@ def plan_members(boom: Boom, pump: PumpParameters, n, seed=0, registry: Registry
 
 
 @dataclass
-class Ensemble:
+class Ensemble(mb.MemberStatuses):
     """A run ensemble: its plan, the members' records by index (`members.run_member`; None: not run), the nominal
     run's headline numbers and tip spectrum, and how the run went."""
 
@@ -160,22 +160,6 @@ class Ensemble:
     workers: int = 1
     wall_time_s: float = 0.0
     stats: dict = field(default_factory=dict)
-
-    @property
-    def complete(self) -> list[int]:
-        return [i for i, m in enumerate(self.members) if m is not None and m["status"] == "complete"]
-
-    @property
-    def failed(self) -> list[int]:
-        """Members that did not complete, the rejected ones aside."""
-        return [i for i, m in enumerate(self.members) if m is not None and m["status"] != "complete"
-                and not mb.is_rejected(m["status"])]
-
-    @property
-    def rejected(self) -> list[int]:
-        """Members whose parameters contradict the measured f1 (`members.CalibrationImpossible`): left out of the
-        statistics, as conditioning on the measurement does, and not a failure."""
-        return [i for i, m in enumerate(self.members) if m is not None and mb.is_rejected(m["status"])]
 
 
 def _ignore_sigint() -> None:

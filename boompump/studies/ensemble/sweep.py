@@ -168,7 +168,7 @@ def point_rank_correlations(x: np.ndarray, y: np.ndarray) -> np.ndarray:
 
 
 @dataclass
-class SweepEnsemble:
+class SweepEnsemble(mb.MemberStatuses):
     """The members of a sweep ensemble and their reduction. ``values``: (N, C, F, Q) in `QUANTITIES` order;
     ``natural_frequencies_hz``: (N, C, modes); ``headlines``: (N, C, H) in `HEADLINES` order; the nominal's the
     same without N; ``band``: quantity -> (3, C, F) at `PERCENTILES`; ``point_ranks``: quantity -> (d, C, F);
@@ -188,21 +188,6 @@ class SweepEnsemble:
     band: dict = field(default_factory=dict)
     point_ranks: dict = field(default_factory=dict)
     results: dict = field(default_factory=dict)
-
-    @property
-    def complete(self) -> list[int]:
-        return [i for i, m in enumerate(self.members) if m is not None and m["status"] == "complete"]
-
-    @property
-    def failed(self) -> list[int]:
-        """Members that did not complete, the rejected ones aside."""
-        return [i for i, m in enumerate(self.members) if m is not None and m["status"] != "complete"
-                and not mb.is_rejected(m["status"])]
-
-    @property
-    def rejected(self) -> list[int]:
-        """Members whose parameters contradict the measured f1 (`members.CalibrationImpossible`)."""
-        return [i for i, m in enumerate(self.members) if m is not None and mb.is_rejected(m["status"])]
 
 
 def sweep_ensemble(plan: Plan, nominal, threshold_m_s2: float = 1.0, workers: int | None = None,
