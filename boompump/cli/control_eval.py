@@ -69,24 +69,18 @@ def _run(args) -> int:
 def _ensemble_plan(args, boom):
     """The validated ensemble of --ensemble/--seed/--workers/--uncertainty (None without --ensemble): around the
     boom and the pump the nominal evaluation starts from; nothing is run."""
-    from boompump.errors import InputError
+    from boompump.cli.options import ensemble_size_and_seed
 
-    if args.ensemble is None:
-        for option, value in (("--seed", args.seed), ("--workers", args.workers), ("--uncertainty", args.uncertainty)):
-            if value is not None:
-                raise InputError(f"{option}: only with --ensemble N")
+    size = ensemble_size_and_seed(args)
+    if size is None:
         return None
     from boompump.boom.boomfile import load_boom
     from boompump.cosim.scenario import resolve_pump_file
     from boompump.pump.config import load_pump
-    from boompump.studies.ensemble import check_members, check_seed, check_workers
     from boompump.studies.ensemble.run import plan_members
 
-    n = check_members(args.ensemble)
-    seed = check_seed(0 if args.seed is None else args.seed)
-    args.workers = check_workers(args.workers)
     pump = load_pump(resolve_pump_file(args.pump, "--pump") if args.pump else None)
-    return plan_members(boom or load_boom(), pump, n, seed, args.uncertainty)
+    return plan_members(boom or load_boom(), pump, *size, args.uncertainty)
 
 
 def _run_ensemble(args, plan, rep: dict, boom):

@@ -74,3 +74,25 @@ def add_clip_arguments(p) -> None:
     p.add_argument("--magnify-about", choices=("static", "rigid"), default="static",
                    help="scale the deflection beyond the start pose's static sag (default) or the whole elastic angle")
     p.add_argument("--pipe-pressure", action="store_true", help="colour the pipe by concrete pressure")
+
+
+def ensemble_size_and_seed(args, with_workers: bool = True) -> tuple[int, int] | None:
+    """--ensemble N and --seed S validated (one `InputError` line naming the option), or None without --ensemble,
+    when --seed, --uncertainty (and --workers, ``with_workers``: the command's workers serve the ensemble only) must
+    not be given; ``args.workers`` is validated in place."""
+    from boompump.errors import InputError
+
+    given = [("--seed", args.seed)] + ([("--workers", args.workers)] if with_workers else []) + \
+        [("--uncertainty", args.uncertainty)]
+    if args.ensemble is None:
+        for option, value in given:
+            if value is not None:
+                raise InputError(f"{option}: only with --ensemble N")
+        return None
+    from boompump.studies.ensemble import check_members, check_seed, check_workers
+
+    n = check_members(args.ensemble)
+    seed = check_seed(0 if args.seed is None else args.seed)
+    if with_workers:
+        args.workers = check_workers(args.workers)
+    return n, seed

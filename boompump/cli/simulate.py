@@ -80,19 +80,14 @@ def _add_to_summary_file(out, ensemble: dict) -> None:
 
 def _ensemble_plan(args, scenario):
     """The validated ensemble of --ensemble/--seed/--uncertainty (None without --ensemble); nothing is run."""
-    from boompump.errors import InputError
+    from boompump.cli.options import ensemble_size_and_seed
 
-    if args.ensemble is None:
-        for option, value in (("--seed", args.seed), ("--workers", args.workers), ("--uncertainty", args.uncertainty)):
-            if value is not None:
-                raise InputError(f"{option}: only with --ensemble N")
+    size = ensemble_size_and_seed(args)
+    if size is None:
         return None
-    from boompump.studies.ensemble import check_members, check_seed, check_workers, plan_ensemble
+    from boompump.studies.ensemble import plan_ensemble
 
-    n = check_members(args.ensemble)
-    seed = check_seed(0 if args.seed is None else args.seed)
-    args.workers = check_workers(args.workers)
-    return plan_ensemble(scenario, n, seed, args.uncertainty)
+    return plan_ensemble(scenario, *size, args.uncertainty)
 
 
 def _print_ensemble(e: dict, out) -> None:

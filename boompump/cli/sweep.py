@@ -67,20 +67,17 @@ def _run(args) -> int:
 
 def _ensemble_plan(args, spec):
     """The validated ensemble of --ensemble/--seed/--uncertainty (None without --ensemble); nothing is run."""
+    from boompump.cli.options import ensemble_size_and_seed
     from boompump.errors import InputError
 
-    if args.ensemble is None:
-        for option, value in (("--seed", args.seed), ("--uncertainty", args.uncertainty)):
-            if value is not None:
-                raise InputError(f"{option}: only with --ensemble N")
+    size = ensemble_size_and_seed(args, with_workers=False)  # the sweep's --workers serve its points too
+    if size is None:
         return None
     from boompump.pump.config import load_pump
-    from boompump.studies.ensemble import check_members, check_seed
     from boompump.studies.ensemble.run import plan_members
     from boompump.studies.sweep.run import _boom_of
 
-    n = check_members(args.ensemble)
-    seed = check_seed(0 if args.seed is None else args.seed)
+    n, seed = size
     if spec.engine != "linear":
         raise InputError("--ensemble: a sweep ensemble runs on the linear engine only (--engine linear); "
                          "`simulate --ensemble N` runs co-simulation members")
