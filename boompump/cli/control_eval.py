@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from boompump.cli.options import add_boom_argument, add_pump_argument, json_text, rank_text
+from boompump.cli.options import add_boom_argument, add_ensemble_arguments, add_pump_argument, json_text, rank_text
 
 
 def _run(args) -> int:
@@ -153,15 +153,11 @@ def register(sub) -> None:
     add_boom_argument(p)
     p.add_argument("--out", metavar="DIR", default="out", help="output folder (default ./out)")
     p.add_argument("--json", action="store_true", help="print the report as JSON")
-    e = p.add_argument_group("ensemble (robustness of the nominal design: docs/uncertainty.md)")
-    e.add_argument("--ensemble", metavar="N",
-                   help="also judge the controller, designed on the nominal model, on N members (2-4096) over the "
-                        "uncertain parameters of the registry (scrambled Sobol'), and write ensemble.json (5/50/95 %% "
-                        "of every headline number with the nominal, Spearman ranks) and ensemble.png into --out")
-    e.add_argument("--seed", metavar="S", help="the members' seed (default 0): the same seed, the same members")
-    e.add_argument("--workers", metavar="W", help="worker processes for the members (default: all cores)")
-    e.add_argument("--uncertainty", metavar="FILE",
-                   help="registry of uncertain parameters (default: the shipped models/uncertainty.toml)")
+    add_ensemble_arguments(p, "ensemble (robustness of the nominal design: docs/uncertainty.md)",
+                           "also judge the controller, designed on the nominal model, on N members (2-4096) over the "
+                           "uncertain parameters of the registry (scrambled Sobol'), and write ensemble.json "
+                           "(5/50/95 %% of every headline number with the nominal, Spearman ranks) and ensemble.png "
+                           "into --out")
     p.set_defaults(func=_run)
 
 

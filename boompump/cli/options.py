@@ -76,6 +76,19 @@ def add_clip_arguments(p) -> None:
     p.add_argument("--pipe-pressure", action="store_true", help="colour the pipe by concrete pressure")
 
 
+def add_ensemble_arguments(p, title: str, ensemble_help: str, with_workers: bool = True) -> None:
+    """The ensemble option group: --ensemble N (``ensemble_help``), --seed, --workers (``with_workers``: a command
+    whose own --workers serve its points too has none here) and --uncertainty; `ensemble_size_and_seed` checks
+    them."""
+    e = p.add_argument_group(title)
+    e.add_argument("--ensemble", metavar="N", help=ensemble_help)
+    e.add_argument("--seed", metavar="S", help="the members' seed (default 0): the same seed, the same members")
+    if with_workers:
+        e.add_argument("--workers", metavar="W", help="worker processes for the members (default: all cores)")
+    e.add_argument("--uncertainty", metavar="FILE",
+                   help="registry of uncertain parameters (default: the shipped models/uncertainty.toml)")
+
+
 def ensemble_size_and_seed(args, with_workers: bool = True) -> tuple[int, int] | None:
     """--ensemble N and --seed S validated (one `InputError` line naming the option), or None without --ensemble,
     when --seed, --uncertainty (and --workers, ``with_workers``: the command's workers serve the ensemble only) must

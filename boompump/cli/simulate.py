@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import sys
 
-from boompump.cli.options import (add_clip_arguments, add_scenario_arguments, clip_options, json_text, rank_text,
+from boompump.cli.options import (add_clip_arguments, add_ensemble_arguments, add_scenario_arguments, clip_options, json_text, rank_text,
                                   scenario_of)
 
 
@@ -114,15 +114,10 @@ def register(sub) -> None:
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
     p.add_argument("--clip", metavar="FILE", help="also render a clip of the run (.mp4 or .gif; see `boompump render`)")
     add_clip_arguments(p)
-    e = p.add_argument_group("ensemble (uncertainty of the result: docs/uncertainty.md)")
-    e.add_argument("--ensemble", metavar="N",
-                   help="also run N members (1-4096) over the uncertain parameters of the registry, quasi-random "
-                        "(scrambled Sobol'), and write ensemble.json (5/50/95 %% of every headline number with the "
-                        "nominal, Spearman ranks of the parameters) and ensemble.png into --out")
-    e.add_argument("--seed", metavar="S", help="the members' seed (default 0): the same seed, the same members")
-    e.add_argument("--workers", metavar="W", help="worker processes for the members (default: all cores)")
-    e.add_argument("--uncertainty", metavar="FILE",
-                   help="registry of uncertain parameters (default: the shipped models/uncertainty.toml)")
+    add_ensemble_arguments(p, "ensemble (uncertainty of the result: docs/uncertainty.md)",
+                           "also run N members (2-4096) over the uncertain parameters of the registry, quasi-random "
+                           "(scrambled Sobol'), and write ensemble.json (5/50/95 %% of every headline number with "
+                           "the nominal, Spearman ranks of the parameters) and ensemble.png into --out")
     p.set_defaults(func=_run)
 
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import sys
 
-from boompump.cli.options import json_text, rank_text
+from boompump.cli.options import add_ensemble_arguments, json_text, rank_text
 
 
 def _run(args) -> int:
@@ -134,14 +134,11 @@ def register(sub) -> None:
     p.add_argument("--threshold", metavar="M_S2", type=float, default=1.0,
                    help="tip-5 acceleration RMS under which a stroke frequency is safe (default 1.0 m/s²)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
-    e = p.add_argument_group("ensemble (the map's uncertainty band: docs/uncertainty.md)")
-    e.add_argument("--ensemble", metavar="N",
-                   help="also compute the grid for N members (2-4096) over the uncertain parameters of the registry "
-                        "(scrambled Sobol', linear engine, on the same workers or --scheduler) and write ensemble.nc "
-                        "(5/50/95 %% per point, Spearman ranks), ensemble.json and ensemble_map.png into --out")
-    e.add_argument("--seed", metavar="S", help="the members' seed (default 0): the same seed, the same members")
-    e.add_argument("--uncertainty", metavar="FILE",
-                   help="registry of uncertain parameters (default: the shipped models/uncertainty.toml)")
+    add_ensemble_arguments(p, "ensemble (the map's uncertainty band: docs/uncertainty.md)",
+                           "also compute the grid for N members (2-4096) over the uncertain parameters of the "
+                           "registry (scrambled Sobol', linear engine, on the same workers or --scheduler) and write "
+                           "ensemble.nc (5/50/95 %% per point, Spearman ranks), ensemble.json and ensemble_map.png "
+                           "into --out", with_workers=False)
     p.set_defaults(func=_run)
 
 

@@ -29,7 +29,8 @@ from boompump.errors import InputError, RunIncomplete
 from boompump.progress import ProgressBar
 
 from . import members as mb
-from .run import PERCENTILES, SAMPLER, Plan, _finite, band_of, check_workers, member_records, registry_json
+from .run import (PERCENTILES, SAMPLER, Plan, _finite, band_of, check_workers, member_records, member_rows,
+                  registry_json)
 
 #: headline -> (unit, label): the numbers of the control-eval report the ensemble reports.
 HEADLINES: dict[str, tuple[str, str]] = {
@@ -148,15 +149,8 @@ def to_json(plan: Plan, ens: dict) -> dict:
     """ensemble.json of a control-eval ensemble: the summary, the parameter ranges, every member's values and
     numbers."""
     params, planned = registry_json(plan)
-    members = []
-    for i, m in enumerate(ens["members"]):
-        rec = {"member": i, "parameters": dict(zip(plan.registry.names, map(float, plan.samples[i])))}
-        if m is None:
-            rec["status"] = "not run"
-        else:
-            rec.update(status=m["status"], closed_loop_stable=m["closed_loop_stable"], ei_scale=_finite(m["ei_scale"]),
-                       wall_time_s=m["wall_time_s"], results={k: _finite(v) for k, v in m["results"].items()})
-        members.append(rec)
+    members = member_rows(plan, ens["members"], lambda m: {
+        "closed_loop_stable": m["closed_loop_stable"], "results": {k: _finite(v) for k, v in m["results"].items()}})
     return {**summary_of(plan, ens), "first_frequency_target_hz": plan.f1_target_hz,
             "calibration_config": plan.registry.calibration_config, "parameter_ranges": params, "planned": planned,
             "member_runs": members}

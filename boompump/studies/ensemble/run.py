@@ -308,20 +308,27 @@ def registry_json(plan: Plan) -> tuple[list[dict], list[dict]]:
     return params, planned
 
 
-def to_json(ens: Ensemble) -> dict:
-    """Everything ensemble.json holds: the summary, the parameters with their ranges, sources and values in the
-    nominal run's files, the planned parameters, the spectrum band, and every member's values and numbers."""
-    plan = ens.plan
-    params, planned = registry_json(plan)
-    members = []
-    for i, m in enumerate(ens.members):
+def member_rows(plan, members: list, details) -> list[dict]:
+    """ensemble.json's member rows: index, parameter values, status ("not run" for None), EI factor, wall time and
+    ``details(record)`` (a dict: what this kind of ensemble adds)."""
+    rows = []
+    for i, m in enumerate(members):
         rec = {"member": i, "parameters": dict(zip(plan.registry.names, map(float, plan.samples[i])))}
         if m is None:
             rec["status"] = "not run"
         else:
             rec.update(status=m["status"], ei_scale=_finite(m["ei_scale"]), wall_time_s=m["wall_time_s"],
-                       results={k: _finite(v) for k, v in m["results"].items()})
-        members.append(rec)
+                       **details(m))
+        rows.append(rec)
+    return rows
+
+
+def to_json(ens: Ensemble) -> dict:
+    """Everything ensemble.json holds: the summary, the parameters with their ranges, sources and values in the
+    nominal run's files, the planned parameters, the spectrum band, and every member's values and numbers."""
+    plan = ens.plan
+    params, planned = registry_json(plan)
+    members = member_rows(plan, ens.members, lambda m: {"results": {k: _finite(v) for k, v in m["results"].items()}})
     return {**summary_of(ens), "scenario": getattr(plan.scenario, "name", ""),
             "duration_s": getattr(plan.scenario, "duration_s", None), "first_frequency_target_hz": plan.f1_target_hz,
             "calibration_config": plan.registry.calibration_config, "percentiles": list(PERCENTILES),

@@ -298,19 +298,11 @@ def summary_of(ens: SweepEnsemble) -> dict:
 def to_json(ens: SweepEnsemble) -> dict:
     """ensemble.json: the summary, the parameters with their ranges and sources, and every member's values, EI
     factor and status (its grid is in ensemble.nc)."""
-    from .run import registry_json
+    from .run import member_rows, registry_json
 
     plan = ens.plan
     params, planned = registry_json(plan)
-    members = []
-    for i, m in enumerate(ens.members):
-        rec = {"member": i, "parameters": dict(zip(plan.registry.names, map(float, plan.samples[i])))}
-        if m is None:
-            rec["status"] = "not run"
-        else:
-            rec.update(status=m["status"], ei_scale=_finite(m["ei_scale"]), failed_points=m["failed_points"],
-                       wall_time_s=m["wall_time_s"])
-        members.append(rec)
+    members = member_rows(plan, ens.members, lambda m: {"failed_points": m["failed_points"]})
     return {**summary_of(ens), "first_frequency_target_hz": plan.f1_target_hz,
             "calibration_config": plan.registry.calibration_config, "parameter_ranges": params,
             "planned": planned, "member_runs": members}
