@@ -271,8 +271,9 @@ def stress_range_histogram(ranges_mpa: object, counts: object, n_bins: int = 20)
     of them; [0, 1] MPa when nothing was counted) and the cycles in each bin (the counts' unit)."""
     r, n = np.asarray(ranges_mpa, float), np.asarray(counts, float)
     top = float(r.max()) if r.size else 0.0
-    hist, edges = np.histogram(r, bins=n_bins, range=(0.0, top if top > 0.0 else 1.0), weights=n)
-    return edges, hist
+    top = top if top > 0.0 else 1.0
+    k = np.minimum((r * (n_bins / top)).astype(np.intp), n_bins - 1)  # bin i: [i, i + 1)·top/n_bins, last closed
+    return np.linspace(0.0, top, n_bins + 1), np.bincount(k, weights=n, minlength=n_bins).astype(float)
 
 
 # ---------------------------------------------------------------------------------------------- results
