@@ -55,11 +55,65 @@ refresh) while a movement to another pose (the unfolding takes 20 s) brings the 
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 
 import numpy as np
 
 from boompump.errors import InputError
+
+# numba for the hot-path kernels below and those of `boompump.boom.valves`, with the conventions of
+# `boompump.pump._jit` (which this floor may not import): ``numba.njit(cache=True)`` unless numba is missing or
+# BOOMPUMP_NO_JIT=1, else the Python functions themselves (the same code); and since the valves' cached kernel
+# inlines these, numba's per-file cache check is not enough: this folder's cache is dropped whenever chambers.py
+# or valves.py changed (a stamp of their sizes and modification times beside the cache).
+JIT_ACTIVE = False
+_numba = None
+if os.environ.get("BOOMPUMP_NO_JIT", "") != "1":
+    try:
+        import numba as _numba
+
+        JIT_ACTIVE = True
+    except ImportError:
+        _numba = None
+_STAMP = "boompump-kernels.stamp"
+
+
+def _purge_stale_caches() -> None:
+    here = os.path.dirname(os.path.abspath(__file__))
+    stamp = []
+    for name in ("chambers.py", "valves.py"):
+        try:
+            st = os.stat(os.path.join(here, name))
+        except OSError:
+            continue
+        stamp.append(f"{name}:{st.st_size}:{st.st_mtime_ns}")
+    text = "\n".join(stamp)
+    cache = os.path.join(here, "__pycache__")
+    marker = os.path.join(cache, _STAMP)
+    try:
+        with open(marker, encoding="utf-8") as f:
+            if f.read() == text:
+                return
+    except OSError:
+        pass
+    try:
+        for n in os.listdir(cache):
+            if n.endswith((".nbi", ".nbc")):
+                os.remove(os.path.join(cache, n))
+        with open(marker, "w", encoding="utf-8") as f:
+            f.write(text)
+    except OSError:  # no cache folder yet, or read-only: nothing to drop here
+        pass
+
+
+if JIT_ACTIVE:
+    _purge_stale_caches()
+
+
+def njit(fn):
+    """``numba.njit(cache=True)(fn)`` when `JIT_ACTIVE`, else ``fn`` (as `boompump.pump._jit.njit`)."""
+    return _numba.njit(cache=True)(fn) if JIT_ACTIVE else fn
 
 #: Standard atmospheric pressure, Pa (absolute).
 P_ATM_PA = 101_325.0
@@ -153,6 +207,86 @@ def locked_stiffness_n_per_m(cyl, hyd: Hydraulics, stroke_m, force_n) -> float:
     return float(k_p + k_r)
 
 
+# Rows of `ChamberPressures`' state array (one column per cylinder): the reference force, the lagged force β(p) is
+# taken at, the reference pressures, the moduli, the stiffness shares of eq. (5) ((k_p/k)/A_p, (k_r/k)/A_a), the live
+# pressures, then the constants: areas, 1/β_0 and p_atm times the areas.
+(F0, FB, PP0, PR0, BP, BR, SP, SR, PP, PR, AP, AA, IB0, PAA, PAP) = range(15)
+N_ROWS = 15
+# its scalars: back pressure (gauge), vapour floor (gauge), air content, p_atm
+C_PB, C_FLOOR, C_X0, C_PATM = range(4)
+
+
+@njit
+def _beta(p, ib0, x0, patm):
+    """β(p) of eq. (3), Pa (the operations of the former numpy method, in its order)."""
+    if x0 == 0.0:
+        return 1.0 / ib0
+    u = (x0 * patm) / (p * (1.0 - x0) + x0 * patm)  # x(p)
+    return 1.0 / (u / p + ib0)
+
+
+@njit
+def beta_kernel(cs, cc):
+    """β of each chamber at the pressures (2) of the lagged force FB (rows BP, BR)."""
+    pb, fl, x0, patm = cc[C_PB], cc[C_FLOOR], cc[C_X0], cc[C_PATM]
+    for i in range(cs.shape[1]):
+        pr = pb
+        pp = (pr * cs[AA, i] + cs[FB, i]) / cs[AP, i]
+        if pp < fl:
+            pp = fl
+            pr = (pp * cs[AP, i] - cs[FB, i]) / cs[AA, i]
+        cs[BP, i] = _beta(pp + patm, cs[IB0, i], x0, patm)
+        cs[BR, i] = _beta(pr + patm, cs[IB0, i], x0, patm)
+
+
+@njit
+def follow_kernel(cs, cc, c):
+    """The lag of the moduli advanced by one interval (c = 1 − e^{−h/BETA_LAG_S}), then β (`beta_kernel`)."""
+    for i in range(cs.shape[1]):
+        cs[FB, i] += (cs[F0, i] - cs[FB, i]) * c
+    beta_kernel(cs, cc)
+
+
+@njit
+def update_kernel(cs, cc, force, opened):
+    """Pressures (5) at the forces ``force`` (N) into rows PP, PR; first the reference (eq. 2) moves to the force
+    of every cylinder whose ``opened`` is non-zero."""
+    n = cs.shape[1]
+    pb, fl, patm = cc[C_PB], cc[C_FLOOR], cc[C_PATM]
+    for i in range(n):
+        if opened[i] != 0.0:
+            cs[F0, i] = force[i]
+            pr = pb
+            pp = (pr * cs[AA, i] + cs[F0, i]) / cs[AP, i]
+            if pp < fl:
+                pp = fl
+                pr = (pp * cs[AP, i] - cs[F0, i]) / cs[AA, i]
+            cs[PP0, i] = pp + patm
+            cs[PR0, i] = pr + patm
+    floor = fl + patm
+    for i in range(n):
+        t = force[i] - cs[F0, i]
+        pp = t * cs[SP, i] + cs[PP0, i]
+        pr = cs[PR0, i] - t * cs[SR, i]
+        if pr < floor:  # the vapour floor: the other chamber carries the load
+            pr = floor
+            pp = (pr * cs[AA, i] - cs[PAA, i] + force[i]) / cs[AP, i] + patm  # p_p,g = (F + p_r,g A_a)/A_p
+        if pp < floor:
+            pp = floor
+            pr = (pp * cs[AP, i] - cs[PAP, i] - force[i]) / cs[AA, i] + patm  # p_r,g = (p_p,g A_p − F)/A_a
+        cs[PP, i] = pp
+        cs[PR, i] = pr
+
+
+@njit
+def stiffness_kernel(cs, k_p, k_r):
+    """The shares of eq. (5) from the chambers' stiffnesses (N/m)."""
+    for i in range(cs.shape[1]):
+        t = k_p[i] + k_r[i]
+        cs[SP, i] = k_p[i] / t / cs[AP, i]
+        cs[SR, i] = k_r[i] / t / cs[AA, i]
+
+
 class ChamberPressures:
     """The chamber pressures of a set of cylinders about a reference state, eq. (5), allocation-free.
 
@@ -162,139 +296,59 @@ class ChamberPressures:
     force in eq. (5); ``update(force_n, open_mask)`` writes ``piston_pa`` and ``rod_pa`` (absolute) at the current
     forces, first moving the reference of the cylinders whose valve passes flow (``open_mask``) to their force;
     ``follow_load(interval_s)`` lets the moduli follow the reference force through their lag (module doc).
+
+    The state lives in one array (rows `F0` ..., the named attributes are views of it) and the updates are the
+    kernels above (numba-compiled like the pump's, `JIT_ACTIVE`; the proportional valves call them from their own).
     """
 
     def __init__(self, hyd: Hydraulics, cyls):
         n = len(cyls)
         self._hyd = hyd
-        self._ap = np.array([c.piston_area_m2 for c in cyls], dtype=float)
-        self._aa = np.array([c.annulus_area_m2 for c in cyls], dtype=float)
-        self._inv_beta0 = 1.0 / np.array([c.bulk_modulus_pa for c in cyls], dtype=float)
-        self._pb = hyd.rod_back_pressure_pa
-        self._floor_g = hyd.vapour_pressure_pa - P_ATM_PA
-        self._x0 = hyd.air_content
-        self._patm_ap, self._patm_aa = P_ATM_PA * self._ap, P_ATM_PA * self._aa
-        self.force0_n = np.zeros(n)
-        self.force_beta_n = np.zeros(n)  # the reference force through the lag BETA_LAG_S: what β(p) is taken at
-        self.piston0_pa = np.full(n, P_ATM_PA)
-        self.rod0_pa = np.full(n, P_ATM_PA)
-        self.beta_piston_pa = 1.0 / self._inv_beta0
-        self.beta_rod_pa = 1.0 / self._inv_beta0
-        self._share_p = self._ap / (self._ap**2 + self._aa**2)  # (k_p/k)/A_p until set_stiffness
-        self._share_r = self._aa / (self._ap**2 + self._aa**2)
-        self.piston_pa = np.zeros(n)
-        self.rod_pa = np.zeros(n)
-        self._t = np.zeros(n)
-        self._u = np.zeros(n)
-        self._low = np.zeros(n, dtype=bool)
-        self._pp_beta, self._pr_beta = np.zeros(n), np.zeros(n)
+        cs = self._cs = np.zeros((N_ROWS, n))
+        cs[AP] = [c.piston_area_m2 for c in cyls]
+        cs[AA] = [c.annulus_area_m2 for c in cyls]
+        cs[IB0] = 1.0 / np.array([c.bulk_modulus_pa for c in cyls], dtype=float)
+        cs[PAP], cs[PAA] = P_ATM_PA * cs[AP], P_ATM_PA * cs[AA]
+        self._cc = np.array([hyd.rod_back_pressure_pa, hyd.vapour_pressure_pa - P_ATM_PA, hyd.air_content, P_ATM_PA])
+        self._ap, self._aa = cs[AP], cs[AA]
+        self.force0_n = cs[F0]
+        self.force_beta_n = cs[FB]  # the reference force through the lag BETA_LAG_S: what β(p) is taken at
+        self.piston0_pa, self.rod0_pa = cs[PP0], cs[PR0]
+        self.piston0_pa[:] = P_ATM_PA
+        self.rod0_pa[:] = P_ATM_PA
+        self.beta_piston_pa, self.beta_rod_pa = cs[BP], cs[BR]
+        self.beta_piston_pa[:] = 1.0 / cs[IB0]
+        self.beta_rod_pa[:] = 1.0 / cs[IB0]
+        cs[SP] = self._ap / (self._ap**2 + self._aa**2)  # (k_p/k)/A_p until set_stiffness
+        cs[SR] = self._aa / (self._ap**2 + self._aa**2)
+        self.piston_pa, self.rod_pa = cs[PP], cs[PR]
+        self._closed, self._all = np.zeros(n), np.ones(n)
+        self._f = np.zeros(n)
         self._lag: dict[float, float] = {}
         self.reference(np.zeros(n))
 
     def reference(self, force_n) -> None:
         """The reference state at ``force_n`` (N): the pressures of eq. (2) and the chambers' β(p) at them."""
-        f = np.asarray(force_n, dtype=float)
-        self.update(f, np.ones(len(self._ap), dtype=bool))
-        self.force_beta_n[:] = f
-        self._update_beta()
+        np.copyto(self._f, force_n)
+        update_kernel(self._cs, self._cc, self._f, self._all)
+        self.force_beta_n[:] = self._f
+        beta_kernel(self._cs, self._cc)
 
-    def _update_beta(self) -> None:
-        """β of each chamber at the pressures (2) of ``force_beta_n``."""
-        pp, pr, t, low, ap, aa = self._pp_beta, self._pr_beta, self._t, self._low, self._ap, self._aa
-        pr.fill(self._pb)
-        np.multiply(pr, aa, out=t)
-        t += self.force_beta_n
-        np.divide(t, ap, out=pp)
-        np.less(pp, self._floor_g, out=low)
-        if low.any():
-            np.copyto(pp, self._floor_g, where=low)
-            np.multiply(pp, ap, out=t)
-            t -= self.force_beta_n
-            t /= aa
-            np.copyto(pr, t, where=low)
-        pp += P_ATM_PA
-        pr += P_ATM_PA
-        self._beta(pp, self.beta_piston_pa)
-        self._beta(pr, self.beta_rod_pa)
-
-    def follow_load(self, interval_s: float) -> None:
-        """Advance the moduli's lag by ``interval_s`` (s) towards the reference force, and update β (no allocation)."""
+    def lag_factor(self, interval_s: float) -> float:
+        """1 − e^{−h/BETA_LAG_S} of the moduli's lag over an interval h (s), cached per interval."""
         c = self._lag.get(interval_s)
         if c is None:
             c = self._lag[interval_s] = -float(np.expm1(-interval_s / BETA_LAG_S))
-        t = self._t
-        np.subtract(self.force0_n, self.force_beta_n, out=t)
-        t *= c
-        self.force_beta_n += t
-        self._update_beta()
+        return c
+
+    def follow_load(self, interval_s: float) -> None:
+        """Advance the moduli's lag by ``interval_s`` (s) towards the reference force, and update β (no allocation)."""
+        follow_kernel(self._cs, self._cc, self.lag_factor(interval_s))
 
     def set_stiffness(self, k_p: np.ndarray, k_r: np.ndarray) -> None:
         """The chambers' stiffnesses (N/m) whose shares split a change of force between them (eq. 5)."""
-        t = self._t
-        np.add(k_p, k_r, out=t)
-        np.divide(k_p, t, out=self._share_p)
-        self._share_p /= self._ap
-        np.divide(k_r, t, out=self._share_r)
-        self._share_r /= self._aa
-
-    def _beta(self, p: np.ndarray, out: np.ndarray) -> None:
-        """β(p) of eq. (3) into ``out`` (allocation-free)."""
-        x0, t, u = self._x0, self._t, self._u
-        if x0 == 0.0:
-            np.divide(1.0, self._inv_beta0, out=out)
-            return
-        np.multiply(p, 1.0 - x0, out=t)
-        t += x0 * P_ATM_PA
-        np.divide(x0 * P_ATM_PA, t, out=u)  # x(p)
-        u /= p
-        u += self._inv_beta0
-        np.divide(1.0, u, out=out)
+        stiffness_kernel(self._cs, k_p, k_r)
 
     def update(self, force_n: np.ndarray, open_mask: np.ndarray | None = None) -> None:
         """Pressures (5) at the current forces (N); the reference follows the force where ``open_mask`` is True."""
-        t, low, ap, aa, fl = self._t, self._low, self._ap, self._aa, self._floor_g
-        pp, pr = self.piston_pa, self.rod_pa
-        if open_mask is not None and open_mask.any():
-            # eq. (2) at the current force for the open cylinders (gauge in pp/pr, then absolute)
-            np.copyto(self.force0_n, force_n, where=open_mask)
-            pr.fill(self._pb)
-            np.multiply(pr, aa, out=t)
-            t += self.force0_n
-            np.divide(t, ap, out=pp)
-            np.less(pp, fl, out=low)
-            if low.any():
-                np.copyto(pp, fl, where=low)
-                np.multiply(pp, ap, out=t)
-                t -= self.force0_n
-                t /= aa
-                np.copyto(pr, t, where=low)
-            pp += P_ATM_PA
-            pr += P_ATM_PA
-            np.copyto(self.piston0_pa, pp, where=open_mask)
-            np.copyto(self.rod0_pa, pr, where=open_mask)
-        # eq. (5) about the reference
-        np.subtract(force_n, self.force0_n, out=t)
-        np.multiply(t, self._share_p, out=pp)
-        pp += self.piston0_pa
-        np.multiply(t, self._share_r, out=pr)
-        np.subtract(self.rod0_pa, pr, out=pr)
-        # the vapour floor: the other chamber carries the load
-        floor = fl + P_ATM_PA
-        np.less(pr, floor, out=low)
-        if low.any():
-            np.copyto(pr, floor, where=low)
-            np.multiply(pr, aa, out=t)  # p_p,g = (F + p_r,g A_a)/A_p
-            t -= self._patm_aa
-            t += force_n
-            t /= ap
-            t += P_ATM_PA
-            np.copyto(pp, t, where=low)
-        np.less(pp, floor, out=low)
-        if low.any():
-            np.copyto(pp, floor, where=low)
-            np.multiply(pp, ap, out=t)  # p_r,g = (p_p,g A_p − F)/A_a
-            t -= self._patm_ap
-            t -= force_n
-            t /= aa
-            t += P_ATM_PA
-            np.copyto(pr, t, where=low)
+        update_kernel(self._cs, self._cc, force_n, self._closed if open_mask is None else open_mask)

@@ -57,7 +57,64 @@ import math
 import mujoco
 import numpy as np
 
-from boompump.boom.chambers import P_ATM_PA
+from boompump.boom import chambers as C
+from boompump.boom.chambers import P_ATM_PA, njit
+
+# Rows of `ProportionalValves`' state array (one column per cylinder): the last command, the spool, the metering
+# opening, the actuator forces (scratch); of its constants: areas, strokes, rated flows, deadbands; of each interval's
+# lags (`_lags`): the spool's decay and mean factors, the loop gains of each direction.
+CMD, SPOOL, OPEN, FORCE = range(4)
+V_AP, V_AA, V_STROKE, V_QR, V_DB = range(5)
+L_DECAY, L_MEAN, L_EXT, L_RET = range(4)
+
+
+@njit
+def command_kernel(vs, vc, lag, cs, cc, force, act, ctrl, idx, u_m, interval_s, c_follow, supply_abs, dp_rated):
+    """`ProportionalValves.command`'s steps 1-5 (module doc) for MjData's ``actuator_force``, ``act`` and ``ctrl``
+    (``idx``: the actuators, their act addresses), with the chambers' update (`chambers.update_kernel`, the reference
+    following where the valve passed flow) and lag (`chambers.follow_kernel`) first: the operations of the former
+    numpy method, element by element, in its order."""
+    n = vs.shape[1]
+    for i in range(n):
+        vs[CMD, i] = u_m[i]
+        vs[FORCE, i] = force[idx[0, i]]
+    # the live chamber pressures; the reference follows the force where the valve passed flow (the last opening)
+    C.update_kernel(cs, cc, vs[FORCE], vs[OPEN])
+    C.follow_kernel(cs, cc, c_follow)
+    for i in range(n):
+        # 1. the stroke loop
+        a = act[idx[1, i]]
+        e = u_m[i] - a
+        c = (lag[L_RET, i] if e < 0.0 else lag[L_EXT, i]) * e
+        if c < -1.0:
+            c = -1.0
+        if c > 1.0:
+            c = 1.0
+        # 2. the spool, exact over the interval: the mean opening into t, the end position into the spool
+        t = vs[SPOOL, i] - c
+        vs[SPOOL, i] = t * lag[L_DECAY, i] + c
+        t = t * lag[L_MEAN, i] + c
+        # 3. the deadband
+        db = vc[V_DB, i]
+        u = abs(t) - db
+        if u < 0.0:
+            u = 0.0
+        opening = math.copysign(u / (1.0 - db), t)
+        vs[OPEN, i] = opening
+        # 4. the orifice: Δp over the inlet chamber's edge
+        neg = opening < 0.0
+        dp = supply_abs - (cs[C.PR, i] if neg else cs[C.PP, i])
+        if dp < 0.0:
+            dp = 0.0
+        rate = math.sqrt(dp / dp_rated) * vc[V_QR, i] * opening / (vc[V_AA, i] if neg else vc[V_AP, i])
+        # 5. the set-point, stopped at the stroke ends
+        lo = -a / interval_s
+        if lo > rate:
+            rate = lo
+        hi = (vc[V_STROKE, i] - a) / interval_s
+        if hi < rate:
+            rate = hi
+        ctrl[idx[0, i]] = rate
 
 
 class ProportionalValves:
@@ -85,11 +142,13 @@ class ProportionalValves:
         a0 = int(self._acts[0]) if n else 0
         contiguous = n and np.array_equal(self._acts, np.arange(a0, a0 + n))
         self._ctrl = d.ctrl[a0:a0 + n] if contiguous else None
-        self._ap = np.array([c.piston_area_m2 for c in cyls])
-        self._aa = np.array([c.annulus_area_m2 for c in cyls])
-        self._stroke = np.array([c.stroke_m for c in cyls])
-        self._q_rated = np.array([c.valve_rated_flow_m3_s for c in cyls])
-        self._deadband = np.array([c.valve_deadband for c in cyls])
+        vc = self._vc = np.zeros((5, n))
+        vc[V_AP] = [c.piston_area_m2 for c in cyls]
+        vc[V_AA] = [c.annulus_area_m2 for c in cyls]
+        vc[V_STROKE] = [c.stroke_m for c in cyls]
+        vc[V_QR] = [c.valve_rated_flow_m3_s for c in cyls]
+        vc[V_DB] = [c.valve_deadband for c in cyls]
+        self._ap, self._aa, self._stroke, self._q_rated, self._deadband = vc
         self._tau_spool = np.array([1.0 / (2.0 * math.pi * c.valve_bandwidth_hz) for c in cyls])
         self._supply_abs = hyd.supply_pressure_pa + P_ATM_PA
         self._dp_rated = hyd.valve_rated_pressure_drop_pa
@@ -100,12 +159,13 @@ class ProportionalValves:
         self._tau_loop = np.array([c.valve_time_constant_s for c in cyls])
         self._k_ext = (1.0 - self._deadband) / g_ext  # per unit of (1 − e^{−h/τ_v})/h: `_lags`
         self._k_ret = (1.0 - self._deadband) / g_ret
-        self.command_m = d.act[self._adr].copy()
-        self.spool = np.zeros(n)
-        self.opening = np.zeros(n)
-        self._a, self._f, self._e, self._c, self._t, self._u = (np.zeros(n) for _ in range(6))
-        self._neg, self._open = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
-        self._lag: dict[float, tuple[np.ndarray, ...]] = {}
+        vs = self._vs = np.zeros((4, n))
+        self.command_m, self.spool, self.opening = vs[CMD], vs[SPOOL], vs[OPEN]
+        self.command_m[:] = d.act[self._adr]
+        # the kernel's inputs: persistent MjData views, the actuators and their act addresses
+        self._force_d, self._act_d, self._ctrl_d = d.actuator_force, d.act, d.ctrl
+        self._idx = np.array([self._acts, self._adr], dtype=np.int64).reshape(2, n)
+        self._lag: dict[float, np.ndarray] = {}
         self._write_ctrl(self.command_m if self.servo else np.zeros(n))
         physics.valves = self
 
@@ -121,8 +181,8 @@ class ProportionalValves:
         if lag is None:
             e = np.exp(-interval_s / self._tau_spool)
             pole = -np.expm1(-interval_s / self._tau_loop) / interval_s
-            lag = self._lag[interval_s] = (e, (1.0 - e) * self._tau_spool / interval_s, self._k_ext * pole,
-                                           self._k_ret * pole)
+            lag = self._lag[interval_s] = np.array([e, (1.0 - e) * self._tau_spool / interval_s, self._k_ext * pole,
+                                                    self._k_ret * pole]).reshape(4, -1)
         return lag
 
     def loop_gain_per_m(self, interval_s: float, extend: bool = True) -> np.ndarray:
@@ -138,60 +198,14 @@ class ProportionalValves:
     def command(self, u_m: np.ndarray, interval_s: float) -> None:
         """Stroke commands ``u_m`` (m) for the next ``interval_s`` (s): the valve's steps 1-5 (module doc); writes the
         set-point rates into the actuators' ``ctrl``. No allocation (after the first call per interval length)."""
-        d, ch = self._d, self._physics.chambers
-        a, f, e, c, t, u = self._a, self._f, self._e, self._c, self._t, self._u
-        neg, is_open = self._neg, self._open
-        np.copyto(self.command_m, u_m)
         if self.servo:  # the ideal servo: the command is MuJoCo's control (its first-order lag)
+            np.copyto(self.command_m, u_m)
             self._write_ctrl(u_m)
             return
-        # the live chamber pressures; the reference follows the force where the valve passed flow
-        np.not_equal(self.opening, 0.0, out=is_open)
-        np.take(d.actuator_force, self._acts, out=f)
-        ch.update(f, is_open)
-        ch.follow_load(interval_s)
-        # 1. the stroke loop
-        np.take(d.act, self._adr, out=a)
-        np.subtract(u_m, a, out=e)
-        decay, mean, k_ext, k_ret = self._lags(interval_s)
-        np.less(e, 0.0, out=neg)
-        np.copyto(c, k_ext)
-        np.copyto(c, k_ret, where=neg)
-        c *= e
-        np.clip(c, -1.0, 1.0, out=c)
-        # 2. the spool, exact over the interval: mean opening into t, end position into spool
-        np.subtract(self.spool, c, out=t)
-        np.multiply(t, decay, out=self.spool)
-        self.spool += c
-        t *= mean
-        t += c
-        # 3. the deadband
-        np.abs(t, out=u)
-        u -= self._deadband
-        np.maximum(u, 0.0, out=u)
-        u /= 1.0 - self._deadband
-        np.copysign(u, t, out=self.opening)
-        # 4. the orifice: Δp over the inlet chamber's edge
-        np.less(self.opening, 0.0, out=neg)
-        np.copyto(t, ch.piston_pa)
-        np.copyto(t, ch.rod_pa, where=neg)
-        np.subtract(self._supply_abs, t, out=t)
-        np.maximum(t, 0.0, out=t)
-        t /= self._dp_rated
-        np.sqrt(t, out=t)
-        t *= self._q_rated
-        t *= self.opening  # Q, m³/s
-        np.copyto(u, self._ap)
-        np.copyto(u, self._aa, where=neg)
-        t /= u  # ȧ, m/s
-        # 5. the set-point, stopped at the stroke ends
-        np.negative(a, out=u)
-        u /= interval_s
-        np.maximum(t, u, out=t)
-        np.subtract(self._stroke, a, out=u)
-        u /= interval_s
-        np.minimum(t, u, out=t)
-        self._write_ctrl(t)
+        ch = self._physics.chambers
+        command_kernel(self._vs, self._vc, self._lags(interval_s), ch._cs, ch._cc, self._force_d, self._act_d,
+                       self._ctrl_d, self._idx, u_m, float(interval_s), ch.lag_factor(interval_s),
+                       self._supply_abs, self._dp_rated)
 
     def flow_m3_s(self) -> np.ndarray:
         """The valves' flows of the current interval (m³/s, positive into the piston chamber): ȧ A_in. A copy."""
