@@ -20,7 +20,6 @@ import math
 import os
 import re
 import time
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -227,14 +226,54 @@ def partial_rank_correlations(x: np.ndarray, y: np.ndarray) -> list[float | None
         return [None] * d
     from scipy.stats import rankdata
 
-    r, ry = rankdata(x, axis=0), rankdata(y)
+    ry = rankdata(y)
     out: list[float | None] = []
-    for j in range(d):
-        q, _ = np.linalg.qr(np.column_stack([np.ones(n), np.delete(r, j, axis=1)]))
-        ex, ey = r[:, j] - q @ (q.T @ r[:, j]), ry - q @ (q.T @ ry)
-        den = math.sqrt(float(ex @ ex) * float(ey @ ey))
+    for q, ex, exx in _partial_bases(x):
+        ey = ry - q @ (q.T @ ry)
+        den = math.sqrt(exx * float(ey @ ey))
         out.append(_finite(max(-1.0, min(1.0, float(ex @ ey) / den))) if den > 0 else None)
     return out
+
+
+_BASES: dict = {}  # the last x's `_partial_bases` (a sweep ensemble asks them for every headline of every pose)
+
+
+def _partial_bases(x: np.ndarray) -> list:
+    """Per parameter j of ``x``: the orthonormal basis q of [1, the other columns' ranks], the residual ex of x_j's
+    ranks and ex @ ex (what `partial_rank_correlations` needs of x alone, the same numbers for every y)."""
+    key = (x.shape, x.tobytes())
+    if key not in _BASES:
+        from scipy.stats import rankdata
+
+        n, d = x.shape
+        r = rankdata(x, axis=0)
+        bases = []
+        for j in range(d):
+            q, _ = np.linalg.qr(np.column_stack([np.ones(n), np.delete(r, j, axis=1)]))
+            ex = r[:, j] - q @ (q.T @ r[:, j])
+            bases.append((q, ex, float(ex @ ex)))
+        _BASES.clear()
+        _BASES[key] = bases
+    return _BASES[key]
+
+
+def spearman_rhos(x: np.ndarray, y: np.ndarray) -> list[float]:
+    """Spearman's ρ of each column of ``x`` (n, d) with ``y`` (n,), all finite: bit for bit
+    ``scipy.stats.spearmanr(x[:, j], y).statistic`` (Pearson's correlation of the average ranks, as
+    ``numpy.corrcoef`` computes it: the ranks' deviations from their mean (n + 1) / 2 are multiples of 1/2, so every
+    sum of their products is exact, in any order, and the two divisions are done in corrcoef's order), for all
+    columns at once; NaN where a column or ``y`` is constant."""
+    from scipy.stats import rankdata
+
+    n = len(y)
+    rx, ry = rankdata(x, axis=0), rankdata(y)
+    rx -= rx.mean(axis=0)
+    ry -= ry.mean()
+    inv = np.true_divide(1, n - 1)
+    sxy, sxx, syy = (rx.T @ ry) * inv, (rx * rx).sum(axis=0) * inv, float(ry @ ry) * inv
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rho = (sxy / np.sqrt(syy)) / np.sqrt(sxx)  # spearmanr returns corrcoef's [1, 0]: y's deviation first
+    return np.clip(rho, -1.0, 1.0).tolist()
 
 
 def rank_correlations(x: np.ndarray, y: np.ndarray, names) -> list[dict]:
@@ -243,14 +282,11 @@ def rank_correlations(x: np.ndarray, y: np.ndarray, names) -> list[dict]:
     ``y`` or a column constant), ranked last."""
     out = []
     partial = partial_rank_correlations(x, y) if len(y) else [None] * len(names)
+    rhos = spearman_rhos(x, y) if len(y) >= 3 and np.ptp(y) > 0 else []
     for j, name in enumerate(names):
         rho = None
-        if len(y) >= 3 and np.ptp(y) > 0 and np.ptp(x[:, j]) > 0:
-            from scipy.stats import spearmanr
-
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                rho = _finite(spearmanr(x[:, j], y).statistic)
+        if rhos and np.ptp(x[:, j]) > 0:
+            rho = _finite(rhos[j])
         out.append({"parameter": name, "spearman_rho": rho, "partial_rho": partial[j]})
     return sorted(out, key=lambda r: -abs(r["spearman_rho"]) if r["spearman_rho"] is not None else 1.0)
 
