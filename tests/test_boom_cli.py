@@ -79,7 +79,17 @@ def test_identify_damping_reaches_its_targets(capsys):
 
 BAD = [
     (lambda t: t.replace("[[links]]", "[[links]\n", 1), r"malformed TOML"),
-    (lambda t: t.replace("EI_Nm2 = 1.0743e9", "", 1), r"links\[0\]\.EI_Nm2: missing"),
+    (lambda t: re.sub(r"\[links\.section\][^\[]*?yield_strength_pa = [^\n]*\n", "", t.replace("EI_Nm2 = 1.0743e9", "", 1),
+                      count=1), r"links\[0\]\.EI_Nm2: missing"),
+    (lambda t: t.replace("flange_thickness_m = 0.0337", "flange_thickness_m = 0.05", 1),
+     r"links\[0\]\.section: E·I = .* disagrees with EI_Nm2 = .* allowed 2 %"),
+    (lambda t: t.replace("flange_thickness_m = 0.0337", "flange_thickness_m = 0.45", 1),
+     r"links\[0\]\.section\.flange_thickness_m: two flanges of 0.45 m do not fit in the box's height 0.8 m"),
+    (lambda t: t.replace("detail_category_mpa = 71", "detail_category_mpa = 75", 1),
+     r"hot_spots\[0\]\.detail_category_mpa: 75 is not an EN 1993-1-9 detail category; allowed 160, 140"),
+    (lambda t: t.replace("position_m = 4.8", "position_m = 14.8", 1),
+     r"hot_spots\[2\]\.position_m: 14.8 m is past link 1's length; allowed 0..9.6 m"),
+    (lambda t: t.replace("gamma_mf = 1.15", "gamma_mf = 0.0", 1), r"hot_spots\[0\]\.gamma_mf: must be a partial factor above 0"),
     (lambda t: t.replace("length_m = 9.6", "length_m = -9.6", 1), r"links\[0\]\.length_m: must be a positive number"),
     (lambda t: t.replace("EI_Nm2 = 5.912e8", "EI_Nm2 = nan", 1), r"links\[1\]\.EI_Nm2: must be a positive number"),
     (lambda t: t.replace("bore_m = 0.28", "bore_m = 0.15", 1), r"joints\[1\]\.cylinder\.rod_m: must be smaller"),

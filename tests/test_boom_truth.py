@@ -124,6 +124,7 @@ def test_locked_cylinder_stiffness_single_joint():
 
     data = boom40_data()
     data["links"] = [dict(data["links"][0], EI_Nm2=1e13, elements=2)]
+    del data["links"][0]["section"], data["hot_spots"]  # a rigid link: no box section matches its EI
     data["joints"] = [dict(data["joints"][0], damper_Nms_per_rad=0.0)]
     data["joints"][0]["cylinder"] = dict(data["joints"][0]["cylinder"], mass_kg=0.0)
     data["lumped_masses"] = []

@@ -25,6 +25,7 @@ from boompump.boom import cylinders
 from boompump.boom.chambers import Hydraulics, parse_hydraulics
 from boompump.boom.cylinders import Cylinder
 from boompump.boom.hose import Hose, parse_hose
+from boompump.boom.sections import Sections, check_stiffness, parse_hot_spots, parse_section, parse_turret
 from boompump.errors import InputError
 from boompump.tables import Table
 
@@ -153,6 +154,7 @@ class Boom:
     source: str = ""  # the file's text, kept so results can store their full input
     hose: Hose | None = None  # the end hose as a chain ([hose]); None: no hose bodies (a lumped mass, if any)
     hydraulics: Hydraulics = Hydraulics()  # the cylinders' circuit: oil air content, back and supply pressures
+    sections: Sections = Sections(())  # cross-sections of links and turret, and the fatigue hot spots
 
     @property
     def n_links(self) -> int:
@@ -267,19 +269,26 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
     description = top.string("description", "")
     base_height = top.number("base_height_m", nonneg=True, hi=20.0)
 
-    links = []
+    links, link_sections = [], []
     for t in top.array("links"):
+        height = t.number("section_height_m", 0.5, positive=True, hi=5.0)
+        width = t.number("section_width_m", 0.4, positive=True, hi=5.0)
+        section = parse_section(t.table("section", None), height, width)
+        ei = t.number("EI_Nm2", **RANGES["links[].EI_Nm2"]) if section is None or t.has("EI_Nm2") else None
+        if section is not None:
+            ei = check_stiffness(section, ei, t.path)
         links.append(
             Link(
                 name=t.string("name", f"link{len(links) + 1}"),
                 length_m=t.number("length_m", positive=True, hi=100.0),
-                EI_Nm2=t.number("EI_Nm2", **RANGES["links[].EI_Nm2"]),
+                EI_Nm2=ei,
                 mass_per_length_kg_m=t.number("mass_per_length_kg_m", **RANGES["links[].mass_per_length_kg_m"]),
                 elements=t.integer("elements", DEFAULT_ELEMENTS, lo=1, hi=200),
-                section_height_m=t.number("section_height_m", 0.5, positive=True, hi=5.0),
-                section_width_m=t.number("section_width_m", 0.4, positive=True, hi=5.0),
+                section_height_m=height,
+                section_width_m=width,
             )
         )
+        link_sections.append(section)
         t.done()
     if not links:
         raise InputError("links: at least one [[links]] table is required")
@@ -373,6 +382,9 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
     simulation = Simulation(timestep_s=s.number("timestep_s", 5e-4, positive=True, hi=0.01), integrator=integrator)
     s.done()
     hydraulics = parse_hydraulics(top.table("hydraulics", {}), RANGES)
+    turret, depth = parse_turret(top.table("turret", None), base_height)
+    sections = Sections(tuple(link_sections), turret, depth,
+                        parse_hot_spots(top.array("hot_spots", []), [l.length_m for l in links], depth))
     hose = None
     if top.has("hose"):
         hose = parse_hose(top.table("hose"), pipeline, simulation.timestep_s, [m.name for m in lumped])
@@ -395,6 +407,7 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         source=source,
         hose=hose,
         hydraulics=hydraulics,
+        sections=sections,
     )
     for cname, q in configs.items():
         check_angles(boom, np.asarray(q), f"configurations.{cname}")

@@ -62,6 +62,15 @@ def all_lumped_masses(boom: Boom) -> list[LumpedMass]:
     return masses
 
 
+def piece_index(boom: Boom, i: int, position_m: float) -> int:
+    """The piece of link i (0-based) that carries a point at ``position_m`` along it: the piece whose span contains it,
+    a point on a boundary belonging to the piece that starts there, the tip to the last piece."""
+    n = boom.links[i].elements
+    h = boom.links[i].length_m / n
+    starts = np.r_[0.0, (np.arange(1, n + 1) - 0.5) * h]
+    return min(int(np.searchsorted(starts, position_m, side="right")) - 1, n)
+
+
 def link_pieces(boom: Boom, i: int) -> list[Piece]:
     """The rigid pieces of link i (0-based), root first."""
     link = boom.links[i]
@@ -73,7 +82,7 @@ def link_pieces(boom: Boom, i: int) -> list[Piece]:
     lumped = [m for m in all_lumped_masses(boom) if m.link == i + 1]
     pieces = []
     # Each lumped mass belongs to the piece whose span contains it (the tip point to the last piece).
-    owner = [min(int(np.searchsorted(starts, m.position_m, side="right")) - 1, n) for m in lumped]
+    owner = [piece_index(boom, i, m.position_m) for m in lumped]
     for k, (s, l) in enumerate(zip(starts, lengths)):
         mine = [m for m, o in zip(lumped, owner) if o == k]
         m_beam = mu * l

@@ -1,4 +1,4 @@
-"""Boom sub-commands: describe, modes, identify-damping, generate.
+"""Boom sub-commands: describe, modes, loads, identify-damping, generate.
 
 Each command validates its input at the edge (the boom file through `load_boom`, angles
 through the joint limits) and reports bad input as an `InputError` (one line, exit status 2).
@@ -133,6 +133,39 @@ def _cmd_modes(args) -> int:
 
 
 # ----------------------------------------------------------------------------------------
+# loads
+
+
+def _cmd_loads(args) -> int:
+    from boompump.boom.loads import SectionLoads, section_rows
+    from boompump.boom.physics import BoomPhysics
+
+    boom, q, label = _boom_and_angles(args)
+    if not boom.sections.hot_spots:
+        raise InputError(f"{boom.name}: the boom file has no [[hot_spots]]; add monitored sections (docs/boom-file.md)")
+    physics = BoomPhysics(boom, angles_deg=np.degrees(q))
+    loads = SectionLoads(physics)
+    rows = section_rows(loads, loads.now())
+    cyls = [{"name": f"cylinder{j}", "joint": boom.joints[j].name, "force_n": physics.cylinder_force_n(c)}
+            for c, j in enumerate(physics.cylinder_joints)]
+    if args.json:
+        print(json_text({"boom": boom.name, "config": label, "pipe_filled": boom.pipeline.filled,
+                         "sections": rows, "cylinders": cyls}, "loads"))
+        return 0
+    print(f"{boom.name} at {label} (pipe {'full' if boom.pipeline.filled else 'empty'}): static section forces at the "
+          f"equilibrium (M > 0: top fibre in tension)")
+    print(f"{'section':16} {'link':>4} {'x_m':>6} {'M_kNm':>9} {'N_kN':>8} {'V_kN':>8} {'top_MPa':>8} {'bot_MPa':>8} "
+          f"{'util_%':>6} {'cat':>4}")
+    for r in rows:
+        print(f"{r['name']:16} {r['link']:4d} {r['position_m']:6.2f} {r['bending_moment_Nm'] / 1e3:9.1f} "
+              f"{r['axial_force_N'] / 1e3:8.1f} {r['shear_force_N'] / 1e3:8.1f} {r['stress_top_mpa']:8.1f} "
+              f"{r['stress_bottom_mpa']:8.1f} {100 * r['utilisation']:6.1f} {r['detail_category_mpa']:4.0f}")
+    for c in cyls:
+        print(f"{c['name']:16} force {c['force_n'] / 1e3:9.1f} kN")
+    return 0
+
+
+# ----------------------------------------------------------------------------------------
 # identify-damping
 
 
@@ -199,6 +232,13 @@ def register(sub) -> None:
     p.add_argument("--no-gravity", action="store_true",
                    help="linearise without gravity (no geometric stiffness): the model `describe` reports exactly")
     p.set_defaults(func=_cmd_modes)
+
+    p = sub.add_parser("loads", help="static section forces and stresses at the monitored sections of a pose",
+                       description="Bending moment, axial and shear force and fibre stresses at every hot spot of the "
+                                   "boom file, and the cylinder forces, at the static equilibrium of a pose (from "
+                                   "MuJoCo's internal forces, by equilibrium of the part outboard of each section).")
+    _add_boom_args(p)
+    p.set_defaults(func=_cmd_loads)
 
     p = sub.add_parser("identify-damping", help="fit alpha, beta and joint dampers to target damping ratios",
                        description="Fit Rayleigh alpha, beta (eq. 5) and the joint dampers to the boom file's "

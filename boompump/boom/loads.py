@@ -1,0 +1,408 @@
+"""Section forces at the monitored sections (hot spots), from the MuJoCo state, by equilibrium of the outboard part.
+
+At a section of link i at x (m from the link's root; the turret: at a depth below the joint-0 pivot) the internal
+force of the inboard part on the outboard part, (F, M_c) about the section's centre c, balances everything that
+acts on the outboard part (d'Alembert):
+
+    F   = Σ_out m (a − g) − Σ_out f_ext − Σ_ends f_cyl + α p_out                                   (N)
+    M_c = Σ_out [I α + ω × I ω + (r − c) × m (a − g)] − Σ_out (r − c) × f_ext − Σ_ends (p − c) × f_cyl + α L_out,c
+
+with f_ext the pipe forces (MjData.xfrc_applied), f_cyl the force of every cylinder end that lies outboard of the
+section while its other end does not (a cylinder crossing the section), at its bracket p, and the Rayleigh term
+α M q̇ (`BoomPhysics.step` applies −α M q̇ as generalised force: on the bodies it is −α times their momentum, an
+external force). MuJoCo's `mj_rnePostConstraint` gives the bodies' sums: cfrc_int of a body is the force its
+parent transmits to its subtree, net of the subtree's external forces (cfrc_ext: xfrc_applied and the cylinder
+tendons' forces at their sites). So the outboard bodies fully past the cut contribute cfrc_int of the cut piece's
+children; the cut piece (a rigid piece of the hinge chain, `boompump.boom.structure`) contributes its outboard
+sliver's share of its own inertial force (its mass share, at the sliver's centre of mass) and of its pipe force
+(its length share) and its share of the piece's moment (the rigid piece's angular acceleration, from its inertial
+moment about its centre of mass, times the sliver's rotary inertia and mass offset); and a cylinder bracket whose MuJoCo site sits on a rigid arm of a neighbouring piece (the
+barrel brackets ride on the link's last piece) is counted where the bracket physically is, along the link.
+
+The read-outs, in the section's frame (t along the link toward its tip, n its upward normal, the side the pipe
+is on; for the turret t up and n toward the boom):
+
+    axial_force_N    N = −F·t        (tension positive)
+    shear_force_N    V = F·n         (the inboard part pushing the outboard part along +n positive)
+    bending_moment_Nm M = −M_c·(n × t)  (top fibre, the +n side, in tension positive: hogging)
+
+and the fibre stresses σ = N/A ± M/W of `boompump.boom.sections`. Left out: the sliver's centripetal force
+(ω² d m, ω below 0.1 rad/s here); its Rayleigh α force is the piece's by the sliver's mass share. At a hinge (the sliver a whole piece) the recovery is exact: tests/test_loads.py
+checks it against MuJoCo's hinge torque, and the default chain against a 4x finer one.
+
+Hot path: `SectionLoads.sample` runs the two MuJoCo passes and copies a handful of rows into preallocated arrays
+(no allocation); `SectionLoads.resultants` derives N, V, M for all samples at once, vectorised.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from boompump.boom.sections import HotSpot, Section
+from boompump.boom.structure import all_lumped_masses, link_pieces, piece_index
+
+
+@dataclass(frozen=True)
+class SectionForces:
+    """Section resultants over samples: arrays of shape (n_samples, n_sections), N, N, N m, and fibre stresses, Pa."""
+
+    names: tuple[str, ...]
+    axial_force_n: np.ndarray
+    shear_force_n: np.ndarray
+    bending_moment_nm: np.ndarray
+    stress_top_pa: np.ndarray
+    stress_bottom_pa: np.ndarray
+
+    @property
+    def stress_pa(self) -> np.ndarray:
+        """The governing fibre's stress history per section: the fibre with the larger stress range (peak to peak)."""
+        top, bot = self.stress_top_pa, self.stress_bottom_pa
+        pick = np.ptp(top, axis=0) >= np.ptp(bot, axis=0)
+        return np.where(pick[None, :], top, bot)
+
+
+class SectionLoads:
+    """The hot spots of a `BoomPhysics`'s boom, and their section forces from its MuJoCo state.
+
+    ``n_samples``: rows to preallocate for `sample` (0: only `now`, one state at a time).
+    """
+
+    def __init__(self, physics, hot_spots: tuple[HotSpot, ...] | None = None, n_samples: int = 0):
+        boom = physics.boom
+        m = physics.model
+        self.physics = physics
+        self.spots = tuple(boom.sections.hot_spots if hot_spots is None else hot_spots)
+        self.names = tuple(s.name for s in self.spots)
+        self.sections: tuple[Section, ...] = tuple(self._section_of(boom, s) for s in self.spots)
+        S = len(self.spots)
+        body = lambda name: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, name)  # noqa: E731
+        parent = m.body_parentid
+        subtree = [set() for _ in range(m.nbody)]  # descendants of each body, itself included
+        for b in range(m.nbody - 1, -1, -1):
+            subtree[b].add(b)
+            if b:
+                subtree[parent[b]] |= subtree[b]
+        turret = body("turret")
+
+        # per section: the cut piece (or the turret: no cut body, the whole turret subtree outboard), its children
+        cut = np.full(S, -1)
+        offset = np.zeros(S)  # the cut's position in the cut body's frame, along its x axis, m
+        share_m, share_l, com_off = np.zeros(S), np.zeros(S), np.zeros(S)
+        sliver_mass, sliver_inertia = np.zeros(S), np.zeros(S)
+        piece_com_off, piece_inertia = np.zeros(S), np.ones(S)
+        children: list[list[int]] = []
+        for k, s in enumerate(self.spots):
+            if s.link == 0:
+                children.append([turret])
+                continue
+            i = s.link - 1
+            pieces = link_pieces(boom, i)
+            pc = pieces[piece_index(boom, i, s.position_m)]
+            b = body(pc.name)
+            cut[k] = b
+            offset[k] = s.position_m - pc.start_m
+            children.append([c for c in range(m.nbody) if parent[c] == b and c != b])
+            m_sl, c_sl, sliver_inertia[k] = _sliver(boom, i, pc, s.position_m)
+            sliver_mass[k] = m_sl
+            share_m[k] = m_sl / pc.mass_kg
+            piece_com_off[k] = pc.com_m - pc.start_m
+            piece_inertia[k] = pc.rot_inertia_kgm2
+            share_l[k] = (pc.start_m + pc.length_m - s.position_m) / pc.length_m
+            com_off[k] = c_sl - pc.start_m
+        self._cut, self._offset = cut, offset
+        self._share_m, self._share_l, self._com_off = share_m, share_l, com_off
+        self._sliver_mass, self._sliver_inertia = sliver_mass, sliver_inertia
+        self._piece_com_off, self._piece_inertia = piece_com_off, piece_inertia
+        self._turret_depth = np.array([s.position_m if s.link == 0 else 0.0 for s in self.spots])
+        self._is_turret = np.array([s.link == 0 for s in self.spots])
+        self._base_z = float(m.body_pos[turret][2])
+
+        # the bodies whose rows a sample copies: the cut bodies and every child of a cut
+        rows = sorted({int(b) for b in cut if b >= 0} | {c for ch in children for c in ch})
+        self._rows = np.array(rows, dtype=int)
+        pos = {b: r for r, b in enumerate(rows)}
+        self._cut_row = np.array([pos[b] if b >= 0 else 0 for b in cut])
+        self._child = np.zeros((S, len(rows)))
+        for k, ch in enumerate(children):
+            for c in ch:
+                self._child[k, pos[c]] = 1.0
+        # children of the cut body among all bodies (the cut body's own net force: cfrc_int[b] − Σ cfrc_int[child])
+        self._sub_mass = m.body_subtreemass[self._rows].copy()
+        self._alpha = float(physics.alpha_per_s)
+
+        # cylinder ends: site, physical place (link 0 = turret; x along the link, or minus the depth on the turret)
+        ends_site, ends_link, ends_x, ends_sign, ends_cyl = [], [], [], [], []
+        for c, j in enumerate(physics.cylinder_joints):
+            cyl = boom.joints[j].cylinder
+            for kind, sign in (("barrel", -1.0), ("rod", 1.0)):
+                ends_site.append(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"{boom.joints[j].name}_{kind}"))
+                if kind == "rod":
+                    ends_link.append(j + 1)
+                    ends_x.append(cyl.distal_anchor_m[0])
+                elif j == 0:
+                    ends_link.append(0)
+                    ends_x.append(cyl.proximal_anchor_m[1])  # minus its depth below the pivot
+                else:
+                    ends_link.append(j)
+                    ends_x.append(boom.links[j - 1].length_m + cyl.proximal_anchor_m[0])
+                ends_sign.append(sign)
+                ends_cyl.append(c)
+        self._ends_site = np.array(ends_site, dtype=int)
+        self._ends_sign = np.array(ends_sign)
+        self._ends_cyl = np.array(ends_cyl, dtype=int)
+        site_body = m.site_bodyid[self._ends_site]
+        E = len(ends_site)
+        # κ = (model-outboard) − (physically outboard): the correction of cfrc_int's accounting of each end
+        self._kappa = np.zeros((S, E))
+        self._own = np.zeros((S, E))  # ends whose site is on the cut body itself (its inertial force needs them)
+        for k, s in enumerate(self.spots):
+            model_out = set().union(*(subtree[c] for c in children[k]))
+            for e in range(E):
+                if s.link == 0:
+                    phys = ends_link[e] >= 1 or -ends_x[e] < s.position_m
+                else:
+                    phys = ends_link[e] > s.link or (ends_link[e] == s.link and ends_x[e] > s.position_m)
+                self._kappa[k, e] = float(site_body[e] in model_out) - float(phys)
+                self._own[k, e] = float(site_body[e] == cut[k])
+        self._actuators = physics.actuators
+        self.n_samples = int(n_samples)
+        self.row = 0
+        self._raw = self._allocate(max(self.n_samples, 1))
+
+    @staticmethod
+    def _section_of(boom, spot: HotSpot) -> Section:
+        from boompump.errors import InputError
+
+        sec = boom.sections.turret if spot.link == 0 else boom.sections.links[spot.link - 1]
+        if sec is None:
+            where = "the turret" if spot.link == 0 else f"link {spot.link}"
+            raise InputError(f"hot_spots.{spot.name}: {where} has no section in the boom file")
+        return sec
+
+    def _allocate(self, n: int) -> dict[str, np.ndarray]:
+        R, E, J = len(self._rows), len(self._ends_site), len(self._actuators)
+        return {"cint": np.zeros((n, R, 6)), "xfrc": np.zeros((n, R, 6)), "xpos": np.zeros((n, R, 3)),
+                "xmat": np.zeros((n, R, 9)), "scom": np.zeros((n, R, 3)), "svel": np.zeros((n, R, 3)),
+                "samom": np.zeros((n, R, 3)), "o": np.zeros((n, 3)), "site": np.zeros((n, E, 3)),
+                "force": np.zeros((n, J))}
+
+    # ------------------------------------------------------------------------------------
+    # Hot path
+
+    def sample(self, row: int | None = None, raw: dict | None = None) -> None:
+        """Copy the state's rows into sample ``row`` (default: the next one). The MuJoCo data must hold a forward pass
+        (positions, velocities, accelerations and forces of one instant: after `mj_forward`, or after `mj_step`,
+        whose stage data are those of the step's start)."""
+        m, d = self.physics.model, self.physics.data
+        raw = self._raw if raw is None else raw
+        r = self.row if row is None else row
+        mujoco.mj_rnePostConstraint(m, d)
+        mujoco.mj_subtreeVel(m, d)
+        rows = self._rows
+        np.take(d.cfrc_int, rows, axis=0, out=raw["cint"][r])
+        np.take(d.xfrc_applied, rows, axis=0, out=raw["xfrc"][r])
+        np.take(d.xpos, rows, axis=0, out=raw["xpos"][r])
+        np.take(d.xmat, rows, axis=0, out=raw["xmat"][r])
+        np.take(d.subtree_com, rows, axis=0, out=raw["scom"][r])
+        np.take(d.subtree_linvel, rows, axis=0, out=raw["svel"][r])
+        np.take(d.subtree_angmom, rows, axis=0, out=raw["samom"][r])
+        raw["o"][r] = d.subtree_com[1]
+        np.take(d.site_xpos, self._ends_site, axis=0, out=raw["site"][r])
+        np.take(d.actuator_force, self._actuators, out=raw["force"][r])
+        if row is None:
+            self.row += 1
+
+    # ------------------------------------------------------------------------------------
+    # Read-outs
+
+    def now(self) -> SectionForces:
+        """The section forces of the MuJoCo data's current state (one sample)."""
+        raw = self._allocate(1)
+        self.sample(0, raw)
+        return self.resultants(raw)
+
+    def resultants(self, raw: dict | None = None) -> SectionForces:
+        """N, V, M and the fibre stresses of every sample recorded so far (or of ``raw``), vectorised."""
+        if raw is None:
+            raw = {k: v[: self.row] for k, v in self._raw.items()}
+        cint, xfrc = raw["cint"], raw["xfrc"]
+        T = cint.shape[0]
+        o = raw["o"][:, None, :]  # (T, 1, 3)
+        cr = self._cut_row
+        xmat = raw["xmat"][:, cr].reshape(T, -1, 3, 3)
+        t_ax, n_ax = xmat[..., :, 0], xmat[..., :, 2]  # (T, S, 3)
+        c = raw["xpos"][:, cr] + t_ax * self._offset[None, :, None]
+        # the turret: a vertical column under the pivot, its cut at the depth below it
+        tur = self._is_turret
+        if tur.any():
+            c[:, tur] = np.array([0.0, 0.0, 1.0]) * (self._base_z - self._turret_depth[tur])[None, :, None]
+            c[:, tur, 0] = 0.0
+            c[:, tur, 1] = 0.0
+            t_ax[:, tur] = np.array([0.0, 0.0, 1.0])
+            n_ax[:, tur] = np.array([1.0, 0.0, 0.0])
+
+        # cylinder end forces (rod +F u, barrel −F u, u from barrel to rod), at the sites
+        site = raw["site"]  # (T, E, 3)
+        rod, bar = site[:, 1::2], site[:, 0::2]
+        u = rod - bar
+        u /= np.linalg.norm(u, axis=-1, keepdims=True)
+        f_cyl = raw["force"][:, :, None] * u  # (T, J, 3) on the rod end
+        f_end = f_cyl[:, self._ends_cyl] * self._ends_sign[None, :, None]  # (T, E, 3)
+        tq_end = np.cross(site, f_end)  # about the origin
+
+        # the children subtrees: cfrc_int (torque about o) and their momentum for the Rayleigh α term
+        F = np.einsum("sr,trk->tsk", self._child, cint[..., 3:])
+        tq_o = np.einsum("sr,trk->tsk", self._child, cint[..., :3])
+        tq = tq_o + np.cross(np.broadcast_to(o, F.shape), F)  # about the world origin
+        if self._alpha:
+            p = raw["svel"] * self._sub_mass[None, :, None]
+            L = raw["samom"] + np.cross(raw["scom"], p)  # about the world origin
+            # the outboard children's momentum, and the cut piece's own (its subtree's less its children's) by the
+            # sliver's mass share
+            share = self._share_m[None, :, None] * (~self._is_turret)[None, :, None]
+            p_out = np.einsum("sr,trk->tsk", self._child, p)
+            L_out = np.einsum("sr,trk->tsk", self._child, L)
+            p_own = p[:, self._cut_row] - np.einsum("ur,trk->tuk", self._child_of_cut, p)
+            L_own = L[:, self._cut_row] - np.einsum("ur,trk->tuk", self._child_of_cut, L)
+            F = F + self._alpha * (p_out + share * p_own)
+            tq = tq + self._alpha * (L_out + share * L_own)
+
+        # the cut piece's outboard sliver (rigid with the piece): its share of the piece's inertial force and moment.
+        # The piece's own inertial force is cfrc_int − Σ children's + its external forces (pipe, its cylinder sites);
+        # its angular acceleration follows from its inertial moment about its centre of mass, I α.
+        own = cint[:, cr] - np.einsum("ur,trk->tuk", self._child_of_cut, cint)  # (T, S, 6) about o
+        f_in = own[..., 3:] + xfrc[:, cr, :3] + np.einsum("se,tek->tsk", self._own, f_end)
+        r_com = raw["xpos"][:, cr] + t_ax * self._piece_com_off[None, :, None]
+        tq_in = (own[..., :3] + np.cross(np.broadcast_to(o, f_in.shape), own[..., 3:])  # about the world origin
+                 + np.cross(r_com, xfrc[:, cr, :3]) + xfrc[:, cr, 3:] + np.einsum("se,tek->tsk", self._own, tq_end))
+        alpha_acc = (tq_in - np.cross(r_com, f_in)) / self._piece_inertia[None, :, None]  # I α about the com
+        r_sl = raw["xpos"][:, cr] + t_ax * self._com_off[None, :, None]
+        f_sl = (self._share_m[None, :, None] * f_in + self._sliver_mass[None, :, None] * np.cross(alpha_acc, r_sl - r_com)
+                - self._share_l[None, :, None] * xfrc[:, cr, :3])
+        tq_sl = (np.cross(r_sl, f_sl) + self._sliver_inertia[None, :, None] * alpha_acc
+                 - self._share_l[None, :, None] * xfrc[:, cr, 3:])
+        live = (~tur).astype(float)[None, :, None]
+        F = F + live * f_sl
+        tq = tq + live * tq_sl
+
+        # cylinder ends where MuJoCo's bodies and the brackets' physical places disagree
+        F = F + np.einsum("se,tek->tsk", self._kappa, f_end)
+        tq = tq + np.einsum("se,tek->tsk", self._kappa, tq_end)
+
+        M_c = tq - np.cross(c, F)
+        axis = np.cross(n_ax, t_ax)
+        N = -np.einsum("tsk,tsk->ts", F, t_ax)
+        V = np.einsum("tsk,tsk->ts", F, n_ax)
+        M = -np.einsum("tsk,tsk->ts", M_c, axis)
+        area = np.array([s.area_m2 for s in self.sections])
+        w_top = np.array([s.section_modulus_top_m3 for s in self.sections])
+        w_bot = np.array([s.section_modulus_bottom_m3 for s in self.sections])
+        return SectionForces(self.names, N, V, M, N / area + M / w_top, N / area - M / w_bot)
+
+    @property
+    def _child_of_cut(self) -> np.ndarray:
+        """(S, R) 0/1: the children of each section's cut body (the same as the outboard children; the turret: none)."""
+        out = self._child.copy()
+        out[self._is_turret] = 0.0
+        return out
+
+
+def _sliver(boom, i: int, piece, x: float) -> tuple[float, float, float]:
+    """Mass (kg), centre of mass (m along link i) and rotary inertia about that centre (kg m², the boom-plane normal)
+    of piece ``piece``'s part beyond x: its beam and its lumped masses past x (a lumped mass exactly at x stays
+    inboard)."""
+    mu = boom.link_mass_per_length_kg_m(i)
+    end = piece.start_m + piece.length_m
+    parts = [(mu * (end - x), 0.5 * (x + end), mu * (end - x) ** 3 / 12.0)]  # (mass, centre, own inertia)
+    for lm in all_lumped_masses(boom):
+        if lm.link == i + 1 and piece_index(boom, i, lm.position_m) == piece.index and lm.position_m > x:
+            parts.append((lm.mass_kg, lm.position_m, lm.rot_inertia_kgm2))
+    mass = sum(p[0] for p in parts)
+    if mass <= 0:
+        return 0.0, 0.5 * (x + end), 0.0
+    com = sum(p[0] * p[1] for p in parts) / mass
+    return mass, com, sum(p[2] + p[0] * (p[1] - com) ** 2 for p in parts)
+
+
+def hand_statics(boom, angles_rad, spot: HotSpot) -> float:
+    """Bending moment (N m, hogging positive) at a hot spot of the rigid boom at rest in ``angles_rad``: the moment
+    of the weights outboard of it (the links' distributed mass and the lumped masses at their places, the
+    cylinders' halves at their brackets), plus that of any cylinder crossing the section (its force from
+    `boompump.boom.statics`), about the section's centre. For tests and `describe`: an independent path."""
+    from boompump.boom import statics
+    from boompump.boom.boomfile import GRAVITY_M_S2
+
+    n = boom.n_links
+    origin, absolute = np.zeros(2), 0.0
+    frames = []  # per link: root point (x, z) and direction
+    for i in range(n):
+        absolute += float(angles_rad[i])
+        d = np.array([math.cos(absolute), math.sin(absolute)])
+        frames.append((origin.copy(), d))
+        origin = origin + d * boom.links[i].length_m
+    point = lambda i, x, y=0.0: frames[i][0] + frames[i][1] * x + np.array([-frames[i][1][1], frames[i][1][0]]) * y  # noqa: E731
+    if spot.link == 0:
+        c = np.array([0.0, -spot.position_m])
+    else:
+        c = point(spot.link - 1, spot.position_m)
+    moment = 0.0  # of the outboard loads about c, counter-clockwise (x toward z) positive
+    out = lambda i, x: spot.link == 0 or i + 1 > spot.link or (i + 1 == spot.link and x > spot.position_m)  # noqa: E731
+    weight = lambda p, mass: -(p[0] - c[0]) * mass * GRAVITY_M_S2  # noqa: E731
+    for i in range(n):
+        if spot.link and i + 1 < spot.link:
+            continue
+        L = boom.links[i].length_m
+        lo = spot.position_m if i + 1 == spot.link else 0.0
+        moment += weight(point(i, 0.5 * (lo + L)), boom.link_mass_per_length_kg_m(i) * (L - lo))
+        moment += sum(weight(point(i, lm.position_m), lm.mass_kg)
+                      for lm in all_lumped_masses(boom) if lm.link == i + 1 and out(i, lm.position_m))
+    if boom.hose is not None:  # hanging from the tip's pipe outlet, as in `boompump.boom.statics`
+        from boompump.boom.hose import hose_layout
+
+        layout = hose_layout(boom)
+        hose_mass = sum(seg.mass_kg for seg in layout.segments) + layout.bend_mass_kg
+        moment += weight(point(n - 1, boom.links[-1].length_m, boom.pipeline.offset_m), hose_mass)
+    forces = statics.cylinder_forces_n(boom, angles_rad)
+    for j, joint in enumerate(boom.joints):
+        cyl = joint.cylinder
+        if cyl is None:
+            continue
+        rod = (j + 1, cyl.distal_anchor_m[0], point(j, *cyl.distal_anchor_m))
+        if j == 0:
+            bar = (0, cyl.proximal_anchor_m[1], np.array(cyl.proximal_anchor_m, dtype=float))
+            bar_out = spot.link == 0 and -cyl.proximal_anchor_m[1] < spot.position_m
+        else:
+            xb = boom.links[j - 1].length_m + cyl.proximal_anchor_m[0]
+            bar = (j, xb, point(j - 1, xb, cyl.proximal_anchor_m[1]))
+            bar_out = out(j - 1, xb)
+        rod_out = out(j, rod[1])
+        if rod_out == bar_out:
+            continue
+        u = rod[2] - bar[2]
+        u = u / np.linalg.norm(u)
+        f, p = (forces[j] * u, rod[2]) if rod_out else (-forces[j] * u, bar[2])
+        moment += (p[0] - c[0]) * f[1] - (p[1] - c[1]) * f[0]
+    # the inboard part holds the outboard loads: its moment on the outboard part is −moment; hogging positive
+    if spot.link == 0:
+        return float(moment)  # the column: n = +x, t = +z, top fibre on the boom side (compressed by the boom's weight)
+    return float(-moment)
+
+
+def section_rows(loads: SectionLoads, forces: SectionForces, row: int = 0) -> list[dict]:
+    """One sample's section forces as records (the JSON `sections` of `boompump loads`), links numbered from 1 (0: the
+    turret), with the static utilisation: the larger fibre stress over the steel's yield strength."""
+    out = []
+    for k, (spot, sec) in enumerate(zip(loads.spots, loads.sections)):
+        top, bot = float(forces.stress_top_pa[row, k]), float(forces.stress_bottom_pa[row, k])
+        out.append({"name": spot.name, "link": spot.link, "position_m": spot.position_m,
+                    "bending_moment_Nm": float(forces.bending_moment_nm[row, k]),
+                    "axial_force_N": float(forces.axial_force_n[row, k]),
+                    "shear_force_N": float(forces.shear_force_n[row, k]),
+                    "stress_top_mpa": top / 1e6, "stress_bottom_mpa": bot / 1e6,
+                    "utilisation": max(abs(top), abs(bot)) / sec.yield_strength_pa,
+                    "detail_category_mpa": spot.detail_category_mpa, "gamma_mf": spot.gamma_mf})
+    return out
