@@ -48,6 +48,33 @@ def test_a_member_at_the_nominal_values_is_the_nominal_grid(tmp_path):
     assert np.abs(other["values"] / values - 1).max() > 0.05
 
 
+def test_a_member_whose_pump_is_the_nominal_reads_the_nominal_spectra(tmp_path, monkeypatch):
+    """A member whose sampled parameters leave the pump alone (here only the damping moved) takes its pump spectra
+    from the nominal sweep's spectra cache, computing none, and gets the grid it computes itself, bit for bit."""
+    from boompump.studies.ensemble.sweep import sweep_member
+    from boompump.studies.sweep import spectra
+    from boompump.studies.sweep.linear_engine import pump_parameters_for
+
+    monkeypatch.setenv("BOOMPUMP_CACHE_DIR", str(tmp_path / "cache"))
+    spec = make_spec(configs="long-span,m-fold", frequencies="0.30:0.50:0.05")
+    run_sweep(spec, tmp_path / "s", workers=1)  # fills the cache
+    plan = _plan(spec, 2)
+    params = pump_parameters_for(plan.boom)
+    values = [1.6 if p.name == "damping_scale" else p.nominal for p in plan.registry.parameters]
+    args = (0, plan.boom, plan.pump, plan.registry, values, plan.f1_target_hz, spec.configurations,
+            spec.frequencies_hz, params.pipeline_length_m)
+    computed = sweep_member(*args)
+    jobs: list = []
+    real = spectra._spectra_task
+    monkeypatch.setattr(spectra, "_spectra_task", lambda todo, p: jobs.extend(todo) or real(todo, p))
+    shared = sweep_member(*args, (params, ""))
+    assert jobs == [] and shared["status"] == "complete"
+    assert shared["values"].tobytes() == computed["values"].tobytes()
+    # a member whose pump moved computes its own
+    sweep_member(1, *args[1:4], plan.samples[1], *args[5:], (params, ""))
+    assert len(jobs) > 0
+
+
 def _without_timings(data: dict) -> dict:
     for k in ("wall_time_s", "workers", "member_evaluations_per_s"):
         data.pop(k, None)

@@ -10,7 +10,9 @@ values gives the nominal grid bit for bit (tested).
 
 The pump's pipeline length is the boom's path length. It depends only on the link lengths, which no registry
 parameter changes, so the nominal's is used for every member. The members' spectra are not written to the
-on-disk spectrum cache: N x frequencies x head nodes small files, each used once.
+on-disk spectrum cache: N x frequencies x head nodes small files, each used once. A member whose pump parameters
+are the nominal's (a registry whose parameters touch the boom only) reads the nominal sweep's spectra from that
+cache instead of recomputing them: its cost is then its calibration, its modal models and its points.
 
 Reduced to:
 
@@ -66,10 +68,12 @@ def warm_up() -> None:
 
 
 def sweep_member(index: int, boom, pump, registry, values, f1_target_hz, configurations, frequencies_hz,
-                 pipeline_length_m: float) -> dict:
+                 pipeline_length_m: float, nominal_spectra=None) -> dict:
     """One member over the whole grid (a worker task): {"member", "status", "values" (C, F, Q) in `QUANTITIES`
     order, NaN where a point failed; "natural_frequencies_hz" (C, N_MODES); "failed_points"; "ei_scale";
-    "wall_time_s"}."""
+    "wall_time_s"}. ``nominal_spectra``: (the nominal sweep's pump parameters, its pump file's text): a member whose
+    pump parameters are those (no registry parameter touches the pump) reads its spectra from the nominal sweep's
+    spectra cache (`spectra.SpectrumCache`), computing only those not there."""
     from boompump.studies.sweep import linear_engine, spectra
     from boompump.studies.sweep.spec import N_MODES
 
@@ -87,7 +91,7 @@ def sweep_member(index: int, boom, pump, registry, values, f1_target_hz, configu
     models = linear_engine._model_task(inputs.boom, list(configurations), params)
     nodes = {h for m in models if not isinstance(m, str) for h in spectra.head_nodes(m.head_m)}
     jobs = [(fi, h) for fi in range(len(frequencies_hz)) for h in sorted(nodes)]
-    table = dict(zip(jobs, spectra._spectra_task([(frequencies_hz[fi], h) for fi, h in jobs], params)))
+    table = _member_spectra(jobs, frequencies_hz, params, nominal_spectra)
     failed = 0
     for ci, m in enumerate(models):
         if isinstance(m, str):
@@ -108,6 +112,27 @@ def sweep_member(index: int, boom, pump, registry, values, f1_target_hz, configu
         nat[ci, : len(f_n)] = f_n
     return {"member": index, "status": "complete", "values": out, "natural_frequencies_hz": nat,
             "failed_points": failed, "ei_scale": inputs.ei_scale, "wall_time_s": time.perf_counter() - t0}
+
+
+def _member_spectra(jobs: list, frequencies_hz, params, nominal_spectra) -> dict:
+    """(frequency index, head node) -> the member's `PumpSpectrum` (or its error): from the nominal sweep's cache
+    when the member's pump is the nominal's (``nominal_spectra``, `sweep_member`), else computed."""
+    from boompump.studies.sweep import spectra
+    from boompump.studies.sweep.spec import DamagedRecord
+
+    table: dict = {}
+    if nominal_spectra is not None and params == nominal_spectra[0]:
+        cache = spectra.SpectrumCache(params, nominal_spectra[1])
+        for fi, h in jobs:
+            try:
+                s = cache.load(frequencies_hz[fi], h)
+            except DamagedRecord:
+                s = None  # recomputed below (the nominal sweep has said so on stderr)
+            if s is not None:
+                table[fi, h] = s
+    todo = [j for j in jobs if j not in table]
+    table.update(zip(todo, spectra._spectra_task([(frequencies_hz[fi], h) for fi, h in todo], params)))
+    return table
 
 
 def headlines(values: np.ndarray, natural_hz: np.ndarray, frequencies_hz, threshold_m_s2: float) -> np.ndarray:
@@ -132,6 +157,20 @@ def headlines(values: np.ndarray, natural_hz: np.ndarray, frequencies_hz, thresh
                 out[ci, 3] = np.nanmax(values[ci, :, q.index("max_cylinder_force_amplitude")])
     out[:, 4], out[:, 5] = natural_hz[:, 0], natural_hz[:, 1]
     out[:, 6], out[:, 7] = lo, hi
+    return out
+
+
+def nan_percentiles(y: np.ndarray) -> np.ndarray:
+    """``numpy.nanpercentile(y, PERCENTILES, axis=0)``, bit for bit, in one vectorised ``numpy.percentile`` over the
+    points every member computed (nanpercentile runs a Python-level loop over the points: 1 s for a 3000-point map),
+    nanpercentile at the others."""
+    out = np.full((len(PERCENTILES),) + y.shape[1:], np.nan)
+    flat, res = y.reshape(len(y), -1), out.reshape(len(PERCENTILES), -1)
+    full = np.isfinite(flat).all(axis=0)
+    if full.any():
+        res[:, full] = np.percentile(flat[:, full], PERCENTILES, axis=0)
+    if not full.all():
+        res[:, ~full] = np.nanpercentile(flat[:, ~full], PERCENTILES, axis=0)
     return out
 
 
@@ -205,10 +244,12 @@ def sweep_ensemble(plan: Plan, nominal, threshold_m_s2: float = 1.0, workers: in
         raise InputError("--ensemble: sweep ensembles run on the linear engine only (--engine linear)")
     if scheduler is None:
         workers = min(check_workers(workers) or os.cpu_count() or 1, plan.n)
-    length = pump_parameters_for(plan.boom, spec.pump_file).pipeline_length_m
+    nominal_params = pump_parameters_for(plan.boom, spec.pump_file)
+    length = nominal_params.pipeline_length_m
+    shared = (nominal_params, spec.pump_source if spec.pump_file is not None else "")
     nc, nf, nq = len(spec.configurations), len(spec.frequencies_hz), len(_quantities())
     tasks = [(i, sweep_member, (i, plan.boom, plan.pump, plan.registry, plan.samples[i], plan.f1_target_hz,
-                                spec.configurations, spec.frequencies_hz, length)) for i in range(plan.n)]
+                                spec.configurations, spec.frequencies_hz, length, shared)) for i in range(plan.n)]
     ens = SweepEnsemble(plan, nominal, float(threshold_m_s2), [None] * plan.n,
                         np.full((plan.n, nc, nf, nq), np.nan), np.full((plan.n, nc, N_MODES), np.nan),
                         np.full((plan.n, nc, len(HEADLINES)), np.nan), np.zeros(0))
@@ -256,8 +297,7 @@ def reduce(ens: SweepEnsemble) -> None:
         warnings.simplefilter("ignore", RuntimeWarning)  # a point no member computed: NaN
         for j, k in enumerate(_quantities()):
             y = ens.values[ok][..., j]
-            ens.band[k] = (np.nanpercentile(y, PERCENTILES, axis=0) if len(ok) else
-                           np.full((len(PERCENTILES),) + y.shape[1:], np.nan))
+            ens.band[k] = (nan_percentiles(y) if len(ok) else np.full((len(PERCENTILES),) + y.shape[1:], np.nan))
             ens.point_ranks[k] = point_rank_correlations(x, y)
     ens.results = {}
     for ci, c in enumerate(spec.configurations):

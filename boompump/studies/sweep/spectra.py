@@ -109,12 +109,13 @@ def pump_spectrum(frequency_hz: float, head_m: float, periods: int = PERIODS, se
     T = (i1 - i0) * step_s
     w = 2 * np.pi * np.arange(1, n_harmonics + 1) * periods / T
     # exp(-1j w_k t) as powers of the fundamental's phasor (w_k = k w_1: 5x cheaper than n_harmonics complex
-    # exponentials, and as exact: the rounding of a phase w_k t of up to ~1e4 rad is of the same 1e-12 order)
-    E = np.empty((i1 - i0, n_harmonics), dtype=complex)
-    E[:, 0] = np.exp(-1j * (w[0] * t[i0:i1]))
+    # exponentials, and as exact: the rounding of a phase w_k t of up to ~1e4 rad is of the same 1e-12 order), one
+    # harmonic per row (contiguous: the powers cost half what they did column by column)
+    E = np.empty((n_harmonics, i1 - i0), dtype=complex)
+    E[0] = np.exp(-1j * (w[0] * t[i0:i1]))
     for k in range(1, n_harmonics):
-        np.multiply(E[:, k - 1], E[:, 0], out=E[:, k])
-    coef = 2.0 / (i1 - i0) * (sig[i0:i1].T @ E)
+        np.multiply(E[k - 1], E[0], out=E[k])
+    coef = 2.0 / (i1 - i0) * (sig[i0:i1].T @ E.T)
     return PumpSpectrum(float(frequency_hz), periods / T, w, coef)
 
 
