@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from boompump.cosim.scenario import load_scenario, scenario_from_options
+from boompump.cosim.recorder import SECTION_SIGNALS
 from boompump.cosim.simulation import CoSimulation
 from boompump.pump._jit import JIT_ACTIVE
 
@@ -30,8 +31,10 @@ HASHES = {  # JIT_ACTIVE -> case -> sha256 of the signals
 
 
 def digest(results) -> str:
+    """sha256 of every signal but the monitored sections' (derived from the state after the run, `boompump.boom.loads`;
+    excluding them keeps the hashes a check that recording them leaves the simulation's own numbers untouched)."""
     h = hashlib.sha256()
-    for name in sorted(results.signals):
+    for name in sorted(set(results.signals) - set(SECTION_SIGNALS)):
         h.update(name.encode())
         h.update(np.ascontiguousarray(results.signals[name], dtype=np.float64).tobytes())
     h.update(np.asarray(results.time_s).tobytes())

@@ -3,6 +3,8 @@
 * `fit_ring_down`: frequency and damping of a free decay by a least-squares fit of two damped modes.
 * `stroke_frequency_hz`: the pump's actual stroke rhythm, from the S-valve swings recorded in a run.
 * `steady_rms`: RMS of the tip-5 acceleration magnitude after a start time.
+* `section_fatigue`: EN 1993-1-9 fatigue of every monitored section over the analysis window (`boompump.fatigue`).
+* `tip_placement`: how far the tip wanders about its mean pose (mm), what the operator sees.
 """
 
 from __future__ import annotations
@@ -96,3 +98,54 @@ def analysis_window(results) -> np.ndarray:
     start = max(sc.pump.start_s + sc.pump.ramp_s + 10.0, 0.5 * t[-1] if len(t) else 0.0)
     mask = t >= start
     return mask if mask.sum() >= 8 else np.ones_like(t, dtype=bool)
+
+
+def section_fatigue(results, window) -> dict:
+    """Per monitored section over the analysis window: the fatigue read-outs of `boompump.fatigue.assess` (damage
+    per hour of this condition, life in hours of pumping, the equivalent range at 2e6 cycles, the largest range, the
+    detail category) of the fibre (top or bottom) that takes the more damage, and the static utilisation (the
+    largest stress of the window over the steel's yield strength); ``worst_section`` is the one of shortest life.
+    Empty when the boom file has no hot spots."""
+    from boompump.fatigue import assess
+
+    sig = results.signals
+    if "section_stress_top" not in sig:
+        return {}
+    t = results.time_s[window]
+    duration = float(t[-1] - t[0]) + (float(t[1] - t[0]) if len(t) > 1 else 0.0)
+    spots = results.boom.sections.hot_spots
+    fatigue, worst, worst_key = {}, None, None
+    for k, spot in enumerate(spots):
+        best = None
+        for fibre in ("top", "bottom"):
+            stress = sig[f"section_stress_{fibre}"][window, k]
+            r = assess(stress, duration, spot.detail_category_mpa, spot.gamma_mf)
+            if best is None or r.damage_per_hour > best[1].damage_per_hour:
+                best = (fibre, r, stress)
+        fibre, r, _ = best
+        sec = results.boom.sections.turret if spot.link == 0 else results.boom.sections.links[spot.link - 1]
+        peak = max(float(np.abs(sig[f"section_stress_{f}"][window, k]).max()) for f in ("top", "bottom"))
+        fatigue[spot.name] = r.to_dict() | {"fibre": fibre, "static_utilisation": peak * 1e6 / sec.yield_strength_pa}
+        # shortest life first; among unlimited lives, the section whose largest factored range comes nearest its
+        # detail category
+        key = (r.life_hours, -r.max_stress_range_mpa * spot.gamma_mf / spot.detail_category_mpa)
+        if worst is None or key < worst_key:
+            worst, worst_key = spot.name, key
+    return {"fatigue": fatigue, "worst_section": worst}
+
+
+def tip_placement(results, window) -> dict:
+    """The tip's displacement about its mean pose over the analysis window (the end hose's outlet when the run
+    records it, else the link-5 tip), mm: RMS and peak to peak, horizontal and vertical; the headline RMS is that of
+    the displacement vector (√(rms_x² + rms_z²)), the headline peak to peak the larger of the two directions."""
+    sig = results.signals
+    pos = sig["hose_outlet_position"] if "hose_outlet_position" in sig else sig["tip5_position"]
+    p = pos[window]
+    if len(p) == 0:
+        return {}
+    dev = (p - p.mean(axis=0)) * 1e3
+    rms = np.sqrt(np.mean(dev**2, axis=0))
+    ptp = np.ptp(p, axis=0) * 1e3
+    return {"tip_displacement_rms_mm": float(np.hypot(*rms)), "tip_displacement_peak_to_peak_mm": float(ptp.max()),
+            "tip_displacement_mm": {"horizontal_rms": float(rms[0]), "vertical_rms": float(rms[1]),
+                                    "horizontal_peak_to_peak": float(ptp[0]), "vertical_peak_to_peak": float(ptp[1])}}

@@ -138,3 +138,71 @@ def plot_envelope(results: Results, path=None, ax=None):
     fig.tight_layout()
     finish(fig, path)
     return fig
+
+
+def plot_section_stress(results: Results, path=None, ax=None):
+    """The worst monitored section (shortest fatigue life, `analysis.section_fatigue`): its fibre stresses over time
+    with the analysis window shaded, and the rainflow histogram of the governing fibre over the window (cycles per
+    hour against the stress range, with the detail's cut-off ΔσL/γMf marked)."""
+    from boompump import fatigue
+    from boompump.cosim.analysis import section_fatigue
+
+    t, sig = results.time_s, results.signals
+    w = analysis_window(results)
+    fat = section_fatigue(results, w)
+    spots = results.boom.sections.hot_spots
+    k = [s.name for s in spots].index(fat["worst_section"])
+    spot, fibre = spots[k], fat["fatigue"][fat["worst_section"]]["fibre"]
+    fig, ax = panels(ax, 2, 1, 2, (12, 4.5), gridspec_kw={"width_ratios": [2.2, 1]})
+    for f in ("top", "bottom"):
+        ax[0].plot(t, sig[f"section_stress_{f}"][:, k], lw=0.7, label=f"{f} fibre")
+    ax[0].axvspan(t[w][0], t[w][-1], color="0.9", zorder=0, label="analysis window")
+    ax[0].set_xlabel("time [s]")
+    ax[0].set_ylabel("normal stress [MPa]")
+    ax[0].legend(loc="upper right", fontsize=8)
+    ax[0].grid(alpha=0.3)
+    duration = float(t[w][-1] - t[w][0]) + float(t[1] - t[0])
+    r = fatigue.assess(sig[f"section_stress_{fibre}"][w, k], duration, spot.detail_category_mpa, spot.gamma_mf)
+    edges, counts = r.histogram_edges_mpa, r.histogram_cycles_per_hour
+    ax[1].bar(edges[:-1], counts, width=np.diff(edges), align="edge", color="C0", edgecolor="white")
+    cutoff = spot.detail_category_mpa * fatigue.D_RATIO * fatigue.L_RATIO / spot.gamma_mf
+    ax[1].axvline(cutoff, color="C3", lw=1.2, label=f"cut-off ΔσL/γMf = {cutoff:.1f} MPa")
+    ax[1].set_xlabel("stress range [MPa]")
+    ax[1].set_ylabel("cycles per hour")
+    ax[1].set_yscale("log")
+    ax[1].legend(loc="upper right", fontsize=8)
+    ax[1].grid(alpha=0.3)
+    life = r.life_hours
+    fig.suptitle(f"{results.scenario.name}: worst section {spot.name} (detail {spot.detail_category_mpa:g}, {fibre} "
+                 f"fibre): life {'unlimited' if not np.isfinite(life) else f'{life:,.0f} h'}")
+    fig.tight_layout()
+    finish(fig, path)
+    return fig
+
+
+def plot_section_life(results: Results, path=None, ax=None):
+    """Fatigue life (hours of pumping at this condition, log scale) of every monitored section; sections whose every
+    range lies below the cut-off (no damage) are drawn hatched at the top of the axis."""
+    from boompump.cosim.analysis import section_fatigue
+
+    fat = section_fatigue(results, analysis_window(results))["fatigue"]
+    names = list(fat)
+    life = np.array([np.inf if fat[n]["life_hours"] is None else fat[n]["life_hours"] for n in names])
+    fig, (ax,) = panels(ax, 1, 1, 1, (10, 4.5))
+    finite = life[np.isfinite(life)]
+    top = 10 ** np.ceil(np.log10(max(finite.max() * 10, 1e5))) if len(finite) else 1e8
+    bars = ax.bar(names, np.where(np.isfinite(life), life, top), color=["C0" if np.isfinite(v) else "0.85" for v in life])
+    for b, v in zip(bars, life):
+        if not np.isfinite(v):
+            b.set_hatch("//")
+    ax.set_yscale("log")
+    ax.set_ylim(top=top)
+    ax.axhline(1e4, color="C3", lw=1.0, ls="--", label="10,000 h")
+    ax.set_ylabel("fatigue life [h of pumping]")
+    ax.tick_params(axis="x", rotation=60, labelsize=8)
+    ax.legend(loc="upper center", fontsize=8, title="hatched: no range above the cut-off", title_fontsize=8)
+    ax.grid(alpha=0.3, axis="y")
+    fig.suptitle(f"{results.scenario.name}: EN 1993-1-9 fatigue life per monitored section")
+    fig.tight_layout()
+    finish(fig, path)
+    return fig

@@ -13,6 +13,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 
+from boompump.boom.loads import SectionLoads
 from boompump.boom.sensors import SensorBus
 
 # name -> (unit, description); the results files carry both
@@ -42,7 +43,18 @@ SIGNALS = {
     "pipe_force_on_link": ("N", "resultant pipe force (x, z) on each link"),
     "pipe_path": ("m", "pipe points (x, z), pump outlet first"),
     "control_correction": ("m", "the controller's stroke-command corrections as applied (zero without a controller)"),
+    # the monitored sections (boom file [[hot_spots]]; absent when it has none): boompump.boom.loads
+    "section_stress_top": ("MPa", "normal stress of each monitored section's top fibre (the pipe's side; the turret: "
+                                  "the boom's side), N/A + M/W_top"),
+    "section_stress_bottom": ("MPa", "normal stress of each monitored section's bottom fibre, N/A - M/W_bottom"),
+    "section_bending_moment": ("N m", "bending moment at each monitored section, positive with the top fibre in "
+                                      "tension (hogging)"),
+    "section_axial_force": ("N", "axial force at each monitored section, tension positive"),
+    "section_shear_force": ("N", "shear force at each monitored section: the inboard part's push on the outboard "
+                                 "part along the section's upward normal"),
 }
+SECTION_SIGNALS = ("section_stress_top", "section_stress_bottom", "section_bending_moment", "section_axial_force",
+                   "section_shear_force")
 
 
 class Recorder:
@@ -67,7 +79,12 @@ class Recorder:
                   "pump_chamber_pressure": (4,), "pump_piston_position": (2,), "pump_s_valve": (), "head": (),
                   "pipe_force_on_link": (nl, 2), "pipe_path": (coupling.path_points_m.shape[0], 2),
                   "control_correction": (nj,)}
-        self.rec = {name: np.zeros((n_samples, *shapes[name])) for name in SIGNALS}
+        spots = boom.sections.hot_spots
+        #: the monitored sections' forces, sampled with the sensors (None when the boom file has no hot spots)
+        self.loads = SectionLoads(physics, n_samples=n_samples) if spots else None
+        shapes.update({name: (len(spots),) for name in SECTION_SIGNALS})
+        self.rec = {name: np.zeros((n_samples, *shapes[name])) for name in SIGNALS
+                    if spots or name not in SECTION_SIGNALS}
         self._raw_sensor = np.zeros((n_samples, m.nsensordata))
         self._raw_tips = np.zeros((n_samples, 2, 3))
         self._tips = np.array([physics.tip_site(min(3, nl)), physics.tip_site(nl)])
@@ -124,6 +141,8 @@ class Recorder:
         chambers.update(self._force)
         np.copyto(self.rec["cylinder_piston_pressure"][i], chambers.piston_pa)
         np.copyto(self.rec["cylinder_rod_pressure"][i], chambers.rod_pa)
+        if self.loads is not None:
+            self.loads.sample(i)
 
     def sensors_then_load(self) -> None:
         """Inside the first step of a sampled coupling interval (`BoomPhysics.step`'s ``between``): the
@@ -155,4 +174,12 @@ class Recorder:
         f = y[:, g["cylinder_force"]]
         rec["cylinder_force"][:n] = f
         rec["cylinder_pressure"][:n] = np.where(f >= 0, f / self._piston, -f / self._annulus)
+        if self.loads is not None:
+            self.loads.row = n
+            sf = self.loads.resultants()
+            rec["section_stress_top"][:n] = sf.stress_top_pa / 1e6
+            rec["section_stress_bottom"][:n] = sf.stress_bottom_pa / 1e6
+            rec["section_bending_moment"][:n] = sf.bending_moment_nm
+            rec["section_axial_force"][:n] = sf.axial_force_n
+            rec["section_shear_force"][:n] = sf.shear_force_n
         return {k: v[:n] for k, v in rec.items()}

@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from boompump._version import __version__
-from boompump.cosim.analysis import analysis_window
+from boompump.cosim.analysis import analysis_window, section_fatigue, tip_placement
 from boompump.boom.boomfile import Boom
 from boompump.cosim.scenario import Scenario
 from boompump.io import atomic_netcdf, atomic_write_text, open_netcdf
@@ -90,7 +90,7 @@ def summary(results) -> dict:
         "real_time_factor": results.real_time_factor,
         "wall_time_s": results.wall_time_s,
         "boompump_version": __version__,
-    }
+    } | tip_placement(results, w) | section_fatigue(results, w)
 
 
 # the labelled dimensions of the signals beyond time: signal -> its dimension (then "axis" for (x, z) pairs)
@@ -99,7 +99,9 @@ _DIMENSION = {"inclination": "link", "joint_angle": "joint", "cylinder_stroke": 
               "cylinder_pressure": "joint", "cylinder_piston_pressure": "joint", "cylinder_rod_pressure": "joint",
               "cylinder_valve_opening": "joint", "pump_chamber_pressure": "chamber", "pump_piston_position": "piston",
               "pipe_force_on_link": "link", "pipe_path": "pipe_point", "tip3_acceleration": "axis",
-              "tip5_acceleration": "axis", "tip3_position": "axis", "tip5_position": "axis"}
+              "tip5_acceleration": "axis", "tip3_position": "axis", "tip5_position": "axis",
+              "section_stress_top": "section", "section_stress_bottom": "section",
+              "section_bending_moment": "section", "section_axial_force": "section", "section_shear_force": "section"}
 
 
 def _labels(results) -> dict:
@@ -109,7 +111,14 @@ def _labels(results) -> dict:
     if len(joints) != sig["joint_angle"].shape[1]:
         joints = [f"joint{i}" for i in range(sig["joint_angle"].shape[1])]
     n_points = sig["pipe_path"].shape[1]
+    spots = boom.sections.hot_spots
+    sections = ([s.name for s in spots],
+                {"long_name": "monitored section (boom file [[hot_spots]])",
+                 "link": [s.link for s in spots], "position_m": [s.position_m for s in spots],
+                 "detail_category_mpa": [s.detail_category_mpa for s in spots],
+                 "gamma_mf": [s.gamma_mf for s in spots]})
     return {
+        "section": sections,
         "axis": (["x", "z"], {"long_name": "component in the boom plane: x horizontal away from the truck, z up"}),
         "link": ([l.name for l in boom.links], {"long_name": "boom link, from the turret out"}),
         "joint": (joints, {"long_name": "main joint driven by a cylinder, from the turret out"}),
@@ -133,8 +142,10 @@ def to_dataset(results, written_by: str = "boompump.cosim.results.to_dataset"):
     data_vars = {}
     for name, values in results.signals.items():
         dims = ("time",) + (() if values.ndim == 1 else (_DIMENSION[name],)) + (("axis",) if values.ndim == 3 else ())
-        data_vars[name] = (dims, np.asarray(values, dtype="f8"),
-                           {"units": results.units[name], "long_name": results.descriptions[name]})
+        attrs = {"units": results.units[name], "long_name": results.descriptions[name]}
+        if name.startswith("section_stress"):  # the EN 1993-1-9 details the stresses are judged against
+            attrs["detail_category_mpa"] = np.array([s.detail_category_mpa for s in results.boom.sections.hot_spots])
+        data_vars[name] = (dims, np.asarray(values, dtype="f8"), attrs)
     used = {d for dims, _, _ in data_vars.values() for d in dims}
     coords = {"time": ("time", np.asarray(results.time_s, dtype="f8"),
                        {"units": "s", "long_name": "simulated time", "axis": "T"})}
@@ -185,6 +196,11 @@ def plot_results(results, out_dir) -> list[Path]:
                        ("envelope.png", plots.plot_envelope)):
         paths.append(Path(out_dir) / name)
         plt.close(plot(results, paths[-1]))
+    if "section_stress_top" in results.signals and len(results.time_s) >= 8:
+        for name, plot in (("section_stress.png", plots.plot_section_stress),
+                           ("section_life.png", plots.plot_section_life)):
+            paths.append(Path(out_dir) / name)
+            plt.close(plot(results, paths[-1]))
     return paths
 
 

@@ -1,0 +1,67 @@
+"""Stresses and fatigue through the tool: simulate's results.nc, summary.json and plots (issue 15)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from boompump import fatigue
+from boompump.boom.boomfile import load_boom
+from boompump.boom.loads import SectionLoads
+from boompump.boom.physics import BoomPhysics
+from boompump.cli import main
+
+
+@pytest.fixture(scope="module")
+def resonant_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("fatigue") / "run"
+    assert main(["simulate", "--config", "long-span", "--pump-frequency", "0.47", "--duration", "40",
+                 "--out", str(out)]) == 0
+    return out
+
+
+def test_results_carry_section_stresses(resonant_run):
+    """results.nc: stress histories in MPa over (time, section), the hot spots' names as the coordinate, their detail
+    categories as attributes; summary.json: per-section fatigue, the worst section and the tip placement."""
+    import xarray as xr
+
+    boom = load_boom()
+    with xr.open_dataset(resonant_run / "results.nc") as ds:
+        top = ds.section_stress_top.load()
+        assert top.dims == ("time", "section") and top.attrs["units"] == "MPa"
+        assert list(ds.section.values) == [s.name for s in boom.sections.hot_spots]
+        assert list(top.attrs["detail_category_mpa"]) == [s.detail_category_mpa for s in boom.sections.hot_spots]
+        bottom = ds.section_stress_bottom.load()
+        t = ds.time.values
+    summary = json.loads((resonant_run / "summary.json").read_text())
+    keys = {"damage_per_hour", "life_hours", "equivalent_stress_range_mpa", "max_stress_range_mpa", "detail_category_mpa"}
+    assert set(summary["fatigue"]) == {s.name for s in boom.sections.hot_spots}
+    assert all(keys <= set(v) for v in summary["fatigue"].values())
+    assert summary["worst_section"] in summary["fatigue"]
+    assert {"section_stress.png", "section_life.png"} <= set(summary["files"])
+    assert summary["tip_displacement_rms_mm"] > 0 and summary["tip_displacement_peak_to_peak_mm"] > 0
+    # the summary's damage is boompump.fatigue's of the file's stresses over the analysis window
+    lo, hi = summary["analysis_window_s"]
+    w = (t >= lo - 1e-9) & (t <= hi + 1e-9)
+    spot = next(s for s in boom.sections.hot_spots if s.name == summary["worst_section"])
+    k = [s.name for s in boom.sections.hot_spots].index(spot.name)
+    duration = hi - lo + (t[1] - t[0])
+    worst = max((fatigue.assess(x.values[w, k], duration, spot.detail_category_mpa, spot.gamma_mf) for x in (top, bottom)),
+                key=lambda r: r.damage_per_hour)
+    assert summary["fatigue"][spot.name]["damage_per_hour"] == pytest.approx(worst.damage_per_hour, rel=1e-9)
+    # resonant pumping in long-span costs life: the worst section has a finite one, all lives are consistent
+    assert summary["fatigue"][spot.name]["life_hours"] == pytest.approx(1.0 / worst.damage_per_hour, rel=1e-9)
+
+
+def test_recorded_stresses_start_from_the_static_ones(resonant_run):
+    """Before the pump starts the recorded section stresses are those of `boompump loads` at the same pose."""
+    import xarray as xr
+
+    boom = load_boom()
+    physics = BoomPhysics(boom, "long-span")
+    static = SectionLoads(physics).now().stress_top_pa[0] / 1e6
+    with xr.open_dataset(resonant_run / "results.nc") as ds:
+        first = ds.section_stress_top.isel(time=0).values
+    assert np.allclose(first, static, rtol=2e-3, atol=0.05)
