@@ -70,8 +70,17 @@ if JIT_ACTIVE:
     _purge_stale_caches()
 
 
-def njit(fn):
-    """``numba.njit(cache=True)(fn)`` when `JIT_ACTIVE`, else ``fn`` (compiled lazily, on the first call)."""
+def njit(fn=None, *, ieee_division: bool = False):
+    """``numba.njit(cache=True)(fn)`` when `JIT_ACTIVE`, else ``fn`` (compiled lazily, on the first call).
+
+    ``ieee_division=True`` (as ``@njit(ieee_division=True)``) compiles with numba's ``error_model="numpy"``: a float
+    division by zero gives inf or nan, as IEEE 754 and numpy do, instead of the check that raises ZeroDivisionError
+    as Python (and the uncompiled fallback) would. That check is a branch in every division, which keeps LLVM from
+    vectorising a loop that divides (the compressible line's face and cell loops: each element's operations are the
+    same, so the numbers are bit for bit those of the scalar loop). Only for kernels whose divisors are never zero in
+    a valid run: there the two models give the same numbers."""
+    if fn is None:
+        return lambda f: njit(f, ieee_division=ieee_division)
     if not JIT_ACTIVE:
         return fn
-    return _numba.njit(cache=True)(fn)
+    return _numba.njit(cache=True, error_model="numpy" if ieee_division else "python")(fn)

@@ -167,7 +167,7 @@ class CompressibleLine:
         self._sc[K.LAM] = 1.0
         self._geometry()
         self._sc[K.VIN] = v
-        K.step_kernel(self._kc, st, self._sc, self._gp, self._op, self.forces_n, 0.0, 0, v)
+        K.step_kernel(self._kc, st, self._sc, self._gp, self._op, self.forces_n, 0.0, 0, v, True, False)
 
     def _steady_velocities(self, v_in: float, p: np.ndarray) -> np.ndarray:
         """Face velocities of a uniform mass flux mu(p_0) v_in with the kernel's upwind fluxes."""
@@ -216,7 +216,7 @@ class CompressibleLine:
         if path_points_m is not None:
             self.set_path(path_points_m)
         K.step_kernel(self._kc, self._st, self._sc, self._gp, self._op, self.forces_n, float(dt_s), 0,
-                      float(inlet_velocity_m_s))
+                      float(inlet_velocity_m_s), True, False)
         return self.forces_n, self.points_m, self.link_index
 
     def advance_pressure(self, dt_s: float, inlet_pressure_pa: float,
@@ -225,7 +225,7 @@ class CompressibleLine:
         if path_points_m is not None:
             self.set_path(path_points_m)
         K.step_kernel(self._kc, self._st, self._sc, self._gp, self._op, self.forces_n, float(dt_s), 1,
-                      float(inlet_pressure_pa))
+                      float(inlet_pressure_pa), True, False)
         return self.forces_n, self.points_m, self.link_index
 
     # ------------------------------------------------------------------ read-outs

@@ -65,7 +65,8 @@ def delivery_kernel(pk, state, dt_s, q, p_in, acc, h_ad, relief, kc, st, sc, gp,
     for i in range(n_exchange):
         j_in, z_in = inlet_impedance(kc, st, sc)
         state, p_in, acc, h_ad, relief = advance_kernel(pk, state, h, 0.0, q, p_in, acc, h_ad, relief, j_in, z_in)
-        K.step_kernel(kc, st, sc, gp, op, forces, h, 0, state[24], i == n_exchange - 1)
+        # (from the second exchange on, the line's shock viscosity of the last exchange's outputs still holds)
+        K.step_kernel(kc, st, sc, gp, op, forces, h, 0, state[24], i == n_exchange - 1, i > 0)
     return state, p_in, acc, h_ad, relief
 
 

@@ -29,20 +29,22 @@ from boompump.pump import concrete_side
 from boompump.pump._jit import njit
 from boompump.pump.line.material import content_for_pressure, pressure_for_content, volume_ratio, wave_speed
 
-friction = njit(concrete_side.friction_gradient_pa_m)
-friction_slope = njit(concrete_side.friction_gradient_slope)
+friction = njit(concrete_side.friction_gradient_pa_m, ieee_division=True)
+friction_slope = njit(concrete_side.friction_gradient_slope, ieee_division=True)
 
 # kc: float constants
 (DS, AREA, RHO0, ALPHA, KM, WALL, PATM, PFLOOR, GRAV, K1, K2, VEPS, COURANT, POUT, MU_OUT, LEN0, HYDRO, CL,
  CQ, KS) = range(20)
 N_KC = 20
-# st: (7, n + 1) state and per-cell / per-face geometry rows (cells use columns 0..n-1): mass, pressure, velocity,
-# cell elevation, slope term, friction gradient, shock viscosity pressure
-M, P, V, ZC, GZ, FR, Q = range(7)
-N_ST = 7
+# st: (8, n + 1) state and per-cell / per-face geometry rows (cells use columns 0..n-1): mass, pressure, velocity,
+# cell elevation, slope term, friction gradient, shock viscosity pressure, the faces' mass fluxes (a sub-step's scratch)
+M, P, V, ZC, GZ, FR, Q, FX = range(8)
+N_ST = 8
 # sc: scalars
-(TIME, VIN, PIN, MASS_IN, MASS_OUT, ZIN, ZOUT, LAM, NSUB, MDOT_IN, MDOT_OUT, AIN) = range(12)
-N_SC = 12
+# (DVQ: the largest compression |dv| of the last outputs' shock viscosity, reused by a `step_kernel` told the state is
+# unchanged since)
+(TIME, VIN, PIN, MASS_IN, MASS_OUT, ZIN, ZOUT, LAM, NSUB, MDOT_IN, MDOT_OUT, AIN, DVQ) = range(13)
+N_SC = 13
 # gp: (N, 7) per point: x, z, arc position sigma (on the grid's length), tangent of the segment to the next
 # point (tx, tz; forward-filled over zero-length segments), that segment's length, the pressure of the full
 # column at rest there (hydrostatic from the outlet with the compressed density)
@@ -52,7 +54,7 @@ N_GP = 7
 OP_P, OP_V, OP_Q = range(3)
 
 
-@njit
+@njit(ieee_division=True)
 def face_velocity(v, rhs, rho_f, h, k1, k2, veps, ks):
     """A face's new velocity (m/s) over the sub-step h from the driving force per volume ``rhs`` (Pa/m: the pressure
     and gravity terms): rho_f (v' - v) / h = rhs - f(v'), f linearised at v. With the plug's static yield ks (Pa/m,
@@ -65,7 +67,7 @@ def face_velocity(v, rhs, rho_f, h, k1, k2, veps, ks):
     return vn
 
 
-@njit
+@njit(ieee_division=True)
 def shock_viscosity(kc, st):
     """The limited shock viscosity Q[i] of every cell from the face velocities (Caramana, Shashkov & Whalen 1998,
     1-D): in compression (dv = V[i+1] - V[i] < 0), q = (1 - psi) rho |dv| (c_q |dv| + c_l c), psi the MC limiter
@@ -102,7 +104,7 @@ def shock_viscosity(kc, st):
     return dv_max
 
 
-@njit
+@njit(ieee_division=True)
 def geometry_kernel(kc, st, sc, gp, fpoints, pts):
     """Geometry of the path ``pts`` (N, 2): gp (with the rest pressures), the cells' elevations ZC and slope terms
     GZ, z_in, z_out, the
@@ -180,12 +182,19 @@ def geometry_kernel(kc, st, sc, gp, fpoints, pts):
     return total
 
 
-@njit
-def step_kernel(kc, st, sc, gp, op, forces, dt, mode, value, points=True):
+@njit(ieee_division=True)
+def step_kernel(kc, st, sc, gp, op, forces, dt, mode, value, points=True, q_ready=False):
     """Advance the line by dt (s) and write its outputs; mode 0: inlet velocity ``value`` (m/s, held over dt),
     mode 1: inlet pressure ``value`` (gauge Pa). dt = 0 only recomputes the outputs. ``points`` False skips the
-    per-point outputs (pressure, velocity, flow and the pipe forces; the inlet's scalars are still written): for the
-    intermediate steps of a caller that reads them only at its last. Returns the sub-steps."""
+    per-point outputs (pressure, velocity, flow, the pipe forces and the faces' friction but the inlet's; the inlet's
+    scalars are still written): for the intermediate steps of a caller that reads them only at its last.
+    ``q_ready`` True: the cells and faces are unchanged since the last call's outputs (as between the exchanges of
+    `delivery.delivery_kernel`), so their shock viscosity Q and sc[DVQ] still hold and are not recomputed (the same
+    numbers). Returns the sub-steps.
+
+    The sub-step's face and cell loops run over the state's rows as 1-D arrays, each loop without a carried
+    dependency (the mass fluxes into the FX row first, then the masses), so that LLVM can vectorise them; the
+    operations per face and cell are the former single loop's, in its order."""
     n = st.shape[1] - 1
     ds = kc[DS]
     area = kc[AREA]
@@ -205,6 +214,7 @@ def step_kernel(kc, st, sc, gp, op, forces, dt, mode, value, points=True):
     g_cell = area * ds
     inv_ds = 1.0 / ds
     v0_old = st[V, 0]
+    mr, pr, vr, qr, gzr, fx = st[M], st[P], st[V], st[Q], st[GZ], st[FX]
     nsub = 0
     if dt > 0.0:
         pmax = pout
@@ -214,7 +224,7 @@ def step_kernel(kc, st, sc, gp, op, forces, dt, mode, value, points=True):
         if mode == 1 and value > pmax:
             pmax = value
         c = wave_speed(pmax, rho0, alpha, k_m, wall, patm)
-        dv_max = shock_viscosity(kc, st)
+        dv_max = sc[DVQ] if q_ready else shock_viscosity(kc, st)
         # explicit acoustics with the viscosity's diffusion D = (c_l c + c_q dv) ds: stable for
         # h <= ds / (c (c_l + sqrt(1 + c_l^2)) + 2 c_q dv)
         cl = kc[CL]
@@ -241,44 +251,43 @@ def step_kernel(kc, st, sc, gp, op, forces, dt, mode, value, points=True):
                 st[V, 0] = face_velocity(v, rhs, rho_f, h, k1, k2, veps, ks)
             # interior faces
             for j in range(1, n):
-                mu = 0.5 * (st[M, j - 1] + st[M, j]) * inv_ds
-                rho_f = mu / (area * (1.0 + 0.5 * (st[P, j - 1] + st[P, j]) * wall))
-                v = st[V, j]
-                rhs = -((st[P, j] + st[Q, j]) - (st[P, j - 1] + st[Q, j - 1])) * inv_ds - rho_f * grav * st[GZ, j]
-                st[V, j] = face_velocity(v, rhs, rho_f, h, k1, k2, veps, ks)
+                mu = 0.5 * (mr[j - 1] + mr[j]) * inv_ds
+                rho_f = mu / (area * (1.0 + 0.5 * (pr[j - 1] + pr[j]) * wall))
+                rhs = -((pr[j] + qr[j]) - (pr[j - 1] + qr[j - 1])) * inv_ds - rho_f * grav * gzr[j]
+                vr[j] = face_velocity(vr[j], rhs, rho_f, h, k1, k2, veps, ks)
             # the outlet face (half a cell to the outlet pressure)
             mu = st[M, n - 1] * inv_ds
             rho_f = mu / (area * (1.0 + 0.5 * (st[P, n - 1] + pout) * wall))
             v = st[V, n]
             rhs = -(pout - st[P, n - 1] - st[Q, n - 1]) / (0.5 * ds) - rho_f * grav * st[GZ, n]
             st[V, n] = face_velocity(v, rhs, rho_f, h, k1, k2, veps, ks)
-            # cells: mass fluxes with the new velocities, then pressures
+            # cells: mass fluxes with the new velocities (upwind inside), then masses, then pressures
             v = st[V, 0]
             if mode == 1 and v > 0.0:
-                f_left = mu_in * v
+                f_in = mu_in * v
             else:
-                f_left = st[M, 0] * inv_ds * v
-            f_in = f_left
+                f_in = st[M, 0] * inv_ds * v
+            fx[0] = f_in
+            for j in range(1, n):
+                v = vr[j]
+                fx[j] = (mr[j - 1] if v > 0.0 else mr[j]) * inv_ds * v
+            v = st[V, n]  # the outlet: the state at the outlet pressure (no more than the cell holds)
+            mu = st[M, n - 1] * inv_ds
+            f_left = (mu_out if (v <= 0.0 or mu_out < mu) else mu) * v
+            fx[n] = f_left
             for i in range(n):
-                v = st[V, i + 1]
-                if i == n - 1:  # the outlet: the state at the outlet pressure (no more than the cell holds)
-                    mu = st[M, i] * inv_ds
-                    f_right = (mu_out if (v <= 0.0 or mu_out < mu) else mu) * v
-                else:
-                    f_right = (st[M, i] if v > 0.0 else st[M, i + 1]) * inv_ds * v
-                mass = st[M, i] + h * (f_left - f_right)
-                st[M, i] = mass if mass > 0.0 else 0.0
-                f_left = f_right
+                mass = mr[i] + h * (fx[i] - fx[i + 1])
+                mr[i] = mass if mass > 0.0 else 0.0
             sc[MASS_IN] += h * f_in
             sc[MASS_OUT] += h * f_left
             sc[MDOT_IN] = f_in
             sc[MDOT_OUT] = f_left
             for i in range(n):
-                st[P, i] = pressure_for_content(st[M, i] / rho0, g_cell, alpha, k_m, wall, patm, pfloor)
+                pr[i] = pressure_for_content(mr[i] / rho0, g_cell, alpha, k_m, wall, patm, pfloor)
         sc[TIME] += dt
     # ---- outputs (pressures at the points and the inlet: the normal stress p + q, as in the momentum equations)
-    shock_viscosity(kc, st)
-    for j in range(n + 1):
+    sc[DVQ] = shock_viscosity(kc, st)
+    for j in range(n + 1 if points else 1):
         st[FR, j] = friction(st[V, j], k1, k2, veps)
     mu0 = st[M, 0] * inv_ds
     rho_0 = mu0 / (area * (1.0 + st[P, 0] * wall))

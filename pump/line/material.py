@@ -92,13 +92,13 @@ class LineProperties:
         return diameter_m / (self.wall_modulus_pa * self.wall_thickness_m)
 
 
-@njit
+@njit(ieee_division=True)
 def volume_ratio(p, alpha0, k_m, p_atm):
     """V(p) / V(0) of a mass of concrete with air (gauge p, Pa)."""
     return (1.0 - alpha0) * (1.0 - p / k_m) + alpha0 * p_atm / (p_atm + p)
 
 
-@njit
+@njit(ieee_division=True)
 def compressibility(p, alpha0, k_m, wall, p_atm):
     """1 / K_eff at gauge p: the concrete's -(1/V) dV/dp plus the wall's (1/A) dA/dp (wall = D / (E e))."""
     pa = p_atm + p
@@ -106,20 +106,20 @@ def compressibility(p, alpha0, k_m, wall, p_atm):
     return mix + wall / (1.0 + p * wall)
 
 
-@njit
+@njit(ieee_division=True)
 def wave_speed(p, rho0, alpha0, k_m, wall, p_atm):
     """sqrt(K_eff / rho(p)), m/s."""
     rho = rho0 / volume_ratio(p, alpha0, k_m, p_atm)
     return math.sqrt(1.0 / (compressibility(p, alpha0, k_m, wall, p_atm) * rho))
 
 
-@njit
+@njit(ieee_division=True)
 def content_for_pressure(p, g, alpha0, k_m, wall, p_atm):
     """Atmospheric volume V0 of concrete that fills the geometric volume g (m3 at gauge 0) at gauge p."""
     return g * (1.0 + p * wall) / volume_ratio(p, alpha0, k_m, p_atm)
 
 
-@njit
+@njit(ieee_division=True)
 def pressure_for_content(v0, g, alpha0, k_m, wall, p_atm, p_floor):
     """Gauge pressure at which concrete of atmospheric volume v0 fills a pipe cell of volume g (m3 at gauge 0).
 
