@@ -65,3 +65,21 @@ def test_recorded_stresses_start_from_the_static_ones(resonant_run):
     with xr.open_dataset(resonant_run / "results.nc") as ds:
         first = ds.section_stress_top.isel(time=0).values
     assert np.allclose(first, static, rtol=2e-3, atol=0.05)
+
+
+def test_control_eval_reports_life_extension_and_placement():
+    """control-eval's report: per section the lives open and closed loop and their ratio (the damages' ratio), the
+    tip placement of both runs; at long-span resonance the LQG lengthens the worst section's life and steadies the tip."""
+    from boompump.studies.control_eval import evaluate
+
+    rep = evaluate("lqg", "long-span", resonant=True, duration_s=40.0)["report"]
+    boom = load_boom()
+    assert set(rep["fatigue"]) == {s.name for s in boom.sections.hot_spots}
+    for name, f in rep["fatigue"].items():
+        if f["damage_per_hour"] > 0:
+            assert f["life_extension_factor"] == pytest.approx(f["damage_per_hour_open_loop"] / f["damage_per_hour"])
+        else:
+            assert f["life_extension_factor"] is None
+    worst = rep["fatigue"][rep["worst_section_open_loop"]]
+    assert worst["damage_per_hour_open_loop"] > 0 and worst["damage_per_hour"] < worst["damage_per_hour_open_loop"]
+    assert rep["tip_displacement_rms_mm"] < 0.5 * rep["tip_displacement_rms_mm_open_loop"]

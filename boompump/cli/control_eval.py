@@ -54,6 +54,17 @@ def _run(args) -> int:
     print(f"  tip acceleration RMS: {rep['tip_acceleration_rms_open_loop_m_s2']:.3f} -> "
           f"{rep['tip_acceleration_rms_m_s2']:.3f} m/s² ({rep['rms_reduction_db']:.1f} dB)")
     print(f"  free-decay settling time (5 %): {rep['settling_time_open_loop_s']:.1f} -> {rep['settling_time_s']:.1f} s")
+    if rep.get("tip_displacement_rms_mm") is not None:
+        print(f"  tip placement: displacement RMS {rep['tip_displacement_rms_mm_open_loop']:.1f} -> "
+              f"{rep['tip_displacement_rms_mm']:.1f} mm, peak to peak {rep['tip_displacement_peak_to_peak_mm_open_loop']:.0f}"
+              f" -> {rep['tip_displacement_peak_to_peak_mm']:.0f} mm")
+    if "fatigue" in rep:
+        w = rep["worst_section_open_loop"]
+        life = lambda h: "unlimited" if h is None else f"{h:,.0f} h"  # noqa: E731
+        fs = rep["fatigue"][w]
+        factor = rep["life_extension_factor_worst_section"]
+        print(f"  fatigue life of {w} (open loop's worst): {life(fs['life_hours_open_loop'])} -> {life(fs['life_hours'])}"
+              + (f" (x{factor:.1f})" if factor is not None else ""))
     lim_f, lim_q = rep["cylinder_force_limit_n"], rep["valve_flow_limit_m3_s"]
     print("  actuators: force " + ", ".join(f"{f / l:.0%}" for f, l in zip(rep["max_cylinder_force_n"], lim_f))
           + " of the limits; flow " + ", ".join(f"{q / lim_q:.0%}" for q in rep["max_cylinder_flow_m3_s"])

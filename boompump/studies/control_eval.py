@@ -10,6 +10,10 @@ the same pumping scenario, without and with it, and a free decay (the boom relea
   the nonlinear check;
 * ``rms_reduction_db``: 20 log10 of the steady tip-5 acceleration RMS, open over closed loop (second half of the run);
 * ``settling_time_s``: free decay, until the tip-5 acceleration envelope stays under 5 % of its first peak;
+* fatigue and placement (second half of the pumping runs): per monitored section the EN 1993-1-9 life open and
+  closed loop (`boompump.cosim.analysis.section_fatigue`) and the life extension factor, closed over open-loop life
+  (null where neither loop damages the section; null with the closed loop's life null where the closed loop
+  takes every range below the cut-off); the tip's displacement RMS and peak to peak (mm), open and closed;
 * actuator usage: peak cylinder force and peak stroke-rate flow (piston area × stroke rate) of each cylinder
   against its limits (the boom file's force limit, the valve's rated flow), the largest correction, and how many
   controller samples hit a limit.
@@ -64,6 +68,33 @@ def _complete(res, what: str) -> None:
         raise KeyboardInterrupt
     if res.status != "complete":
         raise RunIncomplete(f"{what} {res.status}")
+
+
+def _fatigue_and_placement(open_loop, closed) -> dict:
+    """The sections' lives and the tip placement of both pumping runs over their second halves (see the module doc)."""
+    from boompump.cosim.analysis import section_fatigue, tip_placement
+
+    half = {id(r): r.time_s >= 0.5 * r.time_s[-1] for r in (open_loop, closed)}
+    out = {}
+    for r, tag in ((open_loop, "_open_loop"), (closed, "")):
+        tp = tip_placement(r, half[id(r)])
+        out[f"tip_displacement_rms_mm{tag}"] = tp.get("tip_displacement_rms_mm")
+        out[f"tip_displacement_peak_to_peak_mm{tag}"] = tp.get("tip_displacement_peak_to_peak_mm")
+    fo, fc = section_fatigue(open_loop, half[id(open_loop)]), section_fatigue(closed, half[id(closed)])
+    if not fo:
+        return out
+    sections = {}
+    for name, o in fo["fatigue"].items():
+        c = fc["fatigue"][name]
+        d_o, d_c = o["damage_per_hour"], c["damage_per_hour"]
+        factor = d_o / d_c if d_c > 0 else None  # d_c = 0: unlimited closed-loop life (or no damage at all)
+        sections[name] = {"life_hours_open_loop": o["life_hours"], "life_hours": c["life_hours"],
+                          "damage_per_hour_open_loop": d_o, "damage_per_hour": d_c, "life_extension_factor": factor,
+                          "max_stress_range_mpa_open_loop": o["max_stress_range_mpa"],
+                          "max_stress_range_mpa": c["max_stress_range_mpa"]}
+    worst = fo["worst_section"]
+    return out | {"fatigue": sections, "worst_section_open_loop": worst, "worst_section": fc["worst_section"],
+                  "life_extension_factor_worst_section": sections[worst]["life_extension_factor"]}
 
 
 def _settling_time(t, a, fraction=0.05) -> float:
@@ -142,6 +173,7 @@ def evaluate(controller_name: str, config: str | None = None, pump_frequency_hz:
             zeta_fit = float("nan")
     except RuntimeError:
         zeta_fit = float("nan")
+    report_fatigue = _fatigue_and_placement(open_loop, closed)
     joints = [boom.joints[j] for j in sim.physics.cylinder_joints]
     areas = np.array([j.cylinder.piston_area_m2 for j in joints])
     stroke = closed.signals["cylinder_stroke"]
@@ -174,7 +206,7 @@ def evaluate(controller_name: str, config: str | None = None, pump_frequency_hz:
         "correction_limit_m": loop.limits.max_correction_m,
         "saturated_samples": int(loop.saturated_samples),
         "controller_samples": int(loop.samples),
-    }
+    } | report_fatigue
     return {"report": report, "open_loop": open_loop, "closed_loop": closed, "decay_open_loop": decay_ol,
             "decay_closed_loop": decay_cl}
 
