@@ -172,6 +172,8 @@ class SectionLoads:
         self.n_samples = int(n_samples)
         self.row = 0
         self._raw = self._allocate(max(self.n_samples, 1))
+        self._bufs = tuple(self._raw.values())  # (the order of `_allocate`)
+        self._m, self._d = m, physics.data
 
     @staticmethod
     def _section_of(boom, spot: HotSpot) -> Section:
@@ -184,7 +186,8 @@ class SectionLoads:
         return sec
 
     def _allocate(self, n: int) -> dict[str, np.ndarray]:
-        R, E, J = len(self._rows), len(self._ends_site), len(self._actuators)
+        m = self.physics.model
+        R, E, J = m.nbody, m.nsite, m.nu
         return {"cint": np.zeros((n, R, 6)), "xfrc": np.zeros((n, R, 6)), "xpos": np.zeros((n, R, 3)),
                 "xmat": np.zeros((n, R, 9)), "scom": np.zeros((n, R, 3)), "svel": np.zeros((n, R, 3)),
                 "samom": np.zeros((n, R, 3)), "o": np.zeros((n, 3)), "site": np.zeros((n, E, 3)),
@@ -197,22 +200,23 @@ class SectionLoads:
         """Copy the state's rows into sample ``row`` (default: the next one). The MuJoCo data must hold a forward pass
         (positions, velocities, accelerations and forces of one instant: after `mj_forward`, or after `mj_step`,
         whose stage data are those of the step's start)."""
-        m, d = self.physics.model, self.physics.data
-        raw = self._raw if raw is None else raw
+        m, d = self._m, self._d
         r = self.row if row is None else row
         mujoco.mj_rnePostConstraint(m, d)
-        mujoco.mj_subtreeVel(m, d)
-        rows = self._rows
-        np.take(d.cfrc_int, rows, axis=0, out=raw["cint"][r])
-        np.take(d.xfrc_applied, rows, axis=0, out=raw["xfrc"][r])
-        np.take(d.xpos, rows, axis=0, out=raw["xpos"][r])
-        np.take(d.xmat, rows, axis=0, out=raw["xmat"][r])
-        np.take(d.subtree_com, rows, axis=0, out=raw["scom"][r])
-        np.take(d.subtree_linvel, rows, axis=0, out=raw["svel"][r])
-        np.take(d.subtree_angmom, rows, axis=0, out=raw["samom"][r])
-        raw["o"][r] = d.subtree_com[1]
-        np.take(d.site_xpos, self._ends_site, axis=0, out=raw["site"][r])
-        np.take(d.actuator_force, self._actuators, out=raw["force"][r])
+        cint, xfrc, xpos, xmat, scom, svel, samom, o, site, force = self._bufs if raw is None else raw.values()
+        # whole arrays by slice assignment (a fifth of np.take's cost); `resultants` picks the rows it needs
+        cint[r] = d.cfrc_int
+        xfrc[r] = d.xfrc_applied
+        xpos[r] = d.xpos
+        xmat[r] = d.xmat
+        if self._alpha:
+            mujoco.mj_subtreeVel(m, d)
+            scom[r] = d.subtree_com
+            svel[r] = d.subtree_linvel
+            samom[r] = d.subtree_angmom
+        o[r] = d.subtree_com[1]
+        site[r] = d.site_xpos
+        force[r] = d.actuator_force
         if row is None:
             self.row += 1
 
@@ -229,8 +233,13 @@ class SectionLoads:
         """N, V, M and the fibre stresses of every sample recorded so far (or of ``raw``), vectorised."""
         if raw is None:
             raw = {k: v[: self.row] for k, v in self._raw.items()}
+        rows = self._rows  # the bodies a section needs, then the cylinders' sites and actuators
+        raw = {k: (v[:, rows] if v.ndim == 3 and k not in ("site",) else v) for k, v in raw.items()}
+        raw["site"] = raw["site"][:, self._ends_site]
+        raw["force"] = raw["force"][:, self._actuators]
         cint, xfrc = raw["cint"], raw["xfrc"]
         T = cint.shape[0]
+        cut_children = self._child_of_cut
         o = raw["o"][:, None, :]  # (T, 1, 3)
         cr = self._cut_row
         xmat = raw["xmat"][:, cr].reshape(T, -1, 3, 3)
@@ -252,52 +261,52 @@ class SectionLoads:
         u /= np.linalg.norm(u, axis=-1, keepdims=True)
         f_cyl = raw["force"][:, :, None] * u  # (T, J, 3) on the rod end
         f_end = f_cyl[:, self._ends_cyl] * self._ends_sign[None, :, None]  # (T, E, 3)
-        tq_end = np.cross(site, f_end)  # about the origin
+        tq_end = _cross(site, f_end)  # about the origin
 
         # the children subtrees: cfrc_int (torque about o) and their momentum for the Rayleigh α term
-        F = np.einsum("sr,trk->tsk", self._child, cint[..., 3:])
-        tq_o = np.einsum("sr,trk->tsk", self._child, cint[..., :3])
-        tq = tq_o + np.cross(np.broadcast_to(o, F.shape), F)  # about the world origin
+        F = self._child @ cint[..., 3:]
+        tq_o = self._child @ cint[..., :3]
+        tq = tq_o + _cross(np.broadcast_to(o, F.shape), F)  # about the world origin
         if self._alpha:
             p = raw["svel"] * self._sub_mass[None, :, None]
-            L = raw["samom"] + np.cross(raw["scom"], p)  # about the world origin
+            L = raw["samom"] + _cross(raw["scom"], p)  # about the world origin
             # the outboard children's momentum, and the cut piece's own (its subtree's less its children's) by the
             # sliver's mass share
             share = self._share_m[None, :, None] * (~self._is_turret)[None, :, None]
-            p_out = np.einsum("sr,trk->tsk", self._child, p)
-            L_out = np.einsum("sr,trk->tsk", self._child, L)
-            p_own = p[:, self._cut_row] - np.einsum("ur,trk->tuk", self._child_of_cut, p)
-            L_own = L[:, self._cut_row] - np.einsum("ur,trk->tuk", self._child_of_cut, L)
+            p_out = self._child @ p
+            L_out = self._child @ L
+            p_own = p[:, self._cut_row] - cut_children @ p
+            L_own = L[:, self._cut_row] - cut_children @ L
             F = F + self._alpha * (p_out + share * p_own)
             tq = tq + self._alpha * (L_out + share * L_own)
 
         # the cut piece's outboard sliver (rigid with the piece): its share of the piece's inertial force and moment.
         # The piece's own inertial force is cfrc_int − Σ children's + its external forces (pipe, its cylinder sites);
         # its angular acceleration follows from its inertial moment about its centre of mass, I α.
-        own = cint[:, cr] - np.einsum("ur,trk->tuk", self._child_of_cut, cint)  # (T, S, 6) about o
-        f_in = own[..., 3:] + xfrc[:, cr, :3] + np.einsum("se,tek->tsk", self._own, f_end)
+        own = cint[:, cr] - cut_children @ cint  # (T, S, 6) about o
+        f_in = own[..., 3:] + xfrc[:, cr, :3] + self._own @ f_end
         r_com = raw["xpos"][:, cr] + t_ax * self._piece_com_off[None, :, None]
-        tq_in = (own[..., :3] + np.cross(np.broadcast_to(o, f_in.shape), own[..., 3:])  # about the world origin
-                 + np.cross(r_com, xfrc[:, cr, :3]) + xfrc[:, cr, 3:] + np.einsum("se,tek->tsk", self._own, tq_end))
-        alpha_acc = (tq_in - np.cross(r_com, f_in)) / self._piece_inertia[None, :, None]  # I α about the com
+        tq_in = (own[..., :3] + _cross(np.broadcast_to(o, f_in.shape), own[..., 3:])  # about the world origin
+                 + _cross(r_com, xfrc[:, cr, :3]) + xfrc[:, cr, 3:] + self._own @ tq_end)
+        alpha_acc = (tq_in - _cross(r_com, f_in)) / self._piece_inertia[None, :, None]  # I α about the com
         r_sl = raw["xpos"][:, cr] + t_ax * self._com_off[None, :, None]
-        f_sl = (self._share_m[None, :, None] * f_in + self._sliver_mass[None, :, None] * np.cross(alpha_acc, r_sl - r_com)
+        f_sl = (self._share_m[None, :, None] * f_in + self._sliver_mass[None, :, None] * _cross(alpha_acc, r_sl - r_com)
                 - self._share_l[None, :, None] * xfrc[:, cr, :3])
-        tq_sl = (np.cross(r_sl, f_sl) + self._sliver_inertia[None, :, None] * alpha_acc
+        tq_sl = (_cross(r_sl, f_sl) + self._sliver_inertia[None, :, None] * alpha_acc
                  - self._share_l[None, :, None] * xfrc[:, cr, 3:])
         live = (~tur).astype(float)[None, :, None]
         F = F + live * f_sl
         tq = tq + live * tq_sl
 
         # cylinder ends where MuJoCo's bodies and the brackets' physical places disagree
-        F = F + np.einsum("se,tek->tsk", self._kappa, f_end)
-        tq = tq + np.einsum("se,tek->tsk", self._kappa, tq_end)
+        F = F + self._kappa @ f_end
+        tq = tq + self._kappa @ tq_end
 
-        M_c = tq - np.cross(c, F)
-        axis = np.cross(n_ax, t_ax)
-        N = -np.einsum("tsk,tsk->ts", F, t_ax)
-        V = np.einsum("tsk,tsk->ts", F, n_ax)
-        M = -np.einsum("tsk,tsk->ts", M_c, axis)
+        M_c = tq - _cross(c, F)
+        axis = _cross(n_ax, t_ax)
+        N = -(F * t_ax).sum(axis=-1)
+        V = (F * n_ax).sum(axis=-1)
+        M = -(M_c * axis).sum(axis=-1)
         area = np.array([s.area_m2 for s in self.sections])
         w_top = np.array([s.section_modulus_top_m3 for s in self.sections])
         w_bot = np.array([s.section_modulus_bottom_m3 for s in self.sections])
@@ -309,6 +318,13 @@ class SectionLoads:
         out = self._child.copy()
         out[self._is_turret] = 0.0
         return out
+
+
+def _cross(a, b):
+    """a × b over the last axis (length 3), broadcasting: numpy.cross without its axis shuffles."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
+    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
+    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
 
 
 def _sliver(boom, i: int, piece, x: float) -> tuple[float, float, float]:
