@@ -162,3 +162,35 @@ def test_loads_cli_json(capsys):
         assert row["stress_top_mpa"] == pytest.approx(top / 1e6, rel=1e-9)
     assert [c["name"] for c in out["cylinders"]] == [f"cylinder{j}" for j in range(5)]
     assert all(c["force_n"] > 0 for c in out["cylinders"][:4])
+
+
+def test_linear_stress_outputs_match_the_recovery_near_equilibrium():
+    """The stress outputs of the linearised boom (`coupling.section_response`: accelerations eliminated through
+    M, R, K) against the nonlinear recovery of a perturbed state, where MuJoCo computes the accelerations itself:
+    within 1e-3 of the stress change for a small random displacement and velocity."""
+    from boompump.boom.modal import linearize
+    from boompump.coupling.pipe_forces import PipeCoupling
+    from boompump.coupling.section_response import section_outputs
+    from boompump.pump.config import load_pump
+
+    boom = load_boom()
+    physics = BoomPhysics(boom, "m-fold")
+    m, d = physics.model, physics.data
+    lin = linearize(physics)
+    out = section_outputs(physics, PipeCoupling(physics, load_pump()), lin)
+    loads = SectionLoads(physics)
+    rng = np.random.default_rng(3)
+    dq, dv = 1e-5 * rng.standard_normal(m.nv), 1e-4 * rng.standard_normal(m.nv)
+    q0, v0 = d.qpos.copy(), d.qvel.copy()
+    d.qpos[:] = q0 + dq
+    d.qvel[:] = v0 + dv
+    mujoco.mj_forward(m, d)
+    mv = np.zeros(m.nv)
+    mujoco.mj_mulM(m, d, mv, d.qvel)
+    d.qfrc_applied[:] = -physics.alpha_per_s * mv  # the Rayleigh α force `BoomPhysics.step` applies
+    mujoco.mj_forward(m, d)
+    r = loads.now()
+    got = np.r_[r.stress_top_pa[0], r.stress_bottom_pa[0]] - out.static_pa
+    want = out.state_rows @ np.r_[dq, dv]
+    d.qpos[:], d.qvel[:], d.qfrc_applied[:] = q0, v0, 0.0
+    assert np.abs(got - want).max() <= 1e-3 * np.abs(want).max()
