@@ -112,13 +112,13 @@ class Recorder:
     def record(self) -> None:
         """Raw copies of the signals at the sampled instant (the boom's sensors follow in the next step)."""
         i, rec, d, pump = self.row, self.rec, self._d, self._pump
-        np.take(d.qpos, self._main_dofs, out=rec["joint_angle"][i])
+        d.qpos.take(self._main_dofs, out=rec["joint_angle"][i])  # (the method: np.take's wrapper costs ~1 µs)
         valves = self._physics.valves
         if valves is not None:  # the controls carry the valves' set-point rates; the commands are the valves'
             np.copyto(rec["cylinder_stroke_command"][i], valves.command_m)
             np.copyto(rec["cylinder_valve_opening"][i], valves.opening)
         else:
-            np.take(d.ctrl, self._actuators, out=rec["cylinder_stroke_command"][i])
+            d.ctrl.take(self._actuators, out=rec["cylinder_stroke_command"][i])
         rec["pump_inlet_pressure"][i] = pump.inlet_pressure_pa()
         rec["pump_concrete_flow"][i] = pump.concrete_flow_m3_s()
         rec["pump_oil_flow"][i] = pump.oil_flow_m3_s
@@ -135,9 +135,9 @@ class Recorder:
         """The boom's sensor data and tip positions at the sampled instant."""
         i = self.row
         np.copyto(self._raw_sensor[i], self._d.sensordata)
-        np.take(self._d.site_xpos, self._tips, axis=0, out=self._raw_tips[i])
+        self._d.site_xpos.take(self._tips, 0, self._raw_tips[i])
         chambers = self._physics.chambers  # the chamber pressures at this instant's cylinder forces
-        np.take(self._d.actuator_force, self._actuators, out=self._force)
+        self._d.actuator_force.take(self._actuators, out=self._force)
         chambers.update(self._force)
         np.copyto(self.rec["cylinder_piston_pressure"][i], chambers.piston_pa)
         np.copyto(self.rec["cylinder_rod_pressure"][i], chambers.rod_pa)
