@@ -69,13 +69,22 @@ L_DECAY, L_MEAN, L_EXT, L_RET = range(4)
 
 
 @njit
-def command_kernel(vs, vc, lag, cs, cc, force, act, ctrl, idx, u_m, interval_s, c_follow, supply_abs, dp_rated):
+def command_kernel(vs, vc, lag, cs, cc, force, act, ctrl, idx, u_m, interval_s, c_follow, supply_abs, dp_rated,
+                   limits, clamp):
     """`ProportionalValves.command`'s steps 1-5 (module doc) for MjData's ``actuator_force``, ``act`` and ``ctrl``
     (``idx``: the actuators, their act addresses), with the chambers' update (`chambers.update_kernel`, the reference
     following where the valve passed flow) and lag (`chambers.follow_kernel`) first: the operations of the former
-    numpy method, element by element, in its order."""
+    numpy method, element by element, in its order. ``clamp``: the commands are first clamped in place to
+    ``limits`` (rows: low, high), as np.maximum then np.minimum would."""
     n = vs.shape[1]
     for i in range(n):
+        if clamp:
+            u = u_m[i]
+            if limits[0, i] > u:
+                u = limits[0, i]
+            if limits[1, i] < u:
+                u = limits[1, i]
+            u_m[i] = u
         vs[CMD, i] = u_m[i]
         vs[FORCE, i] = force[idx[0, i]]
     # the live chamber pressures; the reference follows the force where the valve passed flow (the last opening)
@@ -166,6 +175,7 @@ class ProportionalValves:
         self._force_d, self._act_d, self._ctrl_d = d.actuator_force, d.act, d.ctrl
         self._idx = np.array([self._acts, self._adr], dtype=np.int64).reshape(2, n)
         self._lag: dict[float, np.ndarray] = {}
+        self._no_limits = np.zeros((2, n))
         self._write_ctrl(self.command_m if self.servo else np.zeros(n))
         physics.valves = self
 
@@ -195,17 +205,22 @@ class ProportionalValves:
         else:
             self._d.ctrl[self._acts] = rate
 
-    def command(self, u_m: np.ndarray, interval_s: float) -> None:
+    def command(self, u_m: np.ndarray, interval_s: float, limits: np.ndarray | None = None) -> None:
         """Stroke commands ``u_m`` (m) for the next ``interval_s`` (s): the valve's steps 1-5 (module doc); writes the
-        set-point rates into the actuators' ``ctrl``. No allocation (after the first call per interval length)."""
+        set-point rates into the actuators' ``ctrl``. ``limits`` ((2, n): low, high; optional): ``u_m`` is first
+        clamped to them, in place. No allocation (after the first call per interval length)."""
         if self.servo:  # the ideal servo: the command is MuJoCo's control (its first-order lag)
+            if limits is not None:
+                np.maximum(u_m, limits[0], out=u_m)
+                np.minimum(u_m, limits[1], out=u_m)
             np.copyto(self.command_m, u_m)
             self._write_ctrl(u_m)
             return
         ch = self._physics.chambers
         command_kernel(self._vs, self._vc, self._lags(interval_s), ch._cs, ch._cc, self._force_d, self._act_d,
                        self._ctrl_d, self._idx, u_m, float(interval_s), ch.lag_factor(interval_s),
-                       self._supply_abs, self._dp_rated)
+                       self._supply_abs, self._dp_rated, self._no_limits if limits is None else limits,
+                       limits is not None)
 
     def flow_m3_s(self) -> np.ndarray:
         """The valves' flows of the current interval (m³/s, positive into the piston chamber): ȧ A_in. A copy."""

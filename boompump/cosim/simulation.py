@@ -241,8 +241,7 @@ class CoSimulation:
         for k in range(n_couple + 1):
             t = k * Tc
             commands.apply(k, t)
-            coupling.update_path()
-            head = coupling.head_m()
+            head = coupling.update_path_head()
             sampling = k % per_sample == 0 and recorder.row < n_samples
             if sampling:
                 recorder.record()  # the boom's sensors follow inside the next step (sensors_then_load)
@@ -301,8 +300,7 @@ class _Commands:
         m = physics.model
         actuators = physics.actuators
         self._sim, self._physics = sim, physics
-        self._u_lo = m.actuator_ctrlrange[actuators, 0].copy()
-        self._u_hi = m.actuator_ctrlrange[actuators, 1].copy()
+        self._limits = np.ascontiguousarray(m.actuator_ctrlrange[actuators].T)  # (2, n): low, high
         self._loop = sim.control_loop
         self._K = sim.steps_per_coupling
         self._P = sim.control_steps if self._loop is not None else self._K
@@ -321,9 +319,7 @@ class _Commands:
                 loop.update(u)  # sensors as of the last physics step (1 ms acquisition latency)
             np.add(u, loop.correction, out=self._u_cmd)
             u = self._u_cmd
-        np.maximum(u, self._u_lo, out=u)  # (np.clip's wrapper costs several µs per call)
-        np.minimum(u, self._u_hi, out=u)
-        self._valves.command(u, self._interval_s)
+        self._valves.command(u, self._interval_s, self._limits)  # clamped to the ranges in place, in the valves' kernel
 
     def step_boom(self, after) -> None:
         """Advance the boom one coupling step (``after``: `BoomPhysics.step`'s hook inside its first step)."""
@@ -336,9 +332,7 @@ class _Commands:
         for _ in range(self._sub - 1):
             loop.update(u_op)
             np.add(u_op, loop.correction, out=u_cmd)
-            np.maximum(u_cmd, self._u_lo, out=u_cmd)
-            np.minimum(u_cmd, self._u_hi, out=u_cmd)
-            self._valves.command(u_cmd, self._interval_s)
+            self._valves.command(u_cmd, self._interval_s, self._limits)
             self._physics.step(self._P)
 
 
@@ -375,7 +369,7 @@ class _DivergenceGuard:
 
     def check(self) -> None:
         d, q = self._d, self._q
-        np.take(d.qpos, self._dofs, out=q)
+        d.qpos.take(self._dofs, out=q)
         finite = math.isfinite(d.qvel.sum())
         if not finite or (q < self._lo).any() or (q > self._hi).any():
             raise SimulationDiverged(d.time, "non-finite state" if not finite else "a main joint went past its limit")

@@ -55,8 +55,7 @@ class LineCoupling(PipeCoupling):
         d = self._delivery
         if d is None or d.pump is not pump:
             d = self._delivery = Delivery(pump, self.line)
-        self.line.set_path_points(self._points)
-        d.advance(dt_s)
+        d.advance_on_path(dt_s, self._points)  # the line's set_path_points and the advance in one compiled call
 
     def start(self, pump) -> None:
         """The line at rest on the path of the last `update_path` (hydrostatic, full), held by the pump: the

@@ -280,6 +280,13 @@ class PipeCoupling:
         pz += self._xyz[:, 2]
         return self._groups
 
+    def update_path_head(self) -> float:
+        """`update_path` and `head_m` in one call (one kernel with numba: `path_kernel` returns the head); the head, m."""
+        if self.jit:
+            return path_kernel(self._xpos, self._xmat_d, self._bodies, self._kc, self._points)
+        self._update_path_numpy()
+        return self.head_m()
+
     def head_m(self) -> float:
         """Static head: highest pipe point above the pump outlet, m (the paper's input h)."""
         # a Python float: numpy scalars would make the pump's scalar hot loop several times slower

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 
+from boompump.errors import InputError
 from boompump.pump._jit import JIT_ACTIVE, njit
 from boompump.pump.line import kernel as K
 from boompump.pump.line.column import CompressibleLine
@@ -70,6 +71,23 @@ def delivery_kernel(pk, state, dt_s, q, p_in, acc, h_ad, relief, kc, st, sc, gp,
     return state, p_in, acc, h_ad, relief
 
 
+@njit
+def path_delivery_kernel(points, pts, fpoints, pk, state, dt_s, q, p_in, acc, h_ad, relief, kc, st, sc, gp, op, forces,
+                         n_exchange):
+    """`CompressibleLine.set_path_points` (``points`` copied into the line's ``pts``, `kernel.geometry_kernel`) and
+    `delivery_kernel` in one call. Returns ``(state, p_in, acc, h_ad, relief, L_path)``; with a path of zero length
+    (L_path <= 0) nothing is advanced (the caller raises)."""
+    for k in range(pts.shape[0]):
+        pts[k, 0] = points[k, 0]
+        pts[k, 1] = points[k, 1]
+    total = K.geometry_kernel(kc, st, sc, gp, fpoints, pts)
+    if not total > 0.0:
+        return state, p_in, acc, h_ad, relief, total
+    state, p_in, acc, h_ad, relief = delivery_kernel(pk, state, dt_s, q, p_in, acc, h_ad, relief, kc, st, sc, gp, op,
+                                                     forces, n_exchange)
+    return state, p_in, acc, h_ad, relief, total
+
+
 class Delivery:
     """A `Pump` (built with ``into_line=True``) feeding a `CompressibleLine`; ``advance(dt_s)`` moves both.
 
@@ -88,6 +106,11 @@ class Delivery:
             delivery_kernel(pump._kernel_k, pump._state, 1e-6, pump.oil_flow_m3_s, pump._p_in, pump._a_col,
                             pump._h_ad, pump._relief, line._kc.copy(), line._st.copy(), line._sc.copy(),
                             line._gp.copy(), line._op.copy(), line.forces_n.copy(), 1)
+        if JIT_ACTIVE and not path_delivery_kernel.signatures:
+            path_delivery_kernel(line._pts.copy(), line._pts.copy(), line.points_m.copy(), pump._kernel_k,
+                                 pump._state, 1e-6, pump.oil_flow_m3_s, pump._p_in, pump._a_col, pump._h_ad,
+                                 pump._relief, line._kc.copy(), line._st.copy(), line._sc.copy(), line._gp.copy(),
+                                 line._op.copy(), line.forces_n.copy(), 1)
 
     def _call(self, dt_s: float, n: int) -> None:
         pump, line = self.pump, self.line
@@ -99,6 +122,18 @@ class Delivery:
         """Advance the pump and the line by dt_s (s), exchanging every ``exchange_step_s`` (or more often, so that
         the exchanges are equal)."""
         self._call(dt_s, max(1, int(math.ceil(dt_s / self.exchange_step_s - 1e-9))))
+
+    def advance_on_path(self, dt_s: float, points_m) -> None:
+        """`CompressibleLine.set_path_points` (points_m: (n_points, 2), float64, C-contiguous) then `advance`, in one
+        compiled call (the co-simulation's coupling step)."""
+        pump, line = self.pump, self.line
+        n = max(1, int(math.ceil(dt_s / self.exchange_step_s - 1e-9)))
+        pump._state, pump._p_in, pump._a_col, pump._h_ad, pump._relief, total = path_delivery_kernel(
+            points_m, line._pts, line.points_m, pump._kernel_k, pump._state, float(dt_s), pump.oil_flow_m3_s,
+            pump._p_in, pump._a_col, pump._h_ad, pump._relief, line._kc, line._st, line._sc, line._gp, line._op,
+            line.forces_n, n)
+        if not total > 0.0:
+            raise InputError("pipe path has zero length")
 
     def reset(self) -> None:
         """Pump at its reset state, line at rest (hydrostatic, full)."""
