@@ -286,7 +286,7 @@ def test_a_killed_linear_sweep_resumes_byte_identically(tmp_path):
 # ------------------------------------------------------------------------------------------------ the engine's parts
 def test_the_pump_run_kernel_is_the_pumps_own_loop():
     """The compiled pump run equals, bit for bit, the loop of Pump.advance calls it replaces; the harmonics by
-    phasor powers equal the direct transform to 1e-11."""
+    real FFT (`spectra._harmonics`) equal the direct transform to 1e-11."""
     from boompump.pump import concrete_side
     from boompump.pump.model import Pump
 

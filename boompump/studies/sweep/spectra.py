@@ -9,7 +9,7 @@ code of the pump model).
 
 The pump run is one compiled loop (numba, when the ``fast`` extra is installed) around the pump's own
 ``advance_kernel``, bit for bit the Python loop of `Pump.advance` calls it replaces (tests/test_sweep_resume.py);
-the harmonics are resolved with the powers of the fundamental's phasor (equal to the direct transform to 1e-12).
+the harmonics are the bins of a real FFT over the last whole strokes (equal to the direct transform to 1e-12).
 """
 
 from __future__ import annotations
@@ -108,15 +108,21 @@ def pump_spectrum(frequency_hz: float, head_m: float, periods: int = PERIODS, se
     i0, i1 = ticks[-1 - periods], ticks[-1]
     T = (i1 - i0) * step_s
     w = 2 * np.pi * np.arange(1, n_harmonics + 1) * periods / T
-    # exp(-1j w_k t) as powers of the fundamental's phasor (w_k = k w_1: 5x cheaper than n_harmonics complex
-    # exponentials, and as exact: the rounding of a phase w_k t of up to ~1e4 rad is of the same 1e-12 order), one
-    # harmonic per row (contiguous: the powers cost half what they did column by column)
-    E = np.empty((n_harmonics, i1 - i0), dtype=complex)
-    E[0] = np.exp(-1j * (w[0] * t[i0:i1]))
-    for k in range(1, n_harmonics):
-        np.multiply(E[k - 1], E[0], out=E[k])
-    coef = 2.0 / (i1 - i0) * (sig[i0:i1].T @ E.T)
-    return PumpSpectrum(float(frequency_hz), periods / T, w, coef)
+    return PumpSpectrum(float(frequency_hz), periods / T, w, _harmonics(sig[i0:i1], i0 + 1, periods, n_harmonics))
+
+
+def _harmonics(x: np.ndarray, start: int, periods: int, n_harmonics: int) -> np.ndarray:
+    """(3, n_harmonics) complex amplitudes 2/M sum_m x_m exp(-1j w_k t_m) of M samples x (M, 3) at t_m = (start + m)
+    steps over ``periods`` whole strokes (w_k = 2 pi k periods / (M steps)): bins k periods of the M-point real FFT,
+    each shifted to the window's start by exp(-2 pi i k periods start / M) with its phase reduced modulo M in exact
+    integers (the direct sum over M samples of exp(-1j w_k t), its phase w_k t up to ~1e4 rad, agrees to 1e-12)."""
+    m = len(x)
+    bins = periods * np.arange(1, n_harmonics + 1)
+    if bins[-1] > m // 2:  # (a harmonic above the samples' Nyquist frequency: the direct sum)
+        ph = np.exp(-2j * np.pi * np.outer(bins, start + np.arange(m)) / m)
+        return 2.0 / m * (x.T @ ph.T)
+    shift = np.exp(-2j * np.pi * ((bins * start) % m) / m)
+    return 2.0 / m * (np.fft.rfft(x, axis=0)[bins].T * shift)
 
 
 def interpolate_spectrum(table: dict[float, PumpSpectrum], head_m: float) -> PumpSpectrum:
