@@ -2,13 +2,18 @@
 
     taskset -c 0 python benchmarks/bench_cosim.py [--duration 30] [--repeats 5] [--coupling-step 0.01]
                                                   [--controller lqg|imsc|decentralized [--reject-harmonics]]
-                                                  [--baseline-python PY] [--pump FILE|NAME] [--boom FILE]
+                                                  [--baseline-python PY] [--pump FILE|NAME] [--boom FILE] [--ceiling]
 
 Prints bare mj_step steps/s of the co-simulation's own MjModel, the co-simulation's boom steps/s over the
 default pumping scenario (long-span, 0.40 Hz), their ratio and the real-time factor. The two are measured in
 turns, ``--repeats`` times (on a shared machine the load changes from second to second): each turn's ratio is
 printed, then the median. With ``--controller`` the co-simulation runs that controller in the loop (designed
 once, before the turns), so its cost shows in the same ratio.
+
+``--ceiling``: also measure, in every turn, bare mj_step from the run's end state with its last pipe forces held in
+``xfrc_applied`` (and the alpha M q' term in ``qfrc_applied``) and one ``mj_forwardSkip`` per coupling step, as the
+co-simulation's sampling does: MuJoCo's own cost of a loaded, sampled step, and its ratio to the bare step the
+highest any coupling code could reach (MuJoCo applies each loaded body's force through its Jacobian every step).
 
 ``--baseline-python PY``: also measure, in every turn, the same ratio with another boompump (an interpreter that
 has an earlier revision installed, e.g. ``git worktree add /tmp/base REV && python -m venv --system-site-packages
@@ -49,6 +54,10 @@ def main() -> int:
                     help="pump file (e.g. one with [line] model = \"rigid\" or \"compressible\")")
     ap.add_argument("--boom", metavar="FILE", default=None, help="boom file (e.g. with a [hose] table)")
     ap.add_argument("--baseline-python", metavar="PY", help="interpreter with an earlier boompump, measured in turns")
+    ap.add_argument("--ceiling", action="store_true",
+                    help="also measure, in every turn, bare mj_step with the run's last pipe forces held in xfrc_applied "
+                         "(and its alpha M q' term in qfrc_applied), one mj_forwardSkip per coupling step as the "
+                         "sampling does: MuJoCo's own share of a coupled step, the ratio no coupling code can beat")
     ap.add_argument("--one-turn", action="store_true", help=argparse.SUPPRESS)  # the baseline side of a turn
     args = ap.parse_args()
     controller = None
@@ -69,18 +78,22 @@ def main() -> int:
     if args.coupling_step:
         sc = dataclasses.replace(sc, coupling_step_s=args.coupling_step, sample_rate_hz=min(sc.sample_rate_hz, 1 / args.coupling_step))
     if args.one_turn:
-        bare, cosim, _ = _turn(sc, controller, args.duration)
+        bare, cosim, _, _ = _turn(sc, controller, args.duration)
         print(f"{bare} {cosim}")
         return 0
     ratios, rates, base_ratios = [], [], []
     speeds, base_speeds = [], []  # (bare, co-simulation) steps/s per turn
+    ceilings = []
     for rep in range(args.repeats):
-        bare, cosim, res = _turn(sc, controller, args.duration)
+        bare, cosim, res, ceiling = _turn(sc, controller, args.duration, args.ceiling)
         ratios.append(cosim / bare)
         speeds.append((bare, cosim))
         rates.append(res.real_time_factor)
         print(f"turn {rep + 1}: bare mj_step {bare:8.0f} steps/s ({1e6 / bare:5.1f} us), co-simulation {cosim:8.0f} "
               f"steps/s ({1e6 / cosim:5.1f} us, {res.real_time_factor:5.1f}x real time): ratio {cosim / bare:.3f}")
+        if ceiling is not None:
+            ceilings.append(ceiling / bare)
+            print(f"        loaded mj_step {ceiling:8.0f} steps/s ({1e6 / ceiling:5.1f} us): ceiling {ceiling / bare:.3f}")
         if args.baseline_python:
             cmd = [args.baseline_python, __file__, "--one-turn", "--duration", str(args.duration)]
             if args.coupling_step:
@@ -105,6 +118,9 @@ def main() -> int:
     print(f"ratio co-simulation / bare mj_step: median {statistics.median(ratios):.2f} "
           f"(turns {', '.join(f'{r:.2f}' for r in ratios)})")
     print(f"real-time factor: median {statistics.median(rates):.1f}x on one core")
+    if ceilings:
+        print(f"ceiling (loaded mj_step / bare mj_step): median {statistics.median(ceilings):.2f} "
+              f"(turns {', '.join(f'{r:.2f}' for r in ceilings)})")
     if base_ratios:
         new, old = statistics.median(ratios), statistics.median(base_ratios)
         print(f"baseline ({args.baseline_python}) ratio: median {old:.3f} (turns {', '.join(f'{r:.3f}' for r in base_ratios)}); "
@@ -117,8 +133,9 @@ def main() -> int:
     return 0
 
 
-def _turn(sc, controller, duration_s: float):
-    """Bare mj_step steps/s of the co-simulation's own model from its start state, then the co-simulation's."""
+def _turn(sc, controller, duration_s: float, ceiling: bool = False):
+    """Bare mj_step steps/s of the co-simulation's own model from its start state, then the co-simulation's; with
+    ``ceiling``, then mj_step from the run's end state with its applied forces held (`--ceiling`), else None."""
     sim = CoSimulation(sc, controller=controller)
     m = sim.physics.model
     d = mujoco.MjData(m)
@@ -128,7 +145,22 @@ def _turn(sc, controller, duration_s: float):
     mujoco.mj_step(m, d, n)
     bare = n / (time.perf_counter() - t0)
     res = sim.run(progress=False)
-    return bare, res.n_steps / res.wall_time_s, res
+    loaded = None
+    if ceiling:
+        e, k = sim.physics.data, sim.steps_per_coupling
+        d = mujoco.MjData(m)
+        d.qpos[:], d.qvel[:], d.act[:], d.ctrl[:] = e.qpos, e.qvel, e.act, e.ctrl
+        d.xfrc_applied[:], d.qfrc_applied[:] = e.xfrc_applied, e.qfrc_applied
+        chunks = max(n // k, 1)
+        vel = mujoco.mjtStage.mjSTAGE_VEL
+        t0 = time.perf_counter()
+        for _ in range(chunks):
+            mujoco.mj_step1(m, d)
+            mujoco.mj_forwardSkip(m, d, vel, 0)
+            mujoco.mj_step2(m, d)
+            mujoco.mj_step(m, d, k - 1)
+        loaded = chunks * k / (time.perf_counter() - t0)
+    return bare, res.n_steps / res.wall_time_s, res, loaded
 
 
 if __name__ == "__main__":
