@@ -343,17 +343,22 @@ class _FlowSchedule:
         self._sched = sim.scenario.pump
         self._sim = sim
         self._q = -1.0
+        # without a frequency profile the flow is constant once the ramp is over (ramp() is 1 from there on)
+        sched = self._sched
+        self._steady_s = math.inf if sched is None or sched.profile else \
+            (sched.start_s if sched.ramp_s <= 0.0 else sched.start_s + sched.ramp_s)
+        self._steady = sched is None
 
     def apply(self, t: float) -> None:
-        sched = self._sched
-        if sched is None:
+        if self._steady:
             return
-        sim = self._sim
+        sched, sim = self._sched, self._sim
         q = (sim.nominal_oil_flow_m3_s if sched.profile is None else sim.oil_flow_for(sched.frequency_at(t, 0.0))) \
             * sched.ramp(t)
         if q != self._q:
             sim.pump.set_oil_flow(q)
             self._q = q
+        self._steady = t >= self._steady_s  # q is now the steady flow: nothing changes any more
 
 
 class _DivergenceGuard:
