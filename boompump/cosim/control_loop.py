@@ -12,6 +12,40 @@ import numpy as np
 
 from boompump.boom.cylinders import ActuatorLimits
 from boompump.boom.sensors import SensorNoise, force_noise_areas
+from boompump.pump._jit import njit
+
+
+@njit
+def _maximum(a, b):
+    """np.maximum of two floats (a NaN wins)."""
+    if a != a or b != b:
+        return a + b
+    return a if a >= b else b
+
+
+@njit
+def _minimum(a, b):
+    """np.minimum of two floats (a NaN wins)."""
+    if a != a or b != b:
+        return a + b
+    return a if a <= b else b
+
+
+@njit
+def limit_kernel(u, u_operator, u_lo, u_hi, lim, max_step, correction):
+    """`ControlLoop.update`'s limits, element by element as its former numpy calls: the stroke range with the
+    operator's command, the magnitude ``lim``, the rate ``max_step`` from the last ``correction``; ``u`` clipped into
+    ``correction`` (in place). Returns whether any element was limited."""
+    sat = False
+    for i in range(u.shape[0]):
+        c = correction[i]
+        lo = _maximum(_maximum(u_lo[i] - u_operator[i], -lim), c - max_step[i])
+        hi = _minimum(_minimum(u_hi[i] - u_operator[i], lim), c + max_step[i])
+        x = u[i]
+        if x < lo or x > hi:
+            sat = True
+        correction[i] = _minimum(_maximum(x, lo), hi)
+    return sat
 
 
 class ControlLoop:
@@ -45,10 +79,6 @@ class ControlLoop:
         m = physics.model
         self._u_lo = m.actuator_ctrlrange[physics.actuators, 0].copy()
         self._u_hi = m.actuator_ctrlrange[physics.actuators, 1].copy()
-        self._lo = np.zeros(len(cyl))
-        self._hi = np.zeros(len(cyl))
-        self._tmp = np.zeros(len(cyl))
-        self._mask = np.zeros(len(cyl), dtype=bool)
         self.saturated_samples = 0
         self.samples = 0
         self._started = False
@@ -75,21 +105,9 @@ class ControlLoop:
             c.reset(y if self.start == "bumpless" else None)
             self._started = True
         u = c.output(y)
-        lim = self.limits.max_correction_m
-        # stroke range with the operator's command, magnitude, rate (valve flow)
-        np.subtract(self._u_lo, u_operator, out=self._lo)
-        np.maximum(self._lo, -lim, out=self._lo)
-        np.subtract(self.correction, self._max_step, out=self._tmp)
-        np.maximum(self._lo, self._tmp, out=self._lo)
-        np.subtract(self._u_hi, u_operator, out=self._hi)
-        np.minimum(self._hi, lim, out=self._hi)
-        np.add(self.correction, self._max_step, out=self._tmp)
-        np.minimum(self._hi, self._tmp, out=self._hi)
-        np.less(u, self._lo, out=self._mask)
-        sat = bool(self._mask.any())
-        np.greater(u, self._hi, out=self._mask)
-        sat = sat or bool(self._mask.any())
-        np.clip(u, self._lo, self._hi, out=self.correction)
+        # stroke range with the operator's command, magnitude, rate (valve flow); one compiled call
+        sat = limit_kernel(np.asarray(u, dtype=float), u_operator, self._u_lo, self._u_hi,
+                           float(self.limits.max_correction_m), self._max_step, self.correction)
         c.advance(self.correction)
         self.samples += 1
         self.saturated_samples += sat
