@@ -45,7 +45,8 @@ def test_a_member_at_the_nominal_values_is_the_nominal_grid(tmp_path):
     # and a member away from the nominal is another grid
     other = sweep_member(1, plan.boom, plan.pump, plan.registry, plan.samples[1], plan.f1_target_hz,
                          spec.configurations, spec.frequencies_hz, length)
-    assert np.abs(other["values"] / values - 1).max() > 0.05
+    with np.errstate(invalid="ignore"):  # (a damage of 0 in both: no fatigue at that point)
+        assert np.nanmax(np.abs(other["values"] / values - 1)) > 0.05
 
 
 def test_a_member_whose_pump_is_the_nominal_reads_the_nominal_spectra(tmp_path, monkeypatch):

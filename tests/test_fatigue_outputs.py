@@ -83,3 +83,51 @@ def test_control_eval_reports_life_extension_and_placement():
     worst = rep["fatigue"][rep["worst_section_open_loop"]]
     assert worst["damage_per_hour_open_loop"] > 0 and worst["damage_per_hour"] < worst["damage_per_hour_open_loop"]
     assert rep["tip_displacement_rms_mm"] < 0.5 * rep["tip_displacement_rms_mm_open_loop"]
+
+
+POINTS = (("long-span", 0.48), ("high-reach", 0.43), ("m-fold", 0.37))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("config,frequency_hz", POINTS)
+def test_linear_and_time_engines_agree_on_stress_and_damage(tmp_path, config, frequency_hz):
+    """The two sweep engines on the same forcing (the rigid column, the linear engine's pump spectra): at the worst
+    section the stress range within 10 % and the damage per hour within 30 %. The points are one per pose, each with
+    ranges well above the detail's cut-off (near it the damage jumps with a few per cent of range) and off the
+    1 %-wide peak of f1 itself, where the time engine's 1.5 %-damped start has not died out even in 200 s (issue 18's
+    subject; long-span at f1 = 0.47 Hz gives range +6.4 %, damage +28 %: benchmarks in the issue note)."""
+    import xarray as xr
+
+    ds = {}
+    for engine in ("linear", "time"):
+        out = tmp_path / engine
+        assert main(["sweep", "--configs", config, "--frequencies", f"{frequency_hz}:{frequency_hz}:0.01",
+                     "--engine", engine, "--pump", "rigid-column", "--duration", "200", "--out", str(out)]) == 0
+        with xr.open_dataset(out / "sweep.nc") as d:
+            ds[engine] = {q: d[q].values[0, 0] for q in ("section_stress_range", "section_damage_per_hour")}
+    k = int(np.argmax(ds["time"]["section_damage_per_hour"]))
+    assert ds["time"]["section_damage_per_hour"][k] > 0
+    assert ds["linear"]["section_stress_range"][k] == pytest.approx(ds["time"]["section_stress_range"][k], rel=0.10)
+    assert ds["linear"]["section_damage_per_hour"][k] == pytest.approx(ds["time"]["section_damage_per_hour"][k], rel=0.30)
+
+
+def test_sweep_writes_the_life_map(tmp_path):
+    """A linear sweep's fatigue outputs: per point and section the stress range and damage, the worst section's life,
+    the life map, and per configuration its shortest life with the section that governs it."""
+    import xarray as xr
+
+    out = tmp_path / "sweep"
+    assert main(["sweep", "--configs", "long-span,m-fold", "--frequencies", "0.25:0.5:0.05", "--out", str(out)]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert "life_map.png" in summary["files"] and (out / "life_map.png").stat().st_size > 10_000
+    with xr.open_dataset(out / "sweep.nc") as ds:
+        assert ds.section_damage_per_hour.dims == ("configuration", "frequency", "section")
+        damage = ds.section_damage_per_hour.values
+        life = ds.fatigue_life.values
+        names = list(ds.section.values)
+    assert np.allclose(np.where(damage.max(-1) > 0, 1 / np.maximum(damage.max(-1), 1e-300), np.inf), life)
+    for ci, c in enumerate(summary["configurations"]):
+        if c["min_fatigue_life_hours"] is not None:
+            fi = int(np.argmin(life[ci]))
+            assert c["min_fatigue_life_hours"] == pytest.approx(life[ci, fi])
+            assert c["governing_section"] == names[int(np.argmax(damage[ci, fi]))]

@@ -49,6 +49,12 @@ class ConfigurationModel:
     inputs: np.ndarray  # (2nv, 3) modal participation of the three force patterns
     acceleration_outputs: np.ndarray  # (4, 2nv) tip-3 (x, z), tip-5 (x, z) velocity rows (× iω: acceleration)
     force_outputs: np.ndarray  # (ncyl, 2nv) cylinder force rows
+    #: the monitored sections' fibre stresses (`boompump.coupling.section_response`), MPa: modal rows (2S, 2nv), the
+    #: force patterns' feedthrough (2S, 3), top fibres then bottom; each row's detail category and γMf (2S,)
+    stress_outputs: np.ndarray | None = None
+    stress_feedthrough: np.ndarray | None = None
+    stress_category_mpa: np.ndarray | None = None
+    stress_gamma_mf: np.ndarray | None = None
 
     @functools.cached_property
     def outputs(self) -> np.ndarray:
@@ -107,7 +113,16 @@ def configuration_model(boom: Boom, angles_deg, pump_params=None) -> Configurati
     # lowest first), from these eigenvalues of the same matrix
     osc = lam[lam.imag > 1e-9]
     f_n = np.abs(osc[np.argsort(np.abs(osc))][:N_MODES]) / (2 * np.pi)
-    return ConfigurationModel(f_n, coupling.head_m(), lam, inputs, J @ V[nv:], Fq @ V[:nv] + Fv @ V[nv:])
+    stress = {}
+    spots = boom.sections.hot_spots
+    if spots:
+        from boompump.coupling.section_response import section_outputs
+
+        so = section_outputs(physics, coupling, lin)
+        stress = {"stress_outputs": so.state_rows @ V / 1e6, "stress_feedthrough": so.feedthrough / 1e6,
+                  "stress_category_mpa": np.tile([h.detail_category_mpa for h in spots], 2).astype(float),
+                  "stress_gamma_mf": np.tile([h.gamma_mf for h in spots], 2).astype(float)}
+    return ConfigurationModel(f_n, coupling.head_m(), lam, inputs, J @ V[nv:], Fq @ V[:nv] + Fv @ V[nv:], **stress)
 
 
 def time_grid(spectrum: PumpSpectrum, samples: int = 256) -> np.ndarray:
@@ -153,10 +168,39 @@ def _responses(model: ConfigurationModel, W: np.ndarray, C: np.ndarray, rhythm: 
     peak5 = np.sqrt((x[:, 2] + x[:, 3]).max(axis=-1))
     f_t = y_t[:, 4:]
     force = (0.5 * (f_t.max(axis=-1) - f_t.min(axis=-1))).max(axis=-1)
-    return [{"tip5_acceleration_rms": a, "tip5_acceleration_peak": b, "tip3_acceleration_rms": c,
-             "tip3_acceleration_peak": d, "max_cylinder_force_amplitude": e, "stroke_frequency_measured": f}
-            for a, b, c, d, e, f in zip(rms5.tolist(), peak5.tolist(), rms3.tolist(), peak3.tolist(), force.tolist(),
-                                        np.asarray(rhythm, dtype=float).tolist())]
+    out = [{"tip5_acceleration_rms": a, "tip5_acceleration_peak": b, "tip3_acceleration_rms": c,
+            "tip3_acceleration_peak": d, "max_cylinder_force_amplitude": e, "stroke_frequency_measured": f}
+           for a, b, c, d, e, f in zip(rms5.tolist(), peak5.tolist(), rms3.tolist(), peak3.tolist(), force.tolist(),
+                                       np.asarray(rhythm, dtype=float).tolist())]
+    for r, extra in zip(out, _section_fatigue(model, Z, C, rhythm)):
+        r.update(extra)
+    return out
+
+
+STRESS_SAMPLES = 128  # samples of a stroke period for the sections' rainflow counting (30 harmonics: 4 per shortest)
+
+
+def _section_fatigue(model: ConfigurationModel, Z: np.ndarray, C: np.ndarray, rhythm) -> list[dict]:
+    """Per point: the sections' stress ranges and damage per hour from their periodic stress over one stroke period
+    (the harmonics superposed on ``STRESS_SAMPLES`` instants, counted exactly by `boompump.fatigue.assess_periodic_many`;
+    the more damaged of each section's two fibres)."""
+    n = Z.shape[0]
+    if model.stress_outputs is None:
+        return [{"section_stress_range": [], "section_damage_per_hour": [], "max_damage_per_hour": 0.0}] * n
+    from boompump.fatigue import assess_periodic_many
+
+    Ys = model.stress_outputs @ Z + model.stress_feedthrough @ C  # (F, 2S, N) harmonic amplitudes, MPa
+    E = _stacked_harmonic_grid(Ys.shape[-1], STRESS_SAMPLES)
+    s_t = np.concatenate((Ys.real, Ys.imag), axis=-1) @ E  # (F, 2S, samples): the dynamic stress over a period
+    rows = s_t.shape[1]
+    period = np.repeat(1.0 / np.asarray(rhythm, dtype=float), rows)
+    fat = assess_periodic_many(s_t.reshape(n * rows, -1), period, np.tile(model.stress_category_mpa, n),
+                               np.tile(model.stress_gamma_mf, n))
+    half = rows // 2
+    dmg = fat.damage_per_hour.reshape(n, 2, half).max(axis=1)
+    rng = np.ptp(s_t, axis=-1).reshape(n, 2, half).max(axis=1)
+    return [{"section_stress_range": r.tolist(), "section_damage_per_hour": d.tolist(),
+             "max_damage_per_hour": float(d.max())} for r, d in zip(rng, dmg)]
 
 
 def _stacked_grid(E: np.ndarray) -> np.ndarray:

@@ -16,7 +16,7 @@ import numpy as np
 
 from boompump.io import atomic_netcdf, read_netcdf
 
-from .spec import HEAD_STEP_M, N_HARMONICS, N_MODES, QUANTITIES, STEADY_WINDOW_S
+from .spec import HEAD_STEP_M, N_HARMONICS, N_MODES, QUANTITIES, SECTION_QUANTITIES, STEADY_WINDOW_S
 from .spectra import pump_parameters
 
 if TYPE_CHECKING:
@@ -99,6 +99,18 @@ def to_dataset(results: SweepResults, threshold_m_s2: float,
     }
     for q, (units, long_name) in QUANTITIES.items():
         data[q] = (grid, np.asarray(results.values[q], dtype="f8"), {"units": units, "long_name": long_name})
+    if results.section_names:
+        spots = _hot_spots(spec)
+        coords["section"] = ("section", list(results.section_names),
+                             {"long_name": "monitored section (boom file [[hot_spots]])"})
+        coords["detail_category"] = ("section", np.array([h.detail_category_mpa for h in spots], dtype="f8"),
+                                     {"units": "MPa", "long_name": "EN 1993-1-9 detail category of the section"})
+        for q, (units, long_name) in SECTION_QUANTITIES.items():
+            data[q] = (grid + ("section",), np.asarray(results.section_values[q], dtype="f8"),
+                       {"units": units, "long_name": long_name})
+        data["fatigue_life"] = (grid, fatigue_life_hours(results),
+                                {"units": "h", "long_name": "fatigue life at the worst section, hours of pumping at "
+                                 "this point (inf: every range below the cut-off)"})
     flags = {"units": "1", "flag_values": np.array([0, 1], dtype="i1")}
     data["point_ok"] = (grid, np.isfinite(results.values["tip5_acceleration_rms"]).astype("i1"),
                         {**flags, "flag_meanings": "failed computed",
@@ -227,6 +239,102 @@ def _edges(x: np.ndarray) -> np.ndarray:
     return np.r_[x[0] - (mid[0] - x[0]), mid, x[-1] + (x[-1] - mid[-1])]
 
 
+def _life_summary(results: SweepResults, life, ci: int) -> dict:
+    """A configuration's shortest fatigue life (hours; null: unlimited everywhere), where, and which section."""
+    if life is None or not np.isfinite(results.values["max_damage_per_hour"][ci]).any():
+        return {}
+    row = np.where(np.isnan(life[ci]), np.inf, life[ci])
+    fi = int(np.argmin(row))
+    if not np.isfinite(row[fi]):
+        return {"min_fatigue_life_hours": None, "governing_section": None}
+    k = int(np.nanargmax(results.section_values["section_damage_per_hour"][ci, fi]))
+    return {"min_fatigue_life_hours": float(row[fi]), "min_life_at_frequency_hz": results.spec.frequencies_hz[fi],
+            "governing_section": results.section_names[k]}
+
+
+def _hot_spots(spec):
+    from .run import _boom_of
+
+    return _boom_of(spec).sections.hot_spots
+
+
+def fatigue_life_hours(results: SweepResults) -> np.ndarray:
+    """(n_config, n_freq) life in hours of pumping at the worst section: 1 / its damage per hour (inf where no range
+    passes the cut-off, NaN where the point failed)."""
+    d = np.asarray(results.values["max_damage_per_hour"], dtype=float)
+    with np.errstate(divide="ignore"):
+        return np.where(d > 0, 1.0 / np.where(d > 0, d, 1.0), np.where(np.isfinite(d), np.inf, np.nan))
+
+
+LIFE_THRESHOLD_H = 1.0e4  # the life map's threshold band: "less than 10,000 h of pumping"
+LIFE_CAP_H = 1.0e7  # lives beyond (or unlimited) are drawn at the top of the scale
+
+
+def plot_life_map(results: SweepResults, path=None, threshold_h: float = LIFE_THRESHOLD_H, ax=None):
+    """The life map: fatigue life at the worst section (hours of pumping at each configuration and stroke frequency,
+    log colour scale, lives past `LIFE_CAP_H` or unlimited at its top), the ``threshold_h`` contour outlined, and
+    beside it which section governs each point (coloured by section); returns the Figure."""
+    from matplotlib.colors import BoundaryNorm, ListedColormap, LogNorm
+
+    from boompump.figures import finish, panels
+
+    spec = results.spec
+    f = np.asarray(spec.frequencies_hz)
+    nc_ = len(spec.configurations)
+    y = np.array([c.parameter for c in spec.configurations]) if spec.family else np.arange(nc_, dtype=float)
+    life = fatigue_life_hours(results)
+    shown = np.clip(np.where(np.isinf(life), LIFE_CAP_H, life), None, LIFE_CAP_H)
+    fig, (ax, bx) = panels(ax, 2, 1, 2, (12, 1.6 + max(3.0, 0.45 * nc_ if not spec.family else 4.5)), sharey=True)
+    finite = shown[np.isfinite(shown)]
+    lo = min(float(finite.min()), threshold_h / 10) if finite.size else 1.0
+    mesh = ax.pcolormesh(_edges(f), _edges(y), np.ma.masked_invalid(shown), norm=LogNorm(lo, LIFE_CAP_H),
+                         cmap="viridis", shading="flat")
+    fig.colorbar(mesh, ax=ax, label=f"fatigue life [h of pumping] (top: ≥ {LIFE_CAP_H:.0e} or unlimited)")
+    if spec.family and nc_ > 1 and len(f) > 1 and np.isfinite(shown).any():  # (categorical rows: hatching only)
+        ax.contour(f, y, np.where(np.isfinite(shown), shown, LIFE_CAP_H), levels=[threshold_h], colors="w",
+                   linewidths=1.6)
+    short = np.isfinite(life) & (life < threshold_h)
+    for ci, fi in zip(*np.nonzero(short)):  # the threshold band, hatched cell by cell (also for a single row)
+        ax.add_patch(_cell(f, y, fi, ci))
+    damage = results.section_values["section_damage_per_hour"]
+    worst = np.where(np.nanmax(np.nan_to_num(damage, nan=-1.0), axis=-1) > 0,
+                     np.nanargmax(np.nan_to_num(damage, nan=-1.0), axis=-1), -1).astype(float)
+    worst[~np.isfinite(results.values["max_damage_per_hour"])] = np.nan
+    names = list(results.section_names)
+    used = sorted({int(w) for w in worst[np.isfinite(worst)] if w >= 0})
+    colours = ListedColormap(["0.85"] + [f"C{k % 10}" for k in range(len(used))])
+    index = np.full(worst.shape, np.nan)
+    index[worst == -1] = 0
+    for k, w in enumerate(used):
+        index[worst == w] = k + 1
+    bx.pcolormesh(_edges(f), _edges(y), np.ma.masked_invalid(index), cmap=colours,
+                  norm=BoundaryNorm(np.arange(len(used) + 2) - 0.5, len(used) + 1), shading="flat")
+    from matplotlib.patches import Patch
+
+    bx.legend(handles=[Patch(color="0.85", label="no damage")] + [Patch(color=f"C{k % 10}", label=names[w])
+                                                                   for k, w in enumerate(used)],
+              fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=4, frameon=False)
+    for a, title in ((ax, f"fatigue life at the worst section ({spec.engine} engine); hatched: < {threshold_h:,.0f} h"),
+                     (bx, "the section that governs")):
+        a.set_xlabel("stroke frequency [Hz]")
+        a.set_title(title, fontsize=9)
+    if spec.family:
+        ax.set_ylabel(f"{spec.family}" + (" (0 m-fold .. 1 long-span)" if spec.family == "reach" else " [°]"))
+    else:
+        ax.set_yticks(y, [c.label for c in spec.configurations])
+    fig.tight_layout()
+    finish(fig, path)
+    return fig
+
+
+def _cell(f, y, fi, ci):
+    from matplotlib.patches import Rectangle
+
+    ex, ey = _edges(f), _edges(y)
+    return Rectangle((ex[fi], ey[ci]), ex[fi + 1] - ex[fi], ey[ci + 1] - ey[ci], fill=False, hatch="///",
+                     edgecolor="w", lw=0)
+
+
 def write_sweep(results: SweepResults, out_dir, threshold_m_s2: float = 1.0) -> dict:
     """sweep.nc, summary.json and resonance_map.png into ``out_dir``; returns the summary."""
     from boompump.io import atomic_write_text
@@ -237,6 +345,11 @@ def write_sweep(results: SweepResults, out_dir, threshold_m_s2: float = 1.0) -> 
     import matplotlib.pyplot as plt
 
     plt.close(plot_resonance_map(results, out_dir / "resonance_map.png", threshold_m_s2))
+    files = ["sweep.nc", "resonance_map.png", "summary.json", "points/"]
+    if results.section_names:
+        plt.close(plot_life_map(results, out_dir / "life_map.png"))
+        files.insert(2, "life_map.png")
+    life = fatigue_life_hours(results) if results.section_names else None
     safe, lo, hi = safe_band(results, threshold_m_s2)
     a = results.values["tip5_acceleration_rms"]
     summary = {
@@ -250,9 +363,9 @@ def write_sweep(results: SweepResults, out_dir, threshold_m_s2: float = 1.0) -> 
             "max_tip5_acceleration_rms_m_s2": float(np.nanmax(a[ci])) if np.isfinite(a[ci]).any() else None,
             "at_frequency_hz": spec.frequencies_hz[int(np.nanargmax(a[ci]))] if np.isfinite(a[ci]).any() else None,
             "safe_band_hz": [float(lo[ci]), float(hi[ci])] if np.isfinite(lo[ci]) else None,
-        } for ci, c in enumerate(spec.configurations)],
+        } | _life_summary(results, life, ci) for ci, c in enumerate(spec.configurations)],
         "errors": {f"{spec.configurations[c].label}@{spec.frequencies_hz[f]:g}": e for (c, f), e in results.errors.items()},
-        "files": ["sweep.nc", "resonance_map.png", "summary.json", "points/"],
+        "files": files,
     }
     atomic_write_text(out_dir / "summary.json", json.dumps(summary, indent=2))
     return summary

@@ -22,7 +22,7 @@ import json
 import os
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +32,7 @@ from boompump.progress import ProgressBar
 from . import spectra
 from .executors import Executor, pool_starts_fast
 from .linear_engine import _model_task, _points_task, pump_parameters_for, warm_up as _linear_warm_up
-from .spec import N_MODES, QUANTITIES, DamagedRecord, SweepSpec, check_point_record, parse_json_record
+from .spec import N_MODES, QUANTITIES, SECTION_QUANTITIES, DamagedRecord, SweepSpec, check_point_record, parse_json_record
 from .spectra import SpectrumCache, head_nodes, write_atomic
 from .time_engine import _time_task, warm_up as _time_warm_up
 
@@ -118,6 +118,9 @@ class SweepResults:
     errors: dict[tuple[int, int], str]
     computed: int  # points computed in this run (the others were loaded)
     wall_time_s: float
+    #: section quantity (`SECTION_QUANTITIES`) -> (n_config, n_freq, n_sections), NaN where a point failed
+    section_values: dict[str, np.ndarray] = field(default_factory=dict)
+    section_names: tuple[str, ...] = ()
 
 
 def run_sweep(spec: SweepSpec, out_dir, workers: int | None = None, scheduler: str | None = None,
@@ -186,6 +189,8 @@ def run_sweep(spec: SweepSpec, out_dir, workers: int | None = None, scheduler: s
             finally:
                 bar.close()
     values = {q: np.full((nc, nf), np.nan) for q in QUANTITIES}
+    names = tuple(s.name for s in _boom_of(spec).sections.hot_spots)
+    sections = {q: np.full((nc, nf, len(names)), np.nan) for q in SECTION_QUANTITIES}
     fn = np.full((nc, N_MODES), np.nan)
     errors = {}
     for (ci, fi), r in sorted(records.items()):
@@ -194,10 +199,12 @@ def run_sweep(spec: SweepSpec, out_dir, workers: int | None = None, scheduler: s
             continue
         for q in QUANTITIES:
             values[q][ci, fi] = r[q]
+        for q in SECTION_QUANTITIES:
+            sections[q][ci, fi] = r[q]
         nat = r.get("natural_frequencies_hz") or []
         if nat and np.isnan(fn[ci]).all():
             fn[ci, : min(len(nat), N_MODES)] = nat[:N_MODES]
-    return SweepResults(spec, values, fn, errors, computed, time.perf_counter() - t0)
+    return SweepResults(spec, values, fn, errors, computed, time.perf_counter() - t0, sections, names)
 
 
 def _chunks(items: list, n: int) -> list[list]:

@@ -31,6 +31,16 @@ QUANTITIES = {  # name -> (units, long name)
     "tip3_acceleration_peak": ("m s-2", "peak of the tip-3 acceleration magnitude, steady state"),
     "max_cylinder_force_amplitude": ("N", "largest cylinder force amplitude (half peak-to-peak), all cylinders"),
     "stroke_frequency_measured": ("Hz", "the pump's actual stroke rhythm at this point"),
+    "max_damage_per_hour": ("h-1", "EN 1993-1-9 Miner damage per hour of pumping at the worst monitored section "
+                                   "(0: every stress range below the cut-off; its inverse is the fatigue life in hours)"),
+}
+#: per monitored section (the boom file's [[hot_spots]], in its order): lists in a point's record
+SECTION_QUANTITIES = {
+    "section_stress_range": ("MPa", "largest normal-stress range of the section's two fibres in the steady state "
+                                    "(twice the stress amplitude): per stroke period (linear engine), over the steady "
+                                    "window (time engine)"),
+    "section_damage_per_hour": ("h-1", "EN 1993-1-9 Miner damage per hour of pumping at this point, the more damaged "
+                                       "fibre (rainflow-counted: exactly over one stroke period in the linear engine)"),
 }
 
 
@@ -110,7 +120,8 @@ def parse_json_record(raw: bytes) -> dict:
 
 def check_point_record(rec: dict, key: str) -> dict:
     """``rec`` if it is the record of the point ``key``: its key, then either an error (a string) or every
-    quantity of `QUANTITIES` (numbers) and the natural frequencies (a list of numbers); else `DamagedRecord`."""
+    quantity of `QUANTITIES` (numbers), the natural frequencies and the `SECTION_QUANTITIES` (lists of numbers);
+    else `DamagedRecord`."""
     if not isinstance(rec, dict):
         raise DamagedRecord(f"a JSON {_JSON_KINDS.get(type(rec), 'value')}, not an object")
     if "key" not in rec:
@@ -130,6 +141,10 @@ def check_point_record(rec: dict, key: str) -> dict:
     nat = rec["natural_frequencies_hz"]
     if not (isinstance(nat, list) and all(is_number(x) for x in nat)):
         raise DamagedRecord("'natural_frequencies_hz' is not a list of numbers")
+    for q in SECTION_QUANTITIES:
+        v = rec.get(q)
+        if not (isinstance(v, list) and all(is_number(x) for x in v)):
+            raise DamagedRecord(f"{q!r} is not a list of numbers")
     return rec
 
 

@@ -1,6 +1,7 @@
 """The time engine (ground truth): one sweep point by the full nonlinear co-simulation of steady pumping for
 ``duration_s`` (s), its tip accelerations (m/s², RMS and peak of the world-frame (x, z) magnitude) and cylinder
-force amplitude (N) over the last ``STEADY_WINDOW_S`` seconds, the measured stroke rhythm (Hz) and the natural
+force amplitude (N) over the last ``STEADY_WINDOW_S`` seconds, the monitored sections' stress ranges (MPa) and
+fatigue damage per hour (`section_record`), the measured stroke rhythm (Hz) and the natural
 frequencies (Hz); the worker task that wraps it, and a worker's start (`warm_up`: imports and compiled kernels).
 """
 
@@ -46,7 +47,21 @@ def time_point(boom_path: str, conf: Configuration, frequency_hz: float, duratio
            "max_cylinder_force_amplitude": float((0.5 * (f.max(axis=0) - f.min(axis=0))).max()),
            "stroke_frequency_measured": stroke_frequency_hz(res, float(res.time_s[-1] - STEADY_WINDOW_S)),
            "natural_frequencies_hz": list(res.natural_frequencies_hz)}
-    return out
+    return out | section_record(res, w)
+
+
+def section_record(res, window) -> dict:
+    """The monitored sections' `SECTION_QUANTITIES` and the worst damage of a run over ``window`` (a time mask):
+    fatigue per `boompump.cosim.analysis.section_fatigue` (the more damaged fibre), the range of both fibres'."""
+    from boompump.cosim.analysis import section_fatigue
+
+    fat = section_fatigue(res, window).get("fatigue", {})
+    sig = res.signals
+    ranges = [max(float(np.ptp(sig[f"section_stress_{f}"][window, k])) for f in ("top", "bottom"))
+              for k in range(len(fat))]
+    damage = [float(v["damage_per_hour"]) for v in fat.values()]
+    return {"section_stress_range": ranges, "section_damage_per_hour": damage,
+            "max_damage_per_hour": max(damage, default=0.0)}
 
 
 def _time_task(boom_path, conf, frequency_hz, duration_s, pump_file=None):
