@@ -194,3 +194,35 @@ def test_linear_stress_outputs_match_the_recovery_near_equilibrium():
     want = out.state_rows @ np.r_[dq, dv]
     d.qpos[:], d.qvel[:], d.qfrc_applied[:] = q0, v0, 0.0
     assert np.abs(got - want).max() <= 1e-3 * np.abs(want).max()
+
+
+_UNCONVERGED = pytest.mark.xfail(strict=True, reason=(
+    "the forced response of m-fold and high-reach is not converged in the chain: 3 vs 12 elements differ by up to 11-16 "
+    "% in stress range (turret, link 5; 6 vs 24 still 9-13 %) and 5-13 % in tip RMS, in both engines, while long-span "
+    "agrees within 1 % and the statics within 0.01 %: issue 15's note"))
+
+
+@pytest.mark.parametrize("pose", ("long-span", pytest.param("m-fold", marks=_UNCONVERGED),
+                                  pytest.param("high-reach", marks=_UNCONVERGED)))
+def test_resonant_stress_ranges_converge_with_the_chain(tmp_path, pose):
+    """Pumping at the pose's own first natural frequency (each chain's: the resonance itself; m-fold's 0.57 Hz needs
+    the high-output pump), the linear engine's stress range at every section of the default chain within 5 % of a
+    4x finer chain's."""
+    import xarray as xr
+
+    from boompump import models
+    from boompump.boom.modal import modes
+    from boompump.cli import main
+
+    fine = tmp_path / "boom12.toml"
+    fine.write_text(models.path("boom40.toml").read_text().replace("elements = 3", "elements = 12"), encoding="utf-8")
+    ranges = []
+    for path in (None, fine):
+        f1 = modes(BoomPhysics(load_boom(path), pose), 1).frequencies_hz[0]
+        out = tmp_path / ("fine" if path else "default")
+        assert main(["sweep", "--configs", pose, "--frequencies", f"{f1:.5f}:{f1:.5f}:0.01", "--out", str(out)]
+                    + (["--boom", str(path)] if path else []) + (["--pump", "high-output"] if pose == "m-fold" else [])) == 0
+        with xr.open_dataset(out / "sweep.nc") as ds:
+            ranges.append(ds.section_stress_range.values[0, 0])
+    assert ranges[1].max() > 10.0  # MPa: the resonance does load the sections
+    assert np.all(np.abs(ranges[0] / ranges[1] - 1) < 0.05), ranges
