@@ -328,6 +328,38 @@ def test_the_pump_run_kernel_is_the_pumps_own_loop():
         np.testing.assert_allclose(s.coefficients, coef, rtol=0, atol=1e-11 * np.abs(coef).max())
 
 
+def test_the_sections_below_their_cut_off_are_not_counted_and_change_nothing():
+    """The linear engine's section fatigue leaves out of the rainflow counting the fibres whose whole range is below
+    their curve's cut-off: its damages and ranges equal, bit for bit, those of counting every fibre."""
+    from boompump.boom.boomfile import load_boom
+    from boompump.fatigue import assess_periodic_many
+
+    boom = load_boom()
+    params = sweep.pump_parameters()
+    model = sweep.configuration_model(boom, np.degrees(boom.angles("long-span")), params)
+    if model.stress_outputs is None:
+        pytest.skip("the boom file monitors no section")
+    specs = [spectra.interpolate_spectrum({h: sweep.pump_spectrum(f, h, pump_params=params)
+                                           for h in sweep.head_nodes(model.head_m)}, model.head_m)
+             for f in (0.25, 0.40, 0.47)]
+    W, C = np.array([s.omega_rad_s for s in specs]), np.array([s.coefficients for s in specs])
+    rhythm = np.array([s.stroke_frequency_hz for s in specs])
+    Z = (model.inputs @ C) / (1j * W[:, None, :] - model.eigenvalues[:, None])
+    got = linear_engine._section_fatigue(model, Z, C, rhythm)
+    Ys = model.stress_outputs @ Z + model.stress_feedthrough @ C
+    s_t = np.concatenate((Ys.real, Ys.imag), axis=-1) @ linear_engine._stacked_harmonic_grid(
+        Ys.shape[-1], linear_engine.STRESS_SAMPLES)
+    n, rows = s_t.shape[:2]
+    every = assess_periodic_many(s_t.reshape(n * rows, -1), np.repeat(1.0 / rhythm, rows),
+                                 np.tile(model.stress_category_mpa, n), np.tile(model.stress_gamma_mf, n))
+    dmg = every.damage_per_hour.reshape(n, 2, rows // 2).max(axis=1)
+    rng = np.ptp(s_t, axis=-1).reshape(n, 2, rows // 2).max(axis=1)
+    assert (every.damage_per_hour == 0).mean() > 0.5  # most fibres are below the cut-off: the case this is for
+    for g, d, r in zip(got, dmg, rng):
+        assert g["section_damage_per_hour"] == d.tolist() and g["section_stress_range"] == r.tolist()
+        assert g["max_damage_per_hour"] == float(d.max())
+
+
 def test_the_shared_compiled_model_gives_the_fresh_models_configuration_model(monkeypatch):
     from boompump.boom.boomfile import load_boom
 

@@ -183,22 +183,30 @@ STRESS_SAMPLES = 128  # samples of a stroke period for the sections' rainflow co
 def _section_fatigue(model: ConfigurationModel, Z: np.ndarray, C: np.ndarray, rhythm) -> list[dict]:
     """Per point: the sections' stress ranges and damage per hour from their periodic stress over one stroke period
     (the harmonics superposed on ``STRESS_SAMPLES`` instants, counted exactly by `boompump.fatigue.assess_periodic_many`;
-    the more damaged of each section's two fibres)."""
+    the more damaged of each section's two fibres). A fibre whose whole range (peak to peak over the period, which
+    bounds every counted cycle's range) times γMf lies below its curve's cut-off (L_RATIO D_RATIO ΔσC, where
+    `assess_periodic_many` gives a cycle infinite endurance) has no damage: it is not counted (the same numbers: its
+    damage is 0 either way, the others' sums are their own), which leaves ~1 fibre in 8 to the rainflow counting."""
     n = Z.shape[0]
     if model.stress_outputs is None:
         return [{"section_stress_range": [], "section_damage_per_hour": [], "max_damage_per_hour": 0.0}] * n
-    from boompump.fatigue import assess_periodic_many
+    from boompump.fatigue import D_RATIO, L_RATIO, assess_periodic_many
 
     Ys = model.stress_outputs @ Z + model.stress_feedthrough @ C  # (F, 2S, N) harmonic amplitudes, MPa
     E = _stacked_harmonic_grid(Ys.shape[-1], STRESS_SAMPLES)
     s_t = np.concatenate((Ys.real, Ys.imag), axis=-1) @ E  # (F, 2S, samples): the dynamic stress over a period
     rows = s_t.shape[1]
+    flat = s_t.reshape(n * rows, -1)
     period = np.repeat(1.0 / np.asarray(rhythm, dtype=float), rows)
-    fat = assess_periodic_many(s_t.reshape(n * rows, -1), period, np.tile(model.stress_category_mpa, n),
-                               np.tile(model.stress_gamma_mf, n))
+    cat, gam = np.tile(model.stress_category_mpa, n), np.tile(model.stress_gamma_mf, n)
+    ptp = np.ptp(flat, axis=-1)
+    live = ~(gam * ptp < L_RATIO * (D_RATIO * cat))  # (a NaN row is counted: the check there says what is wrong)
+    damage = np.zeros(n * rows)
+    if live.any():
+        damage[live] = assess_periodic_many(flat[live], period[live], cat[live], gam[live]).damage_per_hour
     half = rows // 2
-    dmg = fat.damage_per_hour.reshape(n, 2, half).max(axis=1)
-    rng = np.ptp(s_t, axis=-1).reshape(n, 2, half).max(axis=1)
+    dmg = damage.reshape(n, 2, half).max(axis=1)
+    rng = ptp.reshape(n, 2, half).max(axis=1)
     return [{"section_stress_range": r.tolist(), "section_damage_per_hour": d.tolist(),
              "max_damage_per_hour": float(d.max())} for r, d in zip(rng, dmg)]
 
