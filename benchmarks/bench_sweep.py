@@ -1,7 +1,7 @@
 """Throughput of the sweep's engines, measured in one run.
 
     python benchmarks/bench_sweep.py [--repeat 3] [--time-points 8] [--duration 110] [--members 16] [--no-linear]
-                                     [--no-time] [--no-cli] [--no-ensemble]
+                                     [--no-time] [--no-cli] [--no-ensemble] [--maps small,large]
 
 linear engine, on the 21-configuration x 61-frequency grid (reach:0:1:21 x 0.20:0.50:0.005, 1281 points), one
 core:
@@ -14,13 +14,15 @@ core:
   * cold and warm through the command line in a fresh process (`boompump sweep`, default workers: a sweep this
     size runs in-process), interpreter start, imports and kernel loading included.
   The spectra cache is a temporary folder (BOOMPUMP_CACHE_DIR), never the user's.
-ensemble (the banded map, `sweep --ensemble N` on the linear engine): `sweep_ensemble` of --members members over
-the same 1281-point grid and over a small named grid (long-span, high-reach, m-fold x 0.20:0.50:0.01, 93 points),
-with 1 and 2 workers, the median of --repeat runs, the nominal sweep not included. Two rates, because a point of the
-banded map is one (configuration, frequency) with all N of its members: banded-map points/s (points / wall time) and
-member evaluations/s (N x points / wall time: one member at one point, what "points/s" means for the nominal linear
-engine; the floor of issue 14 is >= 1000 of these). And one member's cost split into its parts (f1 calibration, the
-configurations' modal models, the pump spectra, the points), medians over 4 members on one core.
+ensemble (the banded map, `sweep --ensemble N` on the linear engine, --maps): `sweep_ensemble` of --members members
+(N = 16 by default, seed 0; the rejected ones cost their f1 calibration only) over a small named map (long-span,
+high-reach, m-fold x 0.20:0.50:0.01, 93 points) and a large family map (reach:0:1:30 x 0.20:0.50:0.003, 3030
+points), with 1 and 2 workers, the median of --repeat runs, the nominal sweep not included (its time is printed),
+the reduction to bands and ranks included (and printed). A point of the banded map is one (configuration,
+frequency) with all N of its members: the rate is banded-map points/s (points / wall time; the floor of issue 14 is
+>= 1000 of these), with member evaluations/s beside it (N x points / wall time). And one member's cost split into
+its parts (f1 calibration, the configurations' modal models, the pump spectra, the points), medians over 4
+members on one core, with a rejected member's cost: what a banded map cannot go below.
 time engine: `run_sweep` of --time-points points (long-span from 0.40 Hz, 0.005 Hz apart) with 1 worker, with 2
 workers (a pool started by the run: its start is in the time), and as two independent processes at once, each
 running half of the points with 1 worker and timed around its `run_sweep` (after its imports and a warm-up, as this
@@ -32,6 +34,7 @@ the 2-core VM is shared, and other work running lowers every parallel figure.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import shutil
@@ -136,70 +139,111 @@ def linear(args, cache: Path) -> None:
           + " (medians; interpreter start, imports, kernels and the output files included)")
 
 
-def ensemble_part(args) -> None:
-    from boompump.pump.config import load_pump
+ENSEMBLE_MAPS = {  # name -> (make_spec arguments, label)
+    "small": (dict(configs="long-span,high-reach,m-fold", frequencies="0.20:0.50:0.01"),
+              "long-span,high-reach,m-fold x 0.20:0.50:0.01"),
+    "large": (dict(family="reach:0:1:30", frequencies="0.20:0.50:0.003"), "reach:0:1:30 x 0.20:0.50:0.003"),
+}
+
+
+def _member_parts(plan, spec) -> tuple[dict, int, float]:
+    """One member's cost split into the member task's steps, timed one by one on one core (medians over the first
+    4 members the calibration does not reject), the number of pump spectra, and the median cost of a rejected
+    member (its calibration: the secant steps, then Brent's bracket that fails; NaN when none is rejected)."""
     from boompump.studies.ensemble import members as mb
-    from boompump.studies.ensemble.run import plan_members
-    from boompump.studies.ensemble.sweep import sweep_ensemble
-    from boompump.studies.sweep.run import _boom_of
     from boompump.studies.sweep.spectra import _spectra_task, head_nodes
 
-    grids = {"reach:0:1:21 x 0.20:0.50:0.005": sweep.make_spec(**GRID),
-             "long-span,high-reach,m-fold x 0.20:0.50:0.01": sweep.make_spec(configs="long-span,high-reach,m-fold",
-                                                                            frequencies="0.20:0.50:0.01")}
+    try:
+        from boompump.studies.ensemble.sweep import _member_spectra
+    except ImportError:  # (an older tree, to compare with: every member computes its spectra)
+        def _member_spectra(jobs, freqs, params, shared):
+            return dict(zip(jobs, _spectra_task([(freqs[fi], h) for fi, h in jobs], params)))
+
+    parts = {"calibration": [], "modal models": [], "pump spectra": [], "points": [], "of which section fatigue": []}
+    nominal_params = linear_engine.pump_parameters_for(plan.boom, spec.pump_file)
+    shared = (nominal_params, spec.pump_source if spec.pump_file is not None else "")
+    n_spectra, rejected = 0, []
+    for i in range(plan.n):
+        if len(parts["points"]) == 4 and rejected:
+            break
+        t0 = time.perf_counter()
+        try:
+            inp = mb.member_inputs(plan.boom, plan.pump, plan.registry, plan.samples[i], plan.f1_target_hz)
+        except mb.CalibrationImpossible:
+            rejected.append(time.perf_counter() - t0)
+            continue
+        if len(parts["points"]) == 4:
+            continue
+        params = inp.pump.replace(pipeline_length_m=nominal_params.pipeline_length_m)
+        t1 = time.perf_counter()
+        models = linear_engine._model_task(inp.boom, list(spec.configurations), params)
+        t2 = time.perf_counter()
+        nodes = sorted({h for m in models for h in head_nodes(m.head_m)})
+        jobs = [(fi, h) for fi in range(len(spec.frequencies_hz)) for h in nodes]
+        table = _member_spectra(jobs, spec.frequencies_hz, params, shared)
+        n_spectra = len(jobs)
+        t3 = time.perf_counter()
+        for m in models:
+            linear_engine._points_task(m, [{h: table[fi, h] for h in head_nodes(m.head_m)}
+                                           for fi in range(len(spec.frequencies_hz))])
+        t4 = time.perf_counter()
+        for m in models:  # the same points without the monitored sections' stresses and rainflow counting
+            linear_engine._points_task(dataclasses.replace(m, stress_outputs=None),
+                                       [{h: table[fi, h] for h in head_nodes(m.head_m)}
+                                        for fi in range(len(spec.frequencies_hz))])
+        t5 = time.perf_counter()
+        for key, dt in zip(parts, (t1 - t0, t2 - t1, t3 - t2, t4 - t3, (t4 - t3) - (t5 - t4))):
+            parts[key].append(dt)
+    return ({k: statistics.median(v) for k, v in parts.items()}, n_spectra,
+            statistics.median(rejected) if rejected else float("nan"))
+
+
+def ensemble_part(args) -> None:
+    from boompump.pump.config import load_pump
+    from boompump.studies.ensemble import sweep as ens_sweep
+    from boompump.studies.ensemble.registry import load_registry
+    from boompump.studies.ensemble.run import plan_members
+    from boompump.studies.sweep.run import _boom_of
+
     linear_engine.warm_up()
-    for name, spec in grids.items():
+    for name in args.maps.split(","):
+        kwargs, label = ENSEMBLE_MAPS[name]
+        spec = sweep.make_spec(**kwargs)
         with tempfile.TemporaryDirectory() as d:
-            nominal = sweep.run_sweep(spec, d, workers=1)
-        plan = plan_members(_boom_of(spec), load_pump(spec.pump_file), args.members, 0)
-        # one member's parts, one core (the member task's steps, timed one by one)
-        parts = {"calibration": [], "modal models": [], "pump spectra": [], "points": []}
-        length = linear_engine.pump_parameters_for(plan.boom).pipeline_length_m
-        n_spectra = 0
-        timed: list[int] = []  # the first 4 members the calibration does not reject
-        for i in range(plan.n):
-            if len(timed) == 4:
-                break
             t0 = time.perf_counter()
-            try:
-                inp = mb.member_inputs(plan.boom, plan.pump, plan.registry, plan.samples[i], plan.f1_target_hz)
-            except mb.CalibrationImpossible:
-                continue
-            timed.append(i)
-            params = inp.pump.replace(pipeline_length_m=length)
-            t1 = time.perf_counter()
-            models = linear_engine._model_task(inp.boom, list(spec.configurations), params)
-            t2 = time.perf_counter()
-            nodes = sorted({h for m in models for h in head_nodes(m.head_m)})
-            jobs = [(f, h) for f in spec.frequencies_hz for h in nodes]
-            table = dict(zip(jobs, _spectra_task(jobs, params)))
-            n_spectra = len(jobs)
-            t3 = time.perf_counter()
-            for m in models:
-                linear_engine._points_task(m, [{h: table[f, h] for h in head_nodes(m.head_m)}
-                                               for f in spec.frequencies_hz])
-            t4 = time.perf_counter()
-            for key, dt in zip(parts, (t1 - t0, t2 - t1, t3 - t2, t4 - t3)):
-                parts[key].append(dt)
-        med = {k: statistics.median(v) for k, v in parts.items()}
-        total = sum(med.values())
-        print(f"ensemble: {name} ({spec.n_points} points): one member {total:.3f} s on one core = "
+            nominal = sweep.run_sweep(spec, d, workers=1)
+            t_nominal = time.perf_counter() - t0
+        registry = load_registry(args.uncertainty)
+        if args.boom_only:  # the parameters that override no pump key: every member's pump is the nominal's
+            registry = dataclasses.replace(registry, parameters=tuple(p for p in registry.parameters if not p.pump_keys))
+        plan = plan_members(_boom_of(spec), load_pump(spec.pump_file), args.members, 0, registry)
+        if args.boom_only:
+            print(f"ensemble: --boom-only: sampling {', '.join(registry.names)} (the pump spectra are the nominal "
+                  f"sweep's, from its cache)")
+        med, n_spectra, t_rej = _member_parts(plan, spec)
+        total = sum(v for k, v in med.items() if not k.startswith("of which"))
+        print(f"ensemble: {label} ({spec.n_points} points): one member {total:.3f} s on one core = "
               + ", ".join(f"{k} {v * 1e3:.0f} ms" for k, v in med.items())
-              + f" ({len(spec.configurations)} models, {n_spectra} pump spectra; medians of 4 members)")
-        print(f"ensemble: load average before: {_load()}")
-        for workers in (1, 2):
-            walls = []
+              + f" ({len(spec.configurations)} models: {med['modal models'] / len(spec.configurations) * 1e3:.1f} ms "
+              f"each; {n_spectra} pump spectra: {med['pump spectra'] / n_spectra * 1e3:.2f} ms each; points "
+              f"{med['points'] / spec.n_points * 1e6:.1f} us each; medians of 4 members); a rejected member "
+              f"{t_rej * 1e3:.0f} ms; the nominal sweep (not in the figures below) {t_nominal:.2f} s")
+        for workers in map(int, args.ensemble_workers.split(",")):
+            walls, reduces, loads = [], [], [_load()]
             for _ in range(args.repeat):
                 t0 = time.perf_counter()
-                ens = sweep_ensemble(plan, nominal, workers=workers)
+                ens = ens_sweep.sweep_ensemble(plan, nominal, workers=workers)
                 walls.append(time.perf_counter() - t0)
+                reduces.append(walls[-1] - ens.wall_time_s)
                 assert not ens.failed
+            loads.append(_load())
             w, done = statistics.median(walls), len(ens.complete)  # (a rejected member costs its calibration only)
-            print(f"ensemble: {name}, {plan.n} members ({done} run, {len(ens.rejected)} rejected), {workers} "
-                  f"worker{'s' if workers > 1 else ''}: {w:.2f} s = "
-                  f"{spec.n_points / w:,.1f} banded-map points/s (a point with all {done} members), "
-                  f"{done * spec.n_points / w:,.0f} member evaluations/s (floor 1000) (median of {len(walls)}: "
-                  + ", ".join(f"{t:.2f} s" for t in walls) + f"; load {_load()})")
+            print(f"ensemble: {label}, {plan.n} members ({done} run, {len(ens.rejected)} rejected), {workers} "
+                  f"worker{'s' if workers > 1 else ''}: {w:.2f} s = {spec.n_points / w:,.0f} banded-map points/s "
+                  f"(a point with all {done} members; floor 1000), {done * spec.n_points / w:,.0f} member "
+                  f"evaluations/s (median of {len(walls)}: " + ", ".join(f"{t:.2f} s" for t in walls)
+                  + f"; the reduction to bands and ranks {statistics.median(reduces):.2f} s of it; load average "
+                  f"{loads[0]} before, {loads[1]} after)")
 
 
 def time_engine_part(args) -> None:
@@ -243,6 +287,14 @@ def main() -> int:
     ap.add_argument("--no-cli", action="store_true", help="skip the fresh-process runs of the command line")
     ap.add_argument("--no-ensemble", action="store_true", help="skip the banded map (sweep ensembles)")
     ap.add_argument("--members", type=int, default=16, help="ensemble: members (default 16)")
+    ap.add_argument("--maps", default="small,large",
+                    help="ensemble: the banded maps to run, of " + ", ".join(f"{k} ({v[1]})" for k, v in
+                                                                       ENSEMBLE_MAPS.items()) + " (default both)")
+    ap.add_argument("--ensemble-workers", default="1,2", help="ensemble: the worker counts to run (default 1,2)")
+    ap.add_argument("--uncertainty", default=None, help="ensemble: the registry file (default models/uncertainty.toml)")
+    ap.add_argument("--boom-only", action="store_true",
+                    help="ensemble: sample only the registry's parameters that touch no pump key (the members' pump "
+                         "spectra are then the nominal sweep's, read from its spectra cache)")
     args = ap.parse_args()
     if args.time_points < 2 or args.time_points % 2:
         ap.error("--time-points: an even number, at least 2")
