@@ -77,7 +77,7 @@ def test_a_member_whose_pump_is_the_nominal_reads_the_nominal_spectra(tmp_path, 
 
 
 def _without_timings(data: dict) -> dict:
-    for k in ("wall_time_s", "workers", "member_evaluations_per_s"):
+    for k in ("wall_time_s", "workers", "member_evaluations_per_s", "banded_points_per_s"):
         data.pop(k, None)
     for m in data.get("member_runs", []):
         m.pop("wall_time_s", None)

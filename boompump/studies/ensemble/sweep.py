@@ -331,6 +331,8 @@ def summary_of(ens: SweepEnsemble) -> dict:
             "workers": ens.workers, "wall_time_s": ens.wall_time_s,
             "member_evaluations_per_s": (len(ens.complete) * ens.nominal.spec.n_points / ens.wall_time_s
                                          if ens.wall_time_s > 0 else None),
+            # the map's own rate: a point with all its members (what "points/s" of a banded map means)
+            "banded_points_per_s": ens.nominal.spec.n_points / ens.wall_time_s if ens.wall_time_s > 0 else None,
             "percentiles": list(PERCENTILES), "threshold_m_s2": ens.threshold_m_s2, "map": map_summary(ens),
             "configurations": [{"label": label, "results": res} for label, res in ens.results.items()]}
 
