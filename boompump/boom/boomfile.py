@@ -1,18 +1,15 @@
 """The boom definition file (TOML): schema, defaults and validation at the edge.
 
-A boom file describes the paper's section III boom as data: links (flexible beams), the
-pipeline they carry, the main joints with their hydraulic cylinders, lumped masses, the
-damping model of eq. (5) with its identification targets, and named configurations.
-Every key is documented in docs/boom-file.md. The inner code trusts what `load_boom`
-returns: all checks happen here, once, and every failure is an `InputError` whose one-line
-message names the field and says what is allowed.
+A boom file describes the paper's section III boom as data: links (flexible beams), the pipeline they carry, the
+main joints with their hydraulic cylinders, lumped masses, the damping model of eq. (5) with its identification
+targets, and named configurations; with ``planar = false`` also the spatial boom's keys (`boompump.boom.spatial`).
+Every key is documented in docs/boom-file.md. The inner code trusts what `load_boom` returns: all checks happen
+here, once, and every failure is an `InputError` whose one-line message names the field and says what is allowed.
 
-Conventions: SI units; angles in the file are degrees (``*_deg``), inside radians.
-Joint ``i`` (0-based) sits at the root of link ``i + 1``; joint 0 is between the base
-(turret) and link 1. A joint angle is the rigid-body angle of a link's chord relative to the
-previous link's chord (joint 0: relative to horizontal), positive raising the link.
+Conventions: SI units; angles in the file are degrees (``*_deg``), inside radians. Joint ``i`` (0-based) sits at
+the root of link ``i + 1``; joint 0 is between the base (turret) and link 1. A joint angle is the rigid-body angle
+of a link's chord relative to the previous link's chord (joint 0: relative to horizontal), positive raising the link.
 """
-
 from __future__ import annotations
 
 import math
@@ -26,6 +23,7 @@ from boompump.boom.chambers import Hydraulics, parse_hydraulics
 from boompump.boom.cylinders import Cylinder
 from boompump.boom.hose import Hose, parse_hose
 from boompump.boom.sections import Sections, check_stiffness, parse_hot_spots, parse_section, parse_turret
+from boompump.boom import spatial as sp
 from boompump.errors import InputError
 from boompump.tables import Table
 
@@ -155,6 +153,8 @@ class Boom:
     hose: Hose | None = None  # the end hose as a chain ([hose]); None: no hose bodies (a lumped mass, if any)
     hydraulics: Hydraulics = Hydraulics()  # the cylinders' circuit: oil air content, back and supply pressures
     sections: Sections = Sections(())  # cross-sections of links and turret, and the fatigue hot spots
+    planar: bool = True  # False: the spatial boom of `boompump.boom.spatial` (lateral bending, torsion, slew, base)
+    spatial: sp.Spatial = sp.Spatial((), {})  # its keys (a planar boom's model ignores them)
 
     @property
     def n_links(self) -> int:
@@ -269,7 +269,8 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
     description = top.string("description", "")
     base_height = top.number("base_height_m", nonneg=True, hi=20.0)
 
-    links, link_sections = [], []
+    planar = top.boolean("planar", True)
+    links, link_sections, link_spatial, lumped_spatial = [], [], [], {}
     for t in top.array("links"):
         height = t.number("section_height_m", 0.5, positive=True, hi=5.0)
         width = t.number("section_width_m", 0.4, positive=True, hi=5.0)
@@ -289,6 +290,7 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
             )
         )
         link_sections.append(section)
+        link_spatial.append(sp.parse_link(t, section, ei, links[-1].mass_per_length_kg_m, planar))
         t.done()
     if not links:
         raise InputError("links: at least one [[links]] table is required")
@@ -331,6 +333,7 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         filled=p.boolean("filled"),
         offset_m=p.number("offset_m", 0.4, nonneg=True, hi=5.0),
     )
+    lateral_offset = p.number("lateral_offset_m", 0.0, lo=-5.0, hi=5.0)
     p.done()
 
     lumped = []
@@ -348,6 +351,7 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
                 rot_inertia_kgm2=t.number("rot_inertia_kgm2", 0.0, **RANGES["lumped_masses[].rot_inertia_kgm2"]),
             )
         )
+        lumped_spatial[lumped[-1].name] = sp.parse_lumped(t, lumped[-1].rot_inertia_kgm2)
         t.done()
 
     configs: dict[str, tuple[float, ...]] = {}
@@ -390,6 +394,7 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         hose = parse_hose(top.table("hose"), pipeline, simulation.timestep_s, [m.name for m in lumped])
         # the chain replaces the point mass that stood for the hose (docs/boom-file.md, "[hose]")
         lumped = [m for m in lumped if m.name != hose.replaces_lumped_mass]
+    spatial = sp.parse_spatial(top, planar, link_spatial, lumped_spatial, lateral_offset)
     top.done()
 
     boom = Boom(
@@ -408,6 +413,8 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         hose=hose,
         hydraulics=hydraulics,
         sections=sections,
+        planar=planar,
+        spatial=spatial,
     )
     for cname, q in configs.items():
         check_angles(boom, np.asarray(q), f"configurations.{cname}")

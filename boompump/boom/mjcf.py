@@ -36,6 +36,8 @@ _INTEGRATORS = {
     "rk4": mujoco.mjtIntegrator.mjINT_RK4,
 }
 _AXIS = [0.0, -1.0, 0.0]  # boom plane x-z; positive angles raise a link
+_LATERAL_AXIS = [0.0, 0.0, 1.0]  # spatial boom: a piece's vertical axis; positive turns the tip toward +y
+_TORSION_AXIS = [1.0, 0.0, 0.0]  # spatial boom: the link axis
 STEEL = [0.95, 0.62, 0.10, 1.0]  # boom yellow
 PIPE = [0.55, 0.55, 0.58, 1.0]
 HOSE = [0.08, 0.08, 0.08, 1.0]  # black rubber
@@ -72,6 +74,8 @@ def build_spec(boom: Boom, gain_angles_rad=None) -> mujoco.MjSpec:
     if boom.hose is not None:
         _add_hose(spec, boom, classes)
     _add_cylinders(spec, boom, cylinder_gains(boom, gain_angles_rad))
+    if not boom.planar and boom.spatial.slew is not None:
+        _add_slew_drive(spec, boom)
     _add_sensors(spec, boom)
     _add_cameras_and_lights(spec, boom)
     return spec
@@ -79,11 +83,14 @@ def build_spec(boom: Boom, gain_angles_rad=None) -> mujoco.MjSpec:
 
 class _Classes(NamedTuple):
     """The default classes the bodies use: ``visual`` (group 1, no collision), ``pipe`` (a visual capsule) and one
-    ``<link>_flex`` per link for its elastic hinges."""
+    ``<link>_flex`` per link for its elastic hinges (a spatial boom's also ``<link>_flex_lateral`` and
+    ``<link>_flex_torsion``)."""
 
     visual: mujoco.MjsDefault
     pipe: mujoco.MjsDefault
     flex: list[mujoco.MjsDefault]
+    lateral: tuple = ()
+    torsion: tuple = ()
 
 
 def _set_options(spec: mujoco.MjSpec, boom: Boom) -> None:
@@ -121,7 +128,20 @@ def _add_defaults(spec: mujoco.MjSpec, boom: Boom) -> _Classes:
         cls.joint.stiffness = [k, 0.0, 0.0]
         cls.joint.damping = [beta * k, 0.0, 0.0]
         flex.append(cls)
-    return _Classes(visual, pipe, flex)
+    if boom.planar:
+        return _Classes(visual, pipe, flex)
+    lateral, torsion = [], []
+    for i, link in enumerate(boom.links):
+        piece = link_pieces(boom, i)[1]
+        for kind, axis, k, out in (("lateral", _LATERAL_AXIS, piece.lateral_stiffness_Nm_per_rad, lateral),
+                                   ("torsion", _TORSION_AXIS, piece.torsion_stiffness_Nm_per_rad, torsion)):
+            cls = spec.add_default(f"{link.name}_flex_{kind}", spec.default)
+            cls.joint.type = mujoco.mjtJoint.mjJNT_HINGE
+            cls.joint.axis = axis
+            cls.joint.stiffness = [k, 0.0, 0.0]
+            cls.joint.damping = [beta * k, 0.0, 0.0]
+            out.append(cls)
+    return _Classes(visual, pipe, flex, tuple(lateral), tuple(torsion))
 
 
 def _add_assets(spec: mujoco.MjSpec) -> None:
@@ -135,11 +155,18 @@ def _add_assets(spec: mujoco.MjSpec) -> None:
 
 
 def _add_base(world: mujoco.MjsBody, boom: Boom, classes: _Classes) -> mujoco.MjsBody:
-    """Ground, truck and turret (visual only); returns the turret, whose top is the boom's fixed base."""
+    """Ground, truck and turret (visual only); returns the turret, whose top is the boom's fixed base.
+
+    A spatial boom with ``[base]``: the truck is the body ``base`` on the hinges ``base_roll`` (about x) and
+    ``base_pitch`` (about y) at ground level under the slew axis, springs of the file's stiffness with damping
+    β·k (eq. 5, like the elastic hinges); with ``[slew]`` the turret turns on the hinge ``slew`` about the vertical
+    axis (its drive: `_add_slew_drive`)."""
     visual = classes.visual
     world.add_geom(name="ground", default=visual, type=mujoco.mjtGeom.mjGEOM_PLANE, size=[80.0, 30.0, 0.1],
                    material="ground", rgba=[1.0, 1.0, 1.0, 1.0])
     h = boom.base_height_m
+    if not boom.planar:
+        world = _add_chassis(world, boom)
     world.add_geom(name="truck_chassis", default=visual, type=mujoco.mjtGeom.mjGEOM_BOX,
                    size=[5.0, 1.25, 0.35], pos=[-1.5, 0.0, 1.3], rgba=[0.85, 0.85, 0.85, 1.0])
     world.add_geom(name="truck_cab", default=visual, type=mujoco.mjtGeom.mjGEOM_BOX,
@@ -149,9 +176,41 @@ def _add_base(world: mujoco.MjsBody, boom: Boom, classes: _Classes) -> mujoco.Mj
                        size=[0.55, 1.3, 0.0], pos=[x, 0.0, 0.55], quat=[0.7071068, 0.7071068, 0.0, 0.0],
                        rgba=[0.1, 0.1, 0.1, 1.0])
     turret = world.add_body(name="turret", pos=[0.0, 0.0, h])
+    if not boom.planar and boom.spatial.slew is not None:
+        slew = boom.spatial.slew
+        turret.explicitinertial = True
+        turret.mass = TURRET_MASS_KG
+        turret.inertia = [0.5 * slew.turret_inertia_kgm2, 0.5 * slew.turret_inertia_kgm2, slew.turret_inertia_kgm2]
+        turret.add_joint(name="slew", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0],
+                         range=list(slew.angle_limits_rad), limited=mujoco.mjtLimited.mjLIMITED_TRUE)
     turret.add_geom(name="turret_column", default=visual, type=mujoco.mjtGeom.mjGEOM_CYLINDER,
                     size=[0.7, max(0.5 * (h - 1.65), 0.05), 0.0], pos=[0.0, 0.0, -0.5 * (h - 1.65)])
     return turret
+
+
+#: The turret's and the tilting chassis's own mass (kg) and the chassis's inertia (kg m²) are not modelled: the
+#: turret's centre is on the slew axis (its mass adds nothing to the slew mode, its J_z is the file's), and the
+#: base modes are the boom's (its inertia about the ground is 1e6-1e7 kg m²). MuJoCo needs a positive mass.
+TURRET_MASS_KG = 1.0
+CHASSIS_INERTIA_KGM2 = 1.0
+
+
+def _add_chassis(world: mujoco.MjsBody, boom: Boom) -> mujoco.MjsBody:
+    """The body ``base`` on its roll and pitch hinges if the boom file has ``[base]`` (else the world itself)."""
+    base = boom.spatial.base
+    if base is None or (base.roll_stiffness_Nm_per_rad is None and base.pitch_stiffness_Nm_per_rad is None):
+        return world
+    body = world.add_body(name="base", pos=[0.0, 0.0, 0.0])
+    body.explicitinertial = True
+    body.mass = TURRET_MASS_KG
+    body.inertia = [CHASSIS_INERTIA_KGM2] * 3
+    beta = boom.damping.beta_s
+    for name, axis, k in (("base_roll", [1.0, 0.0, 0.0], base.roll_stiffness_Nm_per_rad),
+                          ("base_pitch", [0.0, 1.0, 0.0], base.pitch_stiffness_Nm_per_rad)):
+        if k is not None:
+            body.add_joint(name=name, type=mujoco.mjtJoint.mjJNT_HINGE, axis=axis, stiffness=[k, 0.0, 0.0],
+                           damping=[beta * k, 0.0, 0.0])
+    return body
 
 
 def _add_links(boom: Boom, turret: mujoco.MjsBody, classes: _Classes) -> None:
@@ -179,8 +238,11 @@ def _add_piece(boom: Boom, i: int, piece: Piece, parent: mujoco.MjsBody, pos: li
     body.explicitinertial = True
     body.mass = piece.mass_kg
     body.ipos = [piece.com_m - piece.start_m, 0.0, 0.0]
-    # Only the inertia about the hinge axis (y) matters in the plane; the others just need to be valid.
-    body.inertia = [0.5 * piece.rot_inertia_kgm2, piece.rot_inertia_kgm2, piece.rot_inertia_kgm2]
+    if boom.planar:
+        # Only the inertia about the hinge axis (y) matters in the plane; the others just need to be valid.
+        body.inertia = [0.5 * piece.rot_inertia_kgm2, piece.rot_inertia_kgm2, piece.rot_inertia_kgm2]
+    else:
+        body.inertia = [piece.rot_inertia_torsion_kgm2, piece.rot_inertia_kgm2, piece.rot_inertia_lateral_kgm2]
     if piece.index == 0:
         if joint.cylinder is not None:
             lo, hi = joint.limits_rad
@@ -189,11 +251,15 @@ def _add_piece(boom: Boom, i: int, piece: Piece, parent: mujoco.MjsBody, pos: li
                            damping=[joint.damper_Nms_per_rad, 0.0, 0.0])
     else:
         body.add_joint(name=f"{link.name}_flex{piece.index:02d}", default=classes.flex[i])
+        if not boom.planar:  # the same point's lateral bending and torsion hinges
+            body.add_joint(name=f"{link.name}_flex{piece.index:02d}_lateral", default=classes.lateral[i])
+            body.add_joint(name=f"{link.name}_flex{piece.index:02d}_torsion", default=classes.torsion[i])
+    y = 0.0 if boom.planar else boom.spatial.lateral_offset_m
     sh, sw = link.section_height_m, link.section_width_m
     body.add_geom(name=f"{piece.name}_box", default=classes.visual, type=mujoco.mjtGeom.mjGEOM_BOX,
                   size=[0.5 * piece.length_m, 0.5 * sw, 0.5 * sh], pos=[0.5 * piece.length_m, 0.0, 0.0])
     body.add_geom(name=f"{piece.name}_pipe", default=classes.pipe, size=[0.08, 0.0, 0.0],
-                  fromto=[0.0, 0.0, boom.pipeline.offset_m, piece.length_m, 0.0, boom.pipeline.offset_m])
+                  fromto=[0.0, y, boom.pipeline.offset_m, piece.length_m, y, boom.pipeline.offset_m])
     return body
 
 
@@ -207,7 +273,8 @@ def _add_piece_sites(boom: Boom, i: int, piece: Piece, n_pieces: int, body: mujo
         body.add_site(name=f"{link.name}_imu", pos=[0.0, 0.0, 0.0], size=[0.1, 0, 0])
     if piece.index == n_pieces - 1:
         body.add_site(name=f"{link.name}_tip", pos=[piece.length_m, 0.0, 0.0], size=[0.12, 0, 0])
-        body.add_site(name=f"{link.name}_pipe_out", pos=[piece.length_m, 0.0, boom.pipeline.offset_m],
+        y = 0.0 if boom.planar else boom.spatial.lateral_offset_m
+        body.add_site(name=f"{link.name}_pipe_out", pos=[piece.length_m, y, boom.pipeline.offset_m],
                       size=[0.05, 0, 0])
         if i + 1 < boom.n_links and boom.joints[i + 1].cylinder is not None:
             a = boom.joints[i + 1].cylinder.proximal_anchor_m
@@ -275,6 +342,28 @@ def _add_cylinders(spec: mujoco.MjSpec, boom: Boom, gains: np.ndarray) -> None:
         act.ctrlrange = [0.0, cyl.stroke_m]
         act.forcelimited = mujoco.mjtLimited.mjLIMITED_TRUE
         act.forcerange = [-cyl.max_pull_n, cyl.max_force_n]
+
+
+def _add_slew_drive(spec: mujoco.MjSpec, boom: Boom) -> None:
+    """The slew drive as a position servo on the hinge ``slew``: the actuator ``slew`` whose control is the slew angle
+    command u (rad, within the slew range) and whose torque is k (u − ψ) − c ψ̇, k and c the drive's stiffness and
+    damping at the turret (the hydraulic motors' oil columns through the gear train, held by their valves); sensors
+    ``slew_angle`` and ``slew_torque``."""
+    slew = boom.spatial.slew
+    k, c = slew.stiffness_Nm_per_rad, slew.damping_Nms_per_rad
+    act = spec.add_actuator(name="slew", target="slew", trntype=mujoco.mjtTrn.mjTRN_JOINT)
+    act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+    act.gainprm[0] = k
+    act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+    act.biasprm[0] = 0.0
+    act.biasprm[1] = -k
+    act.biasprm[2] = -c
+    act.ctrllimited = mujoco.mjtLimited.mjLIMITED_TRUE
+    act.ctrlrange = list(slew.angle_limits_rad)
+    spec.add_sensor(name="slew_angle", type=mujoco.mjtSensor.mjSENS_JOINTPOS, objtype=mujoco.mjtObj.mjOBJ_JOINT,
+                    objname="slew")
+    spec.add_sensor(name="slew_torque", type=mujoco.mjtSensor.mjSENS_ACTUATORFRC,
+                    objtype=mujoco.mjtObj.mjOBJ_ACTUATOR, objname="slew")
 
 
 def _add_sensors(spec: mujoco.MjSpec, boom: Boom) -> None:

@@ -15,11 +15,12 @@ joint angle, the elastic coordinates d are the midpoint hinge angles.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from boompump.boom.boomfile import Boom, LumpedMass
+from boompump.boom.spatial import link_torsional_inertia_kgm
 
 
 @dataclass(frozen=True)
@@ -34,6 +35,12 @@ class Piece:
     com_m: float  # along the link from its root
     rot_inertia_kgm2: float  # about the piece's centre of mass, axis normal to the boom plane
     hinge_stiffness_Nm_per_rad: float  # of the elastic hinge at start_m (0 for the root piece)
+    # The spatial boom only (`boompump.boom.spatial`; 0 in a planar one): rotary inertias about the piece's vertical
+    # (z) axis and about the link axis (x), and the lateral-bending and torsion hinges' stiffness EI_lat/h and GJ/h.
+    rot_inertia_lateral_kgm2: float = 0.0
+    rot_inertia_torsion_kgm2: float = 0.0
+    lateral_stiffness_Nm_per_rad: float = 0.0
+    torsion_stiffness_Nm_per_rad: float = 0.0
 
     @property
     def name(self) -> str:
@@ -92,5 +99,25 @@ def link_pieces(boom: Boom, i: int) -> list[Piece]:
         inertia = m_beam * l * l / 12.0 + m_beam * (c_beam - com) ** 2
         inertia += sum(m.rot_inertia_kgm2 + m.mass_kg * (m.position_m - com) ** 2 for m in mine)
         stiffness = link.EI_Nm2 / h if k > 0 else 0.0
-        pieces.append(Piece(i, k, float(s), float(l), float(mass), float(com), float(inertia), float(stiffness)))
+        piece = Piece(i, k, float(s), float(l), float(mass), float(com), float(inertia), float(stiffness))
+        if not boom.planar:
+            piece = _spatial_piece(boom, i, piece, m_beam, c_beam, mine, h)
+        pieces.append(piece)
     return pieces
+
+
+def _spatial_piece(boom: Boom, i: int, piece: Piece, m_beam: float, c_beam: float, mine: list[LumpedMass],
+                   h: float) -> Piece:
+    """A spatial boom's piece: the lateral rotary inertia like the in-plane one (the beam's m l²/12 and the lumped
+    masses' parallel-axis terms) with the lumped masses' lateral inertias, the torsional one the link's polar inertia
+    per length (`boompump.boom.spatial.link_torsional_inertia_kgm`) times the piece length plus the lumped masses'
+    (on the link axis: no parallel-axis term), and the hinges' stiffness EI_lat/h and GJ/h."""
+    sp = boom.spatial
+    lat = m_beam * piece.length_m**2 / 12.0 + m_beam * (c_beam - piece.com_m) ** 2
+    lat += sum(sp.lumped_inertias(m.name)[0] + m.mass_kg * (m.position_m - piece.com_m) ** 2 for m in mine)
+    tor = link_torsional_inertia_kgm(boom, i) * piece.length_m + sum(sp.lumped_inertias(m.name)[1] for m in mine)
+    link = sp.links[i]
+    hinge = piece.index > 0
+    return replace(piece, rot_inertia_lateral_kgm2=float(lat), rot_inertia_torsion_kgm2=float(tor),
+                   lateral_stiffness_Nm_per_rad=float(link.EI_lateral_Nm2 / h) if hinge else 0.0,
+                   torsion_stiffness_Nm_per_rad=float(link.GJ_Nm2 / h) if hinge else 0.0)
