@@ -95,18 +95,20 @@ class SectionLoads:
         sliver_mass, sliver_inertia = np.zeros(S), np.zeros(S)
         piece_com_off, piece_inertia = np.zeros(S), np.ones(S)
         children: list[list[int]] = []
+        pieces_of = {}  # link -> its pieces, built once
+        lumped = all_lumped_masses(boom)
         for k, s in enumerate(self.spots):
             if s.link == 0:
                 children.append([turret])
                 continue
             i = s.link - 1
-            pieces = link_pieces(boom, i)
+            pieces = pieces_of.setdefault(i, link_pieces(boom, i))
             pc = pieces[piece_index(boom, i, s.position_m)]
             b = body(pc.name)
             cut[k] = b
             offset[k] = s.position_m - pc.start_m
             children.append([c for c in range(m.nbody) if parent[c] == b and c != b])
-            m_sl, c_sl, sliver_inertia[k] = _sliver(boom, i, pc, s.position_m)
+            m_sl, c_sl, sliver_inertia[k] = _sliver(boom, i, pc, s.position_m, lumped)
             sliver_mass[k] = m_sl
             share_m[k] = m_sl / pc.mass_kg
             piece_com_off[k] = pc.com_m - pc.start_m
@@ -327,14 +329,14 @@ def _cross(a, b):
     return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
 
 
-def _sliver(boom, i: int, piece, x: float) -> tuple[float, float, float]:
+def _sliver(boom, i: int, piece, x: float, lumped) -> tuple[float, float, float]:
     """Mass (kg), centre of mass (m along link i) and rotary inertia about that centre (kg m², the boom-plane normal)
     of piece ``piece``'s part beyond x: its beam and its lumped masses past x (a lumped mass exactly at x stays
     inboard)."""
     mu = boom.link_mass_per_length_kg_m(i)
     end = piece.start_m + piece.length_m
     parts = [(mu * (end - x), 0.5 * (x + end), mu * (end - x) ** 3 / 12.0)]  # (mass, centre, own inertia)
-    for lm in all_lumped_masses(boom):
+    for lm in lumped:  # (`structure.all_lumped_masses`)
         if lm.link == i + 1 and piece_index(boom, i, lm.position_m) == piece.index and lm.position_m > x:
             parts.append((lm.mass_kg, lm.position_m, lm.rot_inertia_kgm2))
     mass = sum(p[0] for p in parts)

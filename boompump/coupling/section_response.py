@@ -39,11 +39,6 @@ class SectionOutputs:
     feedthrough: np.ndarray
 
 
-def _stresses(loads: SectionLoads) -> np.ndarray:
-    r = loads.now()
-    return np.r_[r.stress_top_pa[0], r.stress_bottom_pa[0]]
-
-
 def section_outputs(physics, coupling, lin, loads: SectionLoads | None = None, h: float = 1e-6) -> SectionOutputs:
     """The stress outputs of the physics's pose (at its equilibrium, MjData holding it) with the linearisation ``lin``
     (`boompump.boom.modal.linearize`: M, R, K) and the coupling's pipe path; see the module docstring."""
@@ -54,45 +49,60 @@ def section_outputs(physics, coupling, lin, loads: SectionLoads | None = None, h
     xfrc0 = d.xfrc_applied.copy()
     d.xfrc_applied[:] = 0.0
 
-    def at(qpos=None, qvel=None, qacc=None):
+    # every perturbed state is one sample of a raw record; the section forces of all come from one vectorised pass
+    n_rows = 1 + 5 * nv + 1 + 3  # the equilibrium, 5 per dof, the path refresh, the 3 patterns
+    raw = loads._allocate(n_rows)
+    row = iter(range(n_rows))
+
+    def at(qpos=None, qvel=None, qacc=None) -> int:
         d.qpos[:] = qpos0 if qpos is None else qpos
         d.qvel[:] = qvel0 if qvel is None else qvel
         mujoco.mj_forward(m, d)
         if qacc is not None:
             d.qacc[:] = qacc
-        return _stresses(loads)
+        r = next(row)
+        loads.sample(r, raw)
+        return r
 
     zero = np.zeros(nv)
     base = at(qacc=zero)
-    Sq, Sv, Sa = (np.zeros((len(base), nv)) for _ in range(3))
+    cols = []  # (row +, row −, step) per column of S_q, S_v; (row, −, 1) per column of S_a
     for i in range(nv):
         e = np.zeros(nv)
         e[i] = h
-        Sq[:, i] = (at(qpos=qpos0 + e, qacc=zero) - at(qpos=qpos0 - e, qacc=zero)) / (2 * h)
-        Sv[:, i] = (at(qvel=qvel0 + e, qacc=zero) - at(qvel=qvel0 - e, qacc=zero)) / (2 * h)
+        cols.append((at(qpos=qpos0 + e, qacc=zero), at(qpos=qpos0 - e, qacc=zero)))
+        cols.append((at(qvel=qvel0 + e, qacc=zero), at(qvel=qvel0 - e, qacc=zero)))
         e[i] = 1.0
-        Sa[:, i] = at(qacc=e) - base
+        cols.append((at(qacc=e), base))
     # the force patterns as MuJoCo would apply them: force at each point, moved to its body's centre of mass
-    at(qacc=zero)
+    at(qacc=zero)  # (refreshes the path's state; this row is not used)
     G = generalised_force_matrix(physics, coupling) @ force_patterns(coupling).reshape(3, -1).T
     pts = coupling.forces.points_m
     pattern = force_patterns(coupling)  # (3, k, 2)
-    Sf = np.zeros((len(base), 3))
+    f_rows = []
+    on_piece = [i for i, b in enumerate(coupling.force_body) if b in coupling.piece_bodies]
+    bodies = np.asarray(coupling.force_body)[on_piece]
     for j in range(3):
         d.xfrc_applied[:] = 0.0
-        for i, b in enumerate(coupling.force_body):
-            if b not in coupling.piece_bodies:
-                continue
-            f = np.array([pattern[j, i, 0], 0.0, pattern[j, i, 1]])
-            r = np.array([pts[i, 0], 0.0, pts[i, 1]]) - d.xipos[b]
-            d.xfrc_applied[b, :3] += f
-            d.xfrc_applied[b, 3:] += np.cross(r, f)
+        fx, fz = pattern[j, on_piece, 0], pattern[j, on_piece, 1]
+        rx, rz = pts[on_piece, 0] - d.xipos[bodies, 0], pts[on_piece, 1] - d.xipos[bodies, 2]
+        np.add.at(d.xfrc_applied[:, 0], bodies, fx)
+        np.add.at(d.xfrc_applied[:, 2], bodies, fz)
+        np.add.at(d.xfrc_applied[:, 4], bodies, rz * fx - rx * fz)  # y of (r × f) in the x-z plane
         mujoco.mj_forward(m, d)
         d.qacc[:] = 0.0
-        Sf[:, j] = _stresses(loads) - base
+        f_rows.append(next(row))
+        loads.sample(f_rows[-1], raw)
+    sf = loads.resultants(raw)
+    y = np.hstack([sf.stress_top_pa, sf.stress_bottom_pa])  # (rows, 2S)
+    Sq = np.stack([(y[p] - y[q]) / (2 * h) for p, q in cols[0::3]], axis=1)
+    Sv = np.stack([(y[p] - y[q]) / (2 * h) for p, q in cols[1::3]], axis=1)
+    Sa = np.stack([y[p] - y[q] for p, q in cols[2::3]], axis=1)
+    Sf = np.stack([y[r] - y[base] for r in f_rows], axis=1)
+    static = y[base]
     d.xfrc_applied[:] = xfrc0
     d.qpos[:], d.qvel[:] = qpos0, qvel0
     mujoco.mj_forward(m, d)
     Minv = np.linalg.inv(lin.M)
     rows = np.hstack([Sq - Sa @ Minv @ lin.K, Sv - Sa @ Minv @ lin.R])
-    return SectionOutputs(loads.names, base, rows, Sf + Sa @ Minv @ G)
+    return SectionOutputs(loads.names, static, rows, Sf + Sa @ Minv @ G)
