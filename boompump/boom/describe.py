@@ -16,6 +16,7 @@ import numpy as np
 
 from boompump.boom import chambers, cylinders
 from boompump.boom.boomfile import Boom
+from boompump.boom.spatial import link_torsional_inertia_kgm
 from boompump.boom.structure import all_lumped_masses
 
 
@@ -35,6 +36,9 @@ def describe(boom: Boom, angles_rad: np.ndarray) -> dict:
                 "angle_rad": absolute,
             }
         )
+        if not boom.planar:
+            links[-1].update(EI_lateral_Nm2=boom.spatial.links[i].EI_lateral_Nm2, GJ_Nm2=boom.spatial.links[i].GJ_Nm2,
+                             torsional_inertia_per_length_kgm=link_torsional_inertia_kgm(boom, i))
     joints = []
     hyd = boom.hydraulics
     statics = _static_state(boom, angles_rad)
@@ -71,14 +75,19 @@ def describe(boom: Boom, angles_rad: np.ndarray) -> dict:
         {"name": m.name, "link": m.link, "position_m": m.position_m, "mass_kg": m.mass_kg, "rot_inertia_kgm2": m.rot_inertia_kgm2}
         for m in all_lumped_masses(boom)
     ]
+    if not boom.planar:
+        for entry in lumped:
+            entry["rot_inertia_lateral_kgm2"], entry["rot_inertia_torsion_kgm2"] = boom.spatial.lumped_inertias(entry["name"])
     return {
         "boom": boom.name,
+        "planar": boom.planar,
         "pipe_filled": boom.pipeline.filled,
         "base_height_m": boom.base_height_m,
         "gravity_m_s2": 9.81,
         "links": links,
         "joints": joints,
         "lumped_masses": lumped,
+        **_spatial(boom),
         "damping": {"alpha_per_s": boom.damping.alpha_per_s, "beta_s": boom.damping.beta_s},
         "hydraulics": {"air_content": hyd.air_content, "rod_back_pressure_pa": hyd.rod_back_pressure_pa,
                        "vapour_pressure_pa": hyd.vapour_pressure_pa, "atmospheric_pressure_pa": chambers.P_ATM_PA},
@@ -86,8 +95,34 @@ def describe(boom: Boom, angles_rad: np.ndarray) -> dict:
             "Links are Euler-Bernoulli beams along their chords at angle_rad from horizontal; joint j sits at the root of "
             "link j+1 and is a rotational spring (the locked cylinder's oil column k_oil * lever_arm^2, k_oil the sum of its "
             "chambers' beta(p) A^2/V at the pressures that hold the pose's static cylinder force); the elastic hinge "
-            "chain of each link has springs EI/h at element midpoints; lumped masses sit on the link axis."
+            "chain of each link has springs EI/h at element midpoints; lumped masses sit on the link axis. A spatial boom "
+            "(planar false) adds per link EI_lateral_Nm2 (bending about the link's vertical axis), GJ_Nm2 and "
+            "torsional_inertia_per_length_kgm (structure plus pipe, as the model uses it), hinges EI_lateral/h and GJ/h "
+            "at the same points, the lumped masses' inertias about the link's vertical axis and the link axis, the "
+            "turret on the slew axis (world z through the joint-0 pivot) with the drive's stiffness slew."
+            "stiffness_Nm_per_rad (the turret's own inertia turret_inertia_kgm2 about z, no mass), and the chassis's "
+            "roll/pitch springs about world x/y at ground level (base.pivot_height_m; null: rigid). A planar boom has "
+            "none of the spatial link and lumped-mass keys, slew null and base null/null."
         ),
+    }
+
+
+def _spatial(boom: Boom) -> dict:
+    """``slew`` and ``base`` (docs/boom-file.md, "describe --json"): null slew where the turret is fixed (a planar
+    boom, or a spatial one without [slew]); base stiffnesses null where rigid; the pipe's lateral offset."""
+    sp = boom.spatial
+    slew = None
+    if not boom.planar and sp.slew is not None:
+        slew = {"stiffness_Nm_per_rad": sp.slew.stiffness_Nm_per_rad, "damping_Nms_per_rad": sp.slew.damping_Nms_per_rad,
+                "turret_inertia_kgm2": sp.slew.turret_inertia_kgm2, "angle_rad": 0.0,
+                "angle_limits_rad": list(sp.slew.angle_limits_rad)}
+    base = sp.base if not boom.planar else None
+    return {
+        "slew": slew,
+        "base": {"roll_stiffness_Nm_per_rad": base.roll_stiffness_Nm_per_rad if base else None,
+                 "pitch_stiffness_Nm_per_rad": base.pitch_stiffness_Nm_per_rad if base else None,
+                 "pivot_height_m": 0.0},
+        "pipeline_lateral_offset_m": 0.0 if boom.planar else sp.lateral_offset_m,
     }
 
 

@@ -14,7 +14,7 @@ first-order form: natural frequency |λ|/2π (Hz), damping ratio −Re λ/|λ|.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
@@ -39,6 +39,12 @@ class Modes:
     frequencies_hz: np.ndarray
     damping_ratios: np.ndarray
     shapes: np.ndarray  # (nv, n) real mode shapes in joint coordinates, normalised to max |component| = 1
+    kinds: tuple[str, ...] = ()  # per mode: vertical, lateral, torsional or mixed (`mode_kinds`); () if not computed
+
+
+#: A mode is of one kind when that kind holds more than this share of its kinetic energy (`energy_shares`).
+KIND_SHARE = 0.8
+KINDS = ("vertical", "lateral", "torsional")
 
 
 def _force(physics: BoomPhysics) -> np.ndarray:
@@ -123,9 +129,48 @@ def modes_of(M: np.ndarray, R: np.ndarray, K: np.ndarray, count: int | None = No
 
 
 def modes(physics: BoomPhysics, count: int | None = 5) -> Modes:
-    """Natural frequencies (Hz), damping ratios and shapes of the boom at its current equilibrium."""
+    """Natural frequencies (Hz), damping ratios, shapes and kinds of the boom at its current equilibrium."""
     lin = linearize(physics)
-    return modes_of(lin.M, lin.R, lin.K, count)
+    md = modes_of(lin.M, lin.R, lin.K, count)
+    return replace(md, kinds=mode_kinds(physics, md.shapes))
+
+
+def energy_shares(physics: BoomPhysics, shapes: np.ndarray) -> np.ndarray:
+    """Kinetic-energy shares (n, 3) of mode shapes (nv, n) in in-plane ("vertical"), lateral and torsional velocity.
+
+    With the joint velocities proportional to a shape, every body's kinetic energy is split by direction: its
+    centre-of-mass velocity along the boom plane's normal (the turret's y axis: the plane turns with the slew) is
+    lateral, the rest in-plane; its angular velocity in its principal frame (a piece's x along the link, y along the
+    main joints' axis, z its vertical) about x is torsional, about y in-plane, about z lateral. Rows sum to 1. A
+    planar boom has every share in-plane: (1, 0, 0).
+    """
+    m, d = physics.model, physics.data
+    n = shapes.shape[1]
+    shares = np.zeros((n, 3))
+    if physics.boom.planar:
+        shares[:, 0] = 1.0
+        return shares
+    mujoco.mj_forward(m, d)
+    normal = d.xmat[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "turret")].reshape(3, 3)[:, 1]
+    jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    for b in range(1, m.nbody):
+        if m.body_mass[b] <= 0.0:
+            continue
+        mujoco.mj_jacBodyCom(m, d, jacp, jacr, b)
+        v = jacp @ shapes  # (3, n) world velocities of the centre of mass
+        w = d.ximat[b].reshape(3, 3).T @ (jacr @ shapes)  # (3, n) angular velocities, principal frame
+        v_lat = normal @ v
+        e_lat = m.body_mass[b] * v_lat**2 + m.body_inertia[b, 2] * w[2] ** 2
+        e_in = m.body_mass[b] * (np.sum(v * v, axis=0) - v_lat**2) + m.body_inertia[b, 1] * w[1] ** 2
+        shares += np.stack([e_in, e_lat, m.body_inertia[b, 0] * w[0] ** 2], axis=1)
+    return shares / np.maximum(shares.sum(axis=1, keepdims=True), 1e-300)
+
+
+def mode_kinds(physics: BoomPhysics, shapes: np.ndarray) -> tuple[str, ...]:
+    """Each mode's kind: ``vertical``, ``lateral`` or ``torsional`` where that kind's kinetic-energy share
+    (`energy_shares`) exceeds `KIND_SHARE` (80 %), else ``mixed``. Every mode of a planar boom is vertical."""
+    shares = energy_shares(physics, shapes)
+    return tuple(KINDS[int(np.argmax(s))] if s.max() > KIND_SHARE else "mixed" for s in shares)
 
 
 def undamped_frequencies_hz(physics: BoomPhysics, count: int | None = None) -> np.ndarray:

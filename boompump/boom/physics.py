@@ -109,6 +109,10 @@ class BoomPhysics:
         self._tip_sites = {
             i: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, f"{link.name}_tip") for i, link in enumerate(boom.links)
         }
+        #: a spatial boom's slew drive (`boompump.boom.mjcf._add_slew_drive`): actuator and joint ids, -1 if none
+        self.slew_actuator = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, "slew")
+        slew_joint = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "slew")
+        self.slew_dof = int(m.jnt_dofadr[slew_joint]) if slew_joint >= 0 else -1
         self.target_angles_rad = np.zeros(boom.n_links)
         if config is not None or angles_deg is not None or boom.configurations:
             self.set_configuration(config, angles_deg=angles_deg)
@@ -372,6 +376,14 @@ class BoomPhysics:
         f = self.cylinder_force_n(j)
         return f / cyl.piston_area_m2 if f >= 0 else -f / cyl.annulus_area_m2
 
+    def slew_angle_rad(self) -> float:
+        """The turret's slew angle (rad, about the vertical axis; 0 along the boom file's x), 0 without a slew."""
+        return float(self.data.qpos[self.model.jnt_qposadr[self.model.dof_jntid[self.slew_dof]]]) if self.slew_dof >= 0 else 0.0
+
+    def slew_torque_nm(self) -> float:
+        """The slew drive's torque on the turret (N m; the position servo's k (u − ψ) − c ψ̇), 0 without a slew."""
+        return float(self.data.actuator_force[self.slew_actuator]) if self.slew_actuator >= 0 else 0.0
+
     def cylinder_spring_energy_j(self) -> float:
         m, d = self.model, self.data
         e = 0.0
@@ -387,4 +399,7 @@ class BoomPhysics:
         mujoco.mj_forward(m, d)  # tendon lengths and positions of the current state (a step leaves them one step old)
         mujoco.mj_energyPos(m, d)
         mujoco.mj_energyVel(m, d)
-        return float(d.energy[0] + d.energy[1]) + self.cylinder_spring_energy_j()
+        e = float(d.energy[0] + d.energy[1]) + self.cylinder_spring_energy_j()
+        if self.slew_actuator >= 0:  # the slew drive's spring k (u − ψ)² / 2
+            e += 0.5 * m.actuator_gainprm[self.slew_actuator, 0] * (d.ctrl[self.slew_actuator] - self.slew_angle_rad()) ** 2
+        return e

@@ -116,8 +116,14 @@ def _spatial_piece(boom: Boom, i: int, piece: Piece, m_beam: float, c_beam: floa
     lat = m_beam * piece.length_m**2 / 12.0 + m_beam * (c_beam - piece.com_m) ** 2
     lat += sum(sp.lumped_inertias(m.name)[0] + m.mass_kg * (m.position_m - piece.com_m) ** 2 for m in mine)
     tor = link_torsional_inertia_kgm(boom, i) * piece.length_m + sum(sp.lumped_inertias(m.name)[1] for m in mine)
+    # A rigid body's inertias obey I_x <= I_y + I_z; a short piece's Euler-Bernoulli bending inertias (m l²/12, no
+    # section rotary inertia) can fall below its torsional one: then both are raised by the least amount that makes
+    # the body physical (the section's own rotary inertia, which a real box has: ρI_y + ρI_z = ρI_p per length).
+    # Not reached at boom40-spatial's 3 elements per link (its in-plane inertias stay exactly boom40's).
+    extra = max(0.0, 0.5 * (tor - lat - piece.rot_inertia_kgm2))
     link = sp.links[i]
     hinge = piece.index > 0
-    return replace(piece, rot_inertia_lateral_kgm2=float(lat), rot_inertia_torsion_kgm2=float(tor),
+    return replace(piece, rot_inertia_kgm2=piece.rot_inertia_kgm2 + extra,
+                   rot_inertia_lateral_kgm2=float(lat + extra), rot_inertia_torsion_kgm2=float(tor),
                    lateral_stiffness_Nm_per_rad=float(link.EI_lateral_Nm2 / h) if hinge else 0.0,
                    torsion_stiffness_Nm_per_rad=float(link.GJ_Nm2 / h) if hinge else 0.0)

@@ -113,6 +113,8 @@ def _cmd_modes(args) -> int:
         "gravity": not args.no_gravity,
         "frequencies_hz": md.frequencies_hz.tolist(),
         "damping_ratios": md.damping_ratios.tolist(),
+        "kinds": list(md.kinds),
+        "planar": boom.planar,
     }
     if args.plot:
         from boompump.render.plots import plot_modes, plt
@@ -124,9 +126,11 @@ def _cmd_modes(args) -> int:
         print(json_text(result, "modes"))
         return 0
     print(f"{boom.name} at {label} (pipe {'full' if boom.pipeline.filled else 'empty'}): modes of the linearised MuJoCo model")
-    print(f"{'mode':>4} {'f_Hz':>9} {'zeta_%':>8}")
-    for k, (f, z) in enumerate(zip(md.frequencies_hz, md.damping_ratios), 1):
-        print(f"{k:4d} {f:9.4f} {100 * z:8.3f}")
+    print(f"{'mode':>4} {'f_Hz':>9} {'zeta_%':>8} {'kind':>10}")
+    for k, (f, z, kind) in enumerate(zip(md.frequencies_hz, md.damping_ratios, md.kinds), 1):
+        print(f"{k:4d} {f:9.4f} {100 * z:8.3f} {kind:>10}")
+    if not boom.planar:
+        print("kind: the kinetic-energy share above 80 % (in-plane 'vertical', lateral, torsional), else mixed")
     if args.plot:
         print(f"plot: {args.plot}")
     return 0
