@@ -267,3 +267,25 @@ def test_spatial_keys_are_validated_at_the_edge(change, message):
     change(data)
     with pytest.raises(InputError, match=message):
         parse_boom(data)
+
+
+def test_spatial_boom_steps_a_slew_command_and_conserves_energy_undamped():
+    """BoomPhysics steps the spatial model: a 1 deg slew command swings the tip sideways (the rigid 40 m x 1 deg =
+    0.70 m with a step's overshoot: 1.56 m, the flexible modes adding up) with no MuJoCo warning; undamped and without gravity, random elastic velocities
+    keep the total energy (kinetic, hinge springs, oil columns, slew spring) within 0.5 % over 5 s."""
+    physics = BoomPhysics(load_boom("boom40-spatial"), "long-span")
+    physics.data.ctrl[physics.slew_actuator] = np.radians(1.0)
+    lateral = []
+    for _ in range(30):
+        physics.step(100)
+        lateral.append(physics.data.site_xpos[physics.tip_site(5)][1])
+    assert 40.0 * np.radians(1.0) < max(lateral) < 3 * 40.0 * np.radians(1.0), max(lateral)
+    assert not any(w.number for w in physics.data.warning)
+    physics = BoomPhysics(parse_boom(undamped(spatial_data())), "long-span", gravity=False)
+    physics.data.qvel[physics.flex_dofs] = np.random.default_rng(0).normal(0.0, 1e-3, len(physics.flex_dofs))
+    e0 = physics.total_energy_j()
+    drift = []
+    for _ in range(10):
+        physics.step(500)
+        drift.append(physics.total_energy_j() / e0 - 1)
+    assert np.max(np.abs(drift)) < 0.005, drift
