@@ -80,6 +80,18 @@ def _cmd_describe(args) -> int:
                   f"{100 * share:8.0f}%")
     print("chamber pressures gauge, at the static equilibrium (boompump/boom/chambers.py); rod_share: the rod "
           "chamber's part of the locked stiffness")
+    if not desc["planar"]:
+        print(f"{'link':8} {'EI_lat_Nm2':>11} {'GJ_Nm2':>10} {'rhoIp_kgm':>10}   (spatial boom)")
+        for li in desc["links"]:
+            print(f"{li['name']:8} {li['EI_lateral_Nm2']:11.3e} {li['GJ_Nm2']:10.3e} "
+                  f"{li['torsional_inertia_per_length_kgm']:10.2f}")
+        slew, base = desc["slew"], desc["base"]
+        print("slew: fixed turret" if slew is None else
+              f"slew: k {slew['stiffness_Nm_per_rad']:.3e} N m/rad, c {slew['damping_Nms_per_rad']:.3e} N m s/rad, "
+              f"J_turret {slew['turret_inertia_kgm2']:.3g} kg m^2")
+        print("base: " + ", ".join(f"{axis} {'rigid' if base[key] is None else f'{base[key]:.3e} N m/rad'}"
+                                   for axis, key in (("roll", "roll_stiffness_Nm_per_rad"),
+                                                     ("pitch", "pitch_stiffness_Nm_per_rad"))))
     print("lumped masses:")
     for m in desc["lumped_masses"]:
         print(f"  {m['name']:26} link {m['link']} at {m['position_m']:6.3f} m: {m['mass_kg']:7.1f} kg, J {m['rot_inertia_kgm2']:.1f} kg m^2")
