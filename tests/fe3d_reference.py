@@ -2,7 +2,7 @@
 
 The spatial counterpart of ``fe_reference`` (planar): it shares no code with boompump's MuJoCo model, reads the keys
 `describe` prints, and solves the undamped, gravity-free generalized eigenproblem K x = w^2 M x densely
-(scipy.linalg.eigh). It is the "independent 3D frame finite-element code" of issue 16's truth test.
+(numpy/scipy eigh, refined by block inverse iteration: `_lowest_modes`). It is the "independent 3D frame finite-element code" of issue 16's truth test.
 
 Conventions
 -----------
@@ -31,9 +31,13 @@ Conventions
   s the slew rotation about world Z against ``slew.stiffness_Nm_per_rad`` with ``slew.turret_inertia_kgm2`` about Z
   as a lumped rotary inertia; b_x, b_y the base roll (about world X) and pitch (about world Y) against
   ``base.roll_stiffness_Nm_per_rad`` / ``base.pitch_stiffness_Nm_per_rad``, about axes through a centre a depth
-  ``d = base_centre_depth_m`` below the pivot (default 0: the pivot is the rotation centre; pass
-  ``base_height_m`` for rotation about ground level). The base axes are fixed in the world (they do not slew). A
-  null/absent stiffness is rigid (that dof does not exist). The turret has no mass of its own besides J about Z.
+  d below the pivot: ``base_centre_depth_m`` if given, else ``base_height_m - base.pivot_height_m`` where describe
+  gives the centre's height above ground (boompump's spatial describe: 0, ground level), else 0 (the pivot is the
+  rotation centre). The base axes are fixed in the world (they do not slew). A null/absent stiffness is rigid (that
+  dof does not exist). The turret has no mass of its own besides J about Z (the MuJoCo model's 1 kg turret and
+  chassis bodies and the turret's 0.5 J about x and y are left out: < 0.1 % of the boom's inertia about the base).
+* Not read: damping, hydraulics, ``pipeline_lateral_offset_m`` (the model keeps the pipe's mass on the link axis;
+  the offset enters through ``torsional_inertia_per_length_kgm``), gravity (the model is gravity-free).
 * Planar descriptions (no EI_lateral_Nm2 / GJ_Nm2 in links[], or ``planar=True``): every node's out-of-plane dofs
   (translation along e2, rotations about e1 and e3) are removed, which reduces the model exactly to fe_reference's.
 * Dofs without any mass (e.g. torsion where every torsional inertia is 0) are condensed statically (exact: their
@@ -128,7 +132,8 @@ def is_planar(desc: dict) -> bool:
     return not all("EI_lateral_Nm2" in link and "GJ_Nm2" in link for link in desc["links"])
 
 
-def assemble(desc: dict, elements_per_link: int = 8, *, planar: bool | None = None, base_centre_depth_m: float = 0.0):
+def assemble(desc: dict, elements_per_link: int = 8, *, planar: bool | None = None,
+             base_centre_depth_m: float | None = None):
     """K, (M_in, M_lat, M_tor) in the generalized dofs, the constraint rows C (C q = 0: the elements' inextensibility,
     empty if ``EA_N`` is a number), and a list naming each generalized dof."""
     planar = is_planar(desc) if planar is None else planar
@@ -141,6 +146,9 @@ def assemble(desc: dict, elements_per_link: int = 8, *, planar: bool | None = No
     k_pitch = None if planar else _stiffness(base, "pitch_stiffness_Nm_per_rad")
     e2 = _rz(psi)[:, 1]
     lumped = desc.get("lumped_masses", [])
+    if base_centre_depth_m is None:
+        height = base.get("pivot_height_m")
+        base_centre_depth_m = 0.0 if height is None else float(desc.get("base_height_m", 0.0)) - float(height)
 
     names: list[str] = []
 
@@ -242,8 +250,40 @@ def assemble(desc: dict, elements_per_link: int = 8, *, planar: bool | None = No
     return K, Ms, C, names
 
 
+def _lowest_modes(K: np.ndarray, M: np.ndarray, count: int, iterations: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    """The ``count`` lowest eigenpairs of K x = w2 M x (M positive definite).
+
+    This pencil is stiff (stiff short elements beside soft joint springs: cond(K) ~ 1e14), and a dense solver's
+    eigenvectors of its lowest modes are only good to eps x cond: eigh's subset driver (gvx) loses f1 by 1e-4 at 8
+    elements per link on boom40 long-span, 3e-4 at 24, 3 % at 48 (so does fe_reference.frequencies_hz, which uses it:
+    its f1 at 24 elements is 0.1-0.2 % off); the full divide-and-conquer solve, now good, now 0.3 % off at 16
+    elements. So the dense solve (M's eigenbasis, a standard symmetric problem) only starts a block inverse
+    iteration, X <- (K + tau M)^-1 M X with Rayleigh-Ritz on count + 8 vectors, run until the Ritz values settle
+    (relative change < 1e-12): inverse iteration is immune to the ill-conditioned solves, and the Ritz values are then
+    as good as K x can be evaluated (~1e-9 on boom40)."""
+    n = len(K)
+    p = min(n, count + 8)
+    lam, V = np.linalg.eigh(M)
+    S = V / np.sqrt(lam)
+    A = S.T @ K @ S
+    w, y = np.linalg.eigh(0.5 * (A + A.T))
+    X = S @ y[:, :p]
+    tau = max(abs(w[0]), 1e-6 * abs(w[p - 1]), 1e-12)
+    lu = sl.lu_factor(K + tau * M)
+    previous = None
+    for _ in range(iterations):
+        X = np.linalg.qr(sl.lu_solve(lu, M @ X))[0]
+        Kr, Mr = X.T @ K @ X, X.T @ M @ X
+        w, Y = sl.eigh(0.5 * (Kr + Kr.T), 0.5 * (Mr + Mr.T))
+        X = X @ Y
+        if previous is not None and np.all(np.abs(w[:count] - previous) <= 1e-12 * np.abs(w[:count]).clip(tau)):
+            break
+        previous = w[:count]
+    return w[:count], X[:, :count]
+
+
 def modes(desc: dict, count: int = 8, elements_per_link: int = 8, *, planar: bool | None = None,
-          base_centre_depth_m: float = 0.0) -> Modes:
+          base_centre_depth_m: float | None = None) -> Modes:
     """The lowest ``count`` undamped modes (gravity off) of the boom ``desc`` (describe --json's dict)."""
     K, Ms, C, _ = assemble(desc, elements_per_link, planar=planar, base_centre_depth_m=base_centre_depth_m)
     M = Ms[0] + Ms[1] + Ms[2]
@@ -263,15 +303,19 @@ def modes(desc: dict, count: int = 8, elements_per_link: int = 8, *, planar: boo
     K = Z.T @ K @ Z
     K = 0.5 * (K + K.T)
     Ms = [Z.T @ Mk @ Z for Mk in Ms]
-    # The whole spectrum (LAPACK's divide and conquer, on the diagonally scaled pencil), then each of the lowest
-    # modes' Rayleigh quotient. Not eigh's subset_by_index: its bisection driver (gvx) loses the lowest eigenvalues of
-    # this stiff pencil (measured on boom40 long-span, f1: 1e-4 off at 8 elements per link, 3e-4 at 24, 3 % at 48;
-    # so does fe_reference.frequencies_hz, which uses it: its f1 at 24 elements is 0.1-0.2 % off).
+    # massless combinations of dofs (e.g. base pitch and joint 0 about one axis through the pivot: two springs in
+    # series with nothing between them): condensed statically in M's eigenbasis
+    lam, V = np.linalg.eigh(Ms[0] + Ms[1] + Ms[2])
+    null = lam <= 1e-11 * lam.max()
+    if null.any():
+        K = V.T @ K @ V
+        Ms = [V[:, ~null].T @ Mk @ V[:, ~null] for Mk in Ms]
+        coupling = K[np.ix_(~null, null)]
+        K = K[np.ix_(~null, ~null)] - coupling @ np.linalg.solve(K[np.ix_(null, null)], coupling.T)
+        K = 0.5 * (K + K.T)
     M = Ms[0] + Ms[1] + Ms[2]
-    D = 1.0 / np.sqrt(np.diag(M))
-    _, y = sl.eigh(K * D[:, None] * D, M * D[:, None] * D, driver="gvd")
-    x = D[:, None] * y[:, :count]
-    w2 = np.einsum("ij,ik,kj->j", x, K, x) / np.einsum("ij,ik,kj->j", x, M, x)
+    M = 0.5 * (M + M.T)
+    w2, x = _lowest_modes(K, M, count)
     order = np.argsort(w2)
     w2, x = w2[order], x[:, order]
     shares = np.array([[xi @ Mk @ xi for Mk in Ms] for xi in x.T])
