@@ -2,7 +2,8 @@
 
 The spatial counterpart of ``fe_reference`` (planar): it shares no code with boompump's MuJoCo model, reads the keys
 `describe` prints, and solves the undamped, gravity-free generalized eigenproblem K x = w^2 M x densely
-(numpy/scipy eigh, refined by block inverse iteration: `_lowest_modes`). It is the "independent 3D frame finite-element code" of issue 16's truth test.
+(numpy/scipy eigh, refined by block inverse iteration: `_lowest_modes`). It is the "independent 3D frame
+finite-element code" of issue 16's truth test.
 
 Conventions
 -----------
