@@ -20,6 +20,15 @@ dynamics are differentiated by central finite differences of MuJoCo's own forwar
 The matrices are deviations about the operating point: `Linearization` keeps x0, u0, y0 with them.
 `linearize` returns the `control.StateSpace` with named states, inputs and outputs, continuous or sampled (zero-
 order hold at ``dt_s``), optionally reduced to its first n structural modes (`modal_truncation`).
+
+A spatial boom (`planar = false`, issue 16) with a slew drive has one more input and two more outputs: the slew
+angle command ``slew_angle_command_rad`` (rad; the control of the position-servo actuator ``slew``, after the stroke
+commands and before the disturbances), and the lateral tip accelerations ``<link>_tip_acceleration_lateral_m_s2`` of
+links 3 and 5 (after the sensors of the bus): the tip sites' accelerations along the boom plane's normal (the
+turret's y axis at the equilibrium; gravity has no component along it, so a lateral accelerometer needs no
+correction to first order). The slew servo's torque k (u − ψ) acts at once, so the outputs have a direct
+feedthrough D from the slew command (the cylinders' commands pass through the valve lag and have none). A planar
+boom's model is unchanged.
 """
 
 from __future__ import annotations
@@ -36,6 +45,12 @@ from boompump.boom.physics import BoomPhysics
 from boompump.boom.sensors import SensorBus
 
 DISTURBANCES = ("pipe_friction_gradient_pa_m", "pipe_dynamic_pressure_pa", "pipe_pressure_gradient_pa_m")
+SLEW_INPUT = "slew_angle_command_rad"  # a spatial boom's slew drive command (the actuator ``slew``'s control)
+
+
+def lateral_output_name(link: str) -> str:
+    """The linear model's lateral tip-acceleration output of a link (spatial booms)."""
+    return f"{link}_tip_acceleration_lateral_m_s2"
 
 
 @dataclass(frozen=True)
@@ -55,6 +70,12 @@ class Linearization:
     n_commands: int
     n_q: int  # number of joint coordinates (states are q, q̇, then the valve states)
     force_noise_areas_m2: tuple[tuple[str, float], ...] = ()  # ("cylinder<j>", √(A_p² + A_a²)): pressure noise -> force
+
+    def input_index(self, name: str) -> int:
+        """The column of an input (e.g. `SLEW_INPUT`) in B and D."""
+        if name not in self.input_names:
+            raise KeyError(f"no input {name!r}; inputs: {', '.join(self.input_names)}")
+        return self.input_names.index(name)
 
     def statespace(self, dt_s: float | None = None, commands_only: bool = False) -> control.StateSpace:
         """The python-control system (continuous, or zero-order-hold sampled at ``dt_s``)."""
@@ -78,6 +99,7 @@ def linearize_physics(physics: BoomPhysics, eps: float = 1e-6, pump_params=None)
         raise ValueError("linearize: the boom model must have hinge joints only (nq == nv)")
     nv, na, nu = m.nv, m.na, m.nu
     bus = SensorBus(physics)
+    lateral = _lateral_readout(physics, bus)
     saved = (d.qpos.copy(), d.qvel.copy(), d.act.copy(), d.ctrl.copy(), d.qfrc_applied.copy(),
              d.xfrc_applied.copy())
     d.xfrc_applied[:] = 0.0
@@ -91,7 +113,10 @@ def linearize_physics(physics: BoomPhysics, eps: float = 1e-6, pump_params=None)
         mujoco.mj_mulM(m, d, mv, d.qvel)
         d.qfrc_applied[:] = -alpha * mv + G @ w
         mujoco.mj_forward(m, d)
-        return np.concatenate([d.qvel, d.qacc, d.act_dot]), bus.read().copy()
+        y = bus.read().copy()
+        if lateral is not None:
+            y = np.concatenate([y, lateral[1] @ d.sensordata[lateral[0]]])
+        return np.concatenate([d.qvel, d.qacc, d.act_dot]), y
 
     x0 = np.concatenate([saved[0], saved[1], saved[2]])
     u0 = saved[3].copy()
@@ -104,8 +129,9 @@ def linearize_physics(physics: BoomPhysics, eps: float = 1e-6, pump_params=None)
 
     set_state(x0, u0)
     f0, y0 = evaluate(w0)
+    ny = len(y0)
     A = np.zeros((nx, nx))
-    C = np.zeros((bus.n, nx))
+    C = np.zeros((ny, nx))
     for i in range(nx):
         h = eps * (1e-1 if i >= 2 * nv else 1.0)  # valve states are metres of stroke: a smaller step
         cols = []
@@ -117,7 +143,7 @@ def linearize_physics(physics: BoomPhysics, eps: float = 1e-6, pump_params=None)
         A[:, i] = (cols[0][0] - cols[1][0]) / (2 * h)
         C[:, i] = (cols[0][1] - cols[1][1]) / (2 * h)
     B = np.zeros((nx, nu + 3))
-    D = np.zeros((bus.n, nu + 3))
+    D = np.zeros((ny, nu + 3))
     for i in range(nu + 3):
         cols = []
         for sgn in (1.0, -1.0):
@@ -140,11 +166,31 @@ def linearize_physics(physics: BoomPhysics, eps: float = 1e-6, pump_params=None)
     act_names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_ACTUATOR, a) or f"actuator{a}" for a in range(nu)]
     states = ([f"{n}_rad" for n in joint_names] + [f"{n}_rate_rad_s" for n in joint_names]
               + [f"{n}_setpoint_m" for n in act_names[:na]])
-    inputs = [f"{n}_command_m" for n in act_names] + list(DISTURBANCES)
+    inputs = [SLEW_INPUT if a == physics.slew_actuator else f"{n}_command_m" for a, n in enumerate(act_names)]
+    inputs += list(DISTURBANCES)
+    outputs = bus.names + (lateral[2] if lateral is not None else ())
     from boompump.boom.sensors import force_noise_areas
 
     areas = tuple(force_noise_areas(physics.boom, physics.cylinder_joints).items())
-    return Linearization(A, B, C, D, tuple(states), tuple(inputs), bus.names, x0, u0, y0, nu, nv, areas)
+    return Linearization(A, B, C, D, tuple(states), tuple(inputs), outputs, x0, u0, y0, nu, nv, areas)
+
+
+def _lateral_readout(physics: BoomPhysics, bus: SensorBus):
+    """A spatial boom's lateral accelerometers: (sensordata indices (3 per tip), (n_tips, 3 n_tips) projection on
+    the turret's y axis at the current state, names); None for a planar boom or one without a slew drive."""
+    if physics.boom.planar or getattr(physics, "slew_dof", -1) < 0:
+        return None
+    m, d = physics.model, physics.data
+    mujoco.mj_forward(m, d)
+    normal = d.xmat[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "turret")].reshape(3, 3)[:, 1].copy()
+    links = [n[: -len("_tip_acceleration_x_m_s2")] for n in bus.names if n.endswith("_tip_acceleration_x_m_s2")]
+    idx, names = [], []
+    for link in links:
+        sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{link}_tip_linacc")
+        idx += list(range(int(m.sensor_adr[sid]), int(m.sensor_adr[sid]) + 3))
+        names.append(lateral_output_name(link))
+    P = np.kron(np.eye(len(links)), normal[None, :])
+    return np.array(idx), P, tuple(names)
 
 
 def linear_model(config: str | None = None, *, boom: Boom | None = None, angles_deg=None,
