@@ -68,7 +68,8 @@ def test_cosimulation_plots_return_figures_and_mark_the_stroke_harmonics(tmp_pat
     res = boompump.simulate("long-span", pump_frequency_hz=0.4, duration_s=25.0)
     paths = plot_results(res, tmp_path)
     assert [p.name for p in paths] == ["tip_acceleration.png", "tip_acceleration_spectrum.png", "pump.png",
-                                       "envelope.png"] and all(p.stat().st_size > 1000 for p in paths)
+                                       "envelope.png", "section_stress.png", "section_life.png"]  # (issue 15's two)
+    assert all(p.stat().st_size > 1000 for p in paths)
     own, ax = plt.subplots()
     assert plots.plot_spectrum(res, ax=ax) is own
     harmonics = [ln for ln in ax.lines if ln.get_xdata()[0] == ln.get_xdata()[-1] and ln.get_color() == "C3"]
