@@ -55,6 +55,18 @@ SIGNALS = {
 }
 SECTION_SIGNALS = ("section_stress_top", "section_stress_bottom", "section_bending_moment", "section_axial_force",
                    "section_shear_force")
+# a spatial boom's (absent when planar): the lateral response, and the slew drive's (absent without [slew])
+SIGNALS.update({
+    "tip5_lateral_position": ("m", "link-5 tip's position normal to the boom plane of the slew command (world y "
+                                   "turned by the command; world y at 0)"),
+    "tip5_lateral_acceleration": ("m s-2", "link-5 tip's world-frame acceleration normal to the boom plane of the "
+                                           "slew command (accelerometer site)"),
+    "slew_angle": ("rad", "turret slew angle about the vertical axis"),
+    "slew_angle_command": ("rad", "slew angle command (the slew drive's servo set-point, [[slews]])"),
+    "slew_torque": ("N m", "slew drive torque on the turret, k (u - psi) - c psi'"),
+})
+LATERAL_SIGNALS = ("tip5_lateral_position", "tip5_lateral_acceleration")
+SLEW_SIGNALS = ("slew_angle", "slew_angle_command", "slew_torque")
 
 
 class Recorder:
@@ -83,8 +95,11 @@ class Recorder:
         #: the monitored sections' forces, sampled with the sensors (None when the boom file has no hot spots)
         self.loads = SectionLoads(physics, n_samples=n_samples) if spots else None
         shapes.update({name: (len(spots),) for name in SECTION_SIGNALS})
-        self.rec = {name: np.zeros((n_samples, *shapes[name])) for name in SIGNALS
-                    if spots or name not in SECTION_SIGNALS}
+        shapes.update({name: () for name in LATERAL_SIGNALS + SLEW_SIGNALS})
+        self._slew = physics.slew_actuator  # -1 without a slew drive
+        absent = (() if spots else SECTION_SIGNALS) + (LATERAL_SIGNALS if boom.planar else ()) + \
+            (SLEW_SIGNALS if self._slew < 0 else ())
+        self.rec = {name: np.zeros((n_samples, *shapes[name])) for name in SIGNALS if name not in absent}
         self._raw_sensor = np.zeros((n_samples, m.nsensordata))
         self._raw_tips = np.zeros((n_samples, 2, 3))
         self._tips = np.array([physics.tip_site(min(3, nl)), physics.tip_site(nl)])
@@ -130,6 +145,8 @@ class Recorder:
         np.copyto(rec["pipe_path"][i], self._coupling.path_points_m)
         if self._loop is not None:
             np.copyto(rec["control_correction"][i], self._loop.correction)
+        if self._slew >= 0:
+            rec["slew_angle_command"][i] = d.ctrl[self._slew]
 
     def record_sensors(self) -> None:
         """The boom's sensor data and tip positions at the sampled instant."""
@@ -174,6 +191,8 @@ class Recorder:
         f = y[:, g["cylinder_force"]]
         rec["cylinder_force"][:n] = f
         rec["cylinder_pressure"][:n] = np.where(f >= 0, f / self._piston, -f / self._annulus)
+        if not boom.planar:
+            self._lateral(rec, n)
         if self.loads is not None:
             self.loads.row = n
             sf = self.loads.resultants()
@@ -183,3 +202,19 @@ class Recorder:
             rec["section_axial_force"][:n] = sf.axial_force_n
             rec["section_shear_force"][:n] = sf.shear_force_n
         return {k: v[:n] for k, v in rec.items()}
+
+    def _lateral(self, rec, n: int) -> None:
+        """The spatial boom's signals from the raw rows: the slew sensors, and the tip's world position and
+        acceleration (FRAMELINACC, world frame; gravity has no y part) projected on the normal of the commanded
+        boom plane (-sin u, cos u, 0) about the slew axis (world z through the origin)."""
+        m, raw = self._m, self._raw_sensor[:n]
+        adr = lambda name: int(m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, name)])  # noqa: E731
+        u = rec["slew_angle_command"][:n] if self._slew >= 0 else np.zeros(n)
+        s, c = np.sin(u), np.cos(u)
+        tip = self._raw_tips[:n, 1]
+        rec["tip5_lateral_position"][:n] = -s * tip[:, 0] + c * tip[:, 1]
+        a = adr(f"{self._physics.boom.links[-1].name}_tip_linacc")
+        rec["tip5_lateral_acceleration"][:n] = -s * raw[:, a] + c * raw[:, a + 1]
+        if self._slew >= 0:
+            rec["slew_angle"][:n] = raw[:, adr("slew_angle")]
+            rec["slew_torque"][:n] = raw[:, adr("slew_torque")]

@@ -90,7 +90,23 @@ def summary(results) -> dict:
         "real_time_factor": results.real_time_factor,
         "wall_time_s": results.wall_time_s,
         "boompump_version": __version__,
-    } | tip_placement(results, w) | section_fatigue(results, w)
+    } | tip_placement(results, w) | section_fatigue(results, w) | lateral_response(results, w)
+
+
+def lateral_response(results, window) -> dict:
+    """A spatial boom's lateral tip response (empty when planar): the RMS of the link-5 tip's lateral acceleration
+    over the analysis window, and the residual lateral displacement, the RMS (mm) of its lateral position about the
+    commanded boom plane over the last 10 s, or from the last slew's end when that is later."""
+    sig, t = results.signals, results.time_s
+    if "tip5_lateral_position" not in sig or len(t) == 0:
+        return {}
+    slews = results.scenario.slews
+    start = max(t[-1] - 10.0, max((mv.start_s + mv.duration_s for mv in slews), default=-np.inf))
+    last = t >= start
+    y = sig["tip5_lateral_position"][last]
+    return {"tip_lateral_acceleration_rms_m_s2": float(np.sqrt(np.mean(sig["tip5_lateral_acceleration"][window] ** 2))),
+            "tip_lateral_residual_rms_mm": float(np.sqrt(np.mean(y**2)) * 1e3) if len(y) else float("nan"),
+            "tip_lateral_residual_window_s": [float(t[last][0]), float(t[-1])] if len(y) else []}
 
 
 # the labelled dimensions of the signals beyond time: signal -> its dimension (then "axis" for (x, z) pairs)

@@ -22,6 +22,12 @@ A scenario file::
     duration_s = 2.0
     delta_deg = [4.0, 0, 0, 0, 0]   # change of the joint angles, or to_config = "high-reach", or angles_deg = [...]
 
+    [[slews]]                  # slew angle commands of a spatial boom (boompump.cosim.slew), in order
+    start_s = 1.0
+    duration_s = 7.0
+    to_deg = 30.0              # or by_deg = ... (relative to the previous target)
+    profile = "trapezoidal"    # or "minimum-jerk" (default); checked against the boom file's [slew] limits
+
 Movements are realised as minimum-jerk profiles of the stroke commands between the trimmed commands that
 hold the start and target poses in static equilibrium (so a movement ends at rest in its target pose).
 """
@@ -39,6 +45,7 @@ import numpy as np
 from boompump import models
 from boompump.errors import InputError
 from boompump.io import read_toml
+from boompump.cosim.slew import SlewMove, parse_slews
 from boompump.tables import Table
 
 
@@ -90,6 +97,7 @@ class Scenario:
     source: str = ""
     pump_file: str | None = None  # pump parameter file (TOML overrides of the defaults); None: the defaults
     controller: tuple[str, tuple[tuple[str, object], ...]] | None = None  # (name, parameters) of [controller]
+    slews: tuple[SlewMove, ...] = ()  # [[slews]]: the slew angle commands (a spatial boom's; boompump.cosim.slew)
 
     @property
     def pumping(self) -> bool:
@@ -189,6 +197,7 @@ def parse_scenario(data: dict, name: str = "scenario", source: str = "", base_di
         if b.start_s < a.start_s + a.duration_s:
             raise InputError(f"movements: movement starting at {b.start_s:g} s overlaps the previous one "
                              f"(ends at {a.start_s + a.duration_s:g} s)")
+    slews = parse_slews(top)
     controller = None
     ct = top.table("controller", None)
     if ct is not None:
@@ -214,7 +223,7 @@ def parse_scenario(data: dict, name: str = "scenario", source: str = "", base_di
         controller = (cname, tuple(sorted(params.items())))
     top.done()
     return Scenario(name, boom, config, angles, duration, filled, coupling, rate, pump, tuple(movements), source,
-                    pump_file, controller)
+                    pump_file, controller, slews)
 
 
 def builtin_scenarios() -> dict[str, Path]:
@@ -224,7 +233,7 @@ def builtin_scenarios() -> dict[str, Path]:
 
 
 def load_scenario(path_or_name: str | Path) -> Scenario:
-    """Load a scenario file, or a built-in one by name (movement, pumping, moving-pumping)."""
+    """Load a scenario file, or a built-in one by name (movement, pumping, moving-pumping, slew)."""
     builtins = builtin_scenarios()
     p = builtins.get(str(path_or_name), Path(path_or_name))
     text, data = read_toml(p, "--scenario", "scenario file", f" (built-in: {', '.join(builtins)})")

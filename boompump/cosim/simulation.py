@@ -33,6 +33,7 @@ from boompump.boom.valves import ProportionalValves
 from boompump.cosim.recorder import SIGNALS, Recorder
 from boompump.cosim.results import Results
 from boompump.cosim.scenario import Scenario
+from boompump.cosim.slew import plan_slews
 from boompump.coupling.line_forces import make_coupling, make_pump
 from boompump.errors import InputError, SimulationDiverged
 from boompump.progress import ProgressBar
@@ -94,6 +95,7 @@ class CoSimulation:
         self.start_angles_rad = self.physics.target_angles_rad.copy()
         self.start_commands = self.physics.data.ctrl.copy()
         self._plan_movements()
+        self.slews = plan_slews(scenario.slews, self.physics)  # the slew control's schedule ([[slews]]; None without)
         self.coupling = make_coupling(self.physics, pump_config.load_pump(scenario.pump_file))
         params = self.coupling.pump_params
         self.nominal_oil_flow_m3_s = 0.0  # the schedule's steady oil flow (at the profile's first frequency)
@@ -238,9 +240,12 @@ class CoSimulation:
         guard = _DivergenceGuard(physics, self.boom)
         check_every = max(1, int(round(0.1 / Tc)))  # divergence checks every 0.1 s of simulated time
         flow = _FlowSchedule(self)
+        slews = self.slews
         for k in range(n_couple + 1):
             t = k * Tc
             commands.apply(k, t)
+            if slews is not None:
+                slews.apply(t)
             head = coupling.update_path_head()
             sampling = k % per_sample == 0 and recorder.row < n_samples
             if sampling:
