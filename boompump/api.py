@@ -66,7 +66,7 @@ def simulate(scenario_or_config: Scenario | str | Path = "long-span", *, pump_fr
     Parameters
     ----------
     scenario_or_config : Scenario, str or Path
-        A `Scenario`, a scenario file or a built-in scenario name (movement, pumping, moving-pumping), or a named
+        A `Scenario`, a scenario file or a built-in scenario name (movement, pumping, moving-pumping, slew), or a named
         configuration of the boom for steady pumping there (default long-span).
     pump_frequency_hz : float, optional
         Stroke frequency for steady pumping in a configuration, Hz (default 0.40).

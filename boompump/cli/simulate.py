@@ -108,7 +108,7 @@ def _print_ensemble(e: dict, out) -> None:
 def register(sub) -> None:
     p = sub.add_parser("simulate", help="boom/pump co-simulation of a scenario",
                        description="Co-simulate the boom (MuJoCo) and the pump, writing results.nc, summary.json "
-                                   "and plots into --out. Built-in scenarios: movement, pumping, moving-pumping.")
+                                   "and plots into --out. Built-in scenarios: movement, pumping, moving-pumping, slew (on boom40-spatial).")
     add_scenario_arguments(p, default_duration_s=60.0)
     p.add_argument("--out", metavar="DIR", default="out", help="output folder (default ./out)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
