@@ -6,7 +6,9 @@ stroke-command corrections added to the operator's (`boompump.controllers.base`)
 * ``decentralized``: the industrial baseline, each cylinder on its own pressure signal (`.decentralized`);
 * ``lqg``: LQR with a Kalman filter (`.lqg`), by default scheduled over the boom's named configurations
   (`.scheduling`);
-* ``imsc``: independent modal space control with a modal observer (`.imsc`).
+* ``imsc``: independent modal space control with a modal observer (`.imsc`);
+* ``lqg-lateral``: a spatial boom's lateral LQG through the slew drive (`.lateral`), scheduled like ``lqg``; its one
+  output is the slew angle command correction (rad), not a stroke correction.
 
 Any of them can carry the stroke-synchronous cancellation of the pump's harmonics (`.harmonic`, parameter
 ``reject_harmonics = true``), an adaptive feedforward on top of the damping.
@@ -20,7 +22,7 @@ import numpy as np
 
 from boompump.errors import InputError
 
-CONTROLLERS = ("lqg", "imsc", "decentralized")
+CONTROLLERS = ("lqg", "imsc", "decentralized", "lqg-lateral")
 
 
 def make_controller(name: str, boom, config: str | None = None, scheduled: bool | None = None,
@@ -28,13 +30,10 @@ def make_controller(name: str, boom, config: str | None = None, scheduled: bool 
     """A controller by name, designed for ``boom`` (at ``config``, or scheduled over all named configurations:
     the default for ``lqg`` and ``decentralized``; IMSC's modal coordinates differ from pose to pose, so it is
     designed at one pose)."""
-    from boompump.controllers.decentralized import design_decentralized
-    from boompump.controllers.imsc import design_imsc
-    from boompump.controllers.lqg import design_lqg
     from boompump.controllers.scheduling import schedule
     from boompump.coupling.linear_model import linear_model
 
-    designs = {"lqg": design_lqg, "imsc": design_imsc, "decentralized": design_decentralized}
+    designs = _designs()
     if name not in designs:
         raise InputError(f"controller: unknown controller {name!r}; known: {', '.join(CONTROLLERS)}")
     if not (sample_rate_hz > 0):
@@ -43,6 +42,8 @@ def make_controller(name: str, boom, config: str | None = None, scheduled: bool 
     design = designs[name]
     check_parameters(name, params)
     cancel = {k: params.pop(k) for k in HARMONIC_PARAMETERS if k in params}
+    if name == "lqg-lateral" and cancel.get("reject_harmonics", False):
+        raise InputError("controller.reject_harmonics: not for lqg-lateral (the cancellation acts through the cylinders)")
     if scheduled is None:
         scheduled = name != "imsc"
     if scheduled and name == "imsc":
@@ -72,15 +73,21 @@ HARMONIC_PARAMETERS = {"reject_harmonics": None, "harmonics_up_to_hz": "up_to_hz
 DEFAULT_RATE_SHARE = 1.0  # of each valve's stroke-rate capacity that the cancellation may use on its own
 
 
+def _designs() -> dict:
+    from boompump.controllers.decentralized import design_decentralized
+    from boompump.controllers.imsc import design_imsc
+    from boompump.controllers.lateral import design_lateral_lqg
+    from boompump.controllers.lqg import design_lqg
+
+    return {"lqg": design_lqg, "imsc": design_imsc, "decentralized": design_decentralized,
+            "lqg-lateral": design_lateral_lqg}
+
+
 def check_parameters(name: str, params: dict) -> None:
     """One `InputError` line for a parameter the named design does not take (checked before any design work)."""
     import inspect
 
-    from boompump.controllers.decentralized import design_decentralized
-    from boompump.controllers.imsc import design_imsc
-    from boompump.controllers.lqg import design_lqg
-
-    design = {"lqg": design_lqg, "imsc": design_imsc, "decentralized": design_decentralized}[name]
+    design = _designs()[name]
     known = set(inspect.signature(design).parameters) - {"lin", "name", "noise"}
     for key in params:
         if key not in known | {"sample_time_s", "sample_rate_hz", "scheduled"} | set(HARMONIC_PARAMETERS):

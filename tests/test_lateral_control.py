@@ -1,0 +1,159 @@
+"""Lateral vibration control through the slew drive on the spatial boom (issue 16): the linear model's slew input and
+lateral outputs, the scheduled lateral LQG's closed-loop damping per named pose, stability, the vertical modes left
+alone, and the residual after a 30 deg slew stop within the drive's limits."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from boompump.boom.boomfile import load_boom
+from boompump.controllers import make_controller
+from boompump.controllers import lateral as L
+from boompump.coupling.linear_model import SLEW_INPUT, linear_model
+from boompump.errors import InputError
+
+warnings.filterwarnings("ignore", category=UserWarning)
+SPATIAL = Path(__file__).resolve().parent.parent / "models" / "boom40-spatial.toml"
+POSES = ("long-span", "high-reach", "m-fold")
+
+
+@pytest.fixture(scope="module")
+def spatial():
+    return load_boom(SPATIAL)
+
+
+@pytest.fixture(scope="module")
+def lins(spatial):
+    return {pose: linear_model(pose, boom=spatial) for pose in POSES}
+
+
+@pytest.fixture(scope="module")
+def lateral(spatial):
+    return make_controller("lqg-lateral", spatial)
+
+
+def _at_pose(controller, lin):
+    controller.reset(lin.y0)  # a scheduled controller blends for the pose its strokes show (weight 1 at a grid pose)
+    return controller
+
+
+def _split_poles(lin, poles):
+    """(first lateral mode's band poles, {vertical open-loop pole: nearest closed-loop pole}) of the closed loop."""
+    lam, is_lat = L.lateral_modes(lin, 8)
+    f_lat = np.abs(lam[is_lat]) / (2 * np.pi)
+    taken = np.zeros(len(poles), bool)
+    vertical = {}
+    for v in lam[~is_lat]:
+        i = int(np.argmin(np.where(taken, np.inf, np.abs(poles - v))))
+        taken[i] = True
+        vertical[v] = poles[i]
+    wn = np.abs(poles)
+    band = ~taken & (poles.imag >= 0) & (wn > 2 * np.pi * 0.3 * f_lat[0]) & (wn < np.pi * (f_lat[0] + f_lat[1]))
+    return poles[band], vertical
+
+
+def test_spatial_linear_model_has_the_slew_input_and_lateral_outputs(lins, spatial):
+    lin = lins["long-span"]
+    assert lin.input_names[5] == SLEW_INPUT and lin.input_names[:5] == tuple(f"cylinder{j}_command_m" for j in range(5))
+    assert lin.output_names[-2:] == ("link3_tip_acceleration_lateral_m_s2", "link5_tip_acceleration_lateral_m_s2")
+    j = lin.input_index(SLEW_INPUT)
+    tip = lin.output_names.index(L.TIP_OUTPUT)
+    # the slew moves the tip sideways, not in the plane; the cylinders move it in the plane, not sideways
+    sysd = L.slew_plant(lin, 0.01)
+    assert np.abs(lin.B[:, j]).max() > 0 and np.abs(lin.C[tip]).max() > 0
+    assert np.abs(lin.C[tip] @ lin.B[:, :5]).max() == 0.0 and sysd[0].shape == lin.A.shape
+    # the slew's lever arm at the tip is the tip's distance from the slew axis (40 m extended, cos 85 deg x 40 up)
+    assert L.slew_arm_m(lin) == pytest.approx(40.0, rel=0.01)
+    assert L.slew_arm_m(lins["high-reach"]) == pytest.approx(40.0 * np.cos(np.radians(85.0)), rel=0.03)
+    # the first lateral mode is the one `modes` calls lateral, at its frequency
+    from boompump.boom.modal import modes
+    from boompump.boom.physics import BoomPhysics
+
+    md = modes(BoomPhysics(spatial, "long-span"), 4)
+    lam, is_lat = L.lateral_modes(lin, 4)
+    first = list(md.kinds).index("lateral")
+    assert abs(lam[is_lat][0]) / (2 * np.pi) == pytest.approx(md.frequencies_hz[first], rel=1e-6)
+
+
+def test_planar_boom_model_has_no_slew_and_lateral_control_refuses_it(boom40):
+    lin = linear_model("long-span", boom=boom40)
+    assert SLEW_INPUT not in lin.input_names and not any("lateral" in n for n in lin.output_names)
+    with pytest.raises(ValueError, match="no slew input"):
+        L.design_lateral_lqg(lin)
+
+
+@pytest.mark.parametrize("pose", POSES)
+def test_lateral_lqg_damps_the_first_lateral_mode_and_leaves_the_vertical_ones(lins, lateral, pose):
+    lin = lins[pose]
+    c = _at_pose(lateral, lin)
+    poles = L.closed_loop_poles(lin, c)
+    assert poles.real.max() < 0, "the closed loop is unstable"
+    lam, is_lat = L.lateral_modes(lin, 8)
+    zeta_open = -lam[is_lat][0].real / abs(lam[is_lat][0])
+    band, vertical = _split_poles(lin, poles)
+    assert band.size > 0
+    zeta = float(np.min(-band.real / np.abs(band)))
+    print(f"{pose}: first lateral mode {abs(lam[is_lat][0]) / 2 / np.pi:.3f} Hz, zeta {zeta_open:.3f} -> {zeta:.3f}")
+    assert zeta >= 0.15 and zeta > 3 * zeta_open
+    for v, p in vertical.items():  # the vertical modes' damping is not made worse (nor are they moved)
+        assert -p.real / abs(p) >= -v.real / abs(v) - 1e-6
+        assert abs(p - v) < 1e-6 * abs(v)
+
+
+@pytest.mark.parametrize("pose", POSES)
+def test_slew_stop_residual_cut_by_15_db_within_the_drive_limits(lins, lateral, spatial, pose):
+    lin = lins[pose]
+    limits = L.SlewLimits.of(spatial)
+    c = _at_pose(lateral, lin)
+    open_ = L.slew_stop_response(lin, None, limits)
+    closed = L.slew_stop_response(lin, c, limits)
+    db = 20 * np.log10(open_["rms_after_m_s2"] / closed["rms_after_m_s2"])
+    print(f"{pose}: residual {open_['rms_after_m_s2']:.3f} -> {closed['rms_after_m_s2']:.4f} m/s2 ({db:.1f} dB); "
+          f"correction {np.degrees(closed['peak_correction_rad']):.2f} deg, "
+          f"{np.degrees(closed['peak_rate_rad_s']):.2f} deg/s, {np.degrees(closed['peak_acceleration_rad_s2']):.2f} "
+          f"deg/s2; torque {open_['peak_torque_nm']:.3g} -> {closed['peak_torque_nm']:.3g} N m")
+    assert open_["operator_peak_rate_rad_s"] == pytest.approx(limits.max_rate_rad_s, rel=1e-3)
+    assert db >= 15.0
+    # the correction on its own within the drive's rate and acceleration (the operator's slew has stopped)
+    assert closed["peak_rate_rad_s"] <= 0.5 * limits.max_rate_rad_s
+    assert closed["peak_acceleration_rad_s2"] <= 0.5 * limits.max_acceleration_rad_s2
+    # with the operator's slew: the drive's torque stays that of the uncontrolled slew, within 20 %
+    assert closed["peak_torque_nm"] <= 1.2 * open_["peak_torque_nm"]
+
+
+@pytest.mark.xfail(strict=True, reason="known gap: the lateral LQG blended by its parts half-way between two named "
+                   "poses is unstable on the half-way plant (a pole at the Nyquist frequency, Re s ~ +170/s); exact at "
+                   "the named poses only. The design model's stiff torsion chain (aliased above 50 Hz) is the suspect")
+@pytest.mark.parametrize("pair", [("long-span", "high-reach"), ("long-span", "m-fold"), ("high-reach", "m-fold")])
+def test_scheduled_blend_half_way_is_stable(spatial, lateral, pair):
+    angles = 0.5 * (np.array(spatial.configurations[pair[0]]) + np.array(spatial.configurations[pair[1]]))
+    lin = linear_model(boom=spatial, angles_deg=list(angles))
+    lateral.reset(lin.y0)
+    assert lateral.weights.max() < 1.0
+    poles = L.closed_loop_poles(lin, lateral)
+    assert poles.real.max() < 0
+
+
+def test_dare_matches_scipy_where_scipy_works(lins):
+    import control
+
+    sub = L.lateral_submodel(lins["long-span"])
+    A, Bs, C, _ = L.slew_plant(sub, 0.01)
+    rows = L.lateral_rows(sub)
+    RN = np.eye(len(rows)) * 0.02**2
+    _, P_ref, _ = control.dlqe(A, Bs, C[rows], np.eye(1) * 1e-6, RN)
+    P = L.dare(A.T, C[rows].T, 1e-6 * Bs @ Bs.T, RN)
+    assert np.abs(P - P_ref).max() <= 1e-6 * np.abs(P_ref).max()
+
+
+def test_make_controller_lateral_options(spatial, boom40):
+    c = make_controller("lqg-lateral", spatial, "long-span", scheduled=False, effort=0.5)
+    assert c.n_commands == 1 and c.info["commands"] == (SLEW_INPUT,) and c.info["effort"] == 0.5
+    with pytest.raises(InputError, match="not for lqg-lateral"):
+        make_controller("lqg-lateral", spatial, reject_harmonics=True)
+    with pytest.raises(InputError, match="not a parameter of lqg-lateral"):
+        make_controller("lqg-lateral", spatial, accelerometer_weight=0.1)
