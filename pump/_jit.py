@@ -1,86 +1,36 @@
-"""Optional numba JIT for the scalar hot loops (the pump's `advance` kernel, the pipe coupling's kernel).
+"""numba for the pump's, the line's and the pipe coupling's kernels, with `boompump.jit`'s conventions.
 
-``njit(fn)`` is ``numba.njit(cache=True)(fn)`` when numba imports and the environment variable
-``BOOMPUMP_NO_JIT`` is not ``"1"``; otherwise ``fn`` itself, unchanged (the pure-Python fallback is the same
-function, not a copy). Compilation is lazy: numba compiles a kernel on its first call (not at import) and, with
-``cache=True``, stores the machine code next to the module in ``__pycache__``, so later processes load it in
-milliseconds. ``JIT_ACTIVE`` says which of the two is in use (numba's dispatcher keeps the Python original as
-``.py_func``).
-
-Install numba with the ``fast`` extra: ``pip install -e ".[fast]"``.
+``njit`` and ``JIT_ACTIVE`` are `boompump.jit`'s (``numba.njit(cache=True)`` unless numba is missing or
+``BOOMPUMP_NO_JIT=1``; the pure-Python fallback is the same function); this module adds the kernel folders whose
+caches are dropped together when any of their sources changed.
 """
 
 from __future__ import annotations
 
 import os
 
-JIT_ACTIVE = False
-_numba = None
-if os.environ.get("BOOMPUMP_NO_JIT", "") != "1":
-    try:
-        import numba as _numba
+from boompump.jit import JIT_ACTIVE, njit, purge_stale_caches
 
-        JIT_ACTIVE = True
-    except ImportError:  # numba is an optional dependency: the pure-Python functions are used as they are
-        _numba = None
+__all__ = ["JIT_ACTIVE", "njit"]
 
-
-# Kernels call kernels of other modules (the delivery loop calls the pump's and the line's, the line's the material
-# law's), but numba's on-disk cache checks only the calling function's own source file: an edited callee would run
-# stale inside a cached caller. So the cache of every kernel folder is dropped whenever any of these sources changed
-# (a fingerprint of their sizes and modification times, kept beside the cache).
+# The delivery loop calls the pump's and the line's kernels, the line's the material law's, the coupling's the
+# line's: the caches of pump/, pump/line/ and boompump/coupling/ are dropped together when any of their sources
+# changed (`boompump.jit.purge_stale_caches`).
 _KERNEL_DIRS = ("", "line")  # pump/ and pump/line/, relative to this file
-_STAMP = "boompump-kernels.stamp"
 
 
-def _purge_stale_caches() -> None:
+def _kernel_dirs() -> list[str]:
     here = os.path.dirname(os.path.abspath(__file__))
     dirs = [os.path.join(here, d) for d in _KERNEL_DIRS]
-    dirs.append(os.path.join(os.path.dirname(here), "coupling"))  # boompump/coupling (pipe_forces' kernels)
-    stamp = []
-    for d in dirs:
-        try:
-            names = sorted(n for n in os.listdir(d) if n.endswith(".py"))
-        except OSError:
-            continue
-        for n in names:
-            st = os.stat(os.path.join(d, n))
-            stamp.append(f"{os.path.basename(d)}/{n}:{st.st_size}:{st.st_mtime_ns}")
-    text = "\n".join(stamp)
-    for d in dirs:
-        cache = os.path.join(d, "__pycache__")
-        marker = os.path.join(cache, _STAMP)
-        try:
-            with open(marker, encoding="utf-8") as f:
-                if f.read() == text:
-                    continue
-        except OSError:
-            pass
-        try:
-            for n in os.listdir(cache):
-                if n.endswith((".nbi", ".nbc")):
-                    os.remove(os.path.join(cache, n))
-            with open(marker, "w", encoding="utf-8") as f:
-                f.write(text)
-        except OSError:  # no cache folder yet, or read-only (numba then caches elsewhere): nothing to drop here
-            pass
+    # boompump/coupling (pipe_forces' kernels): beside this folder when installed (boompump/pump), under boompump/
+    # in the source tree (pump/ is mapped to boompump.pump by setuptools' package-dir)
+    parent = os.path.dirname(here)
+    for candidate in (os.path.join(parent, "coupling"), os.path.join(parent, "boompump", "coupling")):
+        if os.path.isdir(candidate):
+            dirs.append(candidate)
+            break
+    return dirs
 
 
 if JIT_ACTIVE:
-    _purge_stale_caches()
-
-
-def njit(fn=None, *, ieee_division: bool = False):
-    """``numba.njit(cache=True)(fn)`` when `JIT_ACTIVE`, else ``fn`` (compiled lazily, on the first call).
-
-    ``ieee_division=True`` (as ``@njit(ieee_division=True)``) compiles with numba's ``error_model="numpy"``: a float
-    division by zero gives inf or nan, as IEEE 754 and numpy do, instead of the check that raises ZeroDivisionError
-    as Python (and the uncompiled fallback) would. That check is a branch in every division, which keeps LLVM from
-    vectorising a loop that divides (the compressible line's face and cell loops: each element's operations are the
-    same, so the numbers are bit for bit those of the scalar loop). Only for kernels whose divisors are never zero in
-    a valid run: there the two models give the same numbers."""
-    if fn is None:
-        return lambda f: njit(f, ieee_division=ieee_division)
-    if not JIT_ACTIVE:
-        return fn
-    return _numba.njit(cache=True, error_model="numpy" if ieee_division else "python")(fn)
+    purge_stale_caches(_kernel_dirs())

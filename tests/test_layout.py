@@ -19,7 +19,7 @@ ROOTS = {"boompump": REPO / "boompump", "boompump.pump": REPO / "pump", "boompum
 # Floors, lowest first: a module may import its own floor's and the lower floors' modules, never a higher one.
 FLOORS = [
     ("foundation", ["boompump._version", "boompump.errors", "boompump.io", "boompump.progress", "boompump.tables",
-                    "boompump.figures", "boompump.models", "boompump.fatigue"]),
+                    "boompump.figures", "boompump.models", "boompump.fatigue", "boompump.jit"]),
     ("subsystems", ["boompump.pump", "boompump.boom"]),
     ("coupling", ["boompump.coupling"]),
     ("controllers", ["boompump.controllers"]),

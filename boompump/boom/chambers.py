@@ -61,59 +61,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from boompump.errors import InputError
+from boompump.jit import JIT_ACTIVE, njit, purge_stale_caches
 
-# numba for the hot-path kernels below and those of `boompump.boom.valves`, with the conventions of
-# `boompump.pump._jit` (which this floor may not import): ``numba.njit(cache=True)`` unless numba is missing or
-# BOOMPUMP_NO_JIT=1, else the Python functions themselves (the same code); and since the valves' cached kernel
-# inlines these, numba's per-file cache check is not enough: this folder's cache is dropped whenever chambers.py
-# or valves.py changed (a stamp of their sizes and modification times beside the cache).
-JIT_ACTIVE = False
-_numba = None
-if os.environ.get("BOOMPUMP_NO_JIT", "") != "1":
-    try:
-        import numba as _numba
-
-        JIT_ACTIVE = True
-    except ImportError:
-        _numba = None
-_STAMP = "boompump-kernels.stamp"
-
-
-def _purge_stale_caches() -> None:
-    here = os.path.dirname(os.path.abspath(__file__))
-    stamp = []
-    for name in ("chambers.py", "valves.py"):
-        try:
-            st = os.stat(os.path.join(here, name))
-        except OSError:
-            continue
-        stamp.append(f"{name}:{st.st_size}:{st.st_mtime_ns}")
-    text = "\n".join(stamp)
-    cache = os.path.join(here, "__pycache__")
-    marker = os.path.join(cache, _STAMP)
-    try:
-        with open(marker, encoding="utf-8") as f:
-            if f.read() == text:
-                return
-    except OSError:
-        pass
-    try:
-        for n in os.listdir(cache):
-            if n.endswith((".nbi", ".nbc")):
-                os.remove(os.path.join(cache, n))
-        with open(marker, "w", encoding="utf-8") as f:
-            f.write(text)
-    except OSError:  # no cache folder yet, or read-only: nothing to drop here
-        pass
-
-
+# numba for the hot-path kernels below and those of `boompump.boom.valves` (`boompump.jit`'s conventions); since the
+# valves' cached kernel inlines these, numba's per-file cache check is not enough: this folder's cache is dropped
+# whenever chambers.py or valves.py changed.
 if JIT_ACTIVE:
-    _purge_stale_caches()
-
-
-def njit(fn):
-    """``numba.njit(cache=True)(fn)`` when `JIT_ACTIVE`, else ``fn`` (as `boompump.pump._jit.njit`)."""
-    return _numba.njit(cache=True)(fn) if JIT_ACTIVE else fn
+    purge_stale_caches([os.path.dirname(os.path.abspath(__file__))], ("chambers.py", "valves.py"))
 
 #: Standard atmospheric pressure, Pa (absolute).
 P_ATM_PA = 101_325.0

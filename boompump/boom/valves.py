@@ -58,7 +58,8 @@ import mujoco
 import numpy as np
 
 from boompump.boom import chambers as C
-from boompump.boom.chambers import P_ATM_PA, njit
+from boompump.boom.chambers import P_ATM_PA
+from boompump.jit import njit
 
 # Rows of `ProportionalValves`' state array (one column per cylinder): the last command, the spool, the metering
 # opening, the actuator forces (scratch); of its constants: areas, strokes, rated flows, deadbands; of each interval's
