@@ -22,6 +22,14 @@ A scenario file::
     duration_s = 2.0
     delta_deg = [4.0, 0, 0, 0, 0]   # change of the joint angles, or to_config = "high-reach", or angles_deg = [...]
 
+    [[tip_moves]]              # moves of the tip (end-hose outlet, or link-5 tip) along straight lines, in order
+    start_s = 1.0              # (boompump.motion: inverse kinematics with limits and sag compensation; run by
+    duration_s = 3.0           #  boompump.motion.simulate, e.g. `boompump motion-eval`)
+    by_m = [-5.0, 0.0]         # or to_m = [x, z] (world, m)
+    posture = "minimum-motion" # or "near:<config>", "link1-still" (how the five joints share the move)
+
+    tip_velocity = [[0.0, 0.0, 0.0], [1.0, -0.5, 0.0], [5.0, -0.5, 0.0], [6.0, 0.0, 0.0]]  # joystick: [t_s, vx, vz]
+
     [[slews]]                  # slew angle commands of a spatial boom (boompump.cosim.slew), in order
     start_s = 1.0
     duration_s = 7.0
@@ -56,6 +64,17 @@ class Movement:
     delta_deg: tuple[float, ...] | None = None
     to_config: str | None = None
     angles_deg: tuple[float, ...] | None = None
+
+
+@dataclass(frozen=True)
+class TipMove:
+    """A straight-line move of the tip (``[[tip_moves]]``): to ``to_m`` or by ``by_m`` (x, z, m) over ``duration_s``."""
+
+    start_s: float
+    duration_s: float
+    to_m: tuple[float, ...] | None = None
+    by_m: tuple[float, ...] | None = None
+    posture: str = "minimum-motion"
 
 
 @dataclass(frozen=True)
@@ -98,6 +117,8 @@ class Scenario:
     pump_file: str | None = None  # pump parameter file (TOML overrides of the defaults); None: the defaults
     controller: tuple[str, tuple[tuple[str, object], ...]] | None = None  # (name, parameters) of [controller]
     slews: tuple[SlewMove, ...] = ()  # [[slews]]: the slew angle commands (a spatial boom's; boompump.cosim.slew)
+    tip_moves: tuple[TipMove, ...] = ()  # [[tip_moves]]: straight tip moves (boompump.motion)
+    tip_velocity: tuple[tuple[float, float, float], ...] | None = None  # joystick profile (t_s, vx, vz), m/s
 
     @property
     def pumping(self) -> bool:
@@ -198,6 +219,7 @@ def parse_scenario(data: dict, name: str = "scenario", source: str = "", base_di
             raise InputError(f"movements: movement starting at {b.start_s:g} s overlaps the previous one "
                              f"(ends at {a.start_s + a.duration_s:g} s)")
     slews = parse_slews(top)
+    tip_moves, tip_velocity = _parse_tip_moves(top, movements)
     controller = None
     ct = top.table("controller", None)
     if ct is not None:
@@ -223,7 +245,50 @@ def parse_scenario(data: dict, name: str = "scenario", source: str = "", base_di
         controller = (cname, tuple(sorted(params.items())))
     top.done()
     return Scenario(name, boom, config, angles, duration, filled, coupling, rate, pump, tuple(movements), source,
-                    pump_file, controller, slews)
+                    pump_file, controller, slews, tip_moves, tip_velocity)
+
+
+def _finite_list(value, n: int) -> bool:
+    return isinstance(value, list) and len(value) == n and all(
+        isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value)
+
+
+def _parse_tip_moves(top: Table, movements) -> tuple[tuple[TipMove, ...], tuple | None]:
+    """``[[tip_moves]]`` and ``tip_velocity`` (module doc), checked here for form; targets, limits and speeds are
+    checked by `boompump.motion` before the run."""
+    moves = []
+    for t in top.array("tip_moves", []):
+        targets = [k for k in ("to_m", "by_m") if t.has(k)]
+        if len(targets) != 1:
+            raise InputError(f"{t.path}: give exactly one of to_m, by_m")
+        kind = targets[0]
+        raw = t.raw(kind)
+        if not _finite_list(raw, 2):
+            raise InputError(f"{t.path}.{kind}: must be [x, z] in metres (two finite numbers; a planar boom), got {raw!r}")
+        posture = t.string("posture", "minimum-motion")
+        mv = TipMove(t.number("start_s", nonneg=True), t.number("duration_s", positive=True),
+                     **{kind: tuple(float(x) for x in raw)}, posture=posture)
+        t.done()
+        moves.append(mv)
+    for a, b in zip(moves, moves[1:]):
+        if b.start_s < a.start_s + a.duration_s:
+            raise InputError(f"tip_moves: the move starting at {b.start_s:g} s overlaps the previous one "
+                             f"(ends at {a.start_s + a.duration_s:g} s)")
+    prof = top.raw("tip_velocity", None)
+    if prof is not None:
+        if not (isinstance(prof, list) and len(prof) >= 2 and all(_finite_list(r, 3) for r in prof)) or any(
+                b[0] <= a[0] for a, b in zip(prof, prof[1:])) or prof[0][0] < 0:
+            raise InputError("tip_velocity: must be [[t_s, vx_m_s, vz_m_s], ...] (at least two rows, increasing "
+                             "times from 0 s, finite numbers)")
+        if any(math.hypot(r[1], r[2]) > 2.0 for r in prof):
+            raise InputError("tip_velocity: a tip speed above 2 m/s (an operator's joystick gives at most about 1 m/s)")
+        prof = tuple((float(a), float(b), float(c)) for a, b, c in prof)
+        if moves and prof[0][0] < moves[-1].start_s + moves[-1].duration_s:
+            raise InputError("tip_velocity: must start after the last of the tip_moves ends")
+    if (moves or prof) and movements:
+        raise InputError("tip_moves: give either joint-space [[movements]] or tip moves ([[tip_moves]], "
+                         "tip_velocity), not both")
+    return tuple(moves), prof
 
 
 def builtin_scenarios() -> dict[str, Path]:

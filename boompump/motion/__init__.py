@@ -1,0 +1,10 @@
+"""Moving the boom as an operator does (issue 17): tip-space commands, inverse kinematics with limits, and motion
+shaped so that it leaves no vibration behind. See docs/motion.md.
+
+* `ik`: inverse kinematics of the deflected planar boom (posture preference, joint/stroke/flow limits, ground
+  clearance, static sag compensated on the MuJoCo equilibrium), and straight-line paths in tip space;
+* `trajectory`: time laws along a path and the stroke-command trajectories the co-simulation follows;
+* `shaping`: input shapers (ZV, ZVD, EI) on the pose's own modes and a model-based (optimal-control) time law;
+* `simulate`: the co-simulation following a sampled command trajectory (scenario files' ``[[tip_moves]]``);
+* `evaluate`: the same move with each strategy, and what it leaves behind (`boompump motion-eval`).
+"""
