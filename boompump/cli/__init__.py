@@ -1,6 +1,6 @@
 """The `boompump` command line: the top floor, holding no physics.
 
-One module per command group (`boom`: describe, modes, identify-damping, generate; `simulate`; `control_eval`;
+One module per command group (`boom`: describe, modes, identify-damping, generate; `simulate`; `control_eval`; `motion` (motion-eval);
 `render`; `sweep`; `pump`), each with a module-level ``register(subparsers)``; `options` holds the options several
 commands share. This module only assembles them and turns input errors into one line and exit status 2.
 """
@@ -22,6 +22,7 @@ COMMAND_MODULES = (
     "boompump.cli.boom",
     "boompump.cli.simulate",
     "boompump.cli.control_eval",
+    "boompump.cli.motion",
     "boompump.cli.render",
     "boompump.cli.sweep",
     "boompump.cli.pump",

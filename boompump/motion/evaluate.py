@@ -150,6 +150,7 @@ def measures(res, move: Move, end_s: float) -> dict:
         "max_cylinder_force_n": float(np.abs(forces).max()),
         "max_cylinder_force_share": float(share.max()),
         "fatigue_damage": _damage(res),
+        "_trace": (t - START_S, pos - move.plan.start_m, end_s - START_S),  # for the plot (not in the JSON)
     }
     return out
 

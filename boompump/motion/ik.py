@@ -233,8 +233,10 @@ class BoomKinematics:
         ref, w, bounds = self._preference(posture, previous)
         self._check_reach(target, label)
         path = starts is not None
+        bend = np.array([1.0] + [-1.0] * (len(previous) - 1))
+        nudged = [previous + s * 0.01 * bend for s in (1, -1)]  # off a straight boom's singularity
         if starts is None:
-            starts = [previous, ref] + [np.asarray(v, dtype=float) for v in self.boom.configurations.values()]
+            starts = [previous, ref] + nudged + [np.asarray(v, dtype=float) for v in self.boom.configurations.values()]
         if deflection is None:
             base = self.deflected(previous)
             d_tip, dz = base.deflection_m, base.points_m[:, 1] - self.rigid_points(previous)[:, 1]
@@ -242,8 +244,6 @@ class BoomKinematics:
             d_tip, dz = deflection
         best = self._best(target - d_tip, dz, ref, w, bounds, starts, previous, path)
         if best is None and path:  # e.g. a warm start on the straight boom's singularity: nudge it, then widen
-            bend = np.array([1.0] + [-1.0] * (len(previous) - 1))
-            nudged = [previous + s * 0.01 * bend for s in (1, -1)]
             best = self._best(target - d_tip, dz, ref, w, bounds, nudged + [ref] + [
                 np.asarray(v, dtype=float) for v in self.boom.configurations.values()], previous, path)
         if best is None:

@@ -1,0 +1,302 @@
+"""Moving the boom as an operator does (issue 17): IK of the deflected boom, time laws and shapers, tip moves in
+scenarios, and `boompump motion-eval`.
+
+Truth: the deflected tip at rest is taken from a freshly built boom's MuJoCo static equilibrium
+(`BoomPhysics.set_configuration` on a new model, not the IK's scratch one); the shapers and the optimal law are
+checked on a damped oscillator driven by the law's acceleration, integrated by scipy's `lsim` (an independent
+path from the closed forms they are designed by).
+"""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+import tomllib
+
+import numpy as np
+import pytest
+from scipy.signal import lsim
+
+from boompump.boom.boomfile import load_boom
+from boompump.boom.physics import BoomPhysics
+from boompump.cosim.scenario import parse_scenario
+from boompump.errors import InputError
+from boompump.motion import evaluate as ev
+from boompump.motion import ik, shaping
+from boompump.motion import trajectory as tr
+
+
+@pytest.fixture(scope="module")
+def boom():
+    return load_boom()
+
+
+@pytest.fixture(scope="module")
+def kin(boom):
+    return ik.BoomKinematics(boom)
+
+
+def _truth_tip(boom, q):
+    p = BoomPhysics(boom, angles_deg=list(np.degrees(q)))
+    sites = [p.tip_site(i + 1) for i in range(boom.n_links)]
+    return p.tip_position_m(boom.n_links), p.data.site_xpos[sites][:, 2].min()
+
+
+def _random_targets(kin, boom, n, seed):
+    """Reachable targets by construction: the deflected tips of random poses within the usable bounds that the
+    boom can hold with the clearance kept."""
+    rng = np.random.default_rng(seed)
+    out = []
+    lo, hi = kin.bounds_rad[:, 0], kin.bounds_rad[:, 1]
+    while len(out) < n:
+        q = lo + rng.random(len(lo)) * (hi - lo)
+        try:
+            pose = kin.deflected(q)
+        except InputError:
+            continue
+        if pose.points_m[:, 1].min() >= kin.limits.min_clearance_m + 0.5:
+            out.append(pose.tip_m)
+    return out
+
+
+def _check_targets(boom, kin, targets, start):
+    worst, fails = 0.0, []
+    for i, target in enumerate(targets):
+        pose = kin.solve(target, ik.Posture("near", start), boom.angles(start), label=f"target {i}")
+        q = pose.angles_rad
+        assert np.all(q >= kin.bounds_rad[:, 0] - 1e-9) and np.all(q <= kin.bounds_rad[:, 1] + 1e-9), i
+        for j, jt in enumerate(boom.joints):  # strokes inside the cylinder (geometric)
+            s = float(np.asarray(__import__("boompump.boom.cylinders", fromlist=["x"]).stroke_m(jt.cylinder, q[j])))
+            assert -1e-9 <= s <= jt.cylinder.stroke_m + 1e-9
+        tip, low = _truth_tip(boom, q)
+        err = float(np.hypot(*(tip - target)))
+        worst = max(worst, err)
+        assert low >= kin.limits.min_clearance_m - 1e-3, i
+        if err > 0.020:
+            fails.append((i, err))
+    assert not fails, f"targets missed by more than 20 mm: {fails[:5]}"
+    return worst
+
+
+def test_ik_reaches_random_targets_within_20_mm_fast(boom, kin):
+    """20 random reachable targets from m-fold: the deflected tip (fresh model's equilibrium) within 20 mm."""
+    worst = _check_targets(boom, kin, _random_targets(kin, boom, 20, seed=1), "m-fold")
+    assert worst < 0.020
+
+
+@pytest.mark.slow
+def test_ik_reaches_200_random_targets_within_20_mm(boom, kin):
+    worst = _check_targets(boom, kin, _random_targets(kin, boom, 200, seed=17), "m-fold")
+    assert worst < 0.020
+
+
+def test_sag_compensation_matters(boom, kin):
+    """Without the sag compensation the rigid IK misses the deflected target by the sag (about 0.8 m in
+    long-span): the compensated solution is what reaches it (a test that can fail)."""
+    q0 = boom.angles("long-span")
+    start = kin.deflected(q0)
+    assert np.hypot(*start.deflection_m) > 0.5
+    target = start.tip_m + np.array([-3.0, 2.0])
+    pose = kin.solve(target, ik.Posture("near", "long-span"), q0)
+    tip, _ = _truth_tip(boom, pose.angles_rad)
+    assert np.hypot(*(tip - target)) < 0.005
+    rigid = kin.rigid_tip(pose.angles_rad)
+    assert np.hypot(*(rigid - target)) > 0.3
+
+
+def test_straight_line_is_continuous(boom, kin):
+    """Along a straight line the joints move continuously: halving the spacing of the path's points halves the
+    largest joint step (a jump would not shrink), and the tips lie on the line."""
+    q0 = boom.angles("m-fold")
+    end = kin.deflected(q0).tip_m + np.array([5.0, 0.0])
+    steps = []
+    for n in (16, 31):
+        plan = ik.plan_line(kin, q0, end, ik.Posture("near", "m-fold"), n)
+        steps.append(np.abs(np.diff(plan.angles_rad, axis=0)).max())
+        line = plan.start_m + plan.sigma[:, None] * (plan.end_m - plan.start_m)
+        assert np.abs(plan.tips_m - line).max() < 2.5e-3
+    assert steps[1] < 0.6 * steps[0]
+    assert steps[1] < math.radians(1.0)
+
+
+@pytest.mark.parametrize("posture", ["minimum-motion", "link1-still", "near:high-reach"])
+def test_postures(boom, kin, posture):
+    q0 = boom.angles("high-reach")
+    end = kin.deflected(q0).tip_m + np.array([-3.0, -2.0])
+    pose = kin.solve(end, ik.parse_posture(posture, boom), q0)
+    if posture == "link1-still":
+        assert pose.angles_rad[0] == pytest.approx(q0[0], abs=1e-12)
+    assert np.hypot(*(pose.tip_m - end)) < 0.003
+
+
+def test_minimum_motion_moves_less_than_a_distant_preference(boom, kin):
+    q0 = boom.angles("high-reach")
+    end = kin.deflected(q0).tip_m + np.array([-3.0, -2.0])
+    near = kin.solve(end, ik.Posture("minimum-motion"), q0)
+    far = kin.solve(end, ik.Posture("near", "m-fold"), q0)
+    assert np.linalg.norm(near.angles_rad - q0) < np.linalg.norm(far.angles_rad - q0)
+
+
+@pytest.mark.parametrize("target, words", [((60.0, 10.0), "beyond the boom's reach"),
+                                           ((20.0, 0.5), "below the minimum ground clearance"),
+                                           ((1.0, 40.0), "no pose within")])
+def test_unreachable_targets_refused_with_a_reason(boom, kin, target, words):
+    with pytest.raises(InputError, match=words) as exc:
+        kin.solve(np.array(target), ik.Posture("near", "m-fold"), boom.angles("m-fold"), label="to_m")
+    assert "\n" not in str(exc.value) and str(exc.value).startswith("to_m:")
+
+
+def test_too_fast_move_refused(boom):
+    """The straight boom is kinematically singular: pulling its tip in 5 m in 3 s asks cylinder 0 for several
+    times its valve's flow, and the refusal says how long the move needs."""
+    with pytest.raises(InputError, match=r"--duration: the move asks cylinder0 for \d+ % .* at least \d+\.\d s"):
+        ev.prepare("long-span", [-5.0, 0.0], 3.0, boom)
+
+
+def _oscillator_residual(law, f_hz, zeta, after_s=15.0):
+    t = law.times_s()
+    tt = np.arange(0.0, t[-1] + after_s, law.dt_s)
+    s = np.interp(tt, t, law.sigma, right=1.0)
+    a = np.gradient(np.gradient(s, law.dt_s), law.dt_s)
+    w = 2 * math.pi * f_hz
+    _, y, _ = lsim(([1.0], [1.0, 2 * zeta * w, w * w]), a, tt)
+    return float(np.sqrt(np.mean(y[tt > t[-1]] ** 2)))
+
+
+@pytest.mark.parametrize("kind", ["zv", "zvd", "ei"])
+def test_shapers_on_an_oscillator(kind):
+    """On a damped oscillator (0.47 Hz, 1.4 %) driven by the law's acceleration (lsim): the shaped minimum-jerk
+    move's residual over the unshaped one's is the shaper's V(ω) (`residual_share`), designed on the exact
+    frequency and 20 % off it; ZV and ZVD cancel the residual at the design frequency, the EI leaves its 5 %
+    tolerance there and stays below 10 % (-20 dB) over ±20 %, where ZV leaves 25-37 %."""
+    f, z = 0.47, 0.014
+    law = tr.minimum_jerk_law(3.0)
+    r0 = _oscillator_residual(law, f, z)
+    for err in (-0.2, 0.0, 0.2):
+        s = shaping.shaper(kind, f * (1 + err), z)
+        shaped = shaping.shape_law(law, s, kind)
+        assert np.all(np.diff(shaped.sigma) >= -1e-9) and shaped.sigma[-1] == pytest.approx(1)
+        ratio = _oscillator_residual(shaped, f, z) / r0
+        v = shaping.residual_share(s, f, z)
+        assert ratio == pytest.approx(v, rel=0.1, abs=2e-3), err
+        if kind == "ei":
+            assert v < 0.10
+        if kind == "zv" and err:
+            assert v > 0.25
+    if kind == "ei":
+        assert shaping.residual_share(shaping.shaper("ei", f, z), f, z) == pytest.approx(shaping.EI_TOLERANCE, rel=0.05)
+    else:
+        assert shaping.residual_share(shaping.shaper(kind, f, z), f, z) < 1e-12
+
+
+def test_optimal_law_leaves_no_residual_in_the_move_time():
+    """The model-based law: monotone, at rest at both ends, in the move's own 3 s, and its residual on the two
+    modes it was designed on below 1 % of the unshaped move's (lsim), on each mode."""
+    modes_hz, zetas = [0.47, 1.51], [0.014, 0.015]
+    law = tr.minimum_jerk_law(3.0)
+    opt = shaping.shaped_law("optimal", law, modes_hz, zetas)
+    assert opt.duration_s == pytest.approx(3.0) and opt.added_s == pytest.approx(0.0)
+    assert np.all(np.diff(opt.sigma) >= -1e-9) and opt.sigma[-1] == pytest.approx(1.0, abs=1e-9)
+    for f, z in zip(modes_hz, zetas):
+        assert _oscillator_residual(opt, f, z) < 0.01 * _oscillator_residual(law, f, z)
+
+
+def test_added_time_of_each_shaper():
+    """ZV adds half a damped period per shaped mode, ZVD and EI a whole one; the optimal law none when it is
+    monotone in the move's own duration."""
+    f, z = 0.5, 0.0
+    law = tr.minimum_jerk_law(3.0)
+    assert shaping.shaped_law("zv", law, [f], [z]).added_s == pytest.approx(1.0, abs=2e-3)
+    assert shaping.shaped_law("zvd", law, [f], [z]).added_s == pytest.approx(2.0, abs=2e-3)
+    assert shaping.shaped_law("ei", law, [f], [z]).added_s == pytest.approx(2.0, abs=2e-3)
+    assert shaping.shaped_law("zv", law, [f, 1.5], [z, z]).added_s == pytest.approx(1.0 + 1 / 3, abs=4e-3)
+
+
+def test_tip_moves_in_scenario_files():
+    text = ('duration_s = 20.0\nconfig = "m-fold"\n[[tip_moves]]\nstart_s = 1.0\nduration_s = 4.0\nby_m = [5.0, 0.0]\n'
+            '[[tip_moves]]\nstart_s = 6.0\nduration_s = 4.0\nto_m = [30.0, 20.0]\nposture = "near:m-fold"\n')
+    sc = parse_scenario(tomllib.loads(text))
+    assert sc.tip_moves[0].by_m == (5.0, 0.0) and sc.tip_moves[1].to_m == (30.0, 20.0)
+    bad = {"by_m = [5.0]": "by_m: must be", "by_m = [5.0, 0.0]\nto_m = [1.0, 2.0]": "exactly one of to_m, by_m"}
+    for body, words in bad.items():
+        with pytest.raises(InputError, match=words):
+            parse_scenario(tomllib.loads(f"duration_s = 5.0\n[[tip_moves]]\nstart_s = 0.0\nduration_s = 1.0\n{body}\n"))
+    with pytest.raises(InputError, match="tip_velocity: must be"):
+        parse_scenario(tomllib.loads("duration_s = 5.0\ntip_velocity = [[0.0, 1.0]]\n"))
+    with pytest.raises(InputError, match="either joint-space"):
+        parse_scenario(tomllib.loads("duration_s = 5.0\ntip_velocity = [[0.0, 0.1, 0.0], [1.0, 0.0, 0.0]]\n"
+                                     "[[movements]]\nstart_s = 0.0\nduration_s = 1.0\ndelta_deg = [1.0, 0, 0, 0, 0]\n"))
+
+
+def test_scenario_tip_move_runs_on_the_line(boom):
+    """A scenario's tip move, run by the co-simulation: the tip ends on its target and follows the line (its
+    distance from the line stays below the move's own vibration bound, 0.3 m, and ends small)."""
+    from boompump.motion.simulate import run_tip_scenario
+
+    text = ('duration_s = 14.0\nconfig = "m-fold"\n[[tip_moves]]\nstart_s = 1.0\nduration_s = 6.0\nby_m = [3.0, 1.0]\n'
+            'posture = "near:m-fold"\n')
+    res = run_tip_scenario(parse_scenario(tomllib.loads(text)), boom=boom)
+    assert res.status == "complete"
+    pos = res.signals["tip5_position"]
+    start = pos[0]
+    target = start + np.array([3.0, 1.0])
+    d = (target - start) / np.hypot(*(target - start))
+    off_line = np.abs((pos - start) @ np.array([-d[1], d[0]]))
+    assert off_line.max() < 0.3
+    assert np.hypot(*(pos[-50:].mean(axis=0) - target)) < 0.06
+
+
+def test_motion_eval_cli_refuses_bad_input_with_status_2():
+    for args, words in ((["--by-m", "5", "--duration", "3"], "--by-m: must be DX,DZ"),
+                        (["--by-m", "-5,0", "--duration", "3", "--config", "long-span"], "--duration: the move asks"),
+                        (["--by-m", "0,0.1", "--duration", "3", "--controller", "pid"], "--controller: must be")):
+        p = subprocess.run([sys.executable, "-m", "boompump", "motion-eval", *args], capture_output=True, text=True)
+        assert p.returncode == 2, p.stderr
+        assert words in p.stderr and "Traceback" not in p.stderr and p.stderr.count("\n") == 1
+
+
+@pytest.mark.slow
+def test_motion_eval_json(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "boompump", "motion-eval", "--config", "m-fold", "--by-m", "5,0",
+                        "--duration", "3", "--shaper", "zv", "--json", "--out", str(tmp_path)],
+                       capture_output=True, text=True)
+    assert p.returncode == 0, p.stderr
+    import json
+
+    rep = json.loads(p.stdout)
+    keys = {"shaper", "controller", "final_tip_error_mm", "residual_tip_rms_mm", "residual_tip_peak_mm",
+            "settling_time_s", "added_move_time_s", "max_cylinder_force_n"}
+    assert [r["shaper"] for r in rep["strategies"]] == ["joint", "zv"]
+    assert all(keys <= set(r) for r in rep["strategies"])
+    assert (tmp_path / "motion_eval.png").stat().st_size > 10000
+
+
+@pytest.fixture(scope="module")
+def m_fold_move(boom):
+    return ev.prepare("m-fold", [5.0, 0.0], 3.0, boom)
+
+
+@pytest.mark.slow
+def test_shaping_cuts_the_residual_in_m_fold(m_fold_move):
+    """5 m horizontal in 3 s from m-fold, no pumping: ZV on the end pose's first two modes cuts the residual tip
+    vibration against the unshaped joint-space move by at least 10 dB (measured 14.0 dB), ZVD by at least 6 dB
+    (9.4 dB); the issue's 20 dB is the strict xfail below."""
+    ref = ev.run(m_fold_move, "joint")
+    for kind, floor in (("zv", 10.0), ("zvd", 6.0)):
+        r = ev.run(m_fold_move, kind)
+        assert 20 * math.log10(ref["residual_tip_rms_mm"] / r["residual_tip_rms_mm"]) > floor, kind
+        assert r["max_cylinder_force_share"] < 1.0
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="issue 17's >= 20 dB by shaping alone is not met in the co-simulation: "
+                                       "m-fold +5 m / 3 s ZV 14.0 dB, ZVD 9.4 dB; high-reach -5 m / 3 s ZVD 20.3 dB, "
+                                       "EI 16.3 dB, ZV 8.0 dB (the reference and ZV reach the cylinders' force "
+                                       "limits); the co-simulation's resting tip also sits 33-41 mm off the IK's "
+                                       "equilibrium whatever the strategy")
+def test_issue_20_db_by_shaping_alone(m_fold_move):
+    ref = ev.run(m_fold_move, "joint")
+    best = max(20 * math.log10(ref["residual_tip_rms_mm"] / ev.run(m_fold_move, k)["residual_tip_rms_mm"])
+               for k in ("zv", "zvd", "ei"))
+    assert best >= 20.0
