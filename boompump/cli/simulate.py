@@ -16,8 +16,9 @@ def _run(args) -> int:
     from boompump.io import check_output
 
     scenario = scenario_of(args, 60.0)
+    steady = _steady_stop(args, scenario)
     check_output(args.out, "--out", "dir")  # before the run: nothing computed is lost to a bad location
-    plan = _ensemble_plan(args, scenario)  # validated before the nominal run too
+    plan = _ensemble_plan(args, scenario, steady)  # validated before the nominal run too
     sim = CoSimulation(scenario)
     clip = clip_options(args, args.clip) if args.clip else None
     if clip is not None:
@@ -28,9 +29,15 @@ def _run(args) -> int:
         from boompump.render.clips import run_with_clip
 
         results, clip_info = run_with_clip(sim, clip, progress=show)
+    elif steady is not None:
+        results = sim.run(progress=show, steady=steady, periodic=True)
     else:
         results = sim.run(progress=show)
     summary = write_results(results, args.out)
+    if steady is not None:
+        summary = {**summary, "steady": results.steady, "periodic_start": results.periodic_start}
+        _add_to_summary_file(args.out, summary["steady"], "steady")
+        _add_to_summary_file(args.out, summary["periodic_start"], "periodic_start")
     if clip_info is not None:
         summary = {**summary, "clip": clip_info}
     ensemble = None
@@ -48,6 +55,12 @@ def _run(args) -> int:
         print(f"  tip acceleration RMS {summary['tip_acceleration_rms_m_s2']:.3f} m/s², peak "
               f"{summary['tip_acceleration_peak_m_s2']:.3f} m/s², dominant {summary['dominant_frequency_hz']:.3f} Hz")
         print(f"  max cylinder force {summary['max_cylinder_force_n'] / 1e3:.0f} kN; results in {args.out}/")
+        if steady is not None:
+            st = summary["steady"]
+            print(f"  steady: {st['strokes_simulated']} strokes from the periodic start, "
+                  + ("converged" if st["converged"] else
+                     f"NOT converged within the cap of {st['max_duration_s']:g} s")
+                  + f" (tolerance {st['tolerance']:g}); window from {st['window_start_s']:.1f} s")
         if clip_info is not None:
             print(f"  clip {clip_info['clip']}: {clip_info['frames']} frames at {clip_info['fps']:g} fps")
         if ensemble is not None:
@@ -65,8 +78,9 @@ def _run(args) -> int:
     return 0
 
 
-def _add_to_summary_file(out, ensemble: dict) -> None:
-    """summary.json with the ensemble's summary (bands and ranks) added under "ensemble" (rewritten atomically)."""
+def _add_to_summary_file(out, ensemble: dict, key: str = "ensemble") -> None:
+    """summary.json with ``ensemble`` added under ``key`` (the ensemble's summary, bands and ranks; a steady run's
+    stop) (rewritten atomically)."""
     import json
     from pathlib import Path
 
@@ -74,11 +88,28 @@ def _add_to_summary_file(out, ensemble: dict) -> None:
 
     path = Path(out) / "summary.json"
     data = json.loads(path.read_text(encoding="utf-8"))
-    data["ensemble"] = ensemble
+    data[key] = ensemble
     atomic_write_text(path, json.dumps(data, indent=2, allow_nan=True) + "\n")  # (as write_results: NaN allowed)
 
 
-def _ensemble_plan(args, scenario):
+def _steady_stop(args, scenario):
+    """The `SteadyStop` of --steady [TOL] (None without it): the scenario must be steady pumping; --duration (default
+    110 s) is the cap."""
+    if args.steady is None:
+        return None
+    from boompump.cosim.steady import SteadyStop, check_steady_scenario
+    from boompump.errors import InputError
+
+    if args.clip:
+        raise InputError("--steady: not with --clip (a clip's length is its scenario's duration)")
+    check_steady_scenario(scenario)
+    if not (args.steady == args.steady and 0.0 < args.steady <= 0.2):
+        raise InputError(f"--steady: must be a tolerance in (0, 0.2] (a fraction: 0.005 is 0.5 %), got {args.steady:g}")
+    cap = args.duration if args.duration is not None else 110.0
+    return SteadyStop(tolerance=args.steady, max_duration_s=cap).check("--steady")
+
+
+def _ensemble_plan(args, scenario, steady=None):
     """The validated ensemble of --ensemble/--seed/--uncertainty (None without --ensemble); nothing is run."""
     from boompump.cli.options import ensemble_size_and_seed
 
@@ -87,7 +118,7 @@ def _ensemble_plan(args, scenario):
         return None
     from boompump.studies.ensemble import plan_ensemble
 
-    return plan_ensemble(scenario, *size, args.uncertainty)
+    return plan_ensemble(scenario, *size, args.uncertainty, steady=steady)
 
 
 def _print_ensemble(e: dict, out) -> None:
@@ -113,6 +144,10 @@ def register(sub) -> None:
     p.add_argument("--out", metavar="DIR", default="out", help="output folder (default ./out)")
     p.add_argument("--json", action="store_true", help="print the summary as JSON (no progress bar)")
     p.add_argument("--clip", metavar="FILE", help="also render a clip of the run (.mp4 or .gif; see `boompump render`)")
+    p.add_argument("--steady", metavar="TOL", type=float, nargs="?", const=0.005, default=None,
+                   help="steady pumping: start on the predicted periodic steady state and stop when the per-stroke "
+                        "statistics converged within TOL (a fraction, default 0.005); --duration is the cap "
+                        "(default 110 s); summary.json says strokes_simulated and converged")
     add_clip_arguments(p)
     add_ensemble_arguments(p, "ensemble (uncertainty of the result: docs/uncertainty.md)",
                            "also run N members (2-4096) over the uncertain parameters of the registry, quasi-random "

@@ -14,7 +14,8 @@ def _run(args) -> int:
     from boompump.io import check_output
     from boompump.studies.sweep import make_spec, run_sweep, write_sweep
 
-    spec = make_spec(args.boom, args.configs, args.family, args.frequencies, args.engine, args.duration, args.pump)
+    spec = make_spec(args.boom, args.configs, args.family, args.frequencies, args.engine, args.duration, args.pump,
+                     args.steady)
     if args.workers is not None and args.workers < 1:
         raise InputError(f"--workers: must be at least 1, got {args.workers}")
     if args.workers is not None and args.scheduler is not None:
@@ -45,6 +46,12 @@ def _run(args) -> int:
         print(f"sweep ({spec.engine}): {spec.n_points} points, {results.computed} computed, "
               f"{spec.n_points - results.computed} loaded, {len(results.errors)} failed, {results.wall_time_s:.1f} s")
         print(f"  forcing: {summary['forcing']}")
+        if summary.get("steady_tolerance") is not None:
+            bad = summary["unconverged_points"]
+            print(f"  steady runs (tolerance {summary['steady_tolerance']:g}): {summary['converged_points']} converged, "
+                  f"{len(bad)} not within the cap of {spec.duration_s:g} s"
+                  + (f" ({', '.join(bad[:5])}{', ...' if len(bad) > 5 else ''})" if bad else "")
+                  + f"; {summary['mean_simulated_time_s']:.1f} s simulated per point on average")
         for c in summary["configurations"]:
             band = c["safe_band_hz"]
             band_s = f"{band[0]:.3f}-{band[1]:.3f} Hz" if band else "none"
@@ -126,6 +133,9 @@ def register(sub) -> None:
     p.add_argument("--engine", choices=("linear", "time"), default="linear",
                    help="linear: linearised boom x pump spectrum (fast); time: full co-simulation (default linear)")
     p.add_argument("--duration", metavar="S", type=float, help="time engine: simulated time per point (default 110 s)")
+    p.add_argument("--steady", metavar="TOL", type=float, nargs="?", const=0.005, default=None,
+                   help="time engine: start each point on its predicted periodic steady state and stop when its "
+                        "statistics converged within TOL (a fraction, default 0.005); --duration is then the cap")
     p.add_argument("--out", metavar="DIR", default="sweep", help="output folder (default ./sweep)")
     p.add_argument("--workers", metavar="N", type=int,
                    help="worker processes, started once per sweep (default: all cores; a linear sweep of a few "

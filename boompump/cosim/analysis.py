@@ -90,9 +90,13 @@ def weight_moment_cylinder_forces(physics) -> np.ndarray:
 
 def analysis_window(results) -> np.ndarray:
     """Boolean mask of the steady part used for the summary: after the pump's ramp plus 10 s (or the second half
-    of a pumping run, whichever is later); the whole run without pumping."""
+    of a pumping run, whichever is later); the whole run without pumping; a steady run's window (the results'
+    ``steady``, `boompump.cosim.steady`)."""
     t = results.time_s
     sc = results.scenario
+    steady = getattr(results, "steady", None)  # a steady run (boompump.cosim.steady): its converged window
+    if steady is not None and (t >= steady["window_start_s"] - 1e-9).sum() >= 8:
+        return t >= steady["window_start_s"] - 1e-9
     if sc.pump is None:
         return np.ones_like(t, dtype=bool)
     start = max(sc.pump.start_s + sc.pump.ramp_s + 10.0, 0.5 * t[-1] if len(t) else 0.0)

@@ -181,29 +181,48 @@ class CoSimulation:
         return u
 
     # ------------------------------------------------------------------ run
-    def run(self, progress: bool | None = None, on_frame=None, frame_every_s: float | None = None) -> Results:
+    def run(self, progress: bool | None = None, on_frame=None, frame_every_s: float | None = None,
+            steady=None, periodic: bool = False) -> Results:
         """Run the scenario and return its `Results` (status "complete", "interrupted" on Ctrl-C, or "diverged: ..."
         with the signals up to then).
 
         ``progress``: a progress bar on stderr (default: when stderr is a terminal). ``on_frame(t)``, if given, is
         called at the coupling instant nearest each multiple of ``frame_every_s`` (s; the state is the boom's and
         the pump's at t and must not be changed): the clip hook of `boompump.render.clips`. Without it the loop is
-        unchanged.
+        unchanged. ``periodic``: start on the predicted periodic steady state (`boompump.cosim.steady.periodic_start`,
+        steady pumping only) instead of at rest; ``steady``: a `boompump.cosim.steady.SteadyStop`, stop when the
+        per-stroke statistics have converged (at the latest at its ``max_duration_s``, which then replaces the
+        scenario's duration); the results then carry ``steady`` (`StrokeMonitor.summary`: strokes simulated,
+        converged, the window's start in s) and ``periodic_start`` (what the start did).
         """
+        start_info = None
+        if periodic:
+            from boompump.cosim.steady import periodic_start
+
+            start_info = periodic_start(self)
         sc = self.scenario
-        n_couple = int(round(sc.duration_s / sc.coupling_step_s))
+        duration_s = sc.duration_s if steady is None else steady.max_duration_s
+        n_couple = int(round(duration_s / sc.coupling_step_s))
         recorder = Recorder(self.physics, self.coupling, self.pump, n_couple // self.couplings_per_sample + 1,
                             self.control_loop)
+        monitor = None
+        if steady is not None:
+            from boompump.cosim.steady import StrokeMonitor
+
+            monitor = StrokeMonitor(steady, recorder, self.physics, max_strokes=int(duration_s * 2.0) + 8)
         show = sys.stderr.isatty() if progress is None else progress
-        total = sc.duration_s
+        total = duration_s
         bar = ProgressBar(total, show, lambda t, rate, eta: f"{100 * t / total:5.1f} %  t = {t:7.2f} / {total:.1f} s  "
                                                             f"{rate:6.1f}x real time  ETA {eta:5.1f} s")
         status = "complete"
         wall0 = time.perf_counter()
-        mujoco.mj_forward(self.physics.model, self.physics.data)
-        self._preroll()
+        if start_info is None:
+            mujoco.mj_forward(self.physics.model, self.physics.data)
+            self._preroll()
+        n_done = n_couple
         try:
-            self._loop(n_couple, recorder, bar, _FrameClock(on_frame, frame_every_s, sc.coupling_step_s))
+            n_done = self._loop(n_couple, recorder, bar, _FrameClock(on_frame, frame_every_s, sc.coupling_step_s),
+                                monitor)
         except SimulationDiverged as exc:
             status = f"diverged: {exc}"
         except KeyboardInterrupt:
@@ -216,8 +235,13 @@ class CoSimulation:
             f_n = self._final_frequencies_hz()
         except KeyboardInterrupt:  # a Ctrl-C after the loop: the results are kept, marked
             status, f_n = "interrupted", []
-        return Results(self.boom, sc, time_s, recorder.signals(), {k: u for k, (u, _) in SIGNALS.items()},
-                       {k: d for k, (_, d) in SIGNALS.items()}, status, wall, f_n, n_couple * self.steps_per_coupling)
+        res = Results(self.boom, sc, time_s, recorder.signals(), {k: u for k, (u, _) in SIGNALS.items()},
+                      {k: d for k, (_, d) in SIGNALS.items()}, status, wall, f_n, n_done * self.steps_per_coupling)
+        if monitor is not None:
+            res.steady = monitor.summary(sc.coupling_step_s * self.couplings_per_sample)
+        if start_info is not None:
+            res.periodic_start = start_info
+        return res
 
     def _preroll(self) -> None:
         """Initial state: pump stopped, line full and settled at the static head (a 2 s pre-roll of the pump alone,
@@ -230,8 +254,10 @@ class CoSimulation:
         coupling.compute(pump)
         coupling.write_xfrc()
 
-    def _loop(self, n_couple: int, recorder: Recorder, bar: ProgressBar, frames: "_FrameClock") -> None:
-        """The stepping loop (module doc, steps 1-4), from t = 0 to n_couple coupling steps; allocates nothing."""
+    def _loop(self, n_couple: int, recorder: Recorder, bar: ProgressBar, frames: "_FrameClock", monitor=None) -> int:
+        """The stepping loop (module doc, steps 1-4), from t = 0 to n_couple coupling steps; allocates nothing
+        (``monitor``, a `boompump.cosim.steady.StrokeMonitor`, reads each finished stroke: it may stop the loop).
+        Returns the coupling steps done."""
         sc = self.scenario
         physics, coupling, pump = self.physics, self.coupling, self.pump
         Tc, K = sc.coupling_step_s, self.steps_per_coupling
@@ -241,6 +267,7 @@ class CoSimulation:
         check_every = max(1, int(round(0.1 / Tc)))  # divergence checks every 0.1 s of simulated time
         flow = _FlowSchedule(self)
         slews = self.slews
+        strokes = pump.stroke_count()
         for k in range(n_couple + 1):
             t = k * Tc
             commands.apply(k, t)
@@ -270,6 +297,11 @@ class CoSimulation:
             if k % check_every == 0:
                 guard.check()
             bar.update((k + 1) * Tc)
+            if monitor is not None and pump.stroke_count() != strokes:
+                strokes = pump.stroke_count()
+                if monitor.stroke(recorder.row):  # converged: the samples so far are the run
+                    return k + 1
+        return n_couple
 
     def _final_frequencies_hz(self) -> list[float]:
         """The first five natural frequencies of the pose the scenario ends in (an annotation of the results)."""

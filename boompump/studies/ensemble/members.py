@@ -257,10 +257,12 @@ def headline(results) -> dict[str, float]:
 
 
 def run_member(index: int, scenario, boom: Boom, pump: PumpParameters, registry: Registry, values,
-               f1_target_hz: float | None) -> dict:
+               f1_target_hz: float | None, steady=None) -> dict:
     """One member's co-simulation (a worker task): {"member", "status", "results" (`headline`), "spectrum" (the
     `tip_spectrum` amplitudes), "ei_scale", "wall_time_s"}. A member whose inputs are refused or whose run stops
-    early says so in "status" (its numbers are then those up to the stop, or NaN)."""
+    early says so in "status" (its numbers are then those up to the stop, or NaN). ``steady``: a
+    `boompump.cosim.steady.SteadyStop`: the member starts on its periodic steady state and stops when converged;
+    its record then adds "strokes_simulated", "converged", "simulated_time_s" and "spectrum_frequency_hz"."""
     from boompump.cosim.simulation import CoSimulation
     from boompump.pump.config import load_pump
 
@@ -276,8 +278,14 @@ def run_member(index: int, scenario, boom: Boom, pump: PumpParameters, registry:
         path.write_text(pump_file_text(inputs.pump), encoding="utf-8")
         if load_pump(path) != inputs.pump:  # the file must be the member's pump, exactly
             raise RuntimeError(f"member {index}: its pump file does not read back to its parameters")
-        results = CoSimulation(dataclasses.replace(scenario, pump_file=str(path)), boom=inputs.boom).run(
-            progress=False)
-    _, amp = tip_spectrum(results)
-    return {"member": index, "status": results.status, "results": headline(results), "spectrum": amp,
-            "ei_scale": inputs.ei_scale, "wall_time_s": time.perf_counter() - t0}
+        sim = CoSimulation(dataclasses.replace(scenario, pump_file=str(path)), boom=inputs.boom)
+        results = sim.run(progress=False) if steady is None else sim.run(progress=False, steady=steady, periodic=True)
+    f, amp = tip_spectrum(results)
+    rec = {"member": index, "status": results.status, "results": headline(results), "spectrum": amp,
+           "ei_scale": inputs.ei_scale, "wall_time_s": time.perf_counter() - t0}
+    if steady is not None:
+        st = results.steady
+        rec.update(strokes_simulated=st["strokes_simulated"], converged=st["converged"],
+                   simulated_time_s=float(results.time_s[-1]) if len(results.time_s) else 0.0,
+                   spectrum_frequency_hz=f)
+    return rec

@@ -20,6 +20,7 @@ import math
 import os
 import re
 import time
+import dataclasses
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -88,6 +89,9 @@ class Plan:
     samples: np.ndarray
     seed: int
     f1_target_hz: float | None
+    #: a `boompump.cosim.steady.SteadyStop`: each member starts on its periodic steady state and stops when
+    #: converged (steady pumping only); None: the scenario's fixed duration from rest
+    steady: object = None
 
     @property
     def n(self) -> int:
@@ -114,10 +118,17 @@ def _scenario_value(p, boom: Boom, pump: PumpParameters) -> float | None:
     return seen.pop() if len(seen) == 1 else None
 
 
-def plan_ensemble(scenario, n, seed=0, registry: Registry | str | None = None) -> Plan:
+def plan_ensemble(scenario, n, seed=0, registry: Registry | str | None = None, steady=None) -> Plan:
     """Validate an ensemble of ``n`` members around ``scenario`` (a `boompump.cosim.scenario.Scenario`) and draw its
-    parameters; nothing is simulated. ``registry``: a `Registry`, a registry file, or None for the shipped one."""
-    return plan_members(load_boom(scenario.boom), load_pump(scenario.pump_file), n, seed, registry, scenario)
+    parameters; nothing is simulated. ``registry``: a `Registry`, a registry file, or None for the shipped one;
+    ``steady``: a `boompump.cosim.steady.SteadyStop` for steady members (the scenario must be steady pumping)."""
+    if steady is not None:
+        from boompump.cosim.steady import check_steady_scenario
+
+        check_steady_scenario(scenario)
+        steady = steady.check()
+    plan = plan_members(load_boom(scenario.boom), load_pump(scenario.pump_file), n, seed, registry, scenario)
+    return dataclasses.replace(plan, steady=steady)
 
 
 def plan_members(boom: Boom, pump: PumpParameters, n, seed=0, registry: Registry | str | None = None,
@@ -187,7 +198,7 @@ def run_ensemble(plan: Plan, nominal, workers: int | None = None, progress: bool
     ens = Ensemble(plan, [None] * plan.n, mb.headline(nominal), amp, f, workers=workers)
     bar = ProgressBar(plan.n, progress, lambda done, rate, eta: f"member {done:.0f} / {plan.n}  "
                                                                   f"{rate:5.2f} members/s  ETA {eta:5.0f} s")
-    tasks = [(i, plan.scenario, plan.boom, plan.pump, plan.registry, plan.samples[i], plan.f1_target_hz)
+    tasks = [(i, plan.scenario, plan.boom, plan.pump, plan.registry, plan.samples[i], plan.f1_target_hz, plan.steady)
              for i in range(plan.n)]
     t0, done = time.perf_counter(), 0
     try:
@@ -302,6 +313,19 @@ def band_of(x: np.ndarray, y: np.ndarray, names, nominal: float | None) -> dict:
             "members": int(fin.sum()), "ranks": rank_correlations(x[fin], y[fin], names)}
 
 
+def _on_grid(member: dict, f_hz: np.ndarray):
+    """A member's tip spectrum on the nominal's frequencies (Hz): as it is when it has the nominal's length, else
+    (steady members stop after different times: their windows differ) linearly interpolated from its own
+    ``spectrum_frequency_hz``; None without one."""
+    amp = member["spectrum"]
+    if len(amp) == len(f_hz):
+        return amp
+    f = member.get("spectrum_frequency_hz")
+    if f is None or len(f) != len(amp) or len(amp) < 2 or len(f_hz) == 0:
+        return None
+    return np.interp(f_hz, f, amp)
+
+
 def statistics(ens: Ensemble) -> dict:
     """Bands and ranks of the complete members (with finite values): {"results": {output: {unit, label, nominal,
     p5, p50, p95, nominal_inside_band, ranks}}, "spectrum": {frequency_hz, p5, p50, p95, nominal}}."""
@@ -312,7 +336,8 @@ def statistics(ens: Ensemble) -> dict:
     for key, (unit, label) in mb.OUTPUTS.items():
         y = np.array([ens.members[i]["results"][key] for i in ok], dtype=float)
         results[key] = {"unit": unit, "label": label, **band_of(x, y, names, ens.nominal[key])}
-    spectra = [ens.members[i]["spectrum"] for i in ok if len(ens.members[i]["spectrum"]) == len(ens.frequency_hz)]
+    spectra = [_on_grid(ens.members[i], ens.frequency_hz) for i in ok]
+    spectra = [a for a in spectra if a is not None]
     band = np.percentile(np.array(spectra), PERCENTILES, axis=0) if spectra else np.full((3, 0), np.nan)
     spectrum = {"frequency_hz": ens.frequency_hz.tolist(), "nominal": ens.nominal_spectrum.tolist(),
                 **{f"p{p:g}": b.tolist() for p, b in zip(PERCENTILES, band)}, "members": len(spectra)}
@@ -359,13 +384,22 @@ def member_rows(plan, members: list, details) -> list[dict]:
     return rows
 
 
+def _unconverged(ens: Ensemble) -> list[int]:
+    """The steady members that ran to the cap without converging (never silently)."""
+    return [m["member"] for m in ens.members if m is not None and m.get("converged") is False]
+
+
 def to_json(ens: Ensemble) -> dict:
     """Everything ensemble.json holds: the summary, the parameters with their ranges, sources and values in the
     nominal run's files, the planned parameters, the spectrum band, and every member's values and numbers."""
     plan = ens.plan
     params, planned = registry_json(plan)
-    members = member_rows(plan, ens.members, lambda m: {"results": {k: _finite(v) for k, v in m["results"].items()}})
+    members = member_rows(plan, ens.members, lambda m: {"results": {k: _finite(v) for k, v in m["results"].items()}}
+                          | {k: m[k] for k in ("strokes_simulated", "converged", "simulated_time_s") if k in m})
     return {**summary_of(ens), "scenario": getattr(plan.scenario, "name", ""),
             "duration_s": getattr(plan.scenario, "duration_s", None), "first_frequency_target_hz": plan.f1_target_hz,
+            "steady": None if plan.steady is None else {"tolerance": plan.steady.tolerance,
+                                                        "max_duration_s": plan.steady.max_duration_s,
+                                                        "unconverged_members": _unconverged(ens)},
             "calibration_config": plan.registry.calibration_config, "percentiles": list(PERCENTILES),
             "parameter_ranges": params, "planned": planned, "spectrum": ens.stats["spectrum"], "member_runs": members}

@@ -16,7 +16,7 @@ import numpy as np
 
 from boompump.io import atomic_netcdf, read_netcdf
 
-from .spec import HEAD_STEP_M, N_HARMONICS, N_MODES, QUANTITIES, SECTION_QUANTITIES, STEADY_WINDOW_S
+from .spec import HEAD_STEP_M, N_HARMONICS, N_MODES, QUANTITIES, RUN_QUANTITIES, SECTION_QUANTITIES, STEADY_WINDOW_S
 from .spectra import pump_parameters
 
 if TYPE_CHECKING:
@@ -112,6 +112,15 @@ def to_dataset(results: SweepResults, threshold_m_s2: float,
                                 {"units": "h", "long_name": "fatigue life at the worst section, hours of pumping at "
                                  "this point (inf: every range below the cut-off)"})
     flags = {"units": "1", "flag_values": np.array([0, 1], dtype="i1")}
+    if results.run_values:
+        rv = results.run_values
+        for q in ("simulated_time", "strokes_simulated"):
+            data[q] = (grid, np.asarray(rv[q], dtype="f8"), {"units": RUN_QUANTITIES[q][0],
+                                                            "long_name": RUN_QUANTITIES[q][1]})
+        conv = np.nan_to_num(np.asarray(rv["converged"], dtype="f8"), nan=-1.0).astype("i1")
+        data["converged"] = (grid, conv, {"units": "1", "flag_values": np.array([-1, 0, 1], dtype="i1"),
+                                          "flag_meanings": "not_checked not_converged converged",
+                                          "long_name": RUN_QUANTITIES["converged"][1]})
     data["point_ok"] = (grid, np.isfinite(results.values["tip5_acceleration_rms"]).astype("i1"),
                         {**flags, "flag_meanings": "failed computed",
                          "long_name": "1: computed, 0: failed (see the failed_points attribute)"})
@@ -137,7 +146,10 @@ def to_dataset(results: SweepResults, threshold_m_s2: float,
         "max_stroke_frequency_hz": float(oil_side.max_stroke_frequency_hz(params)),
         "family": spec.family or "",
         "duration_s": spec.duration_s if spec.engine == "time" else np.nan,
-        "steady_window_s": STEADY_WINDOW_S if spec.engine == "time" else np.nan,
+        "steady_window_s": (STEADY_WINDOW_S if spec.steady_tolerance is None else np.nan) if spec.engine == "time"
+        else np.nan,
+        # the steady runs' rule (boompump.cosim.steady; NaN: fixed-duration runs, duration_s each)
+        "steady_tolerance": spec.steady_tolerance if spec.engine == "time" and spec.steady_tolerance else np.nan,
         "n_harmonics": N_HARMONICS,
         "head_step_m": HEAD_STEP_M,
         "threshold_m_s2": float(threshold_m_s2),
@@ -335,6 +347,23 @@ def _cell(f, y, fi, ci):
                      edgecolor="w", lw=0)
 
 
+def _run_summary(results: SweepResults) -> dict:
+    """The time engine's runs in summary.json: the steady rule, the mean simulated seconds per point and, for a
+    steady sweep, how many points converged and which did not (never silently)."""
+    rv, spec = results.run_values, results.spec
+    if not rv:
+        return {}
+    t = rv["simulated_time"]
+    out = {"steady_tolerance": spec.steady_tolerance,
+           "mean_simulated_time_s": float(np.nanmean(t)) if np.isfinite(t).any() else None}
+    if spec.steady_tolerance is not None:
+        c = rv["converged"]
+        out["converged_points"] = int(np.count_nonzero(c == 1))
+        out["unconverged_points"] = [f"{spec.configurations[ci].label}@{spec.frequencies_hz[fi]:g}"
+                                     for ci, fi in zip(*np.nonzero(c == 0))]
+    return out
+
+
 def write_sweep(results: SweepResults, out_dir, threshold_m_s2: float = 1.0) -> dict:
     """sweep.nc, summary.json and resonance_map.png into ``out_dir``; returns the summary."""
     from boompump.io import atomic_write_text
@@ -365,6 +394,7 @@ def write_sweep(results: SweepResults, out_dir, threshold_m_s2: float = 1.0) -> 
             "safe_band_hz": [float(lo[ci]), float(hi[ci])] if np.isfinite(lo[ci]) else None,
         } | _life_summary(results, life, ci) for ci, c in enumerate(spec.configurations)],
         "errors": {f"{spec.configurations[c].label}@{spec.frequencies_hz[f]:g}": e for (c, f), e in results.errors.items()},
+        **_run_summary(results),
         "files": files,
     }
     atomic_write_text(out_dir / "summary.json", json.dumps(summary, indent=2))

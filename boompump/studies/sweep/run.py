@@ -32,7 +32,8 @@ from boompump.progress import ProgressBar
 from . import spectra
 from .executors import Executor, pool_starts_fast
 from .linear_engine import _model_task, _points_task, pump_parameters_for, warm_up as _linear_warm_up
-from .spec import N_MODES, QUANTITIES, SECTION_QUANTITIES, DamagedRecord, SweepSpec, check_point_record, parse_json_record
+from .spec import (N_MODES, QUANTITIES, RUN_QUANTITIES, SECTION_QUANTITIES, DamagedRecord, SweepSpec, check_point_record,
+                   is_number, parse_json_record)
 from .spectra import SpectrumCache, head_nodes, write_atomic
 from .time_engine import _time_task, warm_up as _time_warm_up
 
@@ -121,6 +122,9 @@ class SweepResults:
     #: section quantity (`SECTION_QUANTITIES`) -> (n_config, n_freq, n_sections), NaN where a point failed
     section_values: dict[str, np.ndarray] = field(default_factory=dict)
     section_names: tuple[str, ...] = ()
+    #: time engine: run quantity (`RUN_QUANTITIES`: simulated_time, strokes_simulated, converged) -> (n_config,
+    #: n_freq), NaN where a point failed or its record predates them
+    run_values: dict[str, np.ndarray] = field(default_factory=dict)
 
 
 def run_sweep(spec: SweepSpec, out_dir, workers: int | None = None, scheduler: str | None = None,
@@ -182,13 +186,14 @@ def run_sweep(spec: SweepSpec, out_dir, workers: int | None = None, scheduler: s
                     _run_linear(spec, missing, ex, store, warn)
                 else:
                     tasks = [((ci, [fi]), _time_task, (spec.boom_path, spec.configurations[ci], spec.frequencies_hz[fi],
-                                                       spec.duration_s, spec.pump_file))
+                                                       spec.duration_s, spec.pump_file, spec.steady_tolerance))
                              for ci, fis in missing.items() for fi in fis]
                     for (ci, fis), recs in ex.imap(tasks):
                         store(ci, fis, recs)
             finally:
                 bar.close()
     values = {q: np.full((nc, nf), np.nan) for q in QUANTITIES}
+    runs = {q: np.full((nc, nf), np.nan) for q in RUN_QUANTITIES} if spec.engine == "time" else {}
     names = tuple(s.name for s in _boom_of(spec).sections.hot_spots)
     sections = {q: np.full((nc, nf, len(names)), np.nan) for q in SECTION_QUANTITIES}
     fn = np.full((nc, N_MODES), np.nan)
@@ -201,10 +206,13 @@ def run_sweep(spec: SweepSpec, out_dir, workers: int | None = None, scheduler: s
             values[q][ci, fi] = r[q]
         for q in SECTION_QUANTITIES:
             sections[q][ci, fi] = r[q]
+        for q in runs:
+            if is_number(r.get(q)):
+                runs[q][ci, fi] = r[q]
         nat = r.get("natural_frequencies_hz") or []
         if nat and np.isnan(fn[ci]).all():
             fn[ci, : min(len(nat), N_MODES)] = nat[:N_MODES]
-    return SweepResults(spec, values, fn, errors, computed, time.perf_counter() - t0, sections, names)
+    return SweepResults(spec, values, fn, errors, computed, time.perf_counter() - t0, sections, names, runs)
 
 
 def _chunks(items: list, n: int) -> list[list]:

@@ -34,6 +34,14 @@ QUANTITIES = {  # name -> (units, long name)
     "max_damage_per_hour": ("h-1", "EN 1993-1-9 Miner damage per hour of pumping at the worst monitored section "
                                    "(0: every stress range below the cut-off; its inverse is the fatigue life in hours)"),
 }
+#: the time engine's run per point (optional in a record: points of the fixed-duration runs before issue 18 lack
+#: them; NaN / -1 in sweep.nc then)
+RUN_QUANTITIES = {
+    "simulated_time": ("s", "simulated time of the point's co-simulation (pump pre-run of the periodic start excluded)"),
+    "strokes_simulated": ("1", "whole pump strokes simulated at the point"),
+    "converged": ("1", "1: the steady window's statistics converged within steady_tolerance, 0: not within the cap "
+                       "(the values are those of the capped run), -1: fixed duration (not checked) or failed"),
+}
 #: per monitored section (the boom file's [[hot_spots]], in its order): lists in a point's record
 SECTION_QUANTITIES = {
     "section_stress_range": ("MPa", "largest normal-stress range of the section's two fibres in the steady state "
@@ -65,6 +73,9 @@ class SweepSpec:
     boom_source: str = field(default="", repr=False)
     pump_file: str | None = None  # pump parameter file (absolute path); None: pump/defaults.toml
     pump_source: str = field(default="", repr=False)  # its text (part of every point's hash)
+    #: time engine: the convergence tolerance of a steady run (periodic start, stop when converged, at the latest
+    #: at duration_s; `boompump.cosim.steady`); None: the fixed-duration run over the last STEADY_WINDOW_S
+    steady_tolerance: float | None = None
 
     @property
     def n_points(self) -> int:
@@ -80,6 +91,8 @@ class SweepSpec:
                 "head_step_m": HEAD_STEP_M if self.engine == "linear" else None}
         if self.pump_file is not None:
             spec["pump"] = self._pump_hash
+        if self.steady_tolerance is not None and self.engine == "time":
+            spec["steady_tolerance"] = self.steady_tolerance
         return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
 
     @cached_property
@@ -230,9 +243,11 @@ def family_configurations(boom: Boom, text: str) -> tuple[str, tuple[Configurati
 
 
 def make_spec(boom_path=None, configs: str | None = None, family: str | None = None, frequencies: str = "0.2:0.5:0.01",
-              engine: str = "linear", duration_s: float | None = None, pump_file: str | None = None) -> SweepSpec:
+              engine: str = "linear", duration_s: float | None = None, pump_file: str | None = None,
+              steady_tolerance: float | None = None) -> SweepSpec:
     """Validate a sweep's inputs (the command line's), one `InputError` line per problem. ``pump_file`` (--pump):
-    a pump parameter file or a shipped name (high-output); its maximum stroke frequency bounds the frequencies."""
+    a pump parameter file or a shipped name (high-output); its maximum stroke frequency bounds the frequencies.
+    ``steady_tolerance`` (--steady): time engine only, a fraction in (0, 0.2]; ``duration_s`` is then the cap."""
     from boompump.pump import config as pump_config
     from boompump.pump import oil_side
     from boompump.cosim.scenario import resolve_pump_file
@@ -253,9 +268,20 @@ def make_spec(boom_path=None, configs: str | None = None, family: str | None = N
         pump_source = Path(pump_file).read_text(encoding="utf-8")
     hint = " (--pump FILE: a pump with a higher rating, e.g. --pump high-output)" if pump_file is None else ""
     freqs = parse_frequencies(frequencies, oil_side.max_stroke_frequency_hz(pump_config.load_pump(pump_file)), hint)
+    if steady_tolerance is not None:
+        if engine != "time":
+            raise InputError("--steady: needs --engine time (the linear engine is steady by construction)")
+        if not (math.isfinite(steady_tolerance) and 0.0 < steady_tolerance <= 0.2):
+            raise InputError(f"--steady: must be a tolerance in (0, 0.2] (a fraction: 0.005 is 0.5 %), got "
+                             f"{steady_tolerance:g}")
+        steady_tolerance = float(steady_tolerance)
     if duration_s is None:
         duration_s = 110.0
-    if not (math.isfinite(duration_s) and STEADY_WINDOW_S + 20.0 <= duration_s <= 3600.0):
+    if steady_tolerance is not None:
+        if not (math.isfinite(duration_s) and 10.0 <= duration_s <= 3600.0):
+            raise InputError(f"--duration: the cap of a steady point must be from 10 to 3600 s, got {duration_s:g}")
+    elif not (math.isfinite(duration_s) and STEADY_WINDOW_S + 20.0 <= duration_s <= 3600.0):
         raise InputError(f"--duration: must be from {STEADY_WINDOW_S + 20:g} to 3600 s (the steady window is the last "
                          f"{STEADY_WINDOW_S:g} s), got {duration_s:g}")
-    return SweepSpec(str(path), confs, freqs, engine, float(duration_s), fam, boom.source, pump_file, pump_source)
+    return SweepSpec(str(path), confs, freqs, engine, float(duration_s), fam, boom.source, pump_file, pump_source,
+                     steady_tolerance)

@@ -17,24 +17,45 @@ from .spec import STEADY_WINDOW_S, Configuration
 
 # ------------------------------------------------------------------------------------------------ time engine
 def time_point(boom_path: str, conf: Configuration, frequency_hz: float, duration_s: float,
-               pump_file: str | None = None) -> dict:
+               pump_file: str | None = None, steady_tolerance: float | None = None) -> dict:
     """Worker task of the time engine: the full co-simulation of steady pumping at one point (with the pump of
-    ``pump_file``, None: the defaults)."""
-    from boompump.cosim.analysis import stroke_frequency_hz
+    ``pump_file``, None: the defaults). ``steady_tolerance`` None: from rest for ``duration_s`` (s), the values over
+    the last ``STEADY_WINDOW_S``; else a steady run (`boompump.cosim.steady`): on the predicted periodic steady
+    state from t = 0, stopped when the window's statistics converged within the tolerance (``duration_s``: the
+    cap), the values over that window (every whole stroke after the first). The record says how long it ran
+    (`RUN_QUANTITIES`: simulated_time, strokes_simulated, converged)."""
     from boompump.cosim.simulation import CoSimulation
     from boompump.cosim.scenario import pumping_scenario
 
     try:
         sc = replace(pumping_scenario(None, frequency_hz, duration_s), config=None, angles_deg=tuple(conf.angles_deg),
                      boom=boom_path, pump_file=pump_file)
-        res = CoSimulation(sc).run(progress=False)
+        if steady_tolerance is None:
+            res = CoSimulation(sc).run(progress=False)
+        else:
+            from boompump.cosim.steady import SteadyStop
+
+            stop = SteadyStop(tolerance=steady_tolerance, max_duration_s=duration_s)
+            res = CoSimulation(sc).run(progress=False, steady=stop, periodic=True)
     except (InputError, SimulationDiverged) as exc:
         return {"error": str(exc)}
     if res.status == "interrupted":  # Ctrl-C: not a result of the point; never persist it as one
         raise KeyboardInterrupt
     if res.status != "complete":
         return {"error": res.status}
-    w = res.time_s >= res.time_s[-1] - STEADY_WINDOW_S
+    return point_record(res)
+
+
+def point_record(res, window_start_s: float | None = None) -> dict:
+    """A point's record from a completed run: the steady values over its window, from ``window_start_s`` (s;
+    None: a steady run's window, else the last ``STEADY_WINDOW_S``) to the end, and how long it ran."""
+    from boompump.cosim.analysis import stroke_frequency_hz
+
+    steady = getattr(res, "steady", None)
+    t0 = window_start_s
+    if t0 is None:
+        t0 = res.time_s[-1] - STEADY_WINDOW_S if steady is None else steady["window_start_s"]
+    w = res.time_s >= t0 - 1e-9
     out = {}
     for which in ("tip5", "tip3"):
         a = res.signals[f"{which}_acceleration"][w]
@@ -45,8 +66,11 @@ def time_point(boom_path: str, conf: Configuration, frequency_hz: float, duratio
     out = {"tip5_acceleration_rms": out["tip5_acceleration_rms"], "tip5_acceleration_peak": out["tip5_acceleration_peak"],
            "tip3_acceleration_rms": out["tip3_acceleration_rms"], "tip3_acceleration_peak": out["tip3_acceleration_peak"],
            "max_cylinder_force_amplitude": float((0.5 * (f.max(axis=0) - f.min(axis=0))).max()),
-           "stroke_frequency_measured": stroke_frequency_hz(res, float(res.time_s[-1] - STEADY_WINDOW_S)),
-           "natural_frequencies_hz": list(res.natural_frequencies_hz)}
+           "stroke_frequency_measured": stroke_frequency_hz(res, float(t0)),
+           "natural_frequencies_hz": list(res.natural_frequencies_hz),
+           "simulated_time": float(res.time_s[-1]),
+           "strokes_simulated": int(steady["strokes_simulated"]) if steady else _strokes(res),
+           "converged": (1 if steady["converged"] else 0) if steady else -1}
     return out | section_record(res, w)
 
 
@@ -64,8 +88,14 @@ def section_record(res, window) -> dict:
             "max_damage_per_hour": max(damage, default=0.0)}
 
 
-def _time_task(boom_path, conf, frequency_hz, duration_s, pump_file=None):
-    return [time_point(boom_path, conf, frequency_hz, duration_s, pump_file)]
+def _strokes(res) -> int:
+    """Whole strokes of a run: the S-valve's swings begun (one per stroke)."""
+    sv = res.signals["pump_s_valve"]
+    return max(int(np.count_nonzero((sv[1:] == 2) & (sv[:-1] != 2))) - 1, 0)
+
+
+def _time_task(boom_path, conf, frequency_hz, duration_s, pump_file=None, steady_tolerance=None):
+    return [time_point(boom_path, conf, frequency_hz, duration_s, pump_file, steady_tolerance)]
 
 
 def warm_up() -> None:
