@@ -1,7 +1,7 @@
 """The `boompump` command line: the top floor, holding no physics.
 
-One module per command group (`boom`: describe, modes, identify-damping, generate; `simulate`; `control_eval`; `motion` (motion-eval);
-`render`; `sweep`; `pump`), each with a module-level ``register(subparsers)``; `options` holds the options several
+One module per command group (`boom`: describe, modes, identify-damping, generate; `simulate`; `control_eval`;
+`motion` (motion-eval); `render`; `sweep`; `pump`), each with a module-level ``register(subparsers)``; `options` holds the options several
 commands share. This module only assembles them and turns input errors into one line and exit status 2.
 """
 

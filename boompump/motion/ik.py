@@ -236,7 +236,11 @@ class BoomKinematics:
         bend = np.array([1.0] + [-1.0] * (len(previous) - 1))
         nudged = [previous + s * 0.01 * bend for s in (1, -1)]  # off a straight boom's singularity
         if starts is None:
-            starts = [previous, ref] + nudged + [np.asarray(v, dtype=float) for v in self.boom.configurations.values()]
+            # the boom stretched towards the target, bent a little either way (a far target lies near that)
+            aim = np.zeros(len(previous))
+            aim[0] = math.atan2(target[1] - self.pivot_m[1], target[0] - self.pivot_m[0])
+            starts = [previous, ref] + nudged + [np.asarray(v, dtype=float) for v in self.boom.configurations.values()] \
+                + [aim + s * 0.05 * bend for s in (1, -1)]
         if deflection is None:
             base = self.deflected(previous)
             d_tip, dz = base.deflection_m, base.points_m[:, 1] - self.rigid_points(previous)[:, 1]
