@@ -76,6 +76,12 @@ class Table:
             raise InputError(f"{self._name(key)}: must be a string, got {v!r}")
         return v
 
+    def choice(self, key: str, options: tuple[str, ...], default=...) -> str:
+        v = self.raw(key, default, f"one of {', '.join(options)}")
+        if v not in options:
+            raise InputError(f"{self._name(key)}: must be one of {', '.join(options)}, got {v!r}")
+        return v
+
     def boolean(self, key: str, default=...) -> bool:
         v = self.raw(key, default, "true or false")
         if not isinstance(v, bool):

@@ -12,7 +12,8 @@ import pytest
 from boomfiles import CANTILEVER_TOML, boom40_with
 from boompump.boom import cylinders
 from boompump.boom.boomfile import GRAVITY_M_S2, load_boom, parse_boom
-from boompump.boom.loads import SectionLoads, hand_statics
+from boompump.boom.loads import SectionLoads
+from boompump.boom.statics import hand_statics
 from boompump.boom.physics import BoomPhysics
 from boompump.boom.sections import HotSpot
 from boompump.boom.structure import all_lumped_masses, link_pieces
@@ -196,32 +197,37 @@ def test_linear_stress_outputs_match_the_recovery_near_equilibrium():
     assert np.abs(got - want).max() <= 1e-3 * np.abs(want).max()
 
 
-_UNCONVERGED = pytest.mark.xfail(strict=True, reason=(
-    "the forced response of m-fold and high-reach is not converged in the chain: 3 vs 12 elements differ by up to 11-16 "
-    "% in stress range (turret, link 5; 6 vs 24 still 9-13 %) and 5-13 % in tip RMS, in both engines, while long-span "
-    "agrees within 1 % and the statics within 0.01 %: issue 15's note"))
+_CHORD = pytest.mark.xfail(strict=True, reason=(
+    "with the default joint crossing (a chord from one link's last pipe point to the next link's first-piece point, "
+    "whose bend depends on the first piece's length) m-fold and high-reach differ by 11-16 % between 3 and 12 "
+    "elements; with the swivels they agree within 3 %: issue 15's note"))
 
 
-@pytest.mark.parametrize("pose", ("long-span", pytest.param("m-fold", marks=_UNCONVERGED),
-                                  pytest.param("high-reach", marks=_UNCONVERGED)))
-def test_resonant_stress_ranges_converge_with_the_chain(tmp_path, pose):
+@pytest.mark.parametrize("crossing, pose", [("chord", "long-span"), pytest.param("chord", "m-fold", marks=_CHORD),
+                                            pytest.param("chord", "high-reach", marks=_CHORD),
+                                            ("swivel", "long-span"), ("swivel", "m-fold"), ("swivel", "high-reach")])
+def test_resonant_stress_ranges_converge_with_the_chain(tmp_path, crossing, pose):
     """Pumping at the pose's own first natural frequency (each chain's: the resonance itself; m-fold's 0.57 Hz needs
     the high-output pump), the linear engine's stress range at every section of the default chain within 5 % of a
-    4x finer chain's."""
+    4x finer chain's, with either joint crossing of the pipe (`boompump.coupling.pipe_forces`)."""
     import xarray as xr
 
     from boompump import models
     from boompump.boom.modal import modes
     from boompump.cli import main
 
-    fine = tmp_path / "boom12.toml"
-    fine.write_text(models.path("boom40.toml").read_text().replace("elements = 3", "elements = 12"), encoding="utf-8")
+    text = models.path("boom40.toml").read_text()
+    if crossing == "swivel":
+        text = text.replace("[pipeline]\n", '[pipeline]\njoint_crossing = "swivel"\n')
+    coarse, fine = tmp_path / "boom3.toml", tmp_path / "boom12.toml"
+    coarse.write_text(text, encoding="utf-8")
+    fine.write_text(text.replace("elements = 3", "elements = 12"), encoding="utf-8")
     ranges = []
-    for path in (None, fine):
+    for path in (coarse, fine):
         f1 = modes(BoomPhysics(load_boom(path), pose), 1).frequencies_hz[0]
-        out = tmp_path / ("fine" if path else "default")
+        out = tmp_path / path.stem
         assert main(["sweep", "--configs", pose, "--frequencies", f"{f1:.5f}:{f1:.5f}:0.01", "--out", str(out)]
-                    + (["--boom", str(path)] if path else []) + (["--pump", "high-output"] if pose == "m-fold" else [])) == 0
+                    + ["--boom", str(path)] + (["--pump", "high-output"] if pose == "m-fold" else [])) == 0
         with xr.open_dataset(out / "sweep.nc") as ds:
             ranges.append(ds.section_stress_range.values[0, 0])
     assert ranges[1].max() > 10.0  # MPa: the resonance does load the sections

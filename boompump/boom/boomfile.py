@@ -18,12 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from boompump.boom import cylinders
+from boompump.boom import cylinders, spatial as sp
 from boompump.boom.chambers import Hydraulics, parse_hydraulics
 from boompump.boom.cylinders import Cylinder
 from boompump.boom.hose import Hose, parse_hose
 from boompump.boom.sections import Sections, check_stiffness, parse_hot_spots, parse_section, parse_turret
-from boompump.boom import spatial as sp
 from boompump.errors import InputError
 from boompump.tables import Table
 
@@ -85,6 +84,7 @@ class Pipeline:
     concrete_density_kg_m3: float
     filled: bool
     offset_m: float  # pipe axis above the link axis, m (drawing and pipe path)
+    joint_crossing: str = "chord"  # the path across a joint: "chord" or "swivel" (`boompump.coupling.pipe_forces`)
 
     @property
     def bore_area_m2(self) -> float:
@@ -93,8 +93,7 @@ class Pipeline:
     @property
     def mass_per_length_kg_m(self) -> float:
         """Pipe steel plus, when filled, the concrete column, kg/m."""
-        concrete = self.concrete_density_kg_m3 * self.bore_area_m2 if self.filled else 0.0
-        return self.steel_mass_per_length_kg_m + concrete
+        return self.steel_mass_per_length_kg_m + (self.concrete_density_kg_m3 * self.bore_area_m2 if self.filled else 0.0)
 
 
 @dataclass(frozen=True)
@@ -332,6 +331,7 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         concrete_density_kg_m3=p.number("concrete_density_kg_m3", **RANGES["pipeline.concrete_density_kg_m3"]),
         filled=p.boolean("filled"),
         offset_m=p.number("offset_m", 0.4, nonneg=True, hi=5.0),
+        joint_crossing=p.choice("joint_crossing", ("chord", "swivel"), "chord"),
     )
     lateral_offset = p.number("lateral_offset_m", 0.0, lo=-5.0, hi=5.0)
     p.done()

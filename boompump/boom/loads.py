@@ -36,7 +36,6 @@ Hot path: `SectionLoads.sample` runs the two MuJoCo passes and copies a handful 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import mujoco
@@ -173,6 +172,7 @@ class SectionLoads:
         self._actuators = physics.actuators
         self.n_samples = int(n_samples)
         self.row = 0
+        self._pipe = None  # `attach_pipe`
         self._raw = self._allocate(max(self.n_samples, 1))
         self._bufs = tuple(self._raw.values())  # (the order of `_allocate`)
         self._m, self._d = m, physics.data
@@ -187,13 +187,48 @@ class SectionLoads:
             raise InputError(f"hot_spots.{spot.name}: {where} has no section in the boom file")
         return sec
 
+    def attach_pipe(self, layout: dict[str, np.ndarray], forces_n: np.ndarray, path_points_m: np.ndarray) -> None:
+        """Split the cut pieces' pipe forces at the sections exactly, from the forces themselves rather than their
+        resultant on the piece (MjData.xfrc_applied, shared by the sliver's length share without this).
+
+        ``layout``: `boompump.coupling.pipe_forces.PipeCoupling.pipe_layout` (each force's body and path points,
+        each point's link and place along it); ``forces_n`` (k, 2) and ``path_points_m`` (P, 2): live arrays holding,
+        whenever a sample is taken, the world (x, z) pipe forces that xfrc_applied holds and the path they act on
+        (the coupling's ``applied_forces_n`` / ``applied_path_m``), copied by every `sample`. Of a force on the cut
+        piece, the part outboard of the section is the sliver's: a bend's whole force if its point lies beyond the
+        section, a segment's (spread evenly along it) by the length beyond, at the middle of that length; a force
+        at the piece's inboard end (a swivel's elbow at the link's root) is the inboard part's."""
+        S = len(self.spots)
+        body = np.asarray(layout["force_body"], dtype=int)
+        a, e = np.asarray(layout["start_point"], dtype=int), np.asarray(layout["end_point"], dtype=int)
+        link, pos = np.asarray(layout["point_link"], dtype=int), np.asarray(layout["point_position_m"], dtype=float)
+        k = len(body)
+        W, C = np.zeros((S, k)), np.zeros((S, k))  # outboard share; the shift of its point toward the start
+        for s, spot in enumerate(self.spots):
+            if spot.link == 0:
+                continue  # the turret: every pipe force on the boom is outboard, through cfrc_int
+            i, x = spot.link - 1, spot.position_m
+            for j in np.nonzero(body == self._cut[s])[0]:
+                se = pos[e[j]] - x  # the end beyond the section, m (the flow runs root to tip)
+                sa = (pos[a[j]] if link[a[j]] == i else 0.0) - x  # a start on the link before: its root
+                if a[j] == e[j] or se <= sa:  # a bend, or a segment across the link (a swivel's leg)
+                    W[s, j] = float(se > 0.0)
+                else:
+                    W[s, j] = min(max(se, 0.0), se - sa) / (se - sa)
+                    C[s, j] = 0.5 * W[s, j]
+        self._pipe = (W, W * C, a, e)
+        self._pipe_src = (forces_n, path_points_m)
+        self._raw = self._allocate(max(self.n_samples, 1))
+        self._bufs = tuple(self._raw.values())
+
     def _allocate(self, n: int) -> dict[str, np.ndarray]:
         m = self.physics.model
         R, E, J = m.nbody, m.nsite, m.nu
+        k, P = (0, 0) if self._pipe is None else (self._pipe[0].shape[1], self._pipe_src[1].shape[0])
         return {"cint": np.zeros((n, R, 6)), "xfrc": np.zeros((n, R, 6)), "xpos": np.zeros((n, R, 3)),
                 "xmat": np.zeros((n, R, 9)), "scom": np.zeros((n, R, 3)), "svel": np.zeros((n, R, 3)),
                 "samom": np.zeros((n, R, 3)), "o": np.zeros((n, 3)), "site": np.zeros((n, E, 3)),
-                "force": np.zeros((n, J))}
+                "force": np.zeros((n, J)), "pipe_force": np.zeros((n, k, 2)), "pipe_path": np.zeros((n, P, 2))}
 
     # ------------------------------------------------------------------------------------
     # Hot path
@@ -205,7 +240,8 @@ class SectionLoads:
         m, d = self._m, self._d
         r = self.row if row is None else row
         mujoco.mj_rnePostConstraint(m, d)
-        cint, xfrc, xpos, xmat, scom, svel, samom, o, site, force = self._bufs if raw is None else raw.values()
+        cint, xfrc, xpos, xmat, scom, svel, samom, o, site, force, pf, pp = \
+            self._bufs if raw is None else raw.values()
         # whole arrays by slice assignment (a fifth of np.take's cost); `resultants` picks the rows it needs
         cint[r] = d.cfrc_int
         xfrc[r] = d.xfrc_applied
@@ -219,6 +255,9 @@ class SectionLoads:
         o[r] = d.subtree_com[1]
         site[r] = d.site_xpos
         force[r] = d.actuator_force
+        if self._pipe is not None:
+            pf[r] = self._pipe_src[0]
+            pp[r] = self._pipe_src[1]
         if row is None:
             self.row += 1
 
@@ -236,7 +275,7 @@ class SectionLoads:
         if raw is None:
             raw = {k: v[: self.row] for k, v in self._raw.items()}
         rows = self._rows  # the bodies a section needs, then the cylinders' sites and actuators
-        raw = {k: (v[:, rows] if v.ndim == 3 and k not in ("site",) else v) for k, v in raw.items()}
+        raw = {k: (v[:, rows] if v.ndim == 3 and k not in ("site", "pipe_force", "pipe_path") else v) for k, v in raw.items()}
         raw["site"] = raw["site"][:, self._ends_site]
         raw["force"] = raw["force"][:, self._actuators]
         cint, xfrc = raw["cint"], raw["xfrc"]
@@ -292,10 +331,22 @@ class SectionLoads:
                  + _cross(r_com, xfrc[:, cr, :3]) + xfrc[:, cr, 3:] + self._own @ tq_end)
         alpha_acc = (tq_in - _cross(r_com, f_in)) / self._piece_inertia[None, :, None]  # I α about the com
         r_sl = raw["xpos"][:, cr] + t_ax * self._com_off[None, :, None]
-        f_sl = (self._share_m[None, :, None] * f_in + self._sliver_mass[None, :, None] * _cross(alpha_acc, r_sl - r_com)
-                - self._share_l[None, :, None] * xfrc[:, cr, :3])
-        tq_sl = (_cross(r_sl, f_sl) + self._sliver_inertia[None, :, None] * alpha_acc
-                 - self._share_l[None, :, None] * xfrc[:, cr, 3:])
+        f_sl = self._share_m[None, :, None] * f_in + self._sliver_mass[None, :, None] * _cross(alpha_acc, r_sl - r_com)
+        tq_sl = _cross(r_sl, f_sl) + self._sliver_inertia[None, :, None] * alpha_acc
+        if self._pipe is None:  # the sliver's length share of the piece's pipe forces
+            f_sl = f_sl - self._share_l[None, :, None] * xfrc[:, cr, :3]
+            tq_sl = tq_sl - _cross(r_sl, self._share_l[None, :, None] * xfrc[:, cr, :3]) \
+                - self._share_l[None, :, None] * xfrc[:, cr, 3:]
+        else:  # the outboard parts of the forces themselves (`attach_pipe`)
+            W, WC, a, e = self._pipe
+            pf, pp = raw["pipe_force"], raw["pipe_path"]  # (T, k, 2), (T, P, 2): world x, z
+            pe, dp = pp[:, e], pp[:, a] - pp[:, e]  # each force's end point, and its start less its end
+            fx, fz = pf[..., 0], pf[..., 1]
+            g1 = pe[..., 1] * fx - pe[..., 0] * fz  # y of r × f at the end point
+            g2 = dp[..., 1] * fx - dp[..., 0] * fz  # and per unit shift toward the start
+            f_sl[..., 0] -= fx @ W.T
+            f_sl[..., 2] -= fz @ W.T
+            tq_sl[..., 1] -= g1 @ W.T + g2 @ WC.T
         live = (~tur).astype(float)[None, :, None]
         F = F + live * f_sl
         tq = tq + live * tq_sl
@@ -344,70 +395,6 @@ def _sliver(boom, i: int, piece, x: float, lumped) -> tuple[float, float, float]
         return 0.0, 0.5 * (x + end), 0.0
     com = sum(p[0] * p[1] for p in parts) / mass
     return mass, com, sum(p[2] + p[0] * (p[1] - com) ** 2 for p in parts)
-
-
-def hand_statics(boom, angles_rad, spot: HotSpot) -> float:
-    """Bending moment (N m, hogging positive) at a hot spot of the rigid boom at rest in ``angles_rad``: the moment
-    of the weights outboard of it (the links' distributed mass and the lumped masses at their places, the
-    cylinders' halves at their brackets), plus that of any cylinder crossing the section (its force from
-    `boompump.boom.statics`), about the section's centre. For tests and `describe`: an independent path."""
-    from boompump.boom import statics
-    from boompump.boom.boomfile import GRAVITY_M_S2
-
-    n = boom.n_links
-    origin, absolute = np.zeros(2), 0.0
-    frames = []  # per link: root point (x, z) and direction
-    for i in range(n):
-        absolute += float(angles_rad[i])
-        d = np.array([math.cos(absolute), math.sin(absolute)])
-        frames.append((origin.copy(), d))
-        origin = origin + d * boom.links[i].length_m
-    point = lambda i, x, y=0.0: frames[i][0] + frames[i][1] * x + np.array([-frames[i][1][1], frames[i][1][0]]) * y  # noqa: E731
-    if spot.link == 0:
-        c = np.array([0.0, -spot.position_m])
-    else:
-        c = point(spot.link - 1, spot.position_m)
-    moment = 0.0  # of the outboard loads about c, counter-clockwise (x toward z) positive
-    out = lambda i, x: spot.link == 0 or i + 1 > spot.link or (i + 1 == spot.link and x > spot.position_m)  # noqa: E731
-    weight = lambda p, mass: -(p[0] - c[0]) * mass * GRAVITY_M_S2  # noqa: E731
-    for i in range(n):
-        if spot.link and i + 1 < spot.link:
-            continue
-        L = boom.links[i].length_m
-        lo = spot.position_m if i + 1 == spot.link else 0.0
-        moment += weight(point(i, 0.5 * (lo + L)), boom.link_mass_per_length_kg_m(i) * (L - lo))
-        moment += sum(weight(point(i, lm.position_m), lm.mass_kg)
-                      for lm in all_lumped_masses(boom) if lm.link == i + 1 and out(i, lm.position_m))
-    if boom.hose is not None:  # hanging from the tip's pipe outlet, as in `boompump.boom.statics`
-        from boompump.boom.hose import hose_layout
-
-        layout = hose_layout(boom)
-        hose_mass = sum(seg.mass_kg for seg in layout.segments) + layout.bend_mass_kg
-        moment += weight(point(n - 1, boom.links[-1].length_m, boom.pipeline.offset_m), hose_mass)
-    forces = statics.cylinder_forces_n(boom, angles_rad)
-    for j, joint in enumerate(boom.joints):
-        cyl = joint.cylinder
-        if cyl is None:
-            continue
-        rod = (j + 1, cyl.distal_anchor_m[0], point(j, *cyl.distal_anchor_m))
-        if j == 0:
-            bar = (0, cyl.proximal_anchor_m[1], np.array(cyl.proximal_anchor_m, dtype=float))
-            bar_out = spot.link == 0 and -cyl.proximal_anchor_m[1] < spot.position_m
-        else:
-            xb = boom.links[j - 1].length_m + cyl.proximal_anchor_m[0]
-            bar = (j, xb, point(j - 1, xb, cyl.proximal_anchor_m[1]))
-            bar_out = out(j - 1, xb)
-        rod_out = out(j, rod[1])
-        if rod_out == bar_out:
-            continue
-        u = rod[2] - bar[2]
-        u = u / np.linalg.norm(u)
-        f, p = (forces[j] * u, rod[2]) if rod_out else (-forces[j] * u, bar[2])
-        moment += (p[0] - c[0]) * f[1] - (p[1] - c[1]) * f[0]
-    # the inboard part holds the outboard loads: its moment on the outboard part is −moment; hogging positive
-    if spot.link == 0:
-        return float(moment)  # the column: n = +x, t = +z, top fibre on the boom side (compressed by the boom's weight)
-    return float(-moment)
 
 
 def section_rows(loads: SectionLoads, forces: SectionForces, row: int = 0) -> list[dict]:

@@ -11,6 +11,9 @@ with r the lever arm of `cylinders.lever_arm_m`. The cylinders of the distal joi
 distal part. This ignores the links' elastic sag (1.2 m at the tip in long-span), which moves the moments by
 less than 0.1 % (tested against the MuJoCo equilibrium): it gives the chamber pressures of a pose without
 solving the elastic equilibrium (the MJCF file's gains and `describe`).
+
+`hand_statics` gives the bending moment at a monitored section by the same rigid statics: the independent path the
+section loads of `boompump.boom.loads` are tested against.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ import numpy as np
 
 from boompump.boom import cylinders
 from boompump.boom.boomfile import GRAVITY_M_S2, Boom
-from boompump.boom.structure import link_pieces
+from boompump.boom.structure import all_lumped_masses, link_pieces
 
 
 def cylinder_forces_n(boom: Boom, angles_rad) -> np.ndarray:
@@ -56,3 +59,64 @@ def cylinder_forces_n(boom: Boom, angles_rad) -> np.ndarray:
         moment += extra_m * (extra_x - joint_x[j])
         forces[j] = GRAVITY_M_S2 * moment / float(cylinders.lever_arm_m(joint.cylinder, angles_rad[j]))
     return forces
+
+
+def hand_statics(boom, angles_rad, spot) -> float:
+    """Bending moment (N m, hogging positive) at a hot spot of the rigid boom at rest in ``angles_rad``: the moment
+    of the weights outboard of it (the links' distributed mass and the lumped masses at their places, the
+    cylinders' halves at their brackets), plus that of any cylinder crossing the section (its force from
+    `cylinder_forces_n`), about the section's centre. For tests and `describe`: an independent path."""
+    n = boom.n_links
+    origin, absolute = np.zeros(2), 0.0
+    frames = []  # per link: root point (x, z) and direction
+    for i in range(n):
+        absolute += float(angles_rad[i])
+        d = np.array([math.cos(absolute), math.sin(absolute)])
+        frames.append((origin.copy(), d))
+        origin = origin + d * boom.links[i].length_m
+    point = lambda i, x, y=0.0: frames[i][0] + frames[i][1] * x + np.array([-frames[i][1][1], frames[i][1][0]]) * y  # noqa: E731
+    if spot.link == 0:
+        c = np.array([0.0, -spot.position_m])
+    else:
+        c = point(spot.link - 1, spot.position_m)
+    moment = 0.0  # of the outboard loads about c, counter-clockwise (x toward z) positive
+    out = lambda i, x: spot.link == 0 or i + 1 > spot.link or (i + 1 == spot.link and x > spot.position_m)  # noqa: E731
+    weight = lambda p, mass: -(p[0] - c[0]) * mass * GRAVITY_M_S2  # noqa: E731
+    for i in range(n):
+        if spot.link and i + 1 < spot.link:
+            continue
+        L = boom.links[i].length_m
+        lo = spot.position_m if i + 1 == spot.link else 0.0
+        moment += weight(point(i, 0.5 * (lo + L)), boom.link_mass_per_length_kg_m(i) * (L - lo))
+        moment += sum(weight(point(i, lm.position_m), lm.mass_kg)
+                      for lm in all_lumped_masses(boom) if lm.link == i + 1 and out(i, lm.position_m))
+    if boom.hose is not None:  # hanging from the tip's pipe outlet, as in `boompump.boom.statics`
+        from boompump.boom.hose import hose_layout
+
+        layout = hose_layout(boom)
+        hose_mass = sum(seg.mass_kg for seg in layout.segments) + layout.bend_mass_kg
+        moment += weight(point(n - 1, boom.links[-1].length_m, boom.pipeline.offset_m), hose_mass)
+    forces = cylinder_forces_n(boom, angles_rad)
+    for j, joint in enumerate(boom.joints):
+        cyl = joint.cylinder
+        if cyl is None:
+            continue
+        rod = (j + 1, cyl.distal_anchor_m[0], point(j, *cyl.distal_anchor_m))
+        if j == 0:
+            bar = (0, cyl.proximal_anchor_m[1], np.array(cyl.proximal_anchor_m, dtype=float))
+            bar_out = spot.link == 0 and -cyl.proximal_anchor_m[1] < spot.position_m
+        else:
+            xb = boom.links[j - 1].length_m + cyl.proximal_anchor_m[0]
+            bar = (j, xb, point(j - 1, xb, cyl.proximal_anchor_m[1]))
+            bar_out = out(j - 1, xb)
+        rod_out = out(j, rod[1])
+        if rod_out == bar_out:
+            continue
+        u = rod[2] - bar[2]
+        u = u / np.linalg.norm(u)
+        f, p = (forces[j] * u, rod[2]) if rod_out else (-forces[j] * u, bar[2])
+        moment += (p[0] - c[0]) * f[1] - (p[1] - c[1]) * f[0]
+    # the inboard part holds the outboard loads: its moment on the outboard part is −moment; hogging positive
+    if spot.link == 0:
+        return float(moment)  # the column: n = +x, t = +z, top fibre on the boom side (compressed by the boom's weight)
+    return float(-moment)

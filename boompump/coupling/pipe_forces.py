@@ -13,6 +13,24 @@ is its own group of `PipelineForces`, so a segment (from the previous point to t
 this point's piece, and the bend at a piece's end acts on that piece. Forces on the truck and turret go to the
 ground and are dropped.
 
+The joints (``[pipeline] joint_crossing``):
+
+- "chord" (the default): the path runs straight from one link's last pipe point to the next link's first-piece
+  point. Its bend at the joint depends on the first piece's length (the pipe is ``offset_m`` off the pin), so in the
+  folded poses the stress ranges change by 11-16 % between 3 and 12 elements per link (issue 15's discretization
+  check), and in a straight pose the pipe runs on without a bend, so steady wall friction at the offset is an
+  unbalanced moment on the boom.
+- "swivel": a rigid pipe off the link axis can only follow a joint's rotation through a rotary joint coaxial with
+  the pin, as real booms cross their articulations. The riser tops out at the joint-0 pin, and at every further
+  joint the path runs from the link's end down to the pin (on that link's last piece) and up to the next link's pipe
+  start (on its first piece); in the plane the swivel's two lateral elbows project onto the pin point (their bend is
+  put on the inboard link: at the pin, the moment about it is nil and the generalised force the same on either
+  side). The crossing is then the same for any number of elements (3 vs 12: stress ranges within 3 % at resonance),
+  and a straight link between two swivels under steady flow feels no net force or moment (its wall friction is
+  balanced by the pressure drop between its elbows); the boom is excited by the column's inertia and momentum at the
+  elbows. Under a uniform pressure the pipe loads the part outboard of a pin only by its open end's thrust
+  (tests/test_pipe_path.py).
+
 Speed: with numba (`boompump.pump._jit`, the ``fast`` extra) `update_path`, `head_m`, `compute` and `write_xfrc`
 run compiled kernels (below), and `exchange` does all four in one call; they write the same buffers with the
 same formulas, in the same order, as the numpy methods (``_update_path_numpy``, ``_compute_numpy``,
@@ -181,12 +199,34 @@ class PipeCoupling:
         m = physics.model
         boom = physics.boom
         offset = boom.pipeline.offset_m
-        bodies, local = [], []
+        # The swivels (module docstring): with the pipe off the link axis (offset > 0) it crosses every joint through
+        # a rotary joint coaxial with the pin: down from the link's end to the pin, up to the next link's pipe.
+        swivels = offset > 0.0 and boom.pipeline.joint_crossing == "swivel"
+        bodies, local, pieces, piece_points = [], [], [], []
+        last = None  # (body, length) of the previous link's last piece
+        where = []  # (link, position along it, m) of each point, for `pipe_layout`
         for i, link in enumerate(boom.links):
-            for piece in link_pieces(boom, i):
-                bodies.append(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, piece.name))
+            chain = link_pieces(boom, i)
+            ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, piece.name) for piece in chain]
+            if swivels:
+                if last is not None:  # the pin of joint i, on the previous link's last piece
+                    bodies.append(last[0])
+                    local.append((last[1], 0.0, 0.0))
+                    where.append((i - 1, boom.links[i - 1].length_m))
+                bodies.append(ids[0])  # the pipe's start on this link, above the pin
+                local.append((0.0, 0.0, offset))
+                where.append((i, 0.0))
+            for b, piece in zip(ids, chain):
+                piece_points.append(len(bodies))
+                bodies.append(b)
                 local.append((piece.length_m, 0.0, offset))
-        self.piece_bodies = np.array(bodies, dtype=int)  # the links' pieces (path points 2 .. 2 + n_pieces - 1)
+                where.append((i, piece.start_m + piece.length_m))
+            pieces += ids
+            last = (ids[-1], chain[-1].length_m)
+        self._where = where
+        self.piece_bodies = np.array(pieces, dtype=int)  # the links' pieces, root to tip
+        # index in `path_points_m` of each piece's distal pipe point (piece_bodies' order)
+        self.piece_point_index = np.array(piece_points, dtype=int) + 2
         hose_bodies = []
         if boom.hose is not None:  # the tip bend and the hose's segments continue the path to the hose outlet
             from boompump.boom.hose import pipe_anchors
@@ -200,8 +240,8 @@ class PipeCoupling:
         self._local = np.array(local)  # (n, 3) pipe point in each piece's frame
         n = len(bodies)
         turret = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "turret")
-        # the riser tops out over the slewing joint at the pipe's height above the link axis
-        self._fixed_points = np.array([PUMP_OUTLET_M, (0.0, boom.base_height_m + offset)])
+        # the riser tops out over the slewing joint: at the joint-0 swivel on the pin (offset > 0), else on the pipe
+        self._fixed_points = np.array([PUMP_OUTLET_M, (0.0, boom.base_height_m + (0.0 if swivels else offset))])
         self._points = np.zeros((n + 2, 2))
         self._points[:2] = self._fixed_points
         self._groups = [self._points[k : k + 1] for k in range(n + 2)]  # views: one point per group
@@ -212,6 +252,8 @@ class PipeCoupling:
         self._px_out, self._pz_out = self._points[2:, 0], self._points[2:, 1]  # views: written in place
         # Pipe length (riser + boom + bend and hose) for the pump's friction and column inertia: along the path.
         length = float(np.hypot(*(self._fixed_points[1] - self._fixed_points[0]))) + sum(l.length_m for l in boom.links)
+        if swivels:  # up from the joint-0 pin, then down to and up from each further pin
+            length += offset * (2 * len(boom.links) - 1)
         if boom.hose is not None:
             length += boom.hose.bend_radius_m * boom.hose.bend_angle_rad + boom.hose.length_m
         self.pipe_length_m = length
@@ -247,8 +289,31 @@ class PipeCoupling:
         self._kc = np.r_[pp.pipe_area_m2, pp.concrete_density_kg_m3, pp.gravity_m_s2, pp.friction_k1_pa_m,
                          pp.friction_k2_pa_s_m2, pp.yield_regularisation_m_s, self._lx, self._lz].astype(float)
         self._f_out, self._p_out, self._pr_out = self.forces.forces_n, self.forces.points_m, self.forces.pressures_pa
+        #: the pipe forces as last written into xfrc_applied (`write_xfrc`, `exchange`): a line's forces move on with
+        #: its next step, these stay those the boom feels until the next exchange (`SectionLoads.attach_pipe`)
+        self.applied_forces_n = np.zeros((k, 2))
+        self.applied_path_m = np.zeros_like(self._points)  # and the path they were computed on
         self.jit = JIT_ACTIVE  # False: the numpy methods (set it to compare the two)
         _warm_up()
+
+    def pipe_layout(self) -> dict[str, np.ndarray]:
+        """Where each pipe force acts, for splitting a piece's pipe forces at a section (`SectionLoads.attach_pipe`):
+        ``force_body`` (k,) its body (0: the ground, dropped), ``start_point`` / ``end_point`` (k,) the path points it
+        spans (a segment: from one to the next, in flow order, its force spread evenly along it; a bend: both its
+        point), ``point_link`` (P,) the link (0-based) each path point is on (-1: the truck, the turret, the hose)
+        and ``point_position_m`` (P,) its place along that link's axis from the link's root, m."""
+        P = self._points.shape[0]
+        link = np.full(P, -1, dtype=int)
+        pos = np.zeros(P)
+        for k, (i, x) in enumerate(self._where):
+            link[2 + k], pos[2 + k] = i, x
+        n_seg = P - 1
+        k = len(self.force_body)
+        start, end = np.zeros(k, dtype=int), np.zeros(k, dtype=int)
+        start[:n_seg], end[:n_seg] = np.arange(n_seg), np.arange(1, n_seg + 1)
+        start[n_seg:] = end[n_seg:] = np.arange(1, P - 1)
+        return {"force_body": np.asarray(self.force_body, dtype=int), "start_point": start, "end_point": end,
+                "point_link": link, "point_position_m": pos}
 
     @property
     def path_points_m(self) -> np.ndarray:
@@ -305,11 +370,15 @@ class PipeCoupling:
                                    self._pr_out, pump.inlet_pressure_pa(), pump.concrete_velocity_m_s(),
                                    pump.concrete_acceleration_m_s2())
             if head >= 0.0:
+                np.copyto(self.applied_forces_n, self._f_out)
+                np.copyto(self.applied_path_m, self._points)
                 return head
         else:
             self._update_path_numpy()
         self._compute_numpy(pump)
         self._write_xfrc_numpy()
+        np.copyto(self.applied_forces_n, self._f_out)
+        np.copyto(self.applied_path_m, self._points)
         return self.head_m()
 
     def start(self, pump) -> None:
@@ -342,8 +411,10 @@ class PipeCoupling:
         """Write the last computed pipe forces into xfrc_applied: force plus torque about each piece's CoM."""
         if self.jit:
             xfrc_kernel(self._xipos, self._force_body_k, self._f_out, self._p_out, self._xfrc)
-            return
-        self._write_xfrc_numpy()
+        else:
+            self._write_xfrc_numpy()
+        np.copyto(self.applied_forces_n, self._f_out)
+        np.copyto(self.applied_path_m, self._points)
 
     def _write_xfrc_numpy(self) -> None:
         d = self.physics.data

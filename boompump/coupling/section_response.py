@@ -43,7 +43,9 @@ def section_outputs(physics, coupling, lin, loads: SectionLoads | None = None, h
     """The stress outputs of the physics's pose (at its equilibrium, MjData holding it) with the linearisation ``lin``
     (`boompump.boom.modal.linearize`: M, R, K) and the coupling's pipe path; see the module docstring."""
     m, d = physics.model, physics.data
-    loads = SectionLoads(physics) if loads is None else loads
+    loads = SectionLoads(physics) if loads is None else loads  # (its pipe source is set here)
+    pattern_f = np.zeros((len(coupling.force_body), 2))  # the pipe forces each sample sees (the patterns' rows)
+    loads.attach_pipe(coupling.pipe_layout(), pattern_f, coupling.path_points_m)
     nv = m.nv
     qpos0, qvel0 = d.qpos.copy(), d.qvel.copy()
     xfrc0 = d.xfrc_applied.copy()
@@ -84,6 +86,7 @@ def section_outputs(physics, coupling, lin, loads: SectionLoads | None = None, h
     bodies = np.asarray(coupling.force_body)[on_piece]
     for j in range(3):
         d.xfrc_applied[:] = 0.0
+        pattern_f[:] = pattern[j]
         fx, fz = pattern[j, on_piece, 0], pattern[j, on_piece, 1]
         rx, rz = pts[on_piece, 0] - d.xipos[bodies, 0], pts[on_piece, 1] - d.xipos[bodies, 2]
         np.add.at(d.xfrc_applied[:, 0], bodies, fx)

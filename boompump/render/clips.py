@@ -254,7 +254,7 @@ class FrameRenderer:
         head = zhi[-1] - z0
         p_in = self.sim.pump.inlet_pressure_pa()
         p = p_in - (p_in - self._rho_g * head) * s / max(s[-1], 1e-9) - self._rho_g * (zhi - z0)
-        return np.maximum(p[2:2 + len(self._pipe_geoms)], 0.0)  # the links' pieces (a hose's points follow)
+        return np.maximum(p[self.sim.coupling.piece_point_index], 0.0)  # the links' pieces' distal points
 
     # ------------------------------------------------------------------ one frame
     def render(self, t: float) -> np.ndarray:
