@@ -2,6 +2,7 @@
 
     python benchmarks/bench_sweep.py [--repeat 3] [--time-points 8] [--duration 110] [--members 16] [--no-linear]
                                      [--no-time] [--no-cli] [--no-ensemble] [--maps small,large]
+    python benchmarks/bench_sweep.py --exact-map [--repeat 3] [--map-poses 4] [--map-frequencies 6] [--duration 110]
 
 linear engine, on the 21-configuration x 61-frequency grid (reach:0:1:21 x 0.20:0.50:0.005, 1281 points), one
 core:
@@ -29,6 +30,9 @@ running half of the points with 1 worker and timed around its `run_sweep` (after
 process is warmed before its 1-worker run): points/s, the median of --repeat rounds, and the ratio of the 2-worker
 rate to the two processes' (target: at least 0.90). The load average (1 min) is printed before and after each part:
 the 2-core VM is shared, and other work running lowers every parallel figure.
+exact map (issue 18, --exact-map, only this part): the time engine on the 3030-point map reach:0:1:30 x
+0.20:0.50:0.003 with steady points (`sweep --steady`) beside the fixed --duration runs, on an evenly spread subset
+(`exact_map_part`), 2 workers: points/s, simulated seconds per point, unconverged points, the whole map's time.
 """
 
 from __future__ import annotations
@@ -277,6 +281,60 @@ def time_engine_part(args) -> None:
     print(f"time:   load average after: {_load()}")
 
 
+EXACT_MAP = dict(family="reach:0:1:30", frequencies="0.20:0.50:0.003")  # issue 18's map: 30 x 101 = 3030 points
+
+
+def exact_map_part(args) -> None:
+    """Issue 18: the time engine's exact map (EXACT_MAP) with steady points (`sweep --steady`: periodic start, stop
+    when converged within 0.5 %, cap --duration) beside today's fixed --duration runs, on a subset of the map spread
+    over it (--map-poses poses x --map-frequencies frequencies, evenly spaced indices of the grid; the whole map
+    with --map-poses 30 --map-frequencies 101), 2 workers, in the same run: points/s (medians of --repeat rounds),
+    the mean simulated seconds per point, the points that did not converge, and the whole map's time at that rate
+    (an extrapolation from the subset unless it is the whole map)."""
+    full = sweep.make_spec(engine="time", duration_s=args.duration, **EXACT_MAP)
+    ci = np.unique(np.round(np.linspace(0, len(full.configurations) - 1, args.map_poses)).astype(int))
+    fi = np.unique(np.round(np.linspace(0, len(full.frequencies_hz) - 1, args.map_frequencies)).astype(int))
+    sub = dataclasses.replace(full, configurations=tuple(full.configurations[i] for i in ci),
+                              frequencies_hz=tuple(full.frequencies_hz[i] for i in fi))
+    n = sub.n_points
+    specs = {"fixed": sub, "steady": dataclasses.replace(sub, steady_tolerance=0.005)}
+    print(f"map:    {full.n_points}-point map ({EXACT_MAP['family']} x {EXACT_MAP['frequencies']}), measured on "
+          f"{len(ci)} x {len(fi)} = {n} points (reach {', '.join(c.label.split('=')[1] for c in sub.configurations)};"
+          f" {sub.frequencies_hz[0]:g}-{sub.frequencies_hz[-1]:g} Hz), 2 workers; load average before: {_load()}")
+    rates = {k: [] for k in specs}
+    last = {}
+    for rnd in range(args.repeat):
+        for k, spec in specs.items():
+            with tempfile.TemporaryDirectory() as d:
+                t0 = time.perf_counter()
+                res = sweep.run_sweep(spec, d, workers=2)
+                rates[k].append(n / (time.perf_counter() - t0))
+                last[k] = res
+        print(f"map:    round {rnd + 1}: " + ", ".join(f"{k} {v[-1]:.3f}" for k, v in rates.items())
+              + f" points/s (load {_load()})")
+    for k in specs:
+        rv = last[k].run_values
+        med = statistics.median(rates[k])
+        unconv = int(np.count_nonzero(rv["converged"] == 0))
+        print(f"map:    {k}: {med:.3f} points/s (median of {len(rates[k])}); {np.nanmean(rv['simulated_time']):.1f} s "
+              f"simulated per point on average (median {np.nanmedian(rv['simulated_time']):.1f})"
+              + (f", {unconv} of {n} points not converged within the {args.duration:g} s cap" if k == "steady" else "")
+              + f"; the {full.n_points}-point map at this rate: {full.n_points / med / 60:.1f} min"
+              + ("" if n == full.n_points else " (extrapolated)"))
+        if k == "steady":
+            for c, conf in enumerate(sub.configurations):
+                print(f"map:      {conf.label}: simulated s per point " + " ".join(
+                    f"{x:.0f}" for x in rv["simulated_time"][c]) + "; converged " + "".join(
+                    {1.0: "y", 0.0: "n"}.get(x, "?") for x in rv["converged"][c]))
+    a, b = last["fixed"].values["tip5_acceleration_rms"], last["steady"].values["tip5_acceleration_rms"]
+    pa, pb = last["fixed"].values["tip5_acceleration_peak"], last["steady"].values["tip5_acceleration_peak"]
+    d, dp = np.abs(b / a - 1) * 100, np.abs(pb / pa - 1) * 100
+    print(f"map:    steady vs fixed, tip-5 RMS |difference| median {np.nanmedian(d):.2f} %, max {np.nanmax(d):.2f} %, "
+          f"within 2 % at {np.count_nonzero(d <= 2)} of {n}; peak median {np.nanmedian(dp):.2f} %, max "
+          f"{np.nanmax(dp):.2f} %, within 2 % at {np.count_nonzero(dp <= 2)} of {n}")
+    print(f"map:    load average after: {_load()}")
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--repeat", type=int, default=3, help="runs (rounds) per figure; medians are printed (default 3)")
@@ -286,6 +344,11 @@ def main() -> int:
     ap.add_argument("--no-time", action="store_true", help="skip the time engine")
     ap.add_argument("--no-cli", action="store_true", help="skip the fresh-process runs of the command line")
     ap.add_argument("--no-ensemble", action="store_true", help="skip the banded map (sweep ensembles)")
+    ap.add_argument("--exact-map", action="store_true",
+                    help="only issue 18's exact map: steady vs fixed time-engine points (skips the other parts)")
+    ap.add_argument("--map-poses", type=int, default=4, help="exact map: poses of the subset (default 4; 30: all)")
+    ap.add_argument("--map-frequencies", type=int, default=6,
+                    help="exact map: frequencies of the subset (default 6; 101: all)")
     ap.add_argument("--members", type=int, default=16, help="ensemble: members (default 16)")
     ap.add_argument("--maps", default="small,large",
                     help="ensemble: the banded maps to run, of " + ", ".join(f"{k} ({v[1]})" for k, v in
@@ -299,6 +362,9 @@ def main() -> int:
     if args.time_points < 2 or args.time_points % 2:
         ap.error("--time-points: an even number, at least 2")
     print(f"# {' '.join(sys.argv)}   ({os.cpu_count()} cores, load average {_load()})")
+    if args.exact_map:
+        exact_map_part(args)
+        return 0
     with tempfile.TemporaryDirectory() as d:
         cache = Path(d) / "cache"
         os.environ["BOOMPUMP_CACHE_DIR"] = str(cache)

@@ -4,9 +4,12 @@
 The periodic start, for a steady pumping scenario (constant oil flow, no movement, no slew):
 
 1. The pump and its line (or the rigid column) run alone on the pose's static pipe path at the scenario's oil flow
-   (a ``ramp_s`` ramp, then ``settle_s`` of settling: the pump and line alone cost ~3 ms per simulated second, so
-   this is done per point, not cached) and stop exactly at a stroke boundary: that state is the run's t = 0, so
-   the pump is on its own periodic orbit, at the phase of the stroke timing.
+   (a ``ramp_s`` = 5 s ramp, then ``settle_s`` = 15 s of settling, as the linear engine's pump spectra; the pump
+   alone on the static path repeats its per-stroke force RMS to 0.2 % from then on) and stop exactly at a stroke
+   boundary: that state is the run's t = 0, so the pump is on its own periodic orbit, at the phase of the stroke
+   timing. It is run per point, not cached per frequency and head: the line's state belongs to the pose's own path
+   (its cells' elevations), so a state cached on another pose's path of the same head would start the line off its
+   orbit; and it costs ~0.1-0.2 s of a point's ~1-3 s (the line kernel, ~35 s of pump time).
 2. Over the last pump cycle before it (two strokes: the two concrete cylinders alternate) the pipe forces that the
    boom would have received (``xfrc_applied``, N and N m at the bodies' centres of mass) are resolved into harmonics
    of the cycle, c_n (n = 0 .. ``n_harmonics``), phase-referenced to t = 0, and projected on the boom's degrees of
@@ -21,14 +24,15 @@ are not started on the orbit (a controller's run starts "bumpless" as before): d
 
 The convergence window: the run advances stroke by stroke (a stroke ends when the pump's stroke counter trips);
 after each stroke its mean square and peak of the tip-3 and tip-5 acceleration magnitudes (m/s^2) and the
-monitored sections' stress extremes (MPa, both fibres) are kept. The window is every whole stroke after the first
-``settle_strokes`` (it grows: the steady state of this model is not exactly periodic, its per-stroke RMS varies by
-~3 % and its per-stroke peak by ~11 % (coefficients of variation, long-span at f1), so a sliding window of a few
-strokes never settles to 0.5 %); its statistics (RMS, the largest peak, each section's stress range max - min,
-the more of its two fibres) after each stroke are compared with those of the last ``lookback_strokes`` strokes
-before: the run has converged when none changed by more than ``tolerance`` (relative; default 0.5 %) of its value
-(with a floor of 1e-6 of the unit, so that a zero signal converges), and the window holds at least
-``window_strokes`` strokes. A run that reaches ``max_duration_s`` without converging stops there and says so
+monitored sections' stress extremes (MPa, both fibres) are kept. The window is the last half of the whole strokes
+after the first ``settle_strokes`` (at least ``window_strokes`` of them, all of them until there are that many): it
+slides, so that what is left of the start's transient leaves it. Its statistics (RMS, the largest peak, each
+section's stress range max - min, the more of its two fibres) after each stroke are compared with those after each
+of the last ``lookback_strokes`` strokes: the run has converged when none changed by more than ``tolerance``
+(relative; default 0.5 %) of its value (with a floor of 1e-6 of the unit, so that a zero signal converges), and the
+window holds at least ``window_strokes`` strokes. (The steady state is periodic to that level: long-span at its f1,
+150-300 s of a run from rest, the per-stroke tip-5 RMS varies by 0.15 % and its peak by 0.65 %, coefficients of
+variation.) A run that reaches ``max_duration_s`` without converging stops there and says so
 (``converged = False``).
 """
 
@@ -48,10 +52,10 @@ DEFAULT_TOLERANCE = 0.005
 
 @dataclass(frozen=True)
 class SteadyStop:
-    """When a steady run stops: the window is every whole stroke after the first ``settle_strokes``; once it holds
-    at least ``window_strokes`` strokes, the run stops at the first stroke where every window statistic changed by
-    at most ``tolerance`` (relative) over the last ``lookback_strokes`` strokes; at the latest at ``max_duration_s``
-    (s, simulated), unconverged."""
+    """When a steady run stops: the window is the last half of the whole strokes after the first ``settle_strokes``
+    (at least ``window_strokes``); once it holds ``window_strokes`` strokes, the run stops at the first stroke where
+    every window statistic changed by at most ``tolerance`` (relative) over the last ``lookback_strokes`` strokes; at
+    the latest at ``max_duration_s`` (s, simulated), unconverged."""
 
     tolerance: float = DEFAULT_TOLERANCE
     window_strokes: int = 8
@@ -85,7 +89,7 @@ def check_steady_scenario(scenario, field: str = "--steady") -> None:
 
 
 # ------------------------------------------------------------------------------------------------ periodic start
-def periodic_start(sim, ramp_s: float = 5.0, settle_s: float = 25.0, n_harmonics: int = 60) -> dict:
+def periodic_start(sim, ramp_s: float = 5.0, settle_s: float = 15.0, n_harmonics: int = 60) -> dict:
     """Put ``sim`` (a `boompump.cosim.simulation.CoSimulation` before its run) on its predicted periodic steady
     state (module docstring) and return what was done: the cycle's period (s), the pump's simulated seconds, the
     boom's start offset (rad, rad/s, largest over the dofs). The scenario's oil-flow ramp is removed (the pump is
@@ -110,14 +114,16 @@ def periodic_start(sim, ramp_s: float = 5.0, settle_s: float = 25.0, n_harmonics
     boundaries = []
     last = pump.stroke_count()
     k = 0
+    n_record = n_ramp + n_settle - int(round(1.5 * T_guess / Tc))  # the forces are read from here on only
     while True:
-        t = k * Tc
-        u = 1.0 if t >= ramp_s or ramp_s <= 0 else 0.5 - 0.5 * math.cos(math.pi * t / ramp_s)
-        pump.set_oil_flow(q_full * u)
+        if k <= n_ramp:
+            t = k * Tc
+            pump.set_oil_flow(q_full * (1.0 if t >= ramp_s else 0.5 - 0.5 * math.cos(math.pi * t / ramp_s)))
         coupling.advance_pump(pump, Tc, head)
-        coupling.compute(pump)
-        coupling.write_xfrc()
-        rows[k] = d.xfrc_applied[bodies]
+        if k >= n_record:
+            coupling.compute(pump)
+            coupling.write_xfrc()
+            d.xfrc_applied.take(bodies, axis=0, out=rows[k])
         k += 1
         c = pump.stroke_count()
         if c != last:
@@ -189,6 +195,7 @@ class StrokeMonitor:
         self._bounds = np.zeros(max_strokes + 3, dtype=np.int64)  # the recorder row each stroke started at
         self._bounds[0] = recorder.row
         self.strokes = 0
+        self._first = 0
         self.converged = False
 
     def stroke(self, row: int) -> bool:
@@ -216,7 +223,8 @@ class StrokeMonitor:
         n = self.strokes - st.settle_strokes  # strokes in the window so far (it starts after the settling strokes)
         if n < 1:
             return False
-        win = self._per[st.settle_strokes:self.strokes]
+        self._first = self.strokes - max(min(n, st.window_strokes), (n + 1) // 2)  # the window's first stroke
+        win = self._per[self._first:self.strokes]
         W = self._win[self.strokes]
         W[0], W[1] = math.sqrt(win[:, 0].mean()), win[:, 1].max()
         W[2], W[3] = math.sqrt(win[:, 2].mean()), win[:, 3].max()
@@ -235,8 +243,9 @@ class StrokeMonitor:
 
     @property
     def window_start_row(self) -> int:
-        """The recorder row at which the window (every whole stroke after the settling strokes) begins."""
-        return int(self._bounds[min(self.stop.settle_strokes, self.strokes)])
+        """The recorder row at which the window (the last half of the whole strokes after the settling strokes, at
+        least ``window_strokes``) begins."""
+        return int(self._bounds[self._first])
 
     def summary(self, sample_interval_s: float) -> dict:
         """What the stop did: strokes simulated, converged, the window's start (s) and the rule."""
