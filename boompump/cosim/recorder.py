@@ -94,7 +94,7 @@ class Recorder:
         spots = boom.sections.hot_spots
         #: the monitored sections' forces, sampled with the sensors (None when the boom file has no hot spots)
         self.loads = SectionLoads(physics, n_samples=n_samples) if spots else None
-        if self.loads is not None:  # the pipe forces split at the sections by where they act
+        if self.loads is not None and boom.planar:  # the pipe forces split at the sections by where they act
             self.loads.attach_pipe(coupling.pipe_layout(), coupling.applied_forces_n, coupling.applied_path_m)
         shapes.update({name: (len(spots),) for name in SECTION_SIGNALS})
         shapes.update({name: () for name in LATERAL_SIGNALS + SLEW_SIGNALS})

@@ -37,7 +37,7 @@ class LineCoupling(PipeCoupling):
         if not pump_params.compressible:
             pump_params = pump_params.replace(line_model="compressible")
         super().__init__(physics, pump_params)
-        self._update_path_numpy()
+        self.update_path() if self.spatial else self._update_path_numpy()
         self.line = CompressibleLine(self._groups, self.pump_params, line_properties(self.pump_params),
                                      hydrostatic=False)
         # the line's outputs replace PipelineForces' (same layout: one point per group, segments then bends)

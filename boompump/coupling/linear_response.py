@@ -38,16 +38,17 @@ def generalised_force_matrix(physics: BoomPhysics, coupling: PipeCoupling) -> np
     mujoco.mj_forward(m, d)
     # the forces' application points for this path (an update with any concrete state computes them)
     coupling.forces.update(coupling.update_path(), 0.0, 0.0, 0.0)
-    pts = coupling.forces.points_m
+    pts = coupling.force_points_world()  # (x, 0, z) on a planar boom; 3-D, with the lateral offset, on a spatial one
+    ex, ez = coupling.plane_axes()  # the pipe model's x and z in the world (a spatial boom's turn with the slew)
     k = len(coupling.force_body)
     G = np.zeros((m.nv, 2 * k))
     jacp = np.zeros((3, m.nv))
     for i, b in enumerate(coupling.force_body):
         if b not in coupling.piece_bodies:
             continue
-        mujoco.mj_jac(m, d, jacp, None, np.array([pts[i, 0], 0.0, pts[i, 1]]), int(b))
-        G[:, 2 * i] = jacp[0]
-        G[:, 2 * i + 1] = jacp[2]
+        mujoco.mj_jac(m, d, jacp, None, pts[i], int(b))
+        G[:, 2 * i] = ex @ jacp
+        G[:, 2 * i + 1] = ez @ jacp
     return G
 
 

@@ -31,8 +31,16 @@ The joints (``[pipeline] joint_crossing``):
   elbows. Under a uniform pressure the pipe loads the part outboard of a pin only by its open end's thrust
   (tests/test_pipe_path.py).
 
+The spatial boom (``planar = false``): the pipe model stays planar in the boom's plane, the turret's x-z plane,
+which turns with the slew (and tilts on the base's compliance). Each exchange takes the pipe's 3-D points (the
+links' pieces with ``[pipeline] lateral_offset_m`` beside the axis), gives the model their (x, z) in the turret's
+frame (the boom's lateral deflection, a few mm, leaves the model's geometry), and applies the model's forces turned
+into the world at the 3-D points: force plus the full torque about each body's centre of mass. So the offset pipe
+twists the links (y0 Fz about their axis) and yaws the turret (-y0 Fx), and a slewed boom feels its unslewed forces
+turned by the slew (tests/test_spatial_pipe.py). This path is numpy (preallocated), without the kernels.
+
 Speed: with numba (`boompump.pump._jit`, the ``fast`` extra) `update_path`, `head_m`, `compute` and `write_xfrc`
-run compiled kernels (below), and `exchange` does all four in one call; they write the same buffers with the
+run compiled kernels (`boompump.coupling.pipe_kernels`), and `exchange` does all four in one call; they write the same buffers with the
 same formulas, in the same order, as the numpy methods (``_update_path_numpy``, ``_compute_numpy``,
 ``_write_xfrc_numpy``; `PipelineForces.update` with hydrostatic=False is the reference), which run without numba
 or with BOOMPUMP_NO_JIT=1 (tests/test_kernels.py compares the two).
@@ -40,155 +48,19 @@ or with BOOMPUMP_NO_JIT=1 (tests/test_kernels.py compares the two).
 
 from __future__ import annotations
 
-import math
 
 import mujoco
 import numpy as np
 
 from boompump.boom.physics import BoomPhysics
-from boompump.pump._jit import JIT_ACTIVE, njit
+from boompump.pump._jit import JIT_ACTIVE
 from boompump.pump.pipeline import PipelineForces
 from boompump.boom.structure import link_pieces
 
 PUMP_OUTLET_M = (-2.5, 1.6)  # pump outlet on the truck (behind the turret, above the chassis), x and z, m
 
-# Layout of the kernels' float constants (`PipeCoupling._kc`): these six, then the n local x, then the n local z.
-_AREA, _RHO, _G, _K1, _K2, _VEPS, _NC = 0, 1, 2, 3, 4, 5, 6
-
-
-@njit
-def path_kernel(xpos, xmat, bodies, kc, points):
-    """Pipe points from the boom state, into ``points`` rows 2.. (rows 0, 1: the fixed outlet and riser top).
-
-    Point i of piece body b: world = xpos[b] + R_b (lx_i, 0, lz_i), x = (R00 lx + R02 lz) + x0,
-    z = (R20 lx + R22 lz) + z0 (R = xmat[b] row-major; the numpy method's operation order). Returns the head, m.
-    """
-    n = bodies.shape[0]
-    for i in range(n):
-        b = bodies[i]
-        lx = kc[_NC + i]
-        lz = kc[_NC + n + i]
-        points[2 + i, 0] = (xmat[b, 0] * lx + xmat[b, 2] * lz) + xpos[b, 0]
-        points[2 + i, 1] = (xmat[b, 6] * lx + xmat[b, 8] * lz) + xpos[b, 2]
-    return head_kernel(points)
-
-
-@njit
-def head_kernel(points):
-    """Static head: highest pipe point above the first (the pump outlet), m, >= 0 (0 if any z is NaN, as
-    ``max(0.0, nan)`` gives in the numpy method)."""
-    z0 = points[0, 1]
-    zmax = z0
-    for i in range(points.shape[0]):
-        z = points[i, 1]
-        if z != z:
-            return 0.0
-        if z > zmax:
-            zmax = z
-    h = float(zmax - z0)  # a Python float also when run uncompiled (numpy scalars slow the pump's loop)
-    return h if h > 0.0 else 0.0
-
-
-@njit
-def forces_kernel(kc, points, forces, fpoints, pressures, p_in, v, a):
-    """Pipe forces of `PipelineForces.update` with hydrostatic=False (pump/pipeline.py: its fast path's formulas,
-    in its order) for the polyline ``points`` (N, 2) and the concrete state (inlet pressure p_in Pa, velocity v m/s,
-    acceleration a m/s2): rows 0..N-2 of ``forces`` / ``fpoints`` the segments (eq. 10: A (k1 s(v) + k2 v) d at the
-    midpoints, the profile P(s) = P_in - rho g (z_max - z_0) - (k1 s(v) + k2 v + rho a) s being linear without
-    gravity), rows N-1.. the bends ((P + rho v^2) A (t_in - t_out) at the interior points); ``pressures`` (N,) the
-    profile at the points. Returns False, having written nothing, if a segment is shorter than 1e-12 m (the
-    caller then uses `PipelineForces.update`'s general path)."""
-    npt = points.shape[0]
-    m = npt - 1
-    zmax = points[0, 1]
-    for j in range(m):
-        if not math.hypot(points[j + 1, 0] - points[j, 0], points[j + 1, 1] - points[j, 1]) > 1e-12:
-            return False
-        if points[j + 1, 1] > zmax:
-            zmax = points[j + 1, 1]
-    area = kc[_AREA]
-    rho = kc[_RHO]
-    p0 = p_in - rho * kc[_G] * (zmax - points[0, 1])
-    veps = kc[_VEPS]
-    friction = kc[_K1] * v / math.sqrt(v * v + veps * veps) + kc[_K2] * v  # concrete_side.friction_gradient_pa_m
-    ngrad = -(friction + rho * a)
-    af = area * friction
-    rv2 = rho * v * v
-    s = 0.0
-    pressures[0] = s * ngrad + p0
-    tx0 = 0.0
-    tz0 = 0.0
-    for j in range(m):
-        x0 = points[j, 0]
-        z0 = points[j, 1]
-        x1 = points[j + 1, 0]
-        z1 = points[j + 1, 1]
-        dx = x1 - x0
-        dz = z1 - z0
-        length = math.hypot(dx, dz)
-        inv = 1.0 / length  # numpy's complex division d / (l + 0j) is d * (1 / l)
-        tx = dx * inv
-        tz = dz * inv
-        p_lo = pressures[j]
-        s += length
-        pressures[j + 1] = s * ngrad + p0
-        forces[j, 0] = dx * af
-        forces[j, 1] = dz * af
-        fpoints[j, 0] = (x0 + x1) * 0.5
-        fpoints[j, 1] = (z0 + z1) * 0.5
-        if j > 0:  # the bend at point j (interior): row m + j - 1
-            b = (p_lo + rv2) * area
-            forces[m + j - 1, 0] = (tx0 - tx) * b
-            forces[m + j - 1, 1] = (tz0 - tz) * b
-            fpoints[m + j - 1, 0] = x0
-            fpoints[m + j - 1, 1] = z0
-        tx0 = tx
-        tz0 = tz
-    return True
-
-
-@njit
-def xfrc_kernel(xipos, force_body, forces, fpoints, xfrc):
-    """Columns 0, 2, 4 (Fx, Fz, torque y) of every row of ``xfrc`` rewritten: the sum over the forces on each
-    boom body (``force_body`` >= 0) of the force and its torque about the body's CoM, rz Fx - rx Fz."""
-    for b in range(xfrc.shape[0]):
-        xfrc[b, 0] = 0.0
-        xfrc[b, 2] = 0.0
-        xfrc[b, 4] = 0.0
-    for j in range(force_body.shape[0]):
-        b = force_body[j]
-        if b >= 0:
-            fx = forces[j, 0]
-            fz = forces[j, 1]
-            xfrc[b, 0] += fx
-            xfrc[b, 2] += fz
-            xfrc[b, 4] += (fpoints[j, 1] - xipos[b, 2]) * fx - (fpoints[j, 0] - xipos[b, 0]) * fz
-
-
-@njit
-def exchange_kernel(xpos, xmat, xipos, xfrc, bodies, force_body, kc, points, forces, fpoints, pressures, p_in, v,
-                    a):
-    """`path_kernel`, `forces_kernel` and `xfrc_kernel` in one call; returns the head (m), or -1.0 if the path has
-    a zero-length segment (then nothing but the path was written)."""
-    head = path_kernel(xpos, xmat, bodies, kc, points)
-    if not forces_kernel(kc, points, forces, fpoints, pressures, p_in, v, a):
-        return -1.0
-    xfrc_kernel(xipos, force_body, forces, fpoints, xfrc)
-    return head
-
-
-def _warm_up() -> None:
-    """Compile (or load from numba's cache) the kernels once per process, on scratch arrays of the coupling's
-    types, so that the first `update_path` / `exchange` of a run does not pay it (~0.5 s with a warm cache)."""
-    if not JIT_ACTIVE or exchange_kernel.signatures:
-        return
-    f2, f1, i1 = np.zeros((3, 2)), np.zeros(_NC + 2), np.zeros(1, dtype=np.int64)
-    f3, f6, f9 = np.zeros((1, 3)), np.zeros((1, 6)), np.zeros((1, 9))
-    path_kernel(f3, f9, i1, f1, f2)
-    head_kernel(f2)
-    forces_kernel(f1, f2, f2.copy(), f2.copy(), np.zeros(3), 0.0, 0.0, 0.0)
-    xfrc_kernel(f3, i1, f2, f2, f6)
-    exchange_kernel(f3, f9, f3, f6, i1, i1, f1, f2, f2.copy(), f2.copy(), np.zeros(3), 0.0, 0.0, 0.0)
+from boompump.coupling.pipe_kernels import (  # noqa: F401  (the kernels are part of this module's interface)
+    _NC, _warm_up, exchange_kernel, forces_kernel, head_kernel, path_kernel, xfrc_kernel)
 
 
 class PipeCoupling:
@@ -294,7 +166,105 @@ class PipeCoupling:
         self.applied_forces_n = np.zeros((k, 2))
         self.applied_path_m = np.zeros_like(self._points)  # and the path they were computed on
         self.jit = JIT_ACTIVE  # False: the numpy methods (set it to compare the two)
+        self.spatial = not boom.planar
+        if self.spatial:
+            self._init_spatial(boom, turret)
+            self.jit = False  # the spatial path has no kernels (numpy, preallocated)
         _warm_up()
+
+    # ------------------------------------------------------------------ the spatial boom (3-D pipe forces)
+    def _init_spatial(self, boom, turret: int) -> None:
+        """Buffers of the spatial boom's path (module docstring, "The spatial boom")."""
+        n = len(self.path_bodies)
+        local3 = self._local.copy()
+        local3[:n - len(self.hose_bodies), 1] = boom.spatial.lateral_offset_m  # the links' pipe points beside the axis
+        self._local3 = local3
+        self._turret = turret
+        self._h = boom.base_height_m
+        P = n + 2
+        self._world = np.zeros((P, 3))  # every path point in the world frame, m (the fixed two on the turret)
+        self._fixed3 = np.array([[x, 0.0, z - self._h] for x, z in self._fixed_points])  # in the turret's frame
+        self._rel = np.zeros((n, 3))
+        self._tur_local = np.zeros((P, 3))
+        k = len(self.force_body)
+        n_seg = P - 1
+        self._seg_a, self._seg_b = np.arange(n_seg), np.arange(1, n_seg + 1)
+        self._bend_pt = np.arange(1, P - 1)
+        self._P3 = np.zeros((k, 3))  # each force's world application point
+        self._F3 = np.zeros((k, 3))  # and the force, N
+        self._T3 = np.zeros((k, 3))  # its torque about its body's centre of mass, N m
+        self._c3 = np.zeros((k, 3))
+        self._body_tot = np.zeros((self.physics.model.nbody, 3))
+
+    def plane_axes(self) -> tuple[np.ndarray, np.ndarray]:
+        """World directions of the pipe model's x (along the boom's plane, horizontal) and z axes: the turret's x and
+        z axes on a spatial boom (they turn with the slew), the world's on a planar one."""
+        if not self.spatial:
+            return np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
+        R = self.physics.data.xmat[self._turret].reshape(3, 3)
+        return R[:, 0].copy(), R[:, 2].copy()
+
+    def force_points_world(self) -> np.ndarray:
+        """(k, 3) world application points of the pipe forces on the last path (the planar forces' (x, 0, z); on a
+        spatial boom the 3-D points, with the pipe's lateral offset)."""
+        if not self.spatial:
+            p = self.forces.points_m
+            return np.column_stack([p[:, 0], np.zeros(len(p)), p[:, 1]])
+        self._application_points()
+        return self._P3.copy()
+
+    def _update_path_spatial(self) -> None:
+        """World points of the pipe (the links' pieces with the lateral offset), and their (x, z) in the turret's
+        frame for the pipe model: the boom's plane, turning with the slew; lateral deflection leaves the model's
+        geometry (a few mm of a 40 m path)."""
+        d = self.physics.data
+        np.take(d.xmat, self.path_bodies, axis=0, out=self._xmat)
+        np.take(d.xpos, self.path_bodies, axis=0, out=self._xyz)
+        R = self._xmat.reshape(-1, 3, 3)
+        np.einsum("nij,nj->ni", R, self._local3, out=self._rel)
+        w = self._world
+        np.add(self._xyz, self._rel, out=w[2:])
+        Rt = d.xmat[self._turret].reshape(3, 3)
+        ot = d.xpos[self._turret]
+        np.matmul(self._fixed3, Rt.T, out=w[:2])
+        w[:2] += ot
+        np.subtract(w, ot, out=self._tur_local)
+        np.matmul(self._tur_local, Rt, out=self._tur_local)  # rows: Rt^T (w - o_t)
+        self._points[:, 0] = self._tur_local[:, 0]
+        self._points[:, 1] = self._tur_local[:, 2]
+        self._points[:, 1] += self._h
+
+    def _application_points(self) -> None:
+        m = len(self._seg_a)
+        w = self._world
+        np.add(w[self._seg_a], w[self._seg_b], out=self._P3[:m])
+        self._P3[:m] *= 0.5
+        self._P3[m:] = w[self._bend_pt]
+
+    def _write_xfrc_spatial(self) -> None:
+        """The planar model's forces (in the turret's x-z plane) turned into the world and applied at the 3-D points:
+        force plus torque about each body's centre of mass (the lateral offset's moment twists the links)."""
+        d = self.physics.data
+        ex, ez = self.plane_axes()
+        f = self._f_out
+        np.multiply(f[:, 0:1], ex, out=self._F3)
+        self._F3 += f[:, 1:2] * ez
+        self._application_points()
+        np.take(d.xipos, self.force_body, axis=0, out=self._c3)
+        np.subtract(self._P3, self._c3, out=self._c3)
+        r, F, T = self._c3, self._F3, self._T3  # T = r x F, component by component (np.cross has no out=)
+        np.multiply(r[:, 1], F[:, 2], out=T[:, 0])
+        T[:, 0] -= r[:, 2] * F[:, 1]
+        np.multiply(r[:, 2], F[:, 0], out=T[:, 1])
+        T[:, 1] -= r[:, 0] * F[:, 2]
+        np.multiply(r[:, 0], F[:, 1], out=T[:, 2])
+        T[:, 2] -= r[:, 1] * F[:, 0]
+        xf = self._xfrc
+        xf[:] = 0.0
+        np.dot(self._scatter, self._F3, out=self._body_tot)
+        xf[:, :3] = self._body_tot
+        np.dot(self._scatter, self._T3, out=self._body_tot)
+        xf[:, 3:] = self._body_tot
 
     def pipe_layout(self) -> dict[str, np.ndarray]:
         """Where each pipe force acts, for splitting a piece's pipe forces at a section (`SectionLoads.attach_pipe`):
@@ -326,6 +296,9 @@ class PipeCoupling:
         if self.jit:
             path_kernel(self._xpos, self._xmat_d, self._bodies, self._kc, self._points)
             return self._groups
+        if self.spatial:
+            self._update_path_spatial()
+            return self._groups
         return self._update_path_numpy()
 
     def _update_path_numpy(self) -> list[np.ndarray]:
@@ -349,7 +322,7 @@ class PipeCoupling:
         """`update_path` and `head_m` in one call (one kernel with numba: `path_kernel` returns the head); the head, m."""
         if self.jit:
             return path_kernel(self._xpos, self._xmat_d, self._bodies, self._kc, self._points)
-        self._update_path_numpy()
+        self.update_path()
         return self.head_m()
 
     def head_m(self) -> float:
@@ -374,9 +347,9 @@ class PipeCoupling:
                 np.copyto(self.applied_path_m, self._points)
                 return head
         else:
-            self._update_path_numpy()
+            self.update_path()
         self._compute_numpy(pump)
-        self._write_xfrc_numpy()
+        self._write_xfrc_spatial() if self.spatial else self._write_xfrc_numpy()
         np.copyto(self.applied_forces_n, self._f_out)
         np.copyto(self.applied_path_m, self._points)
         return self.head_m()
@@ -411,6 +384,8 @@ class PipeCoupling:
         """Write the last computed pipe forces into xfrc_applied: force plus torque about each piece's CoM."""
         if self.jit:
             xfrc_kernel(self._xipos, self._force_body_k, self._f_out, self._p_out, self._xfrc)
+        elif self.spatial:
+            self._write_xfrc_spatial()
         else:
             self._write_xfrc_numpy()
         np.copyto(self.applied_forces_n, self._f_out)
