@@ -140,3 +140,20 @@ def test_simulate_steady_writes_strokes_and_convergence(tmp_path, capsys):
     assert s["steady"]["converged"] is False and s["steady"]["strokes_simulated"] >= 3
     assert s["periodic_start"]["cycle_period_s"] == pytest.approx(2 / 0.40, rel=0.05)
     assert s["analysis_window_s"][0] == pytest.approx(s["steady"]["window_start_s"])
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("config, frequency_hz", [("long-span", 0.47), ("high-reach", 0.35), ("m-fold", 0.40)])
+def test_steady_point_matches_the_fixed_110_s_run_within_2_percent(config, frequency_hz):
+    """Issue 18's check at three of benchmarks/steady_reference.py's 12 points (long-span at its f1, high-reach and
+    m-fold off resonance): the steady point (periodic start, stopped when converged) against today's time engine
+    (110 s from rest, the last 40 s): tip-5 acceleration RMS and peak within 2 %, in well under the fixed run's
+    simulated time."""
+    conf = sweep.spec.Configuration(config, tuple(np.degrees(sweep.spec.load_boom().angles(config))))
+    boom = sweep.spec.resolve_boom_path(None)
+    fixed = sweep.time_point(boom, conf, frequency_hz, 110.0)
+    steady = sweep.time_point(boom, conf, frequency_hz, 110.0, steady_tolerance=0.005)
+    print({k: (fixed[k], steady[k]) for k in ("tip5_acceleration_rms", "tip5_acceleration_peak", "simulated_time")})
+    assert steady["converged"] == 1 and steady["simulated_time"] < 0.9 * fixed["simulated_time"]
+    for q in ("tip5_acceleration_rms", "tip5_acceleration_peak"):
+        assert steady[q] == pytest.approx(fixed[q], rel=0.02), q
