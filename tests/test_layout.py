@@ -24,7 +24,7 @@ FLOORS = [
     ("coupling", ["boompump.coupling"]),
     ("controllers", ["boompump.controllers"]),
     ("co-simulation", ["boompump.cosim"]),
-    ("studies and output", ["boompump.studies", "boompump.render", "boompump.envs"]),
+    ("studies and output", ["boompump.studies", "boompump.render", "boompump.envs", "boompump.motion"]),
     ("command line and API", ["boompump.cli", "boompump.api", "boompump.__main__", "boompump"]),
 ]
 # Subsystems on one floor that must not see each other.

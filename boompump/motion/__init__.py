@@ -5,6 +5,9 @@ shaped so that it leaves no vibration behind. See docs/motion.md.
   clearance, static sag compensated on the MuJoCo equilibrium), and straight-line paths in tip space;
 * `trajectory`: time laws along a path and the stroke-command trajectories the co-simulation follows;
 * `shaping`: input shapers (ZV, ZVD, EI) on the pose's own modes and a model-based (optimal-control) time law;
+* `rest`: the boom's rest under gravity and the full stopped line's static pipe forces (the move's start, the
+  final rest of the read-outs);
+* `tracking`: a feedback controller given the planned move as its reference;
 * `simulate`: the co-simulation following a sampled command trajectory (scenario files' ``[[tip_moves]]``);
 * `evaluate`: the same move with each strategy, and what it leaves behind (`boompump motion-eval`).
 """

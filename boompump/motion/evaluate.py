@@ -4,7 +4,8 @@ A move: from a start pose (a named configuration), the tip (end-hose outlet or l
 ``duration_s``, starting at ``START_S`` after a second at rest. Strategies:
 
 * ``joint``: the unshaped joint-space move of the same duration, the reference (the co-simulation's own
-  ``[[movements]]``: a minimum-jerk profile of the stroke commands to the IK's end pose);
+  ``[[movements]]`` law: a minimum-jerk blend of the trimmed stroke commands to the IK's end pose, run as a command
+  trajectory so that it starts from the same settled rest, `joint_space_commands`);
 * the straight tip line (`ik.plan_line`) with a time law: ``none`` (minimum jerk along the line), ``zv``, ``zvd``,
   ``ei`` (input shapers) or ``optimal`` (the model-based law) on the end pose's first ``n_modes`` modes
   (`shaping`); each run open loop or with a feedback controller of `boompump.controllers` in the loop.
@@ -14,8 +15,11 @@ its stroke harmonics whatever the move did, which would hide the move's own resi
 strategy changes. Read-outs (mm, s, N), over the ``REST_S`` = 10 s after the move's end (the shaped end: the
 unshaped end plus what the shaper adds):
 
-* ``final_tip_error_mm``: the mean tip over that window against the target;
-* ``residual_tip_rms_mm`` / ``residual_tip_peak_mm``: the tip's displacement vector about its mean over the window;
+* ``final_tip_error_mm``: the tip's final rest (the run's last state settled statically, `final_rest_m`) against
+  the target, the co-simulation's resting start tip plus the move (`boompump.motion.rest`: the start is settled
+  under the line's static forces, so the move starts from rest);
+* ``residual_tip_rms_mm`` / ``residual_tip_peak_mm``: the tip's displacement vector about that final rest over the
+  window (vibration, not the offset: the final error is its own read-out);
 * ``settling_time_s``: from the move's start until the tip stays within ±20 mm (both axes) of the target;
 * ``added_move_time_s``: the shaped move's duration minus the unshaped one's;
 * ``max_cylinder_force_n`` (and each cylinder's share of its push/pull limit), ``max_flow_share`` (the commanded
@@ -98,59 +102,78 @@ def run(move: Move, shaper: str = "none", controller=None, controller_name: str 
     """One strategy's run and read-outs (module doc); ``shaper`` "joint" is the joint-space reference."""
     boom = move.boom
     if shaper == "joint":
-        duration = move.duration_s
-        end_s = START_S + duration
-        sc = simulate.rest_scenario(move.config, None, end_s + REST_S + 0.1)
-        import dataclasses
-
-        from boompump.cosim.scenario import Movement
-        from boompump.cosim.simulation import CoSimulation
-
-        mv = Movement(START_S, duration, angles_deg=tuple(np.degrees(move.plan.angles_rad[-1]).tolist()))
-        sim = CoSimulation(dataclasses.replace(sc, movements=(mv,)), boom=boom, controller=controller)
         law, flow = None, None
+        end_s = START_S + move.duration_s
+        commands = joint_space_commands(move, START_S)
     else:
         law = strategy_law(move, shaper, frequency_error)
         end_s = START_S + law.duration_s
-        sc = simulate.rest_scenario(move.config, None, end_s + REST_S + 0.1)
         commands = tr.command_trajectory(move.plan, law, START_S)
-        sim = simulate.TrajectorySimulation(sc, commands, boom=boom, controller=controller)
         flow = tr.peak_flow_share(boom, move.plan, law, move.limits)
+    sc = simulate.rest_scenario(move.config, None, end_s + REST_S + 0.1)
+    sim = simulate.TrajectorySimulation(sc, commands, boom=boom, controller=_reference_controller(controller, move,
+                                                                                                     commands))
     res = sim.run(progress=False)
     if res.status != "complete":
         raise InputError(f"{shaper}: the run did not complete ({res.status})")
-    out = measures(res, move, end_s)
+    out = measures(res, move, end_s, final_rest_m(sim))
     out.update({"shaper": shaper, "controller": controller_name, "frequency_error": frequency_error,
                 "move_time_s": end_s - START_S, "added_move_time_s": (law.added_s if law is not None else 0.0),
                 "max_flow_share": None if flow is None else float(flow.max())})
     return out
 
 
-def measures(res, move: Move, end_s: float) -> dict:
+def joint_space_commands(move: Move, start_s: float) -> tr.CommandTrajectory:
+    """The reference: the co-simulation's joint-space movement (`CoSimulation.commands_at`: a minimum-jerk blend of
+    the trimmed stroke commands from the start pose's to the IK's end pose's) as a command trajectory, so it runs in
+    `TrajectorySimulation` and starts from the same rest as the tip-space strategies."""
+    law = tr.minimum_jerk_law(move.duration_s)
+    u0, u1 = move.plan.commands_m[0], move.plan.commands_m[-1]
+    rows = u0 + law.sigma[:, None] * (u1 - u0)
+    return tr.CommandTrajectory(start_s, law.dt_s, np.ascontiguousarray(rows), move.plan.angles_rad[-1].copy())
+
+
+def final_rest_m(sim) -> np.ndarray:
+    """The tip's final rest position (x, z, m): the run's last state settled statically with its stroke set-points
+    and the line's forces held (`rest.settle`), where the boom comes to rest once its vibration has died out."""
+    import mujoco
+
+    from boompump.motion import rest
+
+    p = sim.physics
+    rest.settle(p)
+    site = mujoco.mj_name2id(p.model, mujoco.mjtObj.mjOBJ_SITE, "hose_outlet")
+    site = site if site >= 0 else p.tip_site(p.boom.n_links)
+    return p.data.site_xpos[site][[0, 2]].copy()
+
+
+def measures(res, move: Move, end_s: float, rest_m: np.ndarray) -> dict:
+    """The read-outs (module doc) of a run; ``rest_m``: the tip's final rest (`final_rest_m`)."""
     sig, t = res.signals, res.time_s
     pos = sig["hose_outlet_position"] if "hose_outlet_position" in sig else sig["tip5_position"]
-    target = move.plan.start_m + (move.plan.end_m - move.plan.start_m)
+    target = pos[0] + move.by_m  # the co-simulation's resting start tip (after its pre-roll, settled) plus the move
     win = (t >= end_s - 1e-9) & (t <= end_s + REST_S + 1e-9)
     p = pos[win]
-    dev = p - p.mean(axis=0)
+    dev = p - rest_m
     disp = np.hypot(dev[:, 0], dev[:, 1])
     err = pos - target
     outside = np.nonzero((np.abs(err) > SETTLE_BAND_M).any(axis=1) & (t <= end_s + REST_S + 1e-9))[0]
-    settled = float(t[outside[-1] + 1] - START_S) if len(outside) and outside[-1] + 1 < len(t) else (
-        0.0 if not len(outside) else math.inf)
+    last = int(np.nonzero(t <= end_s + REST_S + 1e-9)[0][-1])
+    # never back inside by the window's end: not settled (inf)
+    settled = 0.0 if not len(outside) else (math.inf if outside[-1] >= last else float(t[outside[-1] + 1] - START_S))
     forces = sig["cylinder_force"]
     cyl = [j.cylinder for j in move.boom.joints if j.cylinder is not None]
     share = np.array([max(forces[:, i].max() / c.max_force_n, -forces[:, i].min() / c.max_pull_n)
                       for i, c in enumerate(cyl)])
     out = {
-        "final_tip_error_mm": float(np.hypot(*(p.mean(axis=0) - target)) * 1e3),
+        "final_tip_error_mm": float(np.hypot(*(rest_m - target)) * 1e3),
         "residual_tip_rms_mm": float(np.sqrt(np.mean(disp**2)) * 1e3),
         "residual_tip_peak_mm": float(disp.max() * 1e3),
         "settling_time_s": settled,
         "max_cylinder_force_n": float(np.abs(forces).max()),
         "max_cylinder_force_share": float(share.max()),
         "fatigue_damage": _damage(res),
-        "_trace": (t - START_S, pos - move.plan.start_m, end_s - START_S),  # for the plot (not in the JSON)
+        "_trace": (t - START_S, pos - pos[0], end_s - START_S),  # for the plot (not in the JSON)
     }
     return out
 
@@ -197,3 +220,12 @@ def evaluate(config: str, by_m, duration_s: float, shapers=None, controllers=("n
             "end_angles_deg": np.degrees(move.plan.angles_rad[-1]).tolist(),
             "shaped_modes_hz": move.frequencies_hz.tolist(), "shaped_damping_ratios": move.damping_ratios.tolist(),
             "frequency_error": frequency_error, "pumping": False, "strategies": rows}
+
+
+def _reference_controller(controller, move: Move, commands: tr.CommandTrajectory):
+    """The feedback controller given the planned move as its reference (`tracking.PlannedReference`), or None."""
+    if controller is None:
+        return None
+    from boompump.motion.tracking import PlannedReference
+
+    return PlannedReference(controller, move, commands)

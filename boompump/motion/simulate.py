@@ -17,7 +17,7 @@ from boompump.boom.boomfile import load_boom
 from boompump.cosim.scenario import Scenario, parse_scenario
 from boompump.cosim.simulation import CoSimulation
 from boompump.errors import InputError
-from boompump.motion import ik, trajectory as tr
+from boompump.motion import ik, rest, trajectory as tr
 
 
 class TrajectorySimulation(CoSimulation):
@@ -37,6 +37,14 @@ class TrajectorySimulation(CoSimulation):
     def commands_at(self, t: float) -> np.ndarray:
         self._trajectory.at(t, self._u, self._scratch)
         return self._u
+
+    def _preroll(self) -> None:
+        """The co-simulation's pre-roll (the line filled and settled, its forces written), then the boom settled at
+        rest under them with the start's stroke set-points held (`rest.settle`): the move starts from rest, not
+        from the gravity-only trim the line's static forces would knock into a ring-down (`boompump.motion.rest`)."""
+        super()._preroll()
+        rest.settle(self.physics)
+        self.coupling.update_path()
 
     def _final_angles(self) -> np.ndarray:
         return self._trajectory.end_angles_rad.copy()
