@@ -25,6 +25,8 @@ import sys
 import time
 from dataclasses import replace
 
+from boompump.cosim.steady import SteadyStop
+
 POSES = {"long-span": (0.30, 0.40, 0.435), "high-reach": (0.30, 0.35, 0.47), "m-fold": (0.30, 0.40, 0.50)}
 KEYS = ("tip5_acceleration_rms", "tip5_acceleration_peak", "tip3_acceleration_rms", "tip3_acceleration_peak",
         "max_stress_range")
@@ -40,7 +42,7 @@ def _f1(pose: str) -> float:
 
 def _point(job):
     """One point: (pose, frequency, pump, mode) -> its record (time_engine.point_record) and wall time."""
-    pose, f, pump, mode, tol, duration = job
+    pose, f, pump, mode, tol, duration, window = job
     if mode == "long":
         mode, duration = "fixed", tol
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -55,8 +57,8 @@ def _point(job):
     if mode == "fixed":
         res = CoSimulation(sc).run(progress=False)
     else:
-        res = CoSimulation(sc).run(progress=False, steady=SteadyStop(tolerance=tol, max_duration_s=duration),
-                                   periodic=True)
+        res = CoSimulation(sc).run(progress=False, steady=SteadyStop(tolerance=tol, max_duration_s=duration,
+                                                                     window_strokes=window), periodic=True)
     wall = time.perf_counter() - t0
     if res.status != "complete":
         return job, {"error": res.status}, wall, None
@@ -78,6 +80,8 @@ def main() -> int:
     ap.add_argument("--tolerance", type=float, default=0.005)
     ap.add_argument("--duration", type=float, default=110.0, help="fixed run's duration and steady run's cap, s")
     ap.add_argument("--poses", default=",".join(POSES))
+    ap.add_argument("--window-strokes", type=int, default=SteadyStop.window_strokes,
+                    help=f"steady runs: the window's least strokes (default {SteadyStop.window_strokes})")
     ap.add_argument("--long", type=float, default=250.0, help="settled reference: fixed run of this many s (0: none)")
     ap.add_argument("--pump", default=None,
                     help="pump file or shipped name for every point, e.g. rigid-column (default: the shipped pump, "
@@ -98,7 +102,8 @@ def main() -> int:
                 print(f"{pose} at {f:g} Hz: beyond the {args.pump} pump's {f_max:.3f} Hz, left out")
                 continue
             for mode in ("fixed", "steady") + (("long",) if args.long > 0 else ()):
-                jobs.append((pose, f, pump, mode, args.long if mode == "long" else args.tolerance, args.duration))
+                jobs.append((pose, f, pump, mode, args.long if mode == "long" else args.tolerance, args.duration,
+                             args.window_strokes))
     print(f"load average before: {os.getloadavg()}", flush=True)
     t0 = time.perf_counter()
     jobs.sort(key=lambda j: j[3] != "long")  # the longest first

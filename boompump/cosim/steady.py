@@ -79,13 +79,14 @@ class SteadyStop:
 
 
 def check_steady_scenario(scenario, field: str = "--steady") -> None:
-    """A periodic start needs steady pumping: a constant oil flow, no movement, no slew."""
+    """A periodic start needs steady pumping: a constant oil flow, no movement, slew or tip move."""
     sc = scenario
     if sc.pump is None or sc.pump.profile:
         raise InputError(f"{field}: needs steady pumping at one stroke frequency (the scenario has "
                          f"{'no pump' if sc.pump is None else 'a stroke-frequency profile'})")
-    if sc.movements or sc.slews:
-        raise InputError(f"{field}: needs steady pumping in one pose (the scenario has movements or slews)")
+    if sc.movements or sc.slews or getattr(sc, "tip_moves", ()) or getattr(sc, "tip_velocity", None):
+        raise InputError(f"{field}: needs steady pumping in one pose (the scenario has movements, slews or tip "
+                         f"moves)")
 
 
 # ------------------------------------------------------------------------------------------------ periodic start
