@@ -4,6 +4,9 @@ The controller (any design of `boompump.controllers`: ``sample_time_s``, ``senso
 ``advance``) sees only the realistic sensor vector of `boompump.boom.sensors`, with the white, seeded noise of
 `SensorNoise` added; its correction (m) is limited by `ActuatorLimits` (magnitude, rate from the valve's rated flow,
 and the cylinder's stroke range together with the operator's command) and held until the next sample.
+`LateralLoop` is the same for a lateral controller through a spatial boom's slew drive (its correction in rad, on
+the slew command), and `Commands` is the co-simulation's step 1: the operator's commands plus either correction,
+through the cylinders' valves (and the slew servo), with the controller sampled inside a coupling step.
 """
 
 from __future__ import annotations
@@ -112,3 +115,166 @@ class ControlLoop:
         self.samples += 1
         self.saturated_samples += sat
         return self.correction
+
+
+class LateralLoop:
+    """A lateral controller through the slew drive in the loop (`boompump.controllers.lateral`, issue 16).
+
+    Its sensor vector is the boom's (`boompump.boom.sensors`) followed by the lateral accelerometers at the tips that
+    carry accelerometers: each tip's world acceleration (its ``<link>_tip_linacc`` sensor) along the turret's current
+    y axis, the normal to the boom's plane, as `boompump.coupling.linear_model` reads them, with the same seeded
+    noise as `ControlLoop`. Its one output, the slew angle correction (rad), is held until the next sample and
+    limited: its rate by the drive's maximum slew rate, and the corrected command by the slew's angle range.
+    `correction` is what the slew schedule adds to the operator's slew command.
+
+    The lateral accelerometers cannot see where the turret points, so the controller's correction is free to settle
+    anywhere: in the built-in slew, long-span, it stayed 1.24° off the operator's 30° on average over the last 10 s
+    (0.9 m at the tip). ``washout_s`` (default 3 s, 0: none) takes the correction's slow part out: the applied
+    correction is the controller's less its first-order low-pass of time constant ``washout_s``, so at rest it
+    returns to the operator's command, while the lateral modes (0.28-1.2 Hz) are still damped. Measured on that run
+    (tests/test_lateral_loop.py): the residual cut −20.2 dB without it, −18.9 dB with 3 s (−18.1 with 2 s), the
+    command then 0.02° off on average. The controller is told the correction applied (its estimator's input), as
+    with every limit here.
+    """
+
+    def __init__(self, controller, bus, physics, noise: SensorNoise | None = SensorNoise(), start: str = "bumpless",
+                 washout_s: float = 3.0):
+        import mujoco
+
+        from boompump.coupling.linear_model import lateral_output_name
+
+        if start not in ("bumpless", "rest"):
+            raise ValueError(f"LateralLoop start: 'bumpless' or 'rest', got {start!r}")
+        slew = physics.boom.spatial.slew if not physics.boom.planar else None
+        if slew is None or physics.slew_actuator < 0:
+            raise ValueError("a lateral controller needs a spatial boom with a slew drive")
+        m = physics.model
+        links = [n[: -len("_tip_acceleration_x_m_s2")] for n in bus.names if n.endswith("_tip_acceleration_x_m_s2")]
+        names = tuple(bus.names) + tuple(lateral_output_name(link) for link in links)
+        if tuple(controller.sensor_names) != names:
+            raise ValueError("controller: its sensors do not match the boom's sensor vector with the lateral "
+                             "accelerometers")
+        self.controller, self.bus, self.start = controller, bus, start
+        self.sample_time_s = controller.sample_time_s
+        adr = [int(m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{link}_tip_linacc")])
+               for link in links]
+        self._acc = np.array([[a, a + 1, a + 2] for a in adr], dtype=int)  # (n_tips, 3) sensordata rows
+        self._turret = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "turret")
+        self._nb = bus.n
+        n = len(names)
+        self.noise_std = (noise.std_for(names, force_noise_areas(physics.boom, physics.cylinder_joints))
+                          if noise is not None else np.zeros(n))
+        self._rng = np.random.default_rng(noise.seed if noise is not None else 0)
+        self._noise = np.zeros(n)
+        self._y = np.zeros(n)
+        self._tip = np.zeros(3)
+        self._max_step = slew.max_rate_rad_s * self.sample_time_s
+        self._lo, self._hi = m.actuator_ctrlrange[physics.slew_actuator]
+        self.correction = np.zeros(1)
+        self._slow = 0.0  # the washout's low-pass of the controller's correction, rad
+        self._leak = 1.0 - np.exp(-self.sample_time_s / washout_s) if washout_s > 0 else 0.0
+        self.saturated_samples = 0
+        self.samples = 0
+        self._started = False
+        self._data = physics.data
+
+    def measure(self) -> np.ndarray:
+        """The sensor vector with noise (the controller's view)."""
+        d = self._data
+        self.bus.read(self._y[: self._nb])
+        normal = d.xmat[self._turret, 1::3]  # the turret's y axis: column 1 of its row-major rotation
+        for i, rows in enumerate(self._acc):
+            np.take(d.sensordata, rows, out=self._tip)
+            self._y[self._nb + i] = self._tip @ normal
+        if self.noise_std.any():
+            self._rng.standard_normal(out=self._noise)
+            self._noise *= self.noise_std
+            self._y += self._noise
+        return self._y
+
+    def update(self, slew_command_rad: float) -> np.ndarray:
+        """One controller sample: measure, compute, limit; returns the slew correction (rad) to hold."""
+        y = self.measure()
+        c = self.controller
+        if not self._started:
+            c.reset(y if self.start == "bumpless" else None)
+            self._started = True
+        u = float(c.output(y)[0])
+        self._slow += self._leak * (u - self._slow)
+        u -= self._slow
+        last = float(self.correction[0])
+        lo = max(self._lo - slew_command_rad, last - self._max_step)
+        hi = min(self._hi - slew_command_rad, last + self._max_step)
+        self.correction[0] = min(max(u, lo), hi)
+        c.advance(self.correction)
+        self.samples += 1
+        self.saturated_samples += not lo <= u <= hi
+        return self.correction
+
+
+class Commands:
+    """Step 1 of `boompump.cosim.simulation.CoSimulation`'s loop: the operator's stroke commands plus the controller's held corrections, clamped to the
+    actuators' ranges, through the cylinders' proportional valves (`boompump.boom.valves`, updated once per coupling
+    step, or per controller sample when that is shorter); and the boom's advance over a coupling step, with the
+    controller sampled inside it when its sample time is shorter than the step."""
+
+    def __init__(self, sim):
+        physics = sim.physics
+        m = physics.model
+        actuators = physics.actuators
+        self._sim, self._physics = sim, physics
+        self._limits = np.ascontiguousarray(m.actuator_ctrlrange[actuators].T)  # (2, n): low, high
+        self._loop = sim.control_loop
+        self._K = sim.steps_per_coupling
+        self._P = sim.control_steps if self._loop is not None else self._K
+        self._sub = self._K // self._P if self._P < self._K else 1  # controller samples per coupling step
+        self._u_cmd = np.zeros(len(actuators))
+        self._valves = sim.valves
+        dt = sim.boom.simulation.timestep_s
+        # the valves' command interval: the coupling step, or the controller's sample time inside it
+        self._interval_s = (self._P if self._sub > 1 else self._K) * dt
+        # a lateral loop (through the slew drive): the slew command (the scenario's slews, or the start's) plus its
+        # correction goes into the slew control; the stroke commands stay the operator's
+        self.lateral = self._loop is not None and sim.lateral_control(self._loop.controller)
+        if self.lateral:
+            self._slew_ctrl, self._slew_act = physics.data.ctrl, physics.slew_actuator
+            self._slews = sim.slews
+            self._slew_hold = float(physics.data.ctrl[physics.slew_actuator])
+            self._slew_base = self._slew_hold
+
+    def _slew(self, update: bool) -> None:
+        if update:
+            self._loop.update(self._slew_base)
+        self._slew_ctrl[self._slew_act] = self._slew_base + self._loop.correction[0]
+
+    def apply(self, k: int, t: float) -> None:
+        u = self._sim.commands_at(t)
+        loop = self._loop
+        if self.lateral:
+            self._slew_base = self._slews.command_at(t) if self._slews is not None else self._slew_hold
+            self._slew((k * self._K) % self._P == 0)
+        elif loop is not None:
+            if (k * self._K) % self._P == 0:
+                loop.update(u)  # sensors as of the last physics step (1 ms acquisition latency)
+            np.add(u, loop.correction, out=self._u_cmd)
+            u = self._u_cmd
+        self._valves.command(u, self._interval_s, self._limits)  # clamped to the ranges in place, in the valves' kernel
+
+    def step_boom(self, after) -> None:
+        """Advance the boom one coupling step (``after``: `BoomPhysics.step`'s hook inside its first step)."""
+        if self._sub == 1:
+            self._physics.step(self._K, after)
+            return
+        loop, u_cmd = self._loop, self._u_cmd
+        u_op = self._sim._u  # the operator's command (commands_at's buffer) holds over the coupling step
+        self._physics.step(self._P, after)
+        if self.lateral:
+            for _ in range(self._sub - 1):
+                self._slew(True)
+                self._physics.step(self._P)
+            return
+        for _ in range(self._sub - 1):
+            loop.update(u_op)
+            np.add(u_op, loop.correction, out=u_cmd)
+            self._valves.command(u_cmd, self._interval_s, self._limits)
+            self._physics.step(self._P)

@@ -33,6 +33,7 @@ from boompump.boom.valves import ProportionalValves
 from boompump.cosim.recorder import SIGNALS, Recorder
 from boompump.cosim.results import Results
 from boompump.cosim.scenario import Scenario
+from boompump.cosim.control_loop import Commands
 from boompump.cosim.slew import plan_slews
 from boompump.coupling.line_forces import make_coupling, make_pump
 from boompump.errors import InputError, SimulationDiverged
@@ -126,12 +127,21 @@ class CoSimulation:
                                  f"({scenario.coupling_step_s:g} s) in boom steps ({dt:g} s), got "
                                  f"{controller.sample_time_s:g} s")
             self.control_steps = p
-            self.control_loop = ControlLoop(controller, SensorBus(self.physics), self.physics,
-                                            SensorNoise() if noise == "default" else noise,
-                                            limits if limits is not None else ActuatorLimits(), controller_start,
-                                            stroke_counter=self.pump.stroke_count)
+            if self.lateral_control(controller):  # through the slew drive: `Commands` adds its slew correction
+                from boompump.cosim.control_loop import LateralLoop
+
+                if self.boom.planar or self.physics.slew_actuator < 0:
+                    raise InputError(f"controller: {controller.name!r} acts through the slew drive; the boom "
+                                     f"{self.boom.name!r} has none (a spatial boom with a [slew] table)")
+                self.control_loop = LateralLoop(controller, SensorBus(self.physics), self.physics,
+                                                SensorNoise() if noise == "default" else noise, controller_start)
+            else:
+                self.control_loop = ControlLoop(controller, SensorBus(self.physics), self.physics,
+                                                SensorNoise() if noise == "default" else noise,
+                                                limits if limits is not None else ActuatorLimits(), controller_start,
+                                                stroke_counter=self.pump.stroke_count)
         # the cylinders' proportional valves (`boompump.boom.valves`), commissioned at the starting equilibrium: from
-        # here on the stroke commands reach the cylinders through them (`_Commands`)
+        # here on the stroke commands reach the cylinders through them (`control_loop.Commands`)
         self.valves = ProportionalValves(self.physics)
 
     # ------------------------------------------------------------------ movements
@@ -254,6 +264,14 @@ class CoSimulation:
         coupling.compute(pump)
         coupling.write_xfrc()
 
+    @staticmethod
+    def lateral_control(controller) -> bool:
+        """Whether ``controller`` acts through the slew drive (`boompump.controllers.lateral`: its sensors end with
+        the lateral accelerometers) rather than the cylinders."""
+        from boompump.coupling.linear_model import lateral_output_name
+
+        return bool(controller.sensor_names) and controller.sensor_names[-1] == lateral_output_name("link5")
+
     def _loop(self, n_couple: int, recorder: Recorder, bar: ProgressBar, frames: "_FrameClock", monitor=None) -> int:
         """The stepping loop (module doc, steps 1-4), from t = 0 to n_couple coupling steps; allocates nothing
         (``monitor``, a `boompump.cosim.steady.StrokeMonitor`, reads each finished stroke: it may stop the loop).
@@ -262,11 +280,11 @@ class CoSimulation:
         physics, coupling, pump = self.physics, self.coupling, self.pump
         Tc, K = sc.coupling_step_s, self.steps_per_coupling
         per_sample, n_samples = self.couplings_per_sample, recorder.n_samples
-        commands = _Commands(self)
+        commands = Commands(self)
         guard = _DivergenceGuard(physics, self.boom)
         check_every = max(1, int(round(0.1 / Tc)))  # divergence checks every 0.1 s of simulated time
         flow = _FlowSchedule(self)
-        slews = self.slews
+        slews = None if commands.lateral else self.slews  # a lateral loop writes the slew command itself
         strokes = pump.stroke_count()
         for k in range(n_couple + 1):
             t = k * Tc
@@ -324,53 +342,6 @@ class CoSimulation:
             else:
                 q = q + np.radians(mv.delta_deg)
         return q
-
-
-class _Commands:
-    """Step 1 of the loop: the operator's stroke commands plus the controller's held corrections, clamped to the
-    actuators' ranges, through the cylinders' proportional valves (`boompump.boom.valves`, updated once per coupling
-    step, or per controller sample when that is shorter); and the boom's advance over a coupling step, with the
-    controller sampled inside it when its sample time is shorter than the step."""
-
-    def __init__(self, sim: CoSimulation):
-        physics = sim.physics
-        m = physics.model
-        actuators = physics.actuators
-        self._sim, self._physics = sim, physics
-        self._limits = np.ascontiguousarray(m.actuator_ctrlrange[actuators].T)  # (2, n): low, high
-        self._loop = sim.control_loop
-        self._K = sim.steps_per_coupling
-        self._P = sim.control_steps if self._loop is not None else self._K
-        self._sub = self._K // self._P if self._P < self._K else 1  # controller samples per coupling step
-        self._u_cmd = np.zeros(len(actuators))
-        self._valves = sim.valves
-        dt = sim.boom.simulation.timestep_s
-        # the valves' command interval: the coupling step, or the controller's sample time inside it
-        self._interval_s = (self._P if self._sub > 1 else self._K) * dt
-
-    def apply(self, k: int, t: float) -> None:
-        u = self._sim.commands_at(t)
-        loop = self._loop
-        if loop is not None:
-            if (k * self._K) % self._P == 0:
-                loop.update(u)  # sensors as of the last physics step (1 ms acquisition latency)
-            np.add(u, loop.correction, out=self._u_cmd)
-            u = self._u_cmd
-        self._valves.command(u, self._interval_s, self._limits)  # clamped to the ranges in place, in the valves' kernel
-
-    def step_boom(self, after) -> None:
-        """Advance the boom one coupling step (``after``: `BoomPhysics.step`'s hook inside its first step)."""
-        if self._sub == 1:
-            self._physics.step(self._K, after)
-            return
-        loop, u_cmd = self._loop, self._u_cmd
-        u_op = self._sim._u  # the operator's command (commands_at's buffer) holds over the coupling step
-        self._physics.step(self._P, after)
-        for _ in range(self._sub - 1):
-            loop.update(u_op)
-            np.add(u_op, loop.correction, out=u_cmd)
-            self._valves.command(u_cmd, self._interval_s, self._limits)
-            self._physics.step(self._P)
 
 
 class _FlowSchedule:
