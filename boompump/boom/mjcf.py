@@ -387,8 +387,25 @@ def _add_sensors(spec: mujoco.MjSpec, boom: Boom) -> None:
                         objtype=mujoco.mjtObj.mjOBJ_ACTUATOR, objname=f"cylinder{j}")
 
 
+#: The spatial boom's ``oblique`` camera: from behind the truck on its left (azimuth from the boom's heading, +x at
+#: slew 0) and above, so that the boom's lateral swing (across the picture) and its vertical motion both show.
+OBLIQUE_AZIMUTH_DEG = -130.0
+OBLIQUE_ELEVATION_DEG = 28.0
+
+
+def _look_at_xyaxes(pos, target) -> list[float]:
+    """MJCF ``xyaxes`` of a camera at ``pos`` looking at ``target`` with the world z up."""
+    forward = np.asarray(target, dtype=float) - np.asarray(pos, dtype=float)
+    forward /= np.linalg.norm(forward)
+    x = np.cross(forward, [0.0, 0.0, 1.0])
+    x /= np.linalg.norm(x)
+    return [*x.tolist(), *np.cross(x, forward).tolist()]
+
+
 def _add_cameras_and_lights(spec: mujoco.MjSpec, boom: Boom) -> None:
-    """The sun, the fixed side camera and the camera tracking the last link's tip (on its last piece)."""
+    """The sun, the fixed side camera and the camera tracking the last link's tip (on its last piece); a spatial boom
+    also gets the world camera ``oblique`` (`OBLIQUE_AZIMUTH_DEG`, `OBLIQUE_ELEVATION_DEG`), aimed at the unslewed
+    boom's middle from 1.25 reaches away (clips re-frame it for the scenario's slew: `boompump.render.camera`)."""
     world = spec.worldbody
     world.add_light(name="sun", pos=[15.0, -30.0, 60.0], dir=[0.0, 0.5, -1.0],
                     type=mujoco.mjtLightType.mjLIGHT_DIRECTIONAL)
@@ -396,6 +413,12 @@ def _add_cameras_and_lights(spec: mujoco.MjSpec, boom: Boom) -> None:
     last_piece = link_pieces(boom, boom.n_links - 1)[-1]
     spec.body(last_piece.name).add_camera(name="tip", mode=mujoco.mjtCamLight.mjCAMLIGHT_TRACK,
                                           pos=[0.0, -22.0, 3.0], xyaxes=[1.0, 0.0, 0.0, 0.0, 0.13, 1.0])
+    if not boom.planar:
+        reach = sum(link.length_m for link in boom.links)
+        target = np.array([0.45 * reach, 0.0, boom.base_height_m + 0.15 * reach])
+        az, el = np.radians(OBLIQUE_AZIMUTH_DEG), np.radians(OBLIQUE_ELEVATION_DEG)
+        pos = target + 1.25 * reach * np.array([np.cos(az) * np.cos(el), np.sin(az) * np.cos(el), np.sin(el)])
+        world.add_camera(name="oblique", pos=pos.tolist(), xyaxes=_look_at_xyaxes(pos, target), fovy=45.0)
 
 
 def build_model(boom: Boom, gain_angles_rad=None) -> mujoco.MjModel:

@@ -68,7 +68,9 @@ def add_clip_arguments(p) -> None:
     p.add_argument("--width", metavar="W", type=int, default=1280, help="pixels (default 1280, at most 1280)")
     p.add_argument("--height", metavar="H", type=int, default=720, help="pixels (default 720, at most 720)")
     p.add_argument("--fps", metavar="F", type=float, default=30.0, help="frames per simulated second (default 30)")
-    p.add_argument("--camera", metavar="NAME", default="side", help="model camera: side (default) or tip")
+    p.add_argument("--camera", metavar="NAME",
+                   help="model camera: side, tip or (a spatial boom) oblique; default oblique on a spatial boom, "
+                        "else side")
     p.add_argument("--magnify", metavar="K", type=float, default=1.0,
                    help="scale the elastic deflection of each link by K (default 1; e.g. 50 to see the vibration)")
     p.add_argument("--magnify-about", choices=("static", "rigid"), default="static",

@@ -35,6 +35,7 @@ import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 from boompump.errors import InputError  # noqa: E402
+from boompump.render.camera import OBLIQUE, frame_oblique  # noqa: E402
 
 FORMATS = (".mp4", ".gif")
 PIPE_SCALE_PA = 100e5  # colour scale of --pipe-pressure: 0 .. 100 bar
@@ -77,7 +78,7 @@ class ClipOptions:
     width: int = 1280
     height: int = 720
     fps: float = 30.0
-    camera: str = "side"
+    camera: str | None = None  # None: `camera_name` (oblique for a spatial boom, else side)
     magnify: float = 1.0
     overlay: bool = True
     pipe_pressure: bool = False
@@ -111,9 +112,16 @@ class ClipOptions:
             raise InputError(f"--magnify: must be a positive factor, got {self.magnify}")
         if self.magnify_about not in ("static", "rigid"):
             raise InputError(f"--magnify-about: static or rigid, got {self.magnify_about!r}")
-        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, self.camera) < 0:
+        if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, self.camera_name(model)) < 0:
             names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
             raise InputError(f"--camera: no camera {self.camera!r} in the model (cameras: {', '.join(names)})")
+
+    def camera_name(self, model: mujoco.MjModel) -> str:
+        """The model camera the clip uses: ``camera``, or by default ``oblique`` where the model has it (a spatial
+        boom: `boompump.render.camera`), else ``side``."""
+        from boompump.render.camera import default_camera
+
+        return default_camera(model) if self.camera is None else self.camera
 
 
 # ---------------------------------------------------------------------------------------------------- writers
@@ -207,7 +215,12 @@ class FrameRenderer:
         self._vopt = mujoco.MjvOption()
         self._cam = mujoco.MjvCamera()
         self._cam.type = mujoco.mjtCamera.mjCAMERA_FIXED
-        self._cam.fixedcamid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, options.camera)
+        self.camera = options.camera_name(m)
+        self._cam.fixedcamid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, self.camera)
+        if self.camera == OBLIQUE:  # framed once for the scenario's slew, in the render copy only
+            np.copyto(self.data.qpos, physics.data.qpos)
+            mujoco.mj_fwdPosition(self.model, self.data)
+            frame_oblique(self.model, self.data, sim, w / h)
         self._viewport = mujoco.MjrRect(0, 0, w, h)
         self._rgb = np.zeros((h, w, 3), dtype=np.uint8)
         self._qpos = np.zeros(m.nq)
@@ -295,6 +308,8 @@ class FrameRenderer:
             f"inlet {sim.pump.inlet_pressure_pa() / 1e5:5.1f} bar",
             f"tip accel {math.hypot(a[0], a[1]):5.2f} m/s^2",
         ]
+        if sim.physics.slew_actuator >= 0:
+            lines.append(f"slew {math.degrees(sim.physics.slew_angle_rad()):6.1f} deg")
         if self.opt.magnify != 1.0:
             lines.append(f"deflection x {self.opt.magnify:g}")
         if self.opt.pipe_pressure:
@@ -356,7 +371,7 @@ class ClipRecorder:
         o = self.options
         r = self.renderer
         return {"clip": str(o.out), "frames": self.writer.n, "fps": o.fps, "width": o.width, "height": o.height,
-                "camera": o.camera, "magnify": o.magnify, "gl_backend": r.backend,
+                "camera": r.camera, "magnify": o.magnify, "gl_backend": r.backend,
                 "render_wall_time_s": round(r.render_wall_s, 3),
                 "render_frames_per_s": round(self.writer.n / r.render_wall_s, 2) if r.render_wall_s > 0 else None}
 
@@ -375,7 +390,7 @@ def run_with_clip(sim, options: ClipOptions, progress=None):
 
 def render(scenario=None, *, config: str | None = None, pump_frequency_hz: float | None = None,
            duration_s: float | None = None, out="clip.mp4", width: int = 1280, height: int = 720, fps: float = 30.0,
-           camera: str = "side", magnify: float = 1.0, overlay: bool = True, pipe_pressure: bool = False,
+           camera: str | None = None, magnify: float = 1.0, overlay: bool = True, pipe_pressure: bool = False,
            magnify_about: str = "static", progress: bool | None = None) -> Path:
     """Co-simulate a scenario and write a clip of it; returns the clip's path.
 
@@ -392,8 +407,10 @@ def render(scenario=None, *, config: str | None = None, pump_frequency_hz: float
         Pixels, at most the model's offscreen framebuffer (1280 x 720).
     fps : float
         Frames per simulated second (and playback rate).
-    camera : str
-        A camera of the model: ``side`` (whole boom) or ``tip`` (tracks the tip).
+    camera : str, optional
+        A camera of the model: ``side`` (whole boom, side view), ``tip`` (tracks the tip) or, on a spatial boom,
+        ``oblique`` (a 3-D view framed to keep the whole boom in view through the scenario's slew,
+        `boompump.render.camera`); default ``oblique`` on a spatial boom, else ``side``.
     magnify : float
         Factor on the elastic deflection of each link (the rigid motion stays true); ``magnify_about`` "static"
         (default) scales the deflection beyond the start pose's static sag, "rigid" the whole elastic angle.
