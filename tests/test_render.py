@@ -303,3 +303,16 @@ def test_mode_plots_spatial_side_and_top_view_planar_side_only(boom40):
     a, b = _normalised_shape(axes_pl[0]), _normalised_shape(vert_side)
     assert min(np.abs(a - b).max(), np.abs(a + b).max()) < 1e-4
     plt.close(fig), plt.close(fig_pl)
+
+
+def test_render_cli_defaults_to_the_oblique_camera_on_a_spatial_boom(tmp_path):
+    out = tmp_path / "slew.mp4"
+    p = _cli("render", "--scenario", "slew", "--duration", "0.5", "--fps", "4", "--width", "160", "--height", "96",
+             "--out", str(out), "--json")
+    assert p.returncode == 0, p.stderr
+    assert json.loads(p.stdout)["camera"] == "oblique"
+    p = _cli("render", "--scenario", "slew", "--duration", "0.5", "--fps", "4", "--width", "160", "--height", "96",
+             "--out", str(tmp_path / "side.mp4"), "--camera", "side", "--json")
+    assert p.returncode == 0 and json.loads(p.stdout)["camera"] == "side", p.stderr
+    _, frames = _decode_mp4(out)
+    assert len(frames) == 2 and frames[0].std() > 10
