@@ -21,11 +21,13 @@ from boompump.cosim.simulation import CoSimulation
 from boompump.pump._jit import JIT_ACTIVE
 
 HASHES = {  # JIT_ACTIVE -> case -> sha256 of the signals
+    # the compressible line's rest reference without the air's pole at -1 bar gauge (pump/line/kernel.py): m-fold, the
+    # start of moving-pumping, has a slightly different reference (-2.74 instead of -2.82 bar at the top)
     # issue 14 item 3: the cylinders' chambers (beta(p), EI recalibrated, damping refitted), the proportional valves and
     # the chamber-pressure and valve-opening signals; with the compressible line as the default forcing (fe78cbc)
-    True: {"moving-pumping": "fc842cba8616bd2f416f5d999e0e5a07c7ad553b0072573460aaffada88b07e0",
+    True: {"moving-pumping": "aeb060fdd1e0bd986e80a446dc84ed9b8810b42f8008d177328608d481977d1c",
            "lqg": "c12db276fe2db6be526152766c8f36a9dde76266298295e00f19dd7a63ecfd14"},
-    False: {"moving-pumping": "bb99169b9ae3fadbaf4adbf36835eeac23df348b9f45265cf93292dc29d9fc3d",
+    False: {"moving-pumping": "d184bb21f39d4d58470602fb7dcb75b3b8e806c804b0f56e8c22307234448172",
             "lqg": "c12db276fe2db6be526152766c8f36a9dde76266298295e00f19dd7a63ecfd14"},
 }
 

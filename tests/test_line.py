@@ -490,3 +490,25 @@ def test_static_yield_holds_a_hanging_column_at_rest(tau0_pa, holds):
         assert line.mass_out_kg < 1e-6
     else:
         assert v > 0.05 and line.mass_out_kg > 0.01
+
+
+@pytest.mark.parametrize("drop_m", [4.3, 8.6, 25.0])
+def test_the_rest_reference_of_a_hanging_column_has_no_pole(drop_m):
+    """The forces beyond the column at rest (hydrostatic=False) are measured from the full column's hydrostatics,
+    integrated from the outlet up (`kernel.geometry_kernel`). Above a hanging outlet it goes below -1 bar gauge,
+    where the air's volume ratio has its pole: a segment whose middle sat near -1 bar lost its weight (a drop of
+    8.6 m made the top's reference 0 instead of -2 bar). Now the full column's reference at the top of a drop of
+    ``drop_m`` is -rho g drop within 2 % (the air compressed or expanded above the floor, nominal density below)
+    and the bend forces of the line at rest are bounded by twice the column's weight pressure times the bore."""
+    from boompump.pump.line import kernel as K
+
+    pts = np.array([[0.0, 0.0], [0.0, drop_m], [3.0, drop_m], [3.0, 0.0]])  # up, across, down to the outlet
+    params = load_pump()
+    line = CompressibleLine([pts[k:k + 1] for k in range(4)], params, hydrostatic=False)
+    rho_g = params.concrete_density_kg_m3 * params.gravity_m_s2
+    top = line._gp[2, K.PREST]
+    assert top == pytest.approx(-rho_g * drop_m, rel=0.02), top
+    line.reset()
+    line.advance(1e-3, 0.0)
+    assert np.all(np.isfinite(line.forces_n))
+    assert np.abs(line.forces_n).max() <= 2.0 * rho_g * drop_m * params.pipe_area_m2

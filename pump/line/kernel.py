@@ -166,13 +166,20 @@ def geometry_kernel(kc, st, sc, gp, fpoints, pts):
     # the full column at rest: dp = rho(p) g dz from the outlet (predictor-corrector per segment): the weight a full,
     # flowing line carries by its pressure (where it would fall below the vapour pressure, as at the top of an m-fold
     # at rest, the line holds a void instead and the plug's yield carries the rest: docs/pump.md)
+    # The reference stays the full column's where it would hang in tension (below the line's floor, kc[PFLOOR]): the
+    # boom carries the concrete as a full column's mass, and a void in the line's state then shows as the weight it
+    # lacks. There the concrete is taken at its nominal density (volume ratio 1): the air's volume ratio has a pole
+    # at -1 bar gauge, and a column crossing it got a wrong reference (at a pose near m-fold, 460 kN on one bend).
     rg = kc[RHO0] * kc[GRAV]
+    pfloor = kc[PFLOOR]
     gp[m, PREST] = kc[POUT]
     for k in range(m - 1, -1, -1):
         p1 = gp[k + 1, PREST]
         dz = pts[k + 1, 1] - pts[k, 1]
-        p_mid = p1 + 0.5 * dz * rg / volume_ratio(p1, kc[ALPHA], kc[KM], kc[PATM])
-        gp[k, PREST] = p1 + dz * rg / volume_ratio(p_mid, kc[ALPHA], kc[KM], kc[PATM])
+        vr1 = volume_ratio(p1, kc[ALPHA], kc[KM], kc[PATM]) if p1 > pfloor else 1.0
+        p_mid = p1 + 0.5 * dz * rg / vr1
+        vr = volume_ratio(p_mid, kc[ALPHA], kc[KM], kc[PATM]) if p_mid > pfloor else 1.0
+        gp[k, PREST] = p1 + dz * rg / vr
     for k in range(m):
         fpoints[k, 0] = 0.5 * (pts[k, 0] + pts[k + 1, 0])
         fpoints[k, 1] = 0.5 * (pts[k, 1] + pts[k + 1, 1])
