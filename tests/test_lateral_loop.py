@@ -51,7 +51,9 @@ def test_the_lateral_lqg_in_the_loop_cuts_the_slew_stop_residual_within_the_driv
     last = t > t[-1] - 10.0
     offset = float(np.mean(cmd[last]) - target)
     print(f"slew command over the last 10 s: {math.degrees(offset):+.3f} deg off the operator's on average")
-    assert abs(offset) < math.radians(0.1)  # the washout: back on the operator's command (without it: 1.24 deg off)
+    assert abs(offset) < math.radians(0.1)  # the washout: back on the operator's command (without it: 1.35 deg off)
+    before = t < sc.slews[0].start_s  # the boom at rest, the sensors noisy: the correction stays small
+    assert np.abs(cmd[before]).max() < math.radians(0.15)
 
 
 def test_a_lateral_controller_on_a_planar_boom_is_refused():

@@ -128,12 +128,12 @@ class LateralLoop:
     `correction` is what the slew schedule adds to the operator's slew command.
 
     The lateral accelerometers cannot see where the turret points, so the controller's correction is free to settle
-    anywhere: in the built-in slew, long-span, it stayed 1.24° off the operator's 30° on average over the last 10 s
+    anywhere: in the built-in slew, long-span, it stayed 1.35° off the operator's 30° on average over the last 10 s
     (0.9 m at the tip). ``washout_s`` (default 3 s, 0: none) takes the correction's slow part out: the applied
     correction is the controller's less its first-order low-pass of time constant ``washout_s``, so at rest it
     returns to the operator's command, while the lateral modes (0.28-1.2 Hz) are still damped. Measured on that run
     (tests/test_lateral_loop.py): the residual cut −20.2 dB without it, −18.9 dB with 3 s (−18.1 with 2 s), the
-    command then 0.02° off on average. The controller is told the correction applied (its estimator's input), as
+    command then 0.04° off on average. The controller is told the correction applied (its estimator's input), as
     with every limit here.
     """
 
@@ -197,7 +197,9 @@ class LateralLoop:
         y = self.measure()
         c = self.controller
         if not self._started:
-            c.reset(y if self.start == "bumpless" else None)
+            # at rest either way: the design's inputs are accelerations, whose steady reading is nil, so the bumpless
+            # start (holding the first, noisy sample: a 0.24° jump in the built-in slew) would only amplify noise
+            c.reset(None)
             self._started = True
         u = float(c.output(y)[0])
         self._slow += self._leak * (u - self._slow)
