@@ -201,3 +201,23 @@ def test_simulate_scenario_with_a_bad_pump_file_is_one_line_exit_2(tmp_path, cap
     assert main(["simulate", "--scenario", str(sc_file), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert "pump_file: no such pump parameter file 'missing.toml'" in err and err.count("\n") == 1
+
+
+def test_tip_moves_are_carried_out_by_simulate_and_refused_by_the_plain_cosimulation(tmp_path):
+    """A scenario's [[tip_moves]]: `boompump simulate` plans them (boompump.motion) and the tip moves by them; the
+    plain CoSimulation, which has no planner, refuses them in one line rather than ignore them."""
+    from boompump.cli import main
+    from boompump.errors import InputError
+
+    path = tmp_path / "tip.scenario.toml"
+    path.write_text('name = "tip"\nconfig = "m-fold"\nduration_s = 12.0\n[[tip_moves]]\nstart_s = 1.0\n'
+                    'duration_s = 4.0\nby_m = [2.0, 0.0]\n', encoding="utf-8")
+    with pytest.raises(InputError, match="^tip_moves: "):
+        CoSimulation(load_scenario(str(path)))
+    assert main(["simulate", "--scenario", str(path), "--out", str(tmp_path / "out"), "--json"]) == 0
+    import xarray as xr
+
+    with xr.open_dataset(tmp_path / "out" / "results.nc") as ds:
+        tip = ds["tip5_position"].values
+    moved = tip[-1] - tip[0]
+    assert abs(moved[0] - 2.0) < 0.05 and abs(moved[1]) < 0.05, moved

@@ -19,7 +19,12 @@ def _run(args) -> int:
     steady = _steady_stop(args, scenario)
     check_output(args.out, "--out", "dir")  # before the run: nothing computed is lost to a bad location
     plan = _ensemble_plan(args, scenario, steady)  # validated before the nominal run too
-    sim = CoSimulation(scenario)
+    if scenario.tip_moves or scenario.tip_velocity:  # planned into stroke commands (targets checked) before the run
+        from boompump.motion.simulate import TrajectorySimulation, plan_tip_moves
+
+        sim = TrajectorySimulation(scenario, plan_tip_moves(scenario))
+    else:
+        sim = CoSimulation(scenario)
     clip = clip_options(args, args.clip) if args.clip else None
     if clip is not None:
         clip.check(sim.physics.model, "--clip")

@@ -65,12 +65,19 @@ def minimum_jerk(u: float) -> float:
 class CoSimulation:
     """The boom (MuJoCo) and the pump (Python) of a scenario, coupled through the pipe forces."""
 
+    #: whether this class carries out a scenario's ``[[tip_moves]]`` / ``tip_velocity`` (planned into stroke commands
+    #: by `boompump.motion.simulate.TrajectorySimulation`); this one refuses them rather than ignore them
+    follows_tip_moves = False
+
     def __init__(self, scenario: Scenario, boom: Boom | None = None, controller=None, noise="default",
                  limits=None, controller_start: str = "bumpless"):
         """``controller``: a controller of `boompump.controllers` (it sees only the sensor vector of
         `boompump.boom.sensors`, at its own sample time, and returns stroke-command corrections added to the operator's);
         ``noise``: its `SensorNoise` ("default": the realistic defaults; None: noiseless); ``limits``: its
         `ActuatorLimits` (None: the defaults); ``controller_start``: "bumpless" or "rest" (`ControlLoop`)."""
+        if (scenario.tip_moves or scenario.tip_velocity) and not self.follows_tip_moves:
+            raise InputError("tip_moves: a scenario with tip moves runs through boompump.motion (`boompump simulate` "
+                             "plans them; in Python boompump.motion.simulate.run_tip_scenario)")
         self.scenario = scenario
         boom = boom or load_boom(scenario.boom)
         if scenario.pipe_filled is not None:
