@@ -21,6 +21,16 @@ class MoveAndSettleConformance(test_utils.EnvironmentTestMixin, unittest.TestCas
         return load("move_and_settle", task_kwargs={"random": 0}, time_limit=SHORT_S)
 
 
+class PlaceTipConformance(test_utils.EnvironmentTestMixin, unittest.TestCase):
+    def make_object_under_test(self):
+        return load("place_tip", task_kwargs={"random": 0}, time_limit=SHORT_S)
+
+
+# what each task documents beyond the shared sensors: its action bound (m) and its extra observations (shapes)
+ACTION_BOUND_M = {"damp_long_span": 0.02, "move_and_settle": 0.02, "place_tip": 0.25}
+EXTRA_OBSERVATIONS = {"place_tip": {"tip_position": (2,), "target": (2,)}}
+
+
 def _rollout(env, actions):
     ts = env.reset()
     obs, rew = [ts.observation], []
@@ -32,7 +42,8 @@ def _rollout(env, actions):
 
 
 def test_registry():
-    assert {"damp_long_span", "move_and_settle"} <= set(TASKS)
+    assert {"damp_long_span", "move_and_settle", "place_tip"} <= set(TASKS)
+    assert set(ACTION_BOUND_M) == set(TASKS)  # every task's documented bound is checked below
     with pytest.raises(KeyError):
         load("no_such_task")
 
@@ -43,10 +54,10 @@ def test_specs_as_documented(name):
     a = env.action_spec()
     assert isinstance(a, specs.BoundedArray) and a.shape == (5,) and a.dtype == np.float64
     assert a.name == "stroke_correction"
-    np.testing.assert_allclose(a.minimum, -0.02)
-    np.testing.assert_allclose(a.maximum, 0.02)
+    np.testing.assert_allclose(a.minimum, -ACTION_BOUND_M[name])
+    np.testing.assert_allclose(a.maximum, ACTION_BOUND_M[name])
     expected = {"inclinations": (5,), "tip3_acceleration": (2,), "tip5_acceleration": (2,),
-                "cylinder_strokes": (5,), "cylinder_forces": (5,)}
+                "cylinder_strokes": (5,), "cylinder_forces": (5,), **EXTRA_OBSERVATIONS.get(name, {})}
     obs_spec = env.observation_spec()
     assert list(obs_spec) == list(expected)
     for key, shape in expected.items():
@@ -152,3 +163,76 @@ def test_physics_copy_keeps_state():
     np.testing.assert_array_equal(c.model.actuator_gainprm, p.model.actuator_gainprm)
     assert c.boom_physics.data is c.data.ptr
     np.testing.assert_allclose(c.cylinder_forces(), p.cylinder_forces())
+
+
+def _hold_target(env, duration_s, move_s=4.0, start_s=1.0):
+    """Episode of `place_tip` holding the target pose's commands, reached on a ZVD-shaped minimum-jerk ramp on the
+    target pose's first two modes (`boompump.motion.shaping`): rewards, the last observation and the actions."""
+    from boompump.boom.modal import modes
+    from boompump.motion import shaping, trajectory
+
+    ts = env.reset()
+    task = env.task
+    kin = task.kinematics
+    kin.physics.set_configuration(angles_rad=task.target_angles_rad)
+    md = modes(kin.physics, 2)
+    law = shaping.shaped_law("zvd", trajectory.minimum_jerk_law(move_s, 0.02), md.frequencies_hz, md.damping_ratios)
+    n = int(round(duration_s / 0.02))
+    k = np.clip(np.arange(n) - int(round(start_s / 0.02)), 0, len(law.sigma) - 1)
+    actions = law.sigma[k][:, None] * task.hold_action()
+    obs, r = [ts.observation], []
+    for a in actions:
+        ts = env.step(a)
+        obs.append(ts.observation)
+        r.append(ts.reward)
+    return np.array(r), obs, actions, 1.0 + law.duration_s
+
+
+def test_place_tip_target_is_reachable_and_holding_its_commands_earns_the_reward():
+    """The drawn target is reachable (the IK solves it within 20 mm and the limits); holding the target pose's
+    commands, reached on a shaped ramp, puts the tip on it and keeps the reward near its maximum once settled;
+    the same actions earn little against a target 2 m away, and nothing before the move."""
+    from boompump.motion.ik import Posture
+
+    env = load("place_tip", task_kwargs={"random": 3}, time_limit=16.0)
+    r, obs, actions, end_s = _hold_target(env, 16.0)
+    task = env.task
+    assert ((r >= 0) & (r <= 1)).all()
+    start, target = obs[0]["tip_position"], obs[0]["target"]
+    assert np.linalg.norm(target - start) > 1.0  # a real move
+    np.testing.assert_array_equal(obs[-1]["target"], target)
+    kin = task.kinematics
+    pose = kin.solve(target, Posture("near", "long-span"), kin.boom.angles("long-span"))
+    assert np.linalg.norm(pose.tip_m - target) < 0.02
+    kin.check_pose(pose, "target")
+    assert np.abs(actions).max() <= 0.8 * 0.25 + 1e-12  # within the documented share of the bound
+    settled = np.arange(1, len(r) + 1) * 0.02 > end_s + 4.0
+    assert np.linalg.norm(obs[-1]["tip_position"] - target) < 0.05
+    assert r[settled].mean() > 0.9 and r[settled].min() > 0.8
+    assert r[:40].max() < 0.3  # the tip starts away from the target
+    # the same hold against a target 2 m above: far, so little reward however still the tip is
+    far = load("place_tip", task_kwargs={"random": 3}, time_limit=16.0,
+               target_m=(float(target[0]) - 2.0, float(target[1]) + 1.0))
+    ts = far.reset()
+    r_far = []
+    for a in actions:
+        r_far.append(far.step(a).reward)
+    r_far = np.array(r_far)
+    assert r_far[settled].mean() < 0.2 < r[settled].mean()
+
+
+def test_place_tip_targets_differ_by_seed_and_stay_in_the_envelope():
+    env = load("place_tip", task_kwargs={"random": 0}, time_limit=SHORT_S)
+    targets = []
+    for _ in range(5):
+        env.reset()
+        t = env.task
+        targets.append(t.target_m.copy())
+        pose = t.kinematics.deflected(t.target_angles_rad)
+        t.kinematics.check_pose(pose, "target")  # joint, stroke and clearance limits
+        np.testing.assert_allclose(pose.tip_m, t.target_m, atol=1e-9)
+    targets = np.array(targets)
+    assert len({tuple(x) for x in targets.round(6)}) == 5
+    again = load("place_tip", task_kwargs={"random": 0}, time_limit=SHORT_S)
+    again.reset()
+    np.testing.assert_array_equal(again.task.target_m, targets[0])

@@ -48,6 +48,16 @@ def test_spaces_and_names_as_documented():
     assert info["time_s"] == 0.0
 
 
+def test_place_tip_observation_ends_with_the_tip_and_the_target():
+    env = gym.make("boompump/PlaceTip-v0", time_limit=0.2).unwrapped
+    assert env.observation_space.shape == (23,)
+    assert env.observation_names[19:] == ("tip_position_x", "tip_position_z", "target_x", "target_z")
+    obs, _ = env.reset(seed=0)
+    task = env.dm_env.task
+    np.testing.assert_array_equal(obs[21:], task.target_m)
+    np.testing.assert_allclose(env.action_space.high, 0.25)
+
+
 def test_module_prefixed_id_imports_and_registers():
     env = gym.make("boompump.envs.gym:boompump/MoveAndSettle-v0", time_limit=0.2)
     assert env.unwrapped.task_name == "move_and_settle"

@@ -149,6 +149,21 @@ class Physics(dm_mujoco.Physics):
         """World (x, z) of the tip of ``link`` (1-based), m."""
         return self.boom_physics.tip_position_m(link)
 
+    def outlet_site(self) -> int:
+        """Site id of the tip a placing task uses: the end hose's outlet (``hose_outlet``) if any, else the link-5 tip."""
+        site = mujoco.mj_name2id(self.model.ptr, mujoco.mjtObj.mjOBJ_SITE, "hose_outlet")
+        return site if site >= 0 else self.boom_physics.tip_site(self.boom.n_links)
+
+    def outlet_position(self) -> np.ndarray:
+        """World (x, z) of the hose outlet (or the link-5 tip without a hose), m."""
+        return self.data.ptr.site_xpos[self.outlet_site()][[0, 2]].copy()
+
+    def outlet_velocity(self) -> np.ndarray:
+        """World (x, z) velocity of the hose outlet (or the link-5 tip without a hose), m/s."""
+        v = np.zeros(6)
+        mujoco.mj_objectVelocity(self.model.ptr, self.data.ptr, mujoco.mjtObj.mjOBJ_SITE, self.outlet_site(), v, 0)
+        return v[[3, 5]]
+
     def inclinations(self) -> np.ndarray:
         """Inclinometer of every link: mid-span angle from horizontal, rad, shape (n_links,)."""
         bp = self.boom_physics

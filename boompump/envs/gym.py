@@ -4,6 +4,9 @@ Importing this module registers (Gymnasium >= 1.0 has no plugin entry points, so
 
     boompump/DampLongSpan-v0     the dm_control task ``damp_long_span`` (`boompump.envs.boom.DampLongSpan`)
     boompump/MoveAndSettle-v0    the dm_control task ``move_and_settle`` (`boompump.envs.boom.MoveAndSettle`)
+    boompump/PlaceTip-v0         the dm_control task ``place_tip`` (`boompump.envs.place_tip.PlaceTip`; action
+                                 bound 0.25 m, and the observation ends with ``tip_position_x/z`` and
+                                 ``target_x/z``, m, scale 40 m: 23 entries)
 
 >>> import gymnasium as gym
 >>> env = gym.make("boompump.envs.gym:boompump/DampLongSpan-v0", normalize_observations=True)  # imports, then makes
@@ -66,15 +69,18 @@ from gymnasium import spaces
 
 from boompump.envs import load
 
-IDS = {"boompump/DampLongSpan-v0": "damp_long_span", "boompump/MoveAndSettle-v0": "move_and_settle"}
+IDS = {"boompump/DampLongSpan-v0": "damp_long_span", "boompump/MoveAndSettle-v0": "move_and_settle",
+       "boompump/PlaceTip-v0": "place_tip"}
+REACH_SCALE_M = 40.0  # tip and target positions (place_tip), m: the boom's reach
 ACCELERATION_SCALE_M_S2 = 1.0
 INCLINATION_SCALE_RAD = 1.0
 
 __all__ = ["BoomEnv", "IDS", "observation_layout"]
 
 
-def observation_layout(physics) -> tuple[tuple[str, ...], tuple[str, ...], np.ndarray]:
-    """Names, units and normalisation scales of the flattened observation of a boom `Physics` (module doc)."""
+def observation_layout(physics, extra=()) -> tuple[tuple[str, ...], tuple[str, ...], np.ndarray]:
+    """Names, units and normalisation scales of the flattened observation of a boom `Physics` (module doc);
+    ``extra``: the names of a task's further (x, z) position entries in metres (``place_tip``'s)."""
     boom, bp = physics.boom, physics.boom_physics
     cyls = [boom.joints[j].cylinder for j in bp.cylinder_joints]
     rows = [(f"link{i + 1}_inclination", "rad", INCLINATION_SCALE_RAD) for i in range(boom.n_links)]
@@ -82,6 +88,7 @@ def observation_layout(physics) -> tuple[tuple[str, ...], tuple[str, ...], np.nd
              for tip in ("tip3", "tip5") for axis in ("x", "z")]
     rows += [(f"cylinder{j}_stroke", "m", c.stroke_m) for j, c in zip(bp.cylinder_joints, cyls)]
     rows += [(f"cylinder{j}_force", "N", c.max_force_n) for j, c in zip(bp.cylinder_joints, cyls)]
+    rows += [(f"{key}_{axis}", "m", REACH_SCALE_M) for key in extra for axis in ("x", "z")]
     names, units, scales = zip(*rows)
     return tuple(names), tuple(units), np.array(scales, dtype=np.float64)
 
@@ -92,7 +99,7 @@ class BoomEnv(gymnasium.Env):
     Parameters
     ----------
     task : str
-        The dm_control task: ``"damp_long_span"`` or ``"move_and_settle"``.
+        The dm_control task: ``"damp_long_span"``, ``"move_and_settle"`` or ``"place_tip"``.
     render_mode : None or "rgb_array"
     normalize_observations : bool
         Divide each observation entry by its scale (``observation_scales``) so that all are O(1).
@@ -118,7 +125,8 @@ class BoomEnv(gymnasium.Env):
         a = self._env.action_spec()
         self.action_space = spaces.Box(np.asarray(a.minimum, np.float64), np.asarray(a.maximum, np.float64),
                                        shape=a.shape, dtype=np.float64)
-        names, units, scales = observation_layout(physics)
+        shared = ("inclinations", "tip3_acceleration", "tip5_acceleration", "cylinder_strokes", "cylinder_forces")
+        names, units, scales = observation_layout(physics, [k for k in self._env.observation_spec() if k not in shared])
         self.observation_names, self.observation_units = names, units
         self.observation_scales = scales
         n = sum(int(np.prod(s.shape)) for s in self._env.observation_spec().values())
