@@ -45,7 +45,7 @@ def _forces(coupling, slew_rad: float = 0.0):
 def test_unslewed_without_offset_is_the_planar_coupling():
     physics = BoomPhysics(spatial_boom(), "long-span")
     c = PipeCoupling(physics, load_pump())
-    assert c.spatial and not c.jit
+    assert c.spatial
     xf, f = _forces(c)
     planar_points = c._points.copy()
     c._update_path_numpy()  # the planar formulas: world x, z
@@ -110,3 +110,18 @@ def test_slewing_while_pumping_and_the_offset_pipe_twists_the_boom():
         lat = np.asarray(res.signals["tip5_lateral_acceleration"])[t > 10.0]
         rms.append(float(np.sqrt(np.mean(lat**2))))
     assert rms[1] > 1e-2 and rms[1] > 100.0 * rms[0], rms  # m/s2
+
+
+def test_the_spatial_kernels_equal_the_numpy_methods():
+    """`spatial_path_kernel` and `spatial_xfrc_kernel` against `_update_path_spatial` and `_write_xfrc_spatial` on a
+    slewed, offset boom (with numba; without it both are the numpy methods)."""
+    physics = BoomPhysics(spatial_boom(0.35), "m-fold")
+    c = PipeCoupling(physics, load_pump())
+    c.jit = True
+    xf_k, f_k = _forces(c, math.radians(-40.0))
+    pts_k = c._points.copy()
+    c.jit = False
+    xf_n, f_n = _forces(c, math.radians(-40.0))
+    np.testing.assert_allclose(c._points, pts_k, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(f_n, f_k, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(xf_n, xf_k, rtol=0, atol=1e-9 * np.abs(xf_n).max())

@@ -37,7 +37,8 @@ links' pieces with ``[pipeline] lateral_offset_m`` beside the axis), gives the m
 frame (the boom's lateral deflection, a few mm, leaves the model's geometry), and applies the model's forces turned
 into the world at the 3-D points: force plus the full torque about each body's centre of mass. So the offset pipe
 twists the links (y0 Fz about their axis) and yaws the turret (-y0 Fx), and a slewed boom feels its unslewed forces
-turned by the slew (tests/test_spatial_pipe.py). This path is numpy (preallocated), without the kernels.
+turned by the slew (tests/test_spatial_pipe.py). Its kernels are `spatial_path_kernel` and `spatial_xfrc_kernel`
+(numpy methods `_update_path_spatial` and `_write_xfrc_spatial` the reference, without numba or with jit False).
 
 Speed: with numba (`boompump.pump._jit`, the ``fast`` extra) `update_path`, `head_m`, `compute` and `write_xfrc`
 run compiled kernels (`boompump.coupling.pipe_kernels`), and `exchange` does all four in one call; they write the same buffers with the
@@ -60,7 +61,8 @@ from boompump.boom.structure import link_pieces
 PUMP_OUTLET_M = (-2.5, 1.6)  # pump outlet on the truck (behind the turret, above the chassis), x and z, m
 
 from boompump.coupling.pipe_kernels import (  # noqa: F401  (the kernels are part of this module's interface)
-    _NC, _warm_up, exchange_kernel, forces_kernel, head_kernel, path_kernel, xfrc_kernel)
+    _NC, _warm_up, exchange_kernel, forces_kernel, head_kernel, path_kernel, spatial_path_kernel, spatial_xfrc_kernel,
+    xfrc_kernel)
 
 
 class PipeCoupling:
@@ -167,9 +169,8 @@ class PipeCoupling:
         self.applied_path_m = np.zeros_like(self._points)  # and the path they were computed on
         self.jit = JIT_ACTIVE  # False: the numpy methods (set it to compare the two)
         self.spatial = not boom.planar
-        if self.spatial:
+        if self.spatial:  # its own kernels (`spatial_path_kernel`, `spatial_xfrc_kernel`) or numpy (self.jit False)
             self._init_spatial(boom, turret)
-            self.jit = False  # the spatial path has no kernels (numpy, preallocated)
         _warm_up()
 
     # ------------------------------------------------------------------ the spatial boom (3-D pipe forces)
@@ -195,6 +196,8 @@ class PipeCoupling:
         self._T3 = np.zeros((k, 3))  # its torque about its body's centre of mass, N m
         self._c3 = np.zeros((k, 3))
         self._body_tot = np.zeros((self.physics.model.nbody, 3))
+        self._bodies3 = np.ascontiguousarray(self.path_bodies, dtype=np.int64)
+        self._local3c = np.ascontiguousarray(local3)
 
     def plane_axes(self) -> tuple[np.ndarray, np.ndarray]:
         """World directions of the pipe model's x (along the boom's plane, horizontal) and z axes: the turret's x and
@@ -293,11 +296,15 @@ class PipeCoupling:
 
     def update_path(self) -> list[np.ndarray]:
         """Pipe points (world x, z) from the current boom state: a list of (1, 2) views, in flow order."""
+        if self.spatial:
+            if self.jit:
+                spatial_path_kernel(self._xpos, self._xmat_d, self._bodies3, self._local3c, self._turret,
+                                    self._fixed3, self._h, self._world, self._points)
+            else:
+                self._update_path_spatial()
+            return self._groups
         if self.jit:
             path_kernel(self._xpos, self._xmat_d, self._bodies, self._kc, self._points)
-            return self._groups
-        if self.spatial:
-            self._update_path_spatial()
             return self._groups
         return self._update_path_numpy()
 
@@ -320,6 +327,9 @@ class PipeCoupling:
 
     def update_path_head(self) -> float:
         """`update_path` and `head_m` in one call (one kernel with numba: `path_kernel` returns the head); the head, m."""
+        if self.spatial and self.jit:
+            return spatial_path_kernel(self._xpos, self._xmat_d, self._bodies3, self._local3c, self._turret,
+                                       self._fixed3, self._h, self._world, self._points)
         if self.jit:
             return path_kernel(self._xpos, self._xmat_d, self._bodies, self._kc, self._points)
         self.update_path()
@@ -337,7 +347,7 @@ class PipeCoupling:
         current state (`compute`) written into xfrc_applied (`write_xfrc`); returns the head, m (`head_m`).
 
         One compiled call with numba; else (or for a path with a zero-length segment) the numpy methods."""
-        if self.jit:
+        if self.jit and not self.spatial:
             head = exchange_kernel(self._xpos, self._xmat_d, self._xipos, self._xfrc, self._bodies,
                                    self._force_body_k, self._kc, self._points, self._f_out, self._p_out,
                                    self._pr_out, pump.inlet_pressure_pa(), pump.concrete_velocity_m_s(),
@@ -346,10 +356,15 @@ class PipeCoupling:
                 np.copyto(self.applied_forces_n, self._f_out)
                 np.copyto(self.applied_path_m, self._points)
                 return head
-        else:
+        elif self.spatial:  # its own path and xfrc kernels (or numpy), the planar forces between
             self.update_path()
+            self.compute(pump)
+            self.write_xfrc()
+            return self.head_m()
+        else:
+            self._update_path_numpy()
         self._compute_numpy(pump)
-        self._write_xfrc_spatial() if self.spatial else self._write_xfrc_numpy()
+        self._write_xfrc_numpy()
         np.copyto(self.applied_forces_n, self._f_out)
         np.copyto(self.applied_path_m, self._points)
         return self.head_m()
@@ -382,10 +397,14 @@ class PipeCoupling:
 
     def write_xfrc(self) -> None:
         """Write the last computed pipe forces into xfrc_applied: force plus torque about each piece's CoM."""
-        if self.jit:
+        if self.spatial:
+            if self.jit:
+                spatial_xfrc_kernel(self._xipos, self._xmat_d, self._turret, self._force_body_k, self._f_out,
+                                    self._world, len(self._seg_a), self._xfrc)
+            else:
+                self._write_xfrc_spatial()
+        elif self.jit:
             xfrc_kernel(self._xipos, self._force_body_k, self._f_out, self._p_out, self._xfrc)
-        elif self.spatial:
-            self._write_xfrc_spatial()
         else:
             self._write_xfrc_numpy()
         np.copyto(self.applied_forces_n, self._f_out)

@@ -136,6 +136,66 @@ def exchange_kernel(xpos, xmat, xipos, xfrc, bodies, force_body, kc, points, for
     return head
 
 
+@njit
+def spatial_path_kernel(xpos, xmat, bodies, local3, turret, fixed3, h, world, points):
+    """The spatial boom's path (`PipeCoupling._update_path_spatial`): every point's world position into ``world``
+    (P, 3) (rows 0, 1: the fixed outlet and riser top, ``fixed3`` in the turret's frame; rows 2..: xpos[b] +
+    R_b local3[i]) and its turret-frame (x, z + h) into ``points`` (P, 2). Returns the head, m."""
+    t = turret
+    for k in range(2):
+        for r in range(3):
+            world[k, r] = xpos[t, r] + (xmat[t, 3 * r] * fixed3[k, 0] + xmat[t, 3 * r + 1] * fixed3[k, 1]
+                                        + xmat[t, 3 * r + 2] * fixed3[k, 2])
+    for i in range(bodies.shape[0]):
+        b = bodies[i]
+        for r in range(3):
+            world[2 + i, r] = xpos[b, r] + (xmat[b, 3 * r] * local3[i, 0] + xmat[b, 3 * r + 1] * local3[i, 1]
+                                            + xmat[b, 3 * r + 2] * local3[i, 2])
+    for k in range(world.shape[0]):  # R_t^T (w - o_t): the turret's x and z components
+        d0 = world[k, 0] - xpos[t, 0]
+        d1 = world[k, 1] - xpos[t, 1]
+        d2 = world[k, 2] - xpos[t, 2]
+        points[k, 0] = xmat[t, 0] * d0 + xmat[t, 3] * d1 + xmat[t, 6] * d2
+        points[k, 1] = xmat[t, 2] * d0 + xmat[t, 5] * d1 + xmat[t, 8] * d2 + h
+    return head_kernel(points)
+
+
+@njit
+def spatial_xfrc_kernel(xipos, xmat, turret, force_body, forces, world, n_seg, xfrc):
+    """The spatial boom's xfrc_applied (`PipeCoupling._write_xfrc_spatial`): each planar force (turret x, z) turned
+    into the world and applied at its 3-D point (segment j: the middle of world points j, j + 1; the bend of row
+    n_seg + i: world point i + 1), force plus (p - c) x F about its body's centre of mass c, summed per body
+    (``force_body`` < 0: dropped). Every row of ``xfrc`` is rewritten."""
+    t = turret
+    ex0, ex1, ex2 = xmat[t, 0], xmat[t, 3], xmat[t, 6]
+    ez0, ez1, ez2 = xmat[t, 2], xmat[t, 5], xmat[t, 8]
+    for b in range(xfrc.shape[0]):
+        for r in range(6):
+            xfrc[b, r] = 0.0
+    for j in range(force_body.shape[0]):
+        b = force_body[j]
+        if b < 0:
+            continue
+        fa, fb = forces[j, 0], forces[j, 1]
+        f0 = fa * ex0 + fb * ez0
+        f1 = fa * ex1 + fb * ez1
+        f2 = fa * ex2 + fb * ez2
+        if j < n_seg:
+            p0 = 0.5 * (world[j, 0] + world[j + 1, 0])
+            p1 = 0.5 * (world[j, 1] + world[j + 1, 1])
+            p2 = 0.5 * (world[j, 2] + world[j + 1, 2])
+        else:
+            q = j - n_seg + 1
+            p0, p1, p2 = world[q, 0], world[q, 1], world[q, 2]
+        r0, r1, r2 = p0 - xipos[b, 0], p1 - xipos[b, 1], p2 - xipos[b, 2]
+        xfrc[b, 0] += f0
+        xfrc[b, 1] += f1
+        xfrc[b, 2] += f2
+        xfrc[b, 3] += r1 * f2 - r2 * f1
+        xfrc[b, 4] += r2 * f0 - r0 * f2
+        xfrc[b, 5] += r0 * f1 - r1 * f0
+
+
 def _warm_up() -> None:
     """Compile (or load from numba's cache) the kernels once per process, on scratch arrays of the coupling's
     types, so that the first `update_path` / `exchange` of a run does not pay it (~0.5 s with a warm cache)."""
@@ -148,3 +208,6 @@ def _warm_up() -> None:
     forces_kernel(f1, f2, f2.copy(), f2.copy(), np.zeros(3), 0.0, 0.0, 0.0)
     xfrc_kernel(f3, i1, f2, f2, f6)
     exchange_kernel(f3, f9, f3, f6, i1, i1, f1, f2, f2.copy(), f2.copy(), np.zeros(3), 0.0, 0.0, 0.0)
+    w3 = np.zeros((3, 3))
+    spatial_path_kernel(f3, f9, np.zeros(1, dtype=np.int64), f3, 0, np.zeros((2, 3)), 0.0, w3, f2)
+    spatial_xfrc_kernel(f3, f9, 0, i1, f2, w3, 2, f6)
