@@ -19,6 +19,7 @@ SHORT = {
     "05_sweep": "FAMILY = 'reach:0:1:3'\nFREQUENCIES = '0.44:0.48:0.02'\nTHRESHOLD_M_S2 = 1.5\nCHECK_DURATION_S = 60.0",
     "06_fatigue": "DURATION_S = 40.0\nCONFIG = 'long-span'\nSECTION = 'link2_root'",
     "07_spatial": "DURATION_S = 20.0\nCONFIG = 'long-span'\nPOSES = ('long-span', 'm-fold')",
+    "08_motion": "CONFIG = 'm-fold'\nBY_M = (5.0, 0.0)\nDURATION_S = 3.0\nSHAPERS = ('none', 'zvd', 'ei')\nN_MODES = 2",
 }
 
 
