@@ -361,3 +361,74 @@ def test_shaping_plus_lqg_beats_either_alone(m_fold_move):
     fb = ev.run(m_fold_move, "joint", lqg, "lqg")
     both = ev.run(m_fold_move, "ei", lqg, "lqg")
     assert _db(ref, both) > max(_db(ref, alone), _db(ref, fb))
+
+
+# ---------------------------------------------------------------------- configuration-crossing and long-span moves
+CROSS_BY_M = (13.7, -0.7)  # m-fold's tip (25.27, 4.26) m to (38.97, 3.56) m: long-span's (39.99, 3.08) bent 1 m in
+CROSS_DURATION_S = 12.0  # cylinder 0's valve needs at least 10.2 s (the refusal's figure)
+
+
+@pytest.fixture(scope="module")
+def crossing(boom):
+    """m-fold to a long-span pose as a tip move (minimum-motion: a continuous branch; near:long-span reconfigures
+    29 deg of joint 1 in the path's first step), the line's static offsets compensated (`prepare(line_offsets=True)`),
+    shaped on the end pose's modes; the joint-space move and the unshaped tip line as references."""
+    move = ev.prepare("m-fold", CROSS_BY_M, CROSS_DURATION_S, boom, posture="minimum-motion", line_offsets=True)
+    return move, ev.run(move, "joint"), ev.run(move, "none"), ev.run(move, "ei")
+
+
+@pytest.mark.slow
+def test_configuration_crossing_move_stays_within_limits(boom, crossing):
+    """Issue 17 (4): m-fold to long-span in 12 s. The path is continuous, every pose inside the joint/stroke bounds
+    and the clearance, the valves within their flow, the cylinders within their force limits; the modes shift along
+    the path (m-fold's f1 to the end pose's, on which EI is designed) and EI cuts the unshaped tip line's residual by
+    >= 20 dB (measured: unshaped 35.2 mm RMS, EI 2.5 mm: 23.0 dB, for +2.78 s; the joint-space move 2.9 mm)."""
+    from boompump.boom.modal import modes
+
+    move, ref, plain, ei = crossing
+    kin = move.kin
+    q = move.plan.angles_rad
+    assert np.degrees(np.abs(np.diff(q, axis=0))).max() < 6.0  # no joint jump between the 31 path points
+    assert ((q >= kin.bounds_rad[:, 0] - 1e-9) & (q <= kin.bounds_rad[:, 1] + 1e-9)).all()
+    assert move.plan.lowest_m.min() >= kin.limits.min_clearance_m - 1e-3
+    assert abs(q[0, 0] - q[-1, 0]) > math.radians(30)  # a real change of configuration (joint 0: 60 -> 19.5 deg)
+    f1 = []
+    for i in (0, len(q) // 2, len(q) - 1):
+        kin.physics.set_configuration(angles_rad=q[i])
+        f1.append(float(modes(kin.physics, 1).frequencies_hz[0]))
+    db = _db(plain, ei)
+    print(f"crossing: f1 along the path {np.round(f1, 3)} Hz; residual RMS joint {ref['residual_tip_rms_mm']:.1f}, "
+          f"tip line {plain['residual_tip_rms_mm']:.1f}, EI {ei['residual_tip_rms_mm']:.1f} mm ({db:.1f} dB, "
+          f"+{ei['added_move_time_s']:.2f} s); final error {ei['final_tip_error_mm']:.1f} mm; force share "
+          f"{ei['max_cylinder_force_share']:.2f}; flow share {ei['max_flow_share']:.2f}")
+    assert abs(f1[0] - f1[-1]) > 0.03  # the modes move: m-fold's are not the end pose's
+    np.testing.assert_allclose(move.frequencies_hz[0], f1[-1], rtol=1e-6)
+    for r in (ref, plain, ei):
+        assert r["max_cylinder_force_share"] < 1.0
+    assert plain["max_flow_share"] <= 1.0 and ei["max_flow_share"] <= 1.0
+    assert ei["residual_tip_peak_mm"] < 20.0
+    assert db >= 20.0
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="m-fold to long-span in 12 s does not settle within +-20 mm of the target: "
+                                       "final tip error 31.4 mm (EI and joint alike, with the line's static offsets "
+                                       "compensated: m-fold's +16/+41 mm, long-span's nil; 71 mm uncompensated on "
+                                       "the near:long-span path), while the vibration left is 2.5 mm RMS: a static "
+                                       "error (the valves' set-points, the line's state after the move)")
+def test_configuration_crossing_move_settles_within_20_mm(crossing):
+    move, ref, plain, ei = crossing
+    print(f"crossing: final tip error {ei['final_tip_error_mm']:.1f} mm, settling {ei['settling_time_s']} s")
+    assert math.isfinite(ei["settling_time_s"]) and ei["final_tip_error_mm"] < 20.0
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="long-span -5 m at the valves' shortest feasible duration (18 s; 3 s is "
+                                       "refused: 595 % of cylinder 0's flow): the tip line leaves more than the "
+                                       "joint-space move (RMS 2.7 mm), shaped or not: none 33.5 mm (-21.8 dB), "
+                                       "EI 30.5 mm (-21.0 dB), 0.55 Hz; 13.0 / 12.7 mm at 25 s, 4.0 / 5.2 at 36 s: "
+                                       "the path's joint motion off the singular stretched start, not the time law")
+def test_shaping_on_the_feasible_long_span_move(boom):
+    move = ev.prepare("long-span", [-5.0, 0.0], 18.0, boom)
+    ref, r = ev.run(move, "joint"), ev.run(move, "ei")
+    print(f"long-span -5 m / 18 s: joint {ref['residual_tip_rms_mm']:.1f} mm, EI {r['residual_tip_rms_mm']:.1f} mm "
+          f"({_db(ref, r):.1f} dB, +{r['added_move_time_s']:.2f} s)")
+    assert _db(ref, r) >= 20.0

@@ -60,8 +60,15 @@ class Move:
 
 
 def prepare(config: str, by_m, duration_s: float, boom: Boom | None = None, posture: str | None = None,
-            n_modes: int = 2, limits: ik.MotionLimits = ik.MotionLimits(), points: int = 31) -> Move:
-    """Solve the move's path and its end pose's modes; refuse an unreachable target or a too fast move (one line)."""
+            n_modes: int = 2, limits: ik.MotionLimits = ik.MotionLimits(), points: int = 31,
+            line_offsets: bool = False) -> Move:
+    """Solve the move's path and its end pose's modes; refuse an unreachable target or a too fast move (one line).
+
+    ``line_offsets``: aim the IK's (line-free) end at the target less the change of the line's static tip offset
+    between the start and the end pose (`rest.line_offset_m`, a freshly filled line at each), so that the real
+    tip, which starts displaced by the start's offset, ends on the start plus the move. Off by default: along a
+    path the line's static state is erratic (docs/motion.md); for a move between configurations (m-fold's
+    +16/+41 mm to long-span's nil) it removes most of the final error."""
     boom = boom or load_boom()
     if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s) and 0.5 <= duration_s <= 120.0):
         raise InputError(f"--duration: must be 0.5..120 s, got {duration_s}")
@@ -71,7 +78,13 @@ def prepare(config: str, by_m, duration_s: float, boom: Boom | None = None, post
     q0 = boom.angles(config)
     pose = ik.parse_posture(posture or f"near:{config}", boom)
     start = kin.deflected(q0).tip_m
-    plan = ik.plan_line(kin, q0, start + np.asarray(by_m, dtype=float), pose, points, label="--by-m")
+    aim = start + np.asarray(by_m, dtype=float)
+    if line_offsets:
+        from boompump.motion import rest
+
+        end = kin.solve(aim, pose, q0, "--by-m")
+        aim = aim + rest.line_offset_m(kin, q0) - rest.line_offset_m(kin, end.angles_rad)
+    plan = ik.plan_line(kin, q0, aim, pose, points, label="--by-m")
     law = tr.minimum_jerk_law(duration_s)
     tr.check_speed(boom, plan, law, limits, "--duration")
     kin.physics.set_configuration(angles_rad=plan.angles_rad[-1])

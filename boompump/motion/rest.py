@@ -100,3 +100,16 @@ class LineLoads:
         for _ in range(passes):
             self.apply()
             settle(self.physics)
+
+
+def line_offset_m(kin, angles_rad) -> np.ndarray:
+    """How far the full stopped line's static forces move the tip at rest at joint angles ``angles_rad`` (rad) with
+    the pose's trimmed stroke commands held: (dx, dz) m (a freshly filled line, `LineLoads.rest`; ``kin`` a
+    `ik.BoomKinematics`, whose scratch physics it uses). +16/+41 mm in m-fold, nil in long-span and high-reach."""
+    pose = kin.deflected(angles_rad)
+    loads = LineLoads(kin.physics)
+    loads.rest(2)
+    site = kin._tip
+    out = kin.physics.data.site_xpos[site][[0, 2]] - pose.tip_m
+    kin.physics.data.xfrc_applied[:] = 0.0
+    return out
