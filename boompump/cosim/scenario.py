@@ -214,10 +214,7 @@ def parse_scenario(data: dict, name: str = "scenario", source: str = "", base_di
             mv = Movement(t.number("start_s", nonneg=True), t.number("duration_s", positive=True), **{kind: vec})
         t.done()
         movements.append(mv)
-    for a, b in zip(movements, movements[1:]):
-        if b.start_s < a.start_s + a.duration_s:
-            raise InputError(f"movements: movement starting at {b.start_s:g} s overlaps the previous one "
-                             f"(ends at {a.start_s + a.duration_s:g} s)")
+    _check_in_order(movements, "movements: movement")
     slews = parse_slews(top)
     tip_moves, tip_velocity = _parse_tip_moves(top, movements)
     controller = None
@@ -253,6 +250,14 @@ def _finite_list(value, n: int) -> bool:
         isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x) for x in value)
 
 
+def _check_in_order(moves, what: str) -> None:
+    """Each move starts after the previous one ends (one line naming the first that does not)."""
+    for a, b in zip(moves, moves[1:]):
+        if b.start_s < a.start_s + a.duration_s:
+            raise InputError(f"{what} starting at {b.start_s:g} s overlaps the previous one "
+                             f"(ends at {a.start_s + a.duration_s:g} s)")
+
+
 def _parse_tip_moves(top: Table, movements) -> tuple[tuple[TipMove, ...], tuple | None]:
     """``[[tip_moves]]`` and ``tip_velocity`` (module doc), checked here for form; targets, limits and speeds are
     checked by `boompump.motion` before the run."""
@@ -270,10 +275,7 @@ def _parse_tip_moves(top: Table, movements) -> tuple[tuple[TipMove, ...], tuple 
                      **{kind: tuple(float(x) for x in raw)}, posture=posture)
         t.done()
         moves.append(mv)
-    for a, b in zip(moves, moves[1:]):
-        if b.start_s < a.start_s + a.duration_s:
-            raise InputError(f"tip_moves: the move starting at {b.start_s:g} s overlaps the previous one "
-                             f"(ends at {a.start_s + a.duration_s:g} s)")
+    _check_in_order(moves, "tip_moves: the move")
     prof = top.raw("tip_velocity", None)
     if prof is not None:
         if not (isinstance(prof, list) and len(prof) >= 2 and all(_finite_list(r, 3) for r in prof)) or any(
