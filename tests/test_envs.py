@@ -191,7 +191,7 @@ def _hold_target(env, duration_s, move_s=4.0, start_s=1.0):
 def test_place_tip_target_is_reachable_and_holding_its_commands_earns_the_reward():
     """The drawn target is reachable (the IK solves it within 20 mm and the limits); holding the target pose's
     commands, reached on a shaped ramp, puts the tip on it and keeps the reward near its maximum once settled;
-    the same actions earn little against a target 2 m away, and nothing before the move."""
+    the same actions earn little against a target 2.2 m away, and nothing before the move."""
     from boompump.motion.ik import Posture
 
     env = load("place_tip", task_kwargs={"random": 3}, time_limit=16.0)
@@ -210,7 +210,7 @@ def test_place_tip_target_is_reachable_and_holding_its_commands_earns_the_reward
     assert np.linalg.norm(obs[-1]["tip_position"] - target) < 0.05
     assert r[settled].mean() > 0.9 and r[settled].min() > 0.8
     assert r[:40].max() < 0.3  # the tip starts away from the target
-    # the same hold against a target 2 m above: far, so little reward however still the tip is
+    # the same hold against a target 2.2 m off (2 m in, 1 m up): far, so little reward however still the tip is
     far = load("place_tip", task_kwargs={"random": 3}, time_limit=16.0,
                target_m=(float(target[0]) - 2.0, float(target[1]) + 1.0))
     ts = far.reset()

@@ -311,7 +311,7 @@ def high_reach_move(boom):
 def test_issue_20_db_by_shaping_alone(m_fold_move, high_reach_move):
     """Issue 17's figure: 5 m horizontal in 3 s, no pumping, the residual tip vibration (RMS about the final rest,
     10 s after the move) cut by >= 20 dB against the unshaped joint-space move of the same duration, in m-fold
-    (ZVD and EI on 2 modes; measured 21.6 / 26.3 dB) and in high-reach (ZVD on 3 modes; 20.3 dB). Long-span's
+    (ZVD and EI on 2 modes; measured 21.5 / 23.1 dB) and in high-reach (ZVD on 3 modes; 20.3 dB). Long-span's
     5 m in 3 s is refused by the valves (test_too_fast_move_refused). Reproduce:
     boompump motion-eval --config m-fold --by-m 5,0 --duration 3 (and --config high-reach --by-m -5,0 --modes 3)."""
     rows = {}
@@ -338,7 +338,7 @@ def test_zv_cuts_the_residual_in_m_fold(m_fold_move):
 @pytest.mark.slow
 def test_robust_shaper_at_20_percent_frequency_error(m_fold_move, high_reach_move):
     """EI designed on modes 20 % off the true ones still cuts the residual by >= 10 dB (issue 17): measured m-fold
-    30.5 / 17.2 dB, high-reach 14.1 / 17.0 dB at -20 / +20 %. Reproduce: boompump motion-eval --config m-fold
+    32.1 / 14.6 dB, high-reach 14.1 / 17.0 dB at -20 / +20 %. Reproduce: boompump motion-eval --config m-fold
     --by-m 5,0 --duration 3 --shaper ei --frequency-error 0.2 (and -0.2)."""
     for move in (m_fold_move, high_reach_move):
         ref = ev.run(move, "joint")
