@@ -282,10 +282,9 @@ def test_cancellation_at_resonance_in_the_cosimulation(config, floor_db):
 @pytest.mark.slow
 @pytest.mark.parametrize("config, case, pump", [
     ("high-reach", "mass+30 stiffness-30", None),
-    pytest.param("m-fold", "mass-30 stiffness+30", None, marks=pytest.mark.xfail(strict=True, reason=(
-        "measured 6.1 dB with the compressible line, the default forcing since issue 14 (14.9 dB on the rigid "
-        "column, the next case): the cancellation's robustness to this plant error under the line's forcing is "
-        "open"))),
+    # with the compressible line: 14.8 dB since the line's rest reference lost the air's pole (4468c5c; 6.1 dB before,
+    # a strict xfail then: in this stiffer plant's pose the column's reference had crossed the pole)
+    ("m-fold", "mass-30 stiffness+30", None),
     ("m-fold", "mass-30 stiffness+30", "rigid-column"),
     ("m-fold", "empty", None)])
 def test_cancellation_robust_in_the_cosimulation(boom40, config, case, pump, tmp_path):
