@@ -276,3 +276,23 @@ def test_spatial_model_matches_the_independent_3d_fe(config, base, tmp_path, req
         if share.max() > 0.95:
             assert got in (fe3d.KINDS[int(np.argmax(share))], "mixed"), (got, share)
     assert np.all(np.abs(err) < 0.01), (err, fine.kinds())
+
+
+@pytest.mark.skipif(not SPATIAL.exists(), reason="models/boom40-spatial.toml does not exist")
+@pytest.mark.parametrize("config", CONFIGS)
+def test_spatial_model_with_gravity_against_the_3d_fe(config, request):
+    """Issue 16, 'What it must show' 1, second half: with gravity on (`modes --json`, the weight's geometric
+    stiffness in the linearisation about the sagged pose) the model's first 8 frequencies within 3 % of the same FE
+    (which has no geometric stiffness: the comparison bounds gravity's effect plus the discretization's). Measured:
+    long-span ≤ 1.50 %, m-fold ≤ 1.52 %; high-reach −3.94 / −3.04 % on modes 1-2 (the nearly upright boom's weight
+    softens its first bending modes; without gravity the same modes are +0.19 / +0.06 %)."""
+    if config == "high-reach":
+        request.node.add_marker(pytest.mark.xfail(strict=True, reason=(
+            "high-reach's first two modes are 3.94 / 3.04 % below the FE with gravity on: the FE has no geometric "
+            "stiffness of the weight, which softens the upright boom; issue 16, open")))
+    desc = describe(str(SPATIAL), config)
+    fe = fe3d.modes(desc, count=8, elements_per_link=16).frequencies_hz
+    model = np.asarray(_cli("modes", "--boom", str(SPATIAL), "--config", config, "--count", "8")["frequencies_hz"][:8])
+    err = model / fe - 1
+    print(config, "with gravity, model vs FE", err)
+    assert np.all(np.abs(err) < 0.03), err
