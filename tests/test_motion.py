@@ -349,7 +349,8 @@ def test_robust_shaper_at_20_percent_frequency_error(m_fold_move, high_reach_mov
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="shaping + LQG is not better than shaping alone: m-fold +5 m / 3 s, EI "
+@pytest.mark.xfail(strict=True, reason="shaping + LQG is not better than shaping alone in m-fold (in high-reach it is: "
+                                       "the next test): m-fold +5 m / 3 s, EI "
                                        "26.3 dB alone, 3.6 dB with the scheduled LQG tracking the plan "
                                        "(motion.tracking), ZVD 21.6 vs -7.8 dB; the joint move gains 3.4 dB from "
                                        "it. The LQG in the loop wanders at rest (noiseless, from an exact rest: "
@@ -361,6 +362,23 @@ def test_shaping_plus_lqg_beats_either_alone(m_fold_move):
     fb = ev.run(m_fold_move, "joint", lqg, "lqg")
     both = ev.run(m_fold_move, "ei", lqg, "lqg")
     assert _db(ref, both) > max(_db(ref, alone), _db(ref, fb))
+
+
+@pytest.mark.slow
+def test_shaping_plus_lqg_beats_either_alone_in_high_reach(high_reach_move):
+    """Issue 17 (2), where the LQG works through the valves (high-reach: none of its samples limited, README "Active
+    vibration control"): -5 m in 3 s, residual against the joint-space move. Measured: ZVD alone 20.3 dB, the LQG
+    alone (tracking the joint-space plan) 12.7 dB, both 31.2 dB; EI 16.3 / 12.7 / 29.8 dB. (The final tip error with
+    the LQG is 55-57 mm: the tracking leaves a static offset, a read-out apart from the residual.)"""
+    move = high_reach_move
+    ref = ev.run(move, "joint")
+    lqg = ev._controller("lqg", move.boom, "high-reach")
+    fb = _db(ref, ev.run(move, "joint", lqg, "lqg"))
+    for shaper in ("zvd", "ei"):
+        alone = _db(ref, ev.run(move, shaper))
+        both = _db(ref, ev.run(move, shaper, lqg, "lqg"))
+        print(f"high-reach {shaper}: alone {alone:.1f} dB, LQG alone {fb:.1f} dB, both {both:.1f} dB")
+        assert both > max(alone, fb) + 3.0, (shaper, alone, fb, both)
 
 
 # ---------------------------------------------------------------------- configuration-crossing and long-span moves
