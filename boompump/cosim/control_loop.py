@@ -177,15 +177,15 @@ class LateralLoop:
         self.samples = 0
         self._started = False
         self._data = physics.data
+        self._normal = physics.data.xmat[self._turret, 1::3]  # live view: the turret's y axis (column 1 of its R)
 
     def measure(self) -> np.ndarray:
         """The sensor vector with noise (the controller's view)."""
         d = self._data
         self.bus.read(self._y[: self._nb])
-        normal = d.xmat[self._turret, 1::3]  # the turret's y axis: column 1 of its row-major rotation
         for i, rows in enumerate(self._acc):
             np.take(d.sensordata, rows, out=self._tip)
-            self._y[self._nb + i] = self._tip @ normal
+            self._y[self._nb + i] = self._tip @ self._normal
         if self.noise_std.any():
             self._rng.standard_normal(out=self._noise)
             self._noise *= self.noise_std
