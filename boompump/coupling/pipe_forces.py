@@ -196,8 +196,6 @@ class PipeCoupling:
         self._T3 = np.zeros((k, 3))  # its torque about its body's centre of mass, N m
         self._c3 = np.zeros((k, 3))
         self._body_tot = np.zeros((self.physics.model.nbody, 3))
-        self._bodies3 = np.ascontiguousarray(self.path_bodies, dtype=np.int64)
-        self._local3c = np.ascontiguousarray(local3)
 
     def plane_axes(self) -> tuple[np.ndarray, np.ndarray]:
         """World directions of the pipe model's x (along the boom's plane, horizontal) and z axes: the turret's x and
@@ -298,7 +296,7 @@ class PipeCoupling:
         """Pipe points (world x, z) from the current boom state: a list of (1, 2) views, in flow order."""
         if self.spatial:
             if self.jit:
-                spatial_path_kernel(self._xpos, self._xmat_d, self._bodies3, self._local3c, self._turret,
+                spatial_path_kernel(self._xpos, self._xmat_d, self._bodies, self._local3, self._turret,
                                     self._fixed3, self._h, self._world, self._points)
             else:
                 self._update_path_spatial()
@@ -328,7 +326,7 @@ class PipeCoupling:
     def update_path_head(self) -> float:
         """`update_path` and `head_m` in one call (one kernel with numba: `path_kernel` returns the head); the head, m."""
         if self.spatial and self.jit:
-            return spatial_path_kernel(self._xpos, self._xmat_d, self._bodies3, self._local3c, self._turret,
+            return spatial_path_kernel(self._xpos, self._xmat_d, self._bodies, self._local3, self._turret,
                                        self._fixed3, self._h, self._world, self._points)
         if self.jit:
             return path_kernel(self._xpos, self._xmat_d, self._bodies, self._kc, self._points)
