@@ -1,5 +1,7 @@
-"""dm_control environments of the boom (boompump.envs): dm_env conformance, specs, determinism, rewards, pumping."""
+"""dm_control environments of the boom (boompump.envs): dm_env conformance, specs, determinism, rewards, pumping;
+the spatial boom's ``damp_slew`` and the planar tasks on the spatial boom."""
 
+import math
 import unittest
 
 import numpy as np
@@ -7,6 +9,7 @@ import pytest
 from dm_env import specs, test_utils
 
 from boompump.envs import TASKS, load
+from boompump.errors import InputError
 
 SHORT_S = 0.2  # 10 control steps per conformance episode
 
@@ -26,9 +29,22 @@ class PlaceTipConformance(test_utils.EnvironmentTestMixin, unittest.TestCase):
         return load("place_tip", task_kwargs={"random": 0}, time_limit=SHORT_S)
 
 
-# what each task documents beyond the shared sensors: its action bound (m) and its extra observations (shapes)
-ACTION_BOUND_M = {"damp_long_span": 0.02, "move_and_settle": 0.02, "place_tip": 0.25}
-EXTRA_OBSERVATIONS = {"place_tip": {"tip_position": (2,), "target": (2,)}}
+class DampSlewConformance(test_utils.EnvironmentTestMixin, unittest.TestCase):
+    def make_object_under_test(self):
+        return load("damp_slew", task_kwargs={"random": 0}, time_limit=SHORT_S)
+
+
+# what each task documents: its action (name, size, bound) and its observations beyond the shared sensors (shapes)
+ACTIONS = {"damp_long_span": ("stroke_correction", 5, 0.02), "move_and_settle": ("stroke_correction", 5, 0.02),
+           "place_tip": ("stroke_correction", 5, 0.25), "damp_slew": ("slew_correction", 1, math.radians(2.0))}
+EXTRA_OBSERVATIONS = {"place_tip": {"tip_position": (2,), "target": (2,)},
+                      "damp_slew": {"slew_angle": (1,), "operator_slew_command": (1,), "tip3_lateral_acceleration": (1,),
+                                    "tip5_lateral_acceleration": (1,), "tip5_lateral_position": (1,)}}
+
+
+def _random_actions(name, n, seed=1):
+    _, size, bound = ACTIONS[name]
+    return np.random.default_rng(seed).uniform(-bound, bound, size=(n, size))
 
 
 def _rollout(env, actions):
@@ -42,8 +58,8 @@ def _rollout(env, actions):
 
 
 def test_registry():
-    assert {"damp_long_span", "move_and_settle", "place_tip"} <= set(TASKS)
-    assert set(ACTION_BOUND_M) == set(TASKS)  # every task's documented bound is checked below
+    assert {"damp_long_span", "move_and_settle", "place_tip", "damp_slew"} <= set(TASKS)
+    assert set(ACTIONS) == set(TASKS)  # every task's documented action is checked below
     with pytest.raises(KeyError):
         load("no_such_task")
 
@@ -52,10 +68,11 @@ def test_registry():
 def test_specs_as_documented(name):
     env = load(name, task_kwargs={"random": 0}, time_limit=SHORT_S)
     a = env.action_spec()
-    assert isinstance(a, specs.BoundedArray) and a.shape == (5,) and a.dtype == np.float64
-    assert a.name == "stroke_correction"
-    np.testing.assert_allclose(a.minimum, -ACTION_BOUND_M[name])
-    np.testing.assert_allclose(a.maximum, ACTION_BOUND_M[name])
+    action_name, size, bound = ACTIONS[name]
+    assert isinstance(a, specs.BoundedArray) and a.shape == (size,) and a.dtype == np.float64
+    assert a.name == action_name
+    np.testing.assert_allclose(a.minimum, -bound)
+    np.testing.assert_allclose(a.maximum, bound)
     expected = {"inclinations": (5,), "tip3_acceleration": (2,), "tip5_acceleration": (2,),
                 "cylinder_strokes": (5,), "cylinder_forces": (5,), **EXTRA_OBSERVATIONS.get(name, {})}
     obs_spec = env.observation_spec()
@@ -70,14 +87,13 @@ def test_specs_as_documented(name):
     # the boom's physics is boompump's, bound to dm_control's own MjModel/MjData
     bp = env.physics.boom_physics
     assert bp.data is env.physics.data.ptr and bp.model is env.physics.model.ptr
-    env.step(np.zeros(5))
+    env.step(np.zeros(size))
     assert np.abs(env.physics.data.qfrc_applied).max() > 0  # the Rayleigh alpha M qdot term
 
 
 @pytest.mark.parametrize("name", sorted(TASKS))
 def test_deterministic_given_seed(name):
-    rng = np.random.default_rng(1)
-    actions = rng.uniform(-0.02, 0.02, size=(25, 5))
+    actions = _random_actions(name, 25)
     o1, r1 = _rollout(load(name, task_kwargs={"random": 7}, time_limit=1.0), actions)
     o2, r2 = _rollout(load(name, task_kwargs={"random": 7}, time_limit=1.0), actions)
     o3, _ = _rollout(load(name, task_kwargs={"random": 8}, time_limit=1.0), actions)

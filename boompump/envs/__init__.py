@@ -5,13 +5,16 @@
 
 Tasks (``TASKS``): ``damp_long_span`` (long span, pumping at the first natural frequency: damp the tip) and
 ``move_and_settle`` (a minimum-jerk move to a target pose, then stop the ring-down) and ``place_tip`` (put the
-tip on a target drawn per episode and hold it still, `boompump.envs.place_tip`). Conventions (units, actions,
-observations, rewards) are in `boompump.envs.boom`.
+tip on a target drawn per episode and hold it still, `boompump.envs.place_tip`), on boom40 (or ``boom=``, a
+spatial boom too, but for ``place_tip``, whose inverse kinematics is planar); ``damp_slew`` (a spatial boom slews
+30° and stops: damp the lateral ring-down through the slew drive, `boompump.envs.damp_slew`; boom40-spatial).
+Conventions (units, actions, observations, rewards) are in `boompump.envs.boom`.
 """
 
 from __future__ import annotations
 
 from boompump.envs.boom import SUITE, Physics
+from boompump.envs import damp_slew as _damp_slew  # noqa: F401  (registers damp_slew)
 from boompump.envs import place_tip as _place_tip  # noqa: F401  (registers place_tip)
 
 TASKS = SUITE  # name -> factory returning a dm_control control.Environment

@@ -1,13 +1,14 @@
-"""The boom as a dm_control domain: a `Physics` that speaks the boom's language and the tasks on it.
+"""The boom as a dm_control domain: the tasks on a `Physics` that speaks the boom's language, and their registry.
 
 Physics
-    `Physics` is a ``dm_control.mujoco.Physics`` of the generated boom model (``build_spec(boom).to_xml()``)
-    whose stepping is boompump's own: it binds a `boompump.boom.physics.BoomPhysics` to the very MjModel/MjData it
-    wraps (``physics.model.ptr`` / ``physics.data.ptr``), so each step carries the Rayleigh α M q̇ term
-    (``qfrc_applied``), the stroke-dependent oil-column stiffness refresh and the divergence check, and every
-    episode starts from BoomPhysics's static equilibrium (trimmed stroke commands). Read-outs are named and in SI
-    units: `tip_acceleration` (m/s², world x-z, gravity removed), `inclinations` (rad), `cylinder_strokes` (m),
-    `cylinder_forces` (N, positive pushing), `stroke_commands` (m), `tip_velocity` (m/s), `joint_angles` (rad).
+    `boompump.envs.physics.Physics` (re-exported here): a ``dm_control.mujoco.Physics`` of the boom model stepped by
+    boompump's `BoomPhysics`, with named read-outs in SI units (`tip_acceleration`, `inclinations`,
+    `cylinder_strokes`, `cylinder_forces`, ...; on a spatial boom the slew and the lateral tip motion too).
+
+Booms
+    Every task takes ``boom`` (a boom file's name or path, or a `Boom`; default boom40). On a spatial boom
+    (``boom40-spatial``, issue 16) the planar tasks run unchanged with the slew servo holding its angle (0) and their
+    (x, z) read-outs in the boom's plane; ``damp_slew`` (`boompump.envs.damp_slew`) needs one.
 
 Conventions shared by every task (the ones the controllers of the control issue use)
     * Control step ``control_timestep`` (default 0.02 s = 20 steps of the boom's 1 ms physics step).
@@ -16,14 +17,16 @@ Conventions shared by every task (the ones the controllers of the control issue 
       correction, clipped to the cylinder's stroke range.
     * Observation (sensors only, float64, an OrderedDict): ``inclinations`` (n_links,) rad, the inclinometers
       (mid-span angle of each link from horizontal); ``tip3_acceleration`` and ``tip5_acceleration`` (2,) m/s²,
-      world (x, z) accelerations of the link 3 and link 5 tips with gravity removed (zero at rest);
+      (x, z) accelerations of the link 3 and link 5 tips in the boom's plane (world x-z on a planar boom) with
+      gravity removed (zero at rest);
       ``cylinder_strokes`` (n_cyl,) m; ``cylinder_forces`` (n_cyl,) N.
     * The pump acts in `before_step` exactly as in the co-simulation (`boompump.cosim.simulation`): the pump advances one
       control step with the boom's current head, then its pipe forces go into ``xfrc_applied`` and the boom
       steps with them held. Each episode starts with the pipeline full and settled (a 2 s pre-roll of the
       stopped pump at the static head); the oil flow then rises over ``pump_ramp_s`` (raised cosine).
     * Episodes last ``time_limit`` (default 30 s); the initial state is the static equilibrium plus a small random
-      velocity of the elastic hinges (``perturbation_rad_s``, normal, drawn from the task's RandomState), so an
+      velocity of the elastic hinges (on a spatial boom also the lateral and torsion hinges and the slew;
+      ``perturbation_rad_s``, normal, drawn from the task's RandomState), so an
       episode is deterministic given ``random`` (a seed or a RandomState).
     * Rewards are in [0, 1] (``dm_control.utils.rewards.tolerance``); formulas in each task's docstring.
 """
@@ -34,19 +37,16 @@ import collections
 
 import mujoco
 import numpy as np
-from dm_control import mujoco as dm_mujoco
 from dm_control.rl import control
 from dm_control.suite import base
 from dm_control.utils import containers, rewards
 from dm_env import specs
 
 from boompump.boom.boomfile import Boom, load_boom
+from boompump.cosim.scenario import PumpSchedule
 from boompump.cosim.simulation import minimum_jerk
 from boompump.coupling.line_forces import make_coupling, make_pump
-from boompump.errors import SimulationDiverged
-from boompump.boom.mjcf import build_spec
-from boompump.boom.physics import BoomPhysics
-from boompump.cosim.scenario import PumpSchedule
+from boompump.envs.physics import Physics
 
 DEFAULT_TIME_LIMIT_S = 30.0
 DEFAULT_CONTROL_TIMESTEP_S = 0.02
@@ -54,143 +54,6 @@ DEFAULT_ACTION_BOUND_M = 0.02
 PUMP_PREROLL_S = 2.0
 
 SUITE = containers.TaggedTasks()
-
-
-class Physics(dm_mujoco.Physics):
-    """dm_control Physics of a boom, stepped by a `BoomPhysics` bound to the same MjModel/MjData.
-
-    Build with `Physics.from_boom`. ``boom_physics`` is the bound `BoomPhysics` (``boom_physics.model is
-    self.model.ptr``, ``boom_physics.data is self.data.ptr``); `copy` gives a copy with its own binding.
-    """
-
-    _boom_options = None
-
-    @classmethod
-    def from_boom(cls, boom: Boom, damping_update_steps: int = 1, stiffness_update_steps: int = 20) -> "Physics":
-        """The physics of ``boom`` at rest in its default configuration's static equilibrium.
-
-        ``damping_update_steps`` / ``stiffness_update_steps``: cadence of the α M q̇ force and the oil stiffness
-        refresh (see `BoomPhysics`); the tasks use the control step, as the co-simulation uses its coupling step.
-        """
-        physics = cls.from_xml_string(build_spec(boom).to_xml())
-        physics._boom_options = (boom, int(damping_update_steps), int(stiffness_update_steps))
-        physics._bind(keep_state=False)
-        return physics
-
-    def _bind(self, keep_state: bool) -> None:
-        boom, every, stiff = self._boom_options
-        m, d = self.model.ptr, self.data.ptr
-        if keep_state:  # BoomPhysics starts by solving an equilibrium: keep this physics' state and gains
-            what = mujoco.mjtState.mjSTATE_INTEGRATION
-            state = np.empty(mujoco.mj_stateSize(m, what))
-            mujoco.mj_getState(m, d, state, what)
-            gains, biases = m.actuator_gainprm.copy(), m.actuator_biasprm.copy()
-        self.boom_physics = BoomPhysics(boom, model=m, data=d, damping_update_steps=every,
-                                        stiffness_update_steps=stiff)
-        if keep_state:
-            m.actuator_gainprm[:], m.actuator_biasprm[:] = gains, biases
-            mujoco.mj_setState(m, d, state, what)
-            mujoco.mj_forward(m, d)
-
-    def _reload_from_data(self, data) -> None:
-        super()._reload_from_data(data)
-        if self._boom_options is not None:
-            self._bind(keep_state=True)
-
-    def copy(self, share_model: bool = False) -> "Physics":
-        new = super().copy(share_model)
-        new._boom_options = self._boom_options
-        if self._boom_options is not None:
-            new._bind(keep_state=True)
-        return new
-
-    def after_reset(self) -> None:
-        """Recompute the state after an episode's initialisation *with* actuation (dm_control's default disables it:
-        the cylinders' oil columns are what holds the boom, and the trimmed commands are meaningful from t = 0)."""
-        mujoco.mj_forward(self.model.ptr, self.data.ptr)
-
-    # ------------------------------------------------------------------ stepping
-    def step(self, nstep: int = 1) -> None:
-        """Advance ``nstep`` physics steps with boompump's boom physics (α M q̇, oil stiffness), then recompute
-        positions and sensors of the new state (as the co-simulation samples). Divergence: ``PhysicsError``."""
-        with self.check_invalid_state():
-            try:
-                self.boom_physics.step(nstep)
-            except SimulationDiverged as exc:
-                raise control.PhysicsError(str(exc)) from exc
-            mujoco.mj_forward(self.model.ptr, self.data.ptr)
-
-    def set_configuration(self, config: str | None = None, angles_rad=None) -> None:
-        """Static equilibrium at a named configuration or main joint angles (rad): trimmed stroke commands in ctrl."""
-        self.boom_physics.set_configuration(config, angles_rad=angles_rad)
-        mujoco.mj_forward(self.model.ptr, self.data.ptr)
-
-    # ------------------------------------------------------------------ named read-outs
-    @property
-    def boom(self) -> Boom:
-        return self.boom_physics.boom
-
-    @property
-    def n_cylinders(self) -> int:
-        return len(self.boom_physics.actuators)
-
-    def tip_acceleration(self, link: int) -> np.ndarray:
-        """World (x, z) acceleration of the tip of ``link`` (1-based; 3 and 5 have sensors), m/s², gravity removed."""
-        return self.boom_physics.tip_acceleration_m_s2(link)
-
-    def tip_velocity(self, link: int) -> np.ndarray:
-        """World (x, z) velocity of the tip of ``link`` (1-based), m/s (state, not a sensor)."""
-        v = np.zeros(6)
-        site = self.boom_physics.tip_site(link)
-        mujoco.mj_objectVelocity(self.model.ptr, self.data.ptr, mujoco.mjtObj.mjOBJ_SITE, site, v, 0)
-        return v[[3, 5]]
-
-    def tip_position(self, link: int) -> np.ndarray:
-        """World (x, z) of the tip of ``link`` (1-based), m."""
-        return self.boom_physics.tip_position_m(link)
-
-    def outlet_site(self) -> int:
-        """Site id of the tip a placing task uses: the end hose's outlet (``hose_outlet``) if any, else the link-5 tip."""
-        site = mujoco.mj_name2id(self.model.ptr, mujoco.mjtObj.mjOBJ_SITE, "hose_outlet")
-        return site if site >= 0 else self.boom_physics.tip_site(self.boom.n_links)
-
-    def outlet_position(self) -> np.ndarray:
-        """World (x, z) of the hose outlet (or the link-5 tip without a hose), m."""
-        return self.data.ptr.site_xpos[self.outlet_site()][[0, 2]].copy()
-
-    def outlet_velocity(self) -> np.ndarray:
-        """World (x, z) velocity of the hose outlet (or the link-5 tip without a hose), m/s."""
-        v = np.zeros(6)
-        mujoco.mj_objectVelocity(self.model.ptr, self.data.ptr, mujoco.mjtObj.mjOBJ_SITE, self.outlet_site(), v, 0)
-        return v[[3, 5]]
-
-    def inclinations(self) -> np.ndarray:
-        """Inclinometer of every link: mid-span angle from horizontal, rad, shape (n_links,)."""
-        bp = self.boom_physics
-        return np.array([bp.link_inclination_rad(i + 1) for i in range(self.boom.n_links)])
-
-    def cylinder_strokes(self) -> np.ndarray:
-        """Stroke of every cylinder (extension beyond retracted), m, shape (n_cylinders,)."""
-        bp = self.boom_physics
-        return np.array([bp.cylinder_stroke_m(j) for j in bp.cylinder_joints])
-
-    def cylinder_forces(self) -> np.ndarray:
-        """Force of every cylinder, N, positive pushing, shape (n_cylinders,)."""
-        bp = self.boom_physics
-        return np.array([bp.cylinder_force_n(j) for j in bp.cylinder_joints])
-
-    def stroke_commands(self) -> np.ndarray:
-        """Stroke commands in the cylinders' controls, m."""
-        return self.data.ctrl[self.boom_physics.actuators].copy()
-
-    def stroke_command_range(self) -> tuple[np.ndarray, np.ndarray]:
-        """Lower and upper stroke command per cylinder, m."""
-        r = self.model.actuator_ctrlrange[self.boom_physics.actuators]
-        return r[:, 0].copy(), r[:, 1].copy()
-
-    def joint_angles(self) -> np.ndarray:
-        """Main joint angles, rad (state, not a sensor)."""
-        return self.boom_physics.joint_angles_rad()
 
 
 class BoomTask(base.Task):
@@ -284,15 +147,12 @@ class BoomTask(base.Task):
             coupling.advance_pump(pump, self.control_timestep_s, coupling.head_m())
         coupling.compute(pump)
         coupling.write_xfrc()
-        self._last_action = np.zeros(physics.n_cylinders)
+        self._last_action = np.zeros(self.action_spec(physics).shape)
 
     def before_step(self, action, physics: Physics) -> None:
-        """Stroke commands = operator + correction (clipped); pump first with the boom's head, then its pipe forces."""
+        """The action into the commands (`apply_action`); the pump first with the boom's head, then its pipe forces."""
         t = physics.data.time
-        a = np.clip(np.asarray(action, dtype=np.float64), -self.action_bound_m, self.action_bound_m)
-        self._last_action = a
-        u = np.clip(self.operator_commands(t) + a, self._u_lo, self._u_hi)
-        physics.data.ctrl[physics.boom_physics.actuators] = u
+        self.apply_action(action, physics)
         q = self._q_full * self.pump_schedule.ramp(t)
         if q != self._q_set:
             self.pump.set_oil_flow(q)
@@ -302,9 +162,17 @@ class BoomTask(base.Task):
         self.coupling.compute(self.pump)
         self.coupling.write_xfrc()
 
-    def effort_reward(self) -> float:
-        """1 for no correction, 0 at full correction on every cylinder: quadratic in the RMS correction / bound."""
-        e = float(np.sqrt(np.mean(np.square(self._last_action)))) / self.action_bound_m
+    def apply_action(self, action, physics: Physics) -> None:
+        """Stroke commands = operator + correction (each bounded, the sum clipped to the stroke range)."""
+        a = np.clip(np.asarray(action, dtype=np.float64), -self.action_bound_m, self.action_bound_m)
+        self._last_action = a
+        u = np.clip(self.operator_commands(physics.data.time) + a, self._u_lo, self._u_hi)
+        physics.data.ctrl[physics.boom_physics.actuators] = u
+
+    def effort_reward(self, bound: float | None = None) -> float:
+        """1 for no correction, 0 at full correction on every entry: quadratic in the RMS correction / ``bound``
+        (default ``action_bound_m``)."""
+        e = float(np.sqrt(np.mean(np.square(self._last_action)))) / (self.action_bound_m if bound is None else bound)
         return float(rewards.tolerance(e, bounds=(0.0, 0.0), margin=1.0, value_at_margin=0.0, sigmoid="quadratic"))
 
 
@@ -415,13 +283,18 @@ def _environment(task_cls, boom, time_limit, control_timestep, random, environme
 
 
 def resonant_stroke_frequency_hz(physics: Physics, config: str = "long-span") -> float:
-    """The first natural frequency at ``config`` (`boompump.boom.modal`), or the pump's maximum if it is lower, Hz."""
+    """The first natural frequency at ``config`` (`boompump.boom.modal`; on a spatial boom the first vertical mode's),
+    or the pump's maximum if it is lower, Hz."""
     from boompump.boom.modal import modes
     from boompump.pump import config as pump_config
     from boompump.pump import oil_side
 
     physics.set_configuration(config)
-    f1 = float(modes(physics.boom_physics, 1).frequencies_hz[0])
+    if physics.boom.planar:
+        f1 = float(modes(physics.boom_physics, 1).frequencies_hz[0])
+    else:  # the first vertical mode: the pump's forces act in the boom's plane (a spatial boom's lowest is lateral)
+        md = modes(physics.boom_physics, 8)
+        f1 = float(md.frequencies_hz[md.kinds.index("vertical")])
     return min(f1, oil_side.max_stroke_frequency_hz(pump_config.load_pump()))
 
 

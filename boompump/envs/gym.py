@@ -7,6 +7,11 @@ Importing this module registers (Gymnasium >= 1.0 has no plugin entry points, so
     boompump/PlaceTip-v0         the dm_control task ``place_tip`` (`boompump.envs.place_tip.PlaceTip`; action
                                  bound 0.25 m, and the observation ends with ``tip_position_x/z`` and
                                  ``target_x/z``, m, scale 40 m: 23 entries)
+    boompump/DampSlew-v0         the dm_control task ``damp_slew`` on boom40-spatial (`boompump.envs.damp_slew`;
+                                 in `SPATIAL_IDS`): action ``Box(-2°, 2°, (1,))``, the slew correction in rad; the
+                                 observation ends with ``slew_angle``, ``operator_slew_command`` (rad, scale 1),
+                                 ``tip3_lateral_acceleration``, ``tip5_lateral_acceleration`` (m/s², scale 1) and
+                                 ``tip5_lateral_position`` (m, scale 1 m, the reward's margin): 24 entries
 
 >>> import gymnasium as gym
 >>> env = gym.make("boompump.envs.gym:boompump/DampLongSpan-v0", normalize_observations=True)  # imports, then makes
@@ -16,13 +21,14 @@ Importing this module registers (Gymnasium >= 1.0 has no plugin entry points, so
 ``gym.make`` other than those of `BoomEnv` (``time_limit``, ``control_timestep``, ``pump_frequency_hz``,
 ``action_bound_m``, ``boom``, ...) go to the task's factory (`boompump.envs.load`).
 
-Spaces
+Spaces (of the planar tasks in `IDS`; `SPATIAL_IDS` lists those on a spatial boom, with their own action)
     * Action: ``Box(-action_bound_m, +action_bound_m, (n_cylinders,), float64)``, the dm_control action spec
       (``stroke_correction`` per cylinder, m, default bound 0.02 m), added to the operator's stroke commands.
     * Observation: ``Box(-inf, inf, (19,), float64)`` (five links, five cylinders), the dm_control observation
       dict flattened in its order; entry names in ``env.observation_names``, units in ``env.observation_units``:
       ``link1_inclination`` .. ``link5_inclination`` (rad, from horizontal), ``tip3_acceleration_x``,
-      ``tip3_acceleration_z``, ``tip5_acceleration_x``, ``tip5_acceleration_z`` (m/s², world, gravity removed),
+      ``tip3_acceleration_z``, ``tip5_acceleration_x``, ``tip5_acceleration_z`` (m/s², in the boom's plane: world
+      x-z on a planar boom; gravity removed),
       ``cylinder0_stroke`` .. ``cylinder4_stroke`` (m), ``cylinder0_force`` .. ``cylinder4_force`` (N, pushing +).
       The bounds are infinite because accelerations (and strokes pushed past the joint limits) have none.
 
@@ -55,8 +61,10 @@ Episodes, seeds, rendering
     1500 steps of 0.02 s; no ``TimeLimit`` wrapper is registered) and ``terminated`` only when the physics
     diverges (``info["diverged"]`` says why; the observation is then the last finite one). Rewards are the
     dm_control task's, in [0, 1]. ``render_mode="rgb_array"``: ``render()`` returns a ``(height, width, 3)`` uint8
-    frame of the model camera ``camera`` (default "side") through an offscreen GL context (EGL, then OSMesa, as
-    `boompump.render.clips`), 640x480 by default.
+    frame of the model camera ``camera`` through an offscreen GL context (EGL, then OSMesa, as
+    `boompump.render.clips`), 640x480 by default. The default camera is the clips': ``oblique`` on a spatial boom
+    (framed, at the first frame, to keep the whole boom in view over the task's slew, as a clip frames it:
+    `boompump.render.viewer.oblique_free_camera`), else ``side``.
 """
 
 from __future__ import annotations
@@ -70,17 +78,26 @@ from gymnasium import spaces
 from boompump.envs import load
 
 IDS = {"boompump/DampLongSpan-v0": "damp_long_span", "boompump/MoveAndSettle-v0": "move_and_settle",
-       "boompump/PlaceTip-v0": "place_tip"}
+       "boompump/PlaceTip-v0": "place_tip"}  # the planar boom40's tasks (stroke corrections)
+SPATIAL_IDS = {"boompump/DampSlew-v0": "damp_slew"}  # the spatial boom's (their own action)
 REACH_SCALE_M = 40.0  # tip and target positions (place_tip), m: the boom's reach
 ACCELERATION_SCALE_M_S2 = 1.0
 INCLINATION_SCALE_RAD = 1.0
+SLEW_SCALE_RAD = 1.0
+LATERAL_POSITION_SCALE_M = 1.0  # the damp_slew reward's margin
+#: a task's further entries (after the shared sensors): key -> (axes, unit, scale); no axes: one entry
+EXTRA_ENTRIES = {"tip_position": (("x", "z"), "m", REACH_SCALE_M), "target": (("x", "z"), "m", REACH_SCALE_M),
+                 "slew_angle": ((), "rad", SLEW_SCALE_RAD), "operator_slew_command": ((), "rad", SLEW_SCALE_RAD),
+                 "tip3_lateral_acceleration": ((), "m/s2", ACCELERATION_SCALE_M_S2),
+                 "tip5_lateral_acceleration": ((), "m/s2", ACCELERATION_SCALE_M_S2),
+                 "tip5_lateral_position": ((), "m", LATERAL_POSITION_SCALE_M)}
 
-__all__ = ["BoomEnv", "IDS", "observation_layout"]
+__all__ = ["BoomEnv", "IDS", "SPATIAL_IDS", "observation_layout"]
 
 
 def observation_layout(physics, extra=()) -> tuple[tuple[str, ...], tuple[str, ...], np.ndarray]:
     """Names, units and normalisation scales of the flattened observation of a boom `Physics` (module doc);
-    ``extra``: the names of a task's further (x, z) position entries in metres (``place_tip``'s)."""
+    ``extra``: the keys of a task's further entries (`EXTRA_ENTRIES`: ``place_tip``'s, ``damp_slew``'s)."""
     boom, bp = physics.boom, physics.boom_physics
     cyls = [boom.joints[j].cylinder for j in bp.cylinder_joints]
     rows = [(f"link{i + 1}_inclination", "rad", INCLINATION_SCALE_RAD) for i in range(boom.n_links)]
@@ -88,7 +105,9 @@ def observation_layout(physics, extra=()) -> tuple[tuple[str, ...], tuple[str, .
              for tip in ("tip3", "tip5") for axis in ("x", "z")]
     rows += [(f"cylinder{j}_stroke", "m", c.stroke_m) for j, c in zip(bp.cylinder_joints, cyls)]
     rows += [(f"cylinder{j}_force", "N", c.max_force_n) for j, c in zip(bp.cylinder_joints, cyls)]
-    rows += [(f"{key}_{axis}", "m", REACH_SCALE_M) for key in extra for axis in ("x", "z")]
+    for key in extra:
+        axes, unit, scale = EXTRA_ENTRIES[key]
+        rows += [(f"{key}_{axis}", unit, scale) for axis in axes] if axes else [(key, unit, scale)]
     names, units, scales = zip(*rows)
     return tuple(names), tuple(units), np.array(scales, dtype=np.float64)
 
@@ -105,8 +124,9 @@ class BoomEnv(gymnasium.Env):
         Divide each observation entry by its scale (``observation_scales``) so that all are O(1).
     width, height : int
         Frame size of ``render()``, pixels (at most the model's offscreen buffer, 1280x720).
-    camera : str
-        Model camera of ``render()``: "side" or "tip".
+    camera : str, optional
+        Model camera of ``render()``: "side", "tip" or, on a spatial boom, "oblique" (framed over the task's slew);
+        default "oblique" on a spatial boom, else "side".
     **options
         The task's options (`boompump.envs.load`): ``time_limit``, ``control_timestep``, ``pump_frequency_hz``, ...
     """
@@ -114,7 +134,7 @@ class BoomEnv(gymnasium.Env):
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
 
     def __init__(self, task: str = "damp_long_span", render_mode: str | None = None,
-                 normalize_observations: bool = False, width: int = 640, height: int = 480, camera: str = "side",
+                 normalize_observations: bool = False, width: int = 640, height: int = 480, camera: str | None = None,
                  **options):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode: None or 'rgb_array', got {render_mode!r}")
@@ -135,6 +155,10 @@ class BoomEnv(gymnasium.Env):
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(n,), dtype=np.float64)
         self.metadata = dict(self.metadata, render_fps=1.0 / self._env.control_timestep())
         self.task_name = task
+        if camera is None:
+            from boompump.render.camera import default_camera
+
+            camera = default_camera(physics.model.ptr)
         self._width, self._height, self._camera = int(width), int(height), camera
         self._renderer = None
         self._last_obs = np.zeros(n)
@@ -191,7 +215,10 @@ class BoomEnv(gymnasium.Env):
         if self.render_mode != "rgb_array":
             return None
         if self._renderer is None:
-            self._renderer = _Renderer(self._env.physics, self._width, self._height, self._camera)
+            physics, task = self._env.physics, self._env.task
+            psi = physics.slew_angle()
+            slew_range = getattr(task, "slew_range_rad", (psi, psi))  # the task's operator slew (damp_slew), if any
+            self._renderer = _Renderer(physics, self._width, self._height, self._camera, slew_range)
         return self._renderer.render()
 
     def close(self):
@@ -203,9 +230,11 @@ class BoomEnv(gymnasium.Env):
 class _Renderer:
     """Offscreen frames of the physics' own MjModel/MjData (the GL context of `boompump.render.clips`)."""
 
-    def __init__(self, physics, width: int, height: int, camera: str):
+    def __init__(self, physics, width: int, height: int, camera: str, slew_range=(0.0, 0.0)):
         from boompump.errors import InputError
+        from boompump.render.camera import OBLIQUE
         from boompump.render.clips import _gl_context
+        from boompump.render.viewer import oblique_free_camera
 
         m = physics.model.ptr
         w_max, h_max = m.vis.global_.offwidth, m.vis.global_.offheight
@@ -221,6 +250,11 @@ class _Renderer:
         self._scene = mujoco.MjvScene(m, maxgeom=2000)
         self._cam = mujoco.MjvCamera()
         self._cam.type, self._cam.fixedcamid = mujoco.mjtCamera.mjCAMERA_FIXED, cam_id
+        if camera == OBLIQUE:  # a free camera at the oblique camera's pose framed as a clip frames it
+            reach = sum(link.length_m for link in physics.boom.links)
+            pose = oblique_free_camera(m, physics.data.ptr, tuple(slew_range), reach, width / height)
+            self._cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+            self._cam.lookat[:], self._cam.distance, self._cam.azimuth, self._cam.elevation = pose
         self._opt = mujoco.MjvOption()
         self._viewport = mujoco.MjrRect(0, 0, width, height)
         self._rgb = np.empty((height, width, 3), dtype=np.uint8)
@@ -238,7 +272,7 @@ class _Renderer:
 
 
 def _register() -> None:
-    for env_id, task in IDS.items():
+    for env_id, task in {**IDS, **SPATIAL_IDS}.items():
         if env_id not in gymnasium.envs.registry:
             gymnasium.register(id=env_id, entry_point=f"{__name__}:BoomEnv", kwargs={"task": task})
 

@@ -136,6 +136,12 @@ def place_tip(time_limit=DEFAULT_TIME_LIMIT_S, random=None, environment_kwargs=N
               control_timestep=DEFAULT_CONTROL_TIMESTEP_S, **options):
     """From long span, put the tip on a target drawn per episode and hold it still; pump stopped.
 
-    Options: those of `PlaceTip` and `BoomTask`.
+    Options: those of `PlaceTip` and `BoomTask`. A planar boom only (`boompump.motion.ik` has no slew yet).
     """
-    return _environment(PlaceTip, boom, time_limit, control_timestep, random, environment_kwargs, **options)
+    def setup(physics, opts):
+        if not physics.boom.planar:
+            raise InputError(f"place_tip: boom {physics.boom.name!r} is spatial; the task's inverse kinematics "
+                             f"(boompump.motion.ik) is planar so far: use a planar boom (boom40)")
+        return opts
+
+    return _environment(PlaceTip, boom, time_limit, control_timestep, random, environment_kwargs, setup, **options)

@@ -29,7 +29,9 @@ Nudges are offsets added to the operator's stroke commands (movements and any co
 usual; the sum is clipped to each cylinder's stroke range): `ViewerSimulation` overrides
 `CoSimulation.commands_at` to add them, so the co-simulation needed no hook. The overlay (top left) shows the time,
 the speed asked and achieved, the selected cylinder with its command and stroke, and the nudges. The viewer's own
-panels (sliders, physics options, perturbations) act on the display copy only: use the keys.
+panels (sliders, physics options, perturbations) act on the display copy only: use the keys. The window opens on
+a free camera at the clips' default view: a spatial boom's ``oblique`` camera framed for the scenario's slew, a
+planar boom from the side.
 """
 
 from __future__ import annotations
@@ -346,16 +348,48 @@ def _launch_passive(model, data, key_callback):
     raise InputError(f"the MuJoCo viewer could not open ({why}); it needs a display with OpenGL (GLX)")
 
 
-def _initial_camera(handle, model) -> None:
-    """A free camera looking at the boom from the side (the viewer's default frames the whole ground plane)."""
+VIEW_ASPECT = 4.0 / 3.0  # the window's aspect assumed in framing the oblique view (a wider window fits it too)
+
+
+def oblique_free_camera(model, data, slew_range: tuple[float, float], reach_m: float, aspect: float = VIEW_ASPECT):
+    """``(lookat (3,), distance, azimuth_deg, elevation_deg)`` of a free camera at the pose of the model camera
+    ``oblique`` framed for the slew angles ``slew_range`` (rad) as a clip frames it (`boompump.render.camera`), its
+    look-at point at the depth of the framed points' centre (the mouse orbits about the boom)."""
+    from boompump.render.camera import OBLIQUE, fit_view, points_to_frame
+
+    cam = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, OBLIQUE)
+    slew = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_JOINT, "slew")
+    psi = float(data.qpos[model.jnt_qposadr[slew]]) if slew >= 0 else 0.0
+    pts, radii = points_to_frame(model, data, psi, slew_range, reach_m)
+    rot0 = np.zeros(9)
+    mujoco.mju_quat2Mat(rot0, model.cam_quat[cam])
+    f0, mid = -rot0.reshape(3, 3)[:, 2], 0.5 * (slew_range[0] + slew_range[1])  # the camera looks along its -z
+    c, s = math.cos(mid), math.sin(mid)
+    pos, rot = fit_view(pts, radii, [c * f0[0] - s * f0[1], s * f0[0] + c * f0[1], f0[2]],
+                        float(model.cam_fovy[cam]), aspect)
+    f = -rot[:, 2]
+    distance = float((0.5 * (pts.min(axis=0) + pts.max(axis=0)) - pos) @ f)
+    elevation = math.degrees(math.asin(max(-1.0, min(1.0, float(f[2])))))
+    return pos + distance * f, distance, math.degrees(math.atan2(f[1], f[0])), elevation
+
+
+def _initial_camera(handle, model, data=None, sim=None) -> None:
+    """A free camera: on a spatial boom (a model with the camera ``oblique``) the oblique view framed for the
+    scenario's slew, as its clips open (`oblique_free_camera`); else looking at the boom from the side."""
+    from boompump.render.camera import OBLIQUE, default_camera, slew_range_rad
+
     cam = getattr(handle, "cam", None)
     if cam is None:
         return
+    if data is not None and sim is not None and default_camera(model) == OBLIQUE:
+        reach = sum(link.length_m for link in sim.boom.links)
+        pose = oblique_free_camera(model, data, slew_range_rad(sim), reach)
+    else:  # (the viewer's own default frames the whole ground plane)
+        pose = (model.stat.center, 2.2 * model.stat.extent, 90.0, -12.0)
     with handle.lock():
         cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-        cam.lookat[:] = model.stat.center
-        cam.distance = 2.2 * model.stat.extent
-        cam.azimuth, cam.elevation = 90.0, -12.0
+        cam.lookat[:], cam.distance = pose[0], pose[1]
+        cam.azimuth, cam.elevation = pose[2], pose[3]
 
 
 def view(scenario, speed: float = 1.0, nudge_m: float = 0.01, hold: bool = True, launch=None,
@@ -380,7 +414,7 @@ def view(scenario, speed: float = 1.0, nudge_m: float = 0.01, hold: bool = True,
     keys = collections.deque()
     display = Display(sim.physics.model, sim.physics.data)
     handle = launch(display.model, display.data, keys.append)
-    _initial_camera(handle, display.model)
+    _initial_camera(handle, display.model, display.data, sim)
     controls = Controls(sim, speed, nudge_m)
     loop = ViewerLoop(handle, controls, keys, display, clock=clock, sleep=sleep,
                       threaded=threaded if threaded is not None else launch is _launch_passive)
