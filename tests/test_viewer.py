@@ -205,6 +205,47 @@ def test_a_slow_renderer_drops_frames_instead_of_slowing_the_run(scenario):
     assert 3 <= handles[0].syncs < summary["frames"] / 2
 
 
+def _free_camera_pose(model, data, cam):
+    """World position and view direction of a viewer camera (``MjvCamera``), through MuJoCo's own scene update."""
+    scene = mujoco.MjvScene(model, maxgeom=4000)
+    mujoco.mjv_updateScene(model, data, mujoco.MjvOption(), None, cam, mujoco.mjtCatBit.mjCAT_ALL, scene)
+    eyes = [np.array(scene.camera[i].pos, dtype=float) for i in range(2)]
+    return 0.5 * (eyes[0] + eyes[1]), np.array(scene.camera[0].forward, dtype=float)
+
+
+def test_a_spatial_boom_opens_on_the_framed_oblique_view(scenario):
+    """On a spatial boom the window opens on a free camera at the pose of its clips' default camera, ``oblique`` framed
+    for the scenario's slew (`boompump.render.camera.frame_oblique`, the built-in slew's 0-30 deg); a planar boom
+    from the side, as before. And `view` does it (a short spatial run with the fake handle)."""
+    import copy
+
+    from boompump.cosim.scenario import load_scenario
+    from boompump.render.camera import frame_oblique
+
+    sim = ViewerSimulation(load_scenario("slew"))
+    display = viewer_mod.Display(sim.physics.model, sim.physics.data)
+    handle = FakeHandle(display.model, display.data, None, FakeClock())
+    viewer_mod._initial_camera(handle, display.model, display.data, sim)
+    assert handle.cam.type == mujoco.mjtCamera.mjCAMERA_FREE
+    m = copy.deepcopy(display.model)  # the clip's framing of the fixed camera, in another copy
+    d = mujoco.MjData(m)
+    d.qpos[:] = display.data.qpos
+    mujoco.mj_forward(m, d)
+    frame_oblique(m, d, sim, viewer_mod.VIEW_ASPECT)
+    mujoco.mj_forward(m, d)
+    cam = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_CAMERA, "oblique")
+    pos, forward = _free_camera_pose(display.model, display.data, handle.cam)
+    np.testing.assert_allclose(pos, d.cam_xpos[cam], atol=1e-4)  # float32 in the scene
+    np.testing.assert_allclose(forward, -d.cam_xmat[cam].reshape(3, 3)[:, 2], atol=1e-6)
+    assert handle.cam.elevation == pytest.approx(-28.0)  # the oblique camera's (boompump.boom.mjcf)
+    planar = ViewerSimulation(scenario)
+    handle = FakeHandle(planar.physics.model, planar.physics.data, None, FakeClock())
+    viewer_mod._initial_camera(handle, planar.physics.model, planar.physics.data, planar)
+    assert (handle.cam.azimuth, handle.cam.elevation) == (90.0, -12.0)
+    summary, _, handle, _ = _view(dataclasses.replace(load_scenario("slew"), duration_s=0.1))
+    assert summary["status"] == "complete" and handle.cam.elevation == pytest.approx(-28.0)
+
+
 def test_bad_input_is_one_line_and_status_2(capsys, monkeypatch):
     assert main(["view", "--speed", "0", "--duration", "1"]) == 2
     assert main(["view", "--speed", "nan", "--duration", "1"]) == 2
