@@ -9,7 +9,6 @@ import pytest
 from dm_env import specs, test_utils
 
 from boompump.envs import TASKS, load
-from boompump.errors import InputError
 
 SHORT_S = 0.2  # 10 control steps per conformance episode
 
@@ -38,8 +37,9 @@ class DampSlewConformance(test_utils.EnvironmentTestMixin, unittest.TestCase):
 ACTIONS = {"damp_long_span": ("stroke_correction", 5, 0.02), "move_and_settle": ("stroke_correction", 5, 0.02),
            "place_tip": ("stroke_correction", 5, 0.25), "damp_slew": ("slew_correction", 1, math.radians(2.0))}
 EXTRA_OBSERVATIONS = {"place_tip": {"tip_position": (2,), "target": (2,)},
-                      "damp_slew": {"slew_angle": (1,), "operator_slew_command": (1,), "tip3_lateral_acceleration": (1,),
-                                    "tip5_lateral_acceleration": (1,), "tip5_lateral_position": (1,)}}
+                      "damp_slew": {"slew_angle": (1,), "operator_slew_command": (1,),
+                                    "tip3_lateral_acceleration": (1,), "tip5_lateral_acceleration": (1,),
+                                    "tip5_lateral_position": (1,)}}
 
 
 def _random_actions(name, n, seed=1):

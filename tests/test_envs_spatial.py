@@ -227,7 +227,7 @@ def test_gym_damp_slew_conformance_spaces_and_seeding():
 
 
 def _in_picture(scene, point, width, height):
-    """Whether a world point lies inside the picture of the scene's (first) camera: a pinhole with the scene's frustum."""
+    """Whether a world point lies inside the picture of the scene's (first) camera (a pinhole, the scene's frustum)."""
     cam = scene.camera[0]
     pos, fwd, up = np.array(cam.pos), np.array(cam.forward), np.array(cam.up)
     right = np.cross(fwd, up)

@@ -66,6 +66,7 @@ class Physics(dm_mujoco.Physics):
             gains, biases = m.actuator_gainprm.copy(), m.actuator_biasprm.copy()
         self.boom_physics = BoomPhysics(boom, model=m, data=d, damping_update_steps=every,
                                         stiffness_update_steps=stiff)
+        self._turret = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "turret")
         if keep_state:
             m.actuator_gainprm[:], m.actuator_biasprm[:] = gains, biases
             mujoco.mj_setState(m, d, state, what)
@@ -123,8 +124,7 @@ class Physics(dm_mujoco.Physics):
         planar boom."""
         if not self.spatial:
             return np.array([1.0, 0.0])
-        turret = mujoco.mj_name2id(self.model.ptr, mujoco.mjtObj.mjOBJ_BODY, "turret")
-        ex = self.data.ptr.xmat[turret, [0, 3]]
+        ex = self.data.ptr.xmat[self._turret, [0, 3]]
         return ex / math.hypot(ex[0], ex[1])
 
     def _in_plane(self, v: np.ndarray) -> np.ndarray:
@@ -225,8 +225,7 @@ class Physics(dm_mujoco.Physics):
         to the boom's plane), m/s², gravity removed; 0 on a planar boom."""
         if not self.spatial:
             return 0.0
-        turret = mujoco.mj_name2id(self.model.ptr, mujoco.mjtObj.mjOBJ_BODY, "turret")
-        return float(self._tip_linacc(link) @ self.data.ptr.xmat[turret, 1::3])
+        return float(self._tip_linacc(link) @ self.data.ptr.xmat[self._turret, 1::3])
 
     def tip_lateral_position(self, link: int, plane_rad: float | None = None) -> float:
         """Position of the tip of ``link`` (1-based) normal to the vertical plane through the slew axis at slew angle
