@@ -3,7 +3,8 @@ shaped so that it leaves no vibration behind. See docs/motion.md.
 
 * `ik`: inverse kinematics of the deflected planar boom (posture preference, joint/stroke/flow limits, ground
   clearance, static sag compensated on the MuJoCo equilibrium), and straight-line paths in tip space;
-* `trajectory`: time laws along a path and the stroke-command trajectories the co-simulation follows;
+* `trajectory`: time laws along a path, the stroke-command trajectories the co-simulation follows, and the
+  valves' deadband play with its compensation (the final commands aimed past the plan's);
 * `shaping`: input shapers (ZV, ZVD, EI) on the pose's own modes and a model-based (optimal-control) time law;
 * `rest`: the boom's rest under gravity and the full stopped line's static pipe forces (the move's start, the
   final rest of the read-outs);

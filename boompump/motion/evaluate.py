@@ -17,7 +17,9 @@ unshaped end plus what the shaper adds):
 
 * ``final_tip_error_mm``: the tip's final rest (the run's last state settled statically, `final_rest_m`) against
   the target, the co-simulation's resting start tip plus the move (`boompump.motion.rest`: the start is settled
-  under the line's static forces, so the move starts from rest);
+  under the line's static forces, so the move starts from rest). Every strategy's final commands are aimed past
+  the plan's by the valves' deadband (`simulate.TrajectorySimulation`: the stroke loops would stop each set-point
+  d/K short, 21.8 mm of tip on the m-fold to long-span move);
 * ``residual_tip_rms_mm`` / ``residual_tip_peak_mm``: the tip's displacement vector about that final rest over the
   window (vibration, not the offset: the final error is its own read-out);
 * ``settling_time_s``: from the move's start until the tip stays within ±20 mm (both axes) of the target;
@@ -68,7 +70,7 @@ def prepare(config: str, by_m, duration_s: float, boom: Boom | None = None, post
     between the start and the end pose (`rest.line_offset_m`, a freshly filled line at each), so that the real
     tip, which starts displaced by the start's offset, ends on the start plus the move. Off by default: along a
     path the line's static state is erratic (docs/motion.md); for a move between configurations (m-fold's
-    +16/+41 mm to long-span's nil) it removes most of the final error."""
+    +18/+42 mm, +16/+41 with the chord crossing, to long-span's nil) it removes most of the line's part."""
     boom = boom or load_boom()
     if not (isinstance(duration_s, (int, float)) and math.isfinite(duration_s) and 0.5 <= duration_s <= 120.0):
         raise InputError(f"--duration: must be 0.5..120 s, got {duration_s}")
@@ -111,8 +113,10 @@ def _controller(name, boom, config):
 
 
 def run(move: Move, shaper: str = "none", controller=None, controller_name: str = "none",
-        frequency_error: float = 0.0) -> dict:
-    """One strategy's run and read-outs (module doc); ``shaper`` "joint" is the joint-space reference."""
+        frequency_error: float = 0.0, deadband_compensation: bool = True) -> dict:
+    """One strategy's run and read-outs (module doc); ``shaper`` "joint" is the joint-space reference;
+    ``deadband_compensation``: the final commands aimed past the plan's by the valves' deadband
+    (`simulate.TrajectorySimulation.deadband_widths_m`; off: the set-points stop d/K short)."""
     boom = move.boom
     if shaper == "joint":
         law, flow = None, None
@@ -125,7 +129,8 @@ def run(move: Move, shaper: str = "none", controller=None, controller_name: str 
         flow = tr.peak_flow_share(boom, move.plan, law, move.limits)
     sc = simulate.rest_scenario(move.config, None, end_s + REST_S + 0.1)
     sim = simulate.TrajectorySimulation(sc, commands, boom=boom, controller=_reference_controller(controller, move,
-                                                                                                     commands))
+                                                                                                     commands),
+                                        deadband_compensation=deadband_compensation)
     res = sim.run(progress=False)
     if res.status != "complete":
         raise InputError(f"{shaper}: the run did not complete ({res.status})")

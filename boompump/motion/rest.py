@@ -105,7 +105,8 @@ class LineLoads:
 def line_offset_m(kin, angles_rad) -> np.ndarray:
     """How far the full stopped line's static forces move the tip at rest at joint angles ``angles_rad`` (rad) with
     the pose's trimmed stroke commands held: (dx, dz) m (a freshly filled line, `LineLoads.rest`; ``kin`` a
-    `ik.BoomKinematics`, whose scratch physics it uses). +16/+41 mm in m-fold, nil in long-span and high-reach."""
+    `ik.BoomKinematics`, whose scratch physics it uses). +18/+42 mm in m-fold (+16/+41 with the
+    chord crossing), nil in long-span and high-reach."""
     pose = kin.deflected(angles_rad)
     loads = LineLoads(kin.physics)
     loads.rest(2)

@@ -2,7 +2,9 @@
 
 `TrajectorySimulation` is a `boompump.cosim.simulation.CoSimulation` whose operator commands come from a
 `trajectory.CommandTrajectory` (linear between its 2 ms samples, no allocation); everything else (the valves, the
-pump, a controller in the loop through `ControlLoop`, the recorder) is the co-simulation's own. `plan_tip_moves`
+pump, a controller in the loop through `ControlLoop`, the recorder) is the co-simulation's own. The trajectory's
+end is aimed past the plan's final commands by each valve's deadband width d/K (`deadband_widths_m`), so that the
+stroke loops, which stop a slowly approached set-point d/K short of its command, stop it on the plan's. `plan_tip_moves`
 turns a scenario's ``[[tip_moves]]`` / ``tip_velocity`` into that trajectory before the run (every target and
 every speed checked first: an unreachable target or a too fast move is one `InputError` line).
 """
@@ -25,7 +27,8 @@ class TrajectorySimulation(CoSimulation):
 
     follows_tip_moves = True
 
-    def __init__(self, scenario: Scenario, commands: tr.CommandTrajectory, boom=None, **kwargs):
+    def __init__(self, scenario: Scenario, commands: tr.CommandTrajectory, boom=None,
+                 deadband_compensation: bool = True, **kwargs):
         self._trajectory = commands
         self._scratch = np.zeros(commands.commands_m.shape[1])
         super().__init__(scenario, boom=boom, **kwargs)
@@ -33,6 +36,24 @@ class TrajectorySimulation(CoSimulation):
         if gap > 1e-6:
             raise InputError(f"tip_moves: the trajectory starts {gap * 1e3:.3f} mm of stroke away from the start pose's "
                              f"trimmed commands (a different boom or start pose)")
+        #: the stroke added to each cylinder's final command for its valve's deadband (m; `deadband_widths_m`)
+        self.deadband_offset_m = np.zeros(len(self.physics.actuators))
+        if deadband_compensation and not self.valves.servo:
+            self._trajectory, self.deadband_offset_m = tr.deadband_compensated(commands, *self.deadband_widths_m())
+
+    def deadband_widths_m(self) -> tuple[np.ndarray, np.ndarray]:
+        """(extend, retract) m: how far short of a slowly approached command each valve's stroke loop leaves its
+        set-point, d/K (the residual deadband d over the loop gain K of that direction, as commissioned at the start
+        pose for the valves' command interval: the coupling step, or the controller's sample time inside it, as
+        `boompump.cosim.control_loop.Commands` commands them). The one-lever control knows both (its amplifiers'
+        settings): it aims each move's final commands past the plan's by these widths, so the set-points stop on
+        the plan's (`trajectory.deadband_compensated`; docs/motion.md, "The valves' deadband")."""
+        k = self.steps_per_coupling
+        p = self.control_steps if self.control_loop is not None else k
+        interval = min(p, k) * self.boom.simulation.timestep_s
+        v = self.valves
+        d = np.array([self.boom.joints[j].cylinder.valve_deadband for j in self.physics.cylinder_joints])
+        return d / v.loop_gain_per_m(interval, True), d / v.loop_gain_per_m(interval, False)
 
     def commands_at(self, t: float) -> np.ndarray:
         self._trajectory.at(t, self._u, self._scratch)

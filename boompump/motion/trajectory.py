@@ -155,6 +155,45 @@ class CommandTrajectory:
         np.add(u[i], scratch, out=out)
 
 
+def valve_rest_m(commands_m: np.ndarray, width_extend_m: np.ndarray, width_retract_m: np.ndarray) -> np.ndarray:
+    """Where the valves' stroke loops leave the set-points at the end of the command samples ``commands_m`` (m,
+    (m, n_cyl)), starting on the first row: the deadband's play. The loop drives the spool by K (u − a) and meters
+    nothing until that exceeds the deadband d (`boompump.boom.valves`), so on a slow approach the set-point a stops
+    d/K short of the command, on the side it comes from: a play of half-widths ``width_extend_m`` (d/K of the
+    extending loop: a stops below a rising command) and ``width_retract_m`` (d/K retracting)."""
+    u = np.asarray(commands_m, dtype=float)
+    a = u[0].copy()
+    for row in u[1:]:
+        np.maximum(a, row - width_extend_m, out=a)
+        np.minimum(a, row + width_retract_m, out=a)
+    return a
+
+
+def deadband_compensated(traj: CommandTrajectory, width_extend_m, width_retract_m,
+                         passes: int = 4) -> tuple[CommandTrajectory, np.ndarray]:
+    """The command trajectory whose valves come to rest on ``traj``'s last row (the plan's end commands) in spite
+    of their deadband (`valve_rest_m`): each cylinder's shortfall δ added along the move in proportion to the
+    commands' progress (their cumulative path length in stroke space, 0 at the start, 1 at the end: smooth, the
+    first row and the time law unchanged), repeated until the play ends on the target (one pass when each cylinder
+    approaches its end from one side). Returns the trajectory and δ (m, per cylinder)."""
+    u = traj.commands_m
+    w_ext, w_ret = np.asarray(width_extend_m, dtype=float), np.asarray(width_retract_m, dtype=float)
+    step = np.linalg.norm(np.diff(u, axis=0), axis=1)
+    length = np.concatenate([[0.0], np.cumsum(step)])
+    if len(u) < 2 or length[-1] <= 0.0 or not (w_ext.any() or w_ret.any()):
+        return traj, np.zeros(u.shape[1])
+    progress = (length / length[-1])[:, None]
+    delta = np.zeros(u.shape[1])
+    out = u
+    for _ in range(passes):
+        miss = u[-1] - valve_rest_m(out, w_ext, w_ret)
+        if np.max(np.abs(miss)) < 1e-9:
+            break
+        delta += miss
+        out = u + progress * delta
+    return CommandTrajectory(traj.start_s, traj.dt_s, np.ascontiguousarray(out), traj.end_angles_rad), delta
+
+
 def command_trajectory(plan: PathPlan, law: TimeLaw, start_s: float) -> CommandTrajectory:
     """The stroke-command trajectory of a move: the plan's commands along the time law, from ``start_s`` (s)."""
     return CommandTrajectory(start_s, law.dt_s, np.ascontiguousarray(commands_along(plan, law.sigma)),
