@@ -24,7 +24,7 @@ def boom_text(crossing: str, elements: int = 3) -> str:
     from boompump import models
 
     text = models.path("boom40.toml").read_text().replace("elements = 3", f"elements = {elements}")
-    return text.replace("[pipeline]\n", f'[pipeline]\njoint_crossing = "{crossing}"\n')
+    return text.replace('joint_crossing = "swivel"', f'joint_crossing = "{crossing}"')  # (boom40's default)
 
 
 def elements(pose: str, f: float) -> None:

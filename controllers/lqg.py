@@ -30,8 +30,15 @@ from boompump.boom.sensors import SensorNoise
 from boompump.controllers.base import DEFAULT_SAMPLE_TIME_S, LinearController, discrete_plant, natural_frequencies_hz
 
 # Per-sample standard deviations of the pump's disturbance signals (friction gradient Pa/m, dynamic pressure Pa,
-# pressure gradient Pa/m): the size of their stroke-to-stroke swings in `boompump.pump` at the default flow.
-DEFAULT_DISTURBANCE_STD = (2.0e3, 5.0e5, 2.0e3)
+# pressure gradient Pa/m) in the estimator: tuning intensities of a white-noise model. The friction gradient's is the
+# size of its stroke-to-stroke swings in `boompump.pump` at the default flow (2e3 Pa/m). The other two were that
+# too (5e5 Pa, 2e3 Pa/m) while the pipe crossed the joints on a chord; through the swivels (issue 15) they load
+# the elbow pairs at every joint, whose generalised forces on the straight boom are 600-850 times the chord's, mostly
+# in local modes far above the controllers' band, and at those intensities the estimator chased them: the IMSC and
+# the LQG blended between poses went unstable. A scan of 1, 0.1, 0.03 and 0.01 times (tests/test_control.py's
+# linear-model checks: every pose, half-way between, +-30 % mass and stiffness, the empty pipe) kept 0.03, the
+# largest that passes them all; it also makes the m-fold IMSC stable.
+DEFAULT_DISTURBANCE_STD = (2.0e3, 1.5e4, 60.0)
 BIASED_GROUPS = ("inclination", "cylinder_force", "cylinder_stroke")
 
 

@@ -179,11 +179,9 @@ def test_lqg_robust_to_model_errors(boom40, scheduled_lqg, nominal_f1, case):
         assert first_mode_damping(poles, *open_frequencies(lin)) >= 0.15, config
 
 
-@pytest.mark.parametrize("config", ["long-span", "high-reach",
-                                    pytest.param("m-fold", marks=pytest.mark.xfail(strict=True, reason=(
-                                        "issue 14 item 3: on the chamber model (m-fold f3 2.87 -> 2.29 Hz) the IMSC of "
-                                        "modes 1-2 is unstable in m-fold (a pole at +0.45 1/s, spillover); its design "
-                                        "needs revisiting (the LQG, which weights modes 1-5, stays stable)")))])
+# (m-fold was a strict xfail until issue 15: on the chamber model its IMSC of modes 1-2 had a pole at +0.45 1/s; the
+# estimator's disturbance intensities retuned for the swivel crossing, controllers/lqg.py, make it stable)
+@pytest.mark.parametrize("config", ["long-span", "high-reach", "m-fold"])
 def test_imsc_and_baseline(boom40, config):
     lin = linear_model(config, boom=boom40)
     f = open_frequencies(lin)

@@ -159,17 +159,23 @@ def test_cosimulation_with_the_compressible_line(tmp_path):
 
 
 def test_cells_converged_in_the_cosimulation(tmp_path):
-    """Refining the line (40 -> 80 cells) moves the steady tip-acceleration RMS of long-span pumping at 0.40 Hz and
-    the peak inlet pressure by less than 1 % (measured 0.3 %; 20 cells are within 1 % of 80 too)."""
+    """Refining the line converges the steady tip-acceleration RMS of long-span pumping at 0.40 Hz and the peak inlet
+    pressure: 80 against 160 cells within 1 % (measured +0.3 % / +0.6 % in RMS broadband / below 4 Hz). The default
+    40 cells are within 3 % of 160 (measured -2.5 % / -1.8 %): since the pipe crosses the joints through swivels
+    (issue 15), whose drops to the pins (0.45 m) are shorter than a 40-cell line's cells (1.1 m), the cells matter
+    there; on the first rounds' chord path 40 cells were within 0.3 % of 80."""
     from boompump.cosim.results import summary
     from boompump.cosim.simulation import CoSimulation
     from boompump.cosim.scenario import load_scenario
+    from boompump.studies.control_eval import _steady_rms
 
     out = []
-    for cells in (40, 80):
+    for cells in (40, 80, 160):
         f = tmp_path / f"line{cells}.toml"
         f.write_text(f'[line]\nmodel = "compressible"\ncells = {cells}\n', encoding="utf-8")
         sc = dataclasses.replace(load_scenario("pumping"), duration_s=30.0, pump_file=str(f))
-        out.append(summary(CoSimulation(sc).run(progress=False)))
-    assert out[0]["tip_acceleration_rms_m_s2"] == pytest.approx(out[1]["tip_acceleration_rms_m_s2"], rel=0.01)
-    assert out[0]["max_inlet_pressure_pa"] == pytest.approx(out[1]["max_inlet_pressure_pa"], rel=0.01)
+        r = CoSimulation(sc).run(progress=False)
+        out.append(summary(r) | {"band": _steady_rms(r, 4.0)})
+    for key in ("tip_acceleration_rms_m_s2", "band", "max_inlet_pressure_pa"):
+        assert out[1][key] == pytest.approx(out[2][key], rel=0.01), key
+        assert out[0][key] == pytest.approx(out[2][key], rel=0.03), key

@@ -99,6 +99,7 @@ def test_tip_thrust_and_hose_forces_load_the_cylinders_as_hand_statics_says(mode
     if model == "compressible":
         coupling.line.set_path_points(coupling.path_points_m)
         coupling.line.reset(v)  # the steady flow of the line at this inlet velocity
+        coupling.hold_current()
     else:
         coupling.compute(_SteadyDelivery(coupling.pump_params, v, coupling.head_m(), coupling.pipe_length_m))
     coupling.write_xfrc()

@@ -217,8 +217,8 @@ def test_resonant_stress_ranges_converge_with_the_chain(tmp_path, crossing, pose
     from boompump.cli import main
 
     text = models.path("boom40.toml").read_text()
-    if crossing == "swivel":
-        text = text.replace("[pipeline]\n", '[pipeline]\njoint_crossing = "swivel"\n')
+    assert 'joint_crossing = "swivel"' in text  # the default since issue 15
+    text = text.replace('joint_crossing = "swivel"', f'joint_crossing = "{crossing}"')
     coarse, fine = tmp_path / "boom3.toml", tmp_path / "boom12.toml"
     coarse.write_text(text, encoding="utf-8")
     fine.write_text(text.replace("elements = 3", "elements = 12"), encoding="utf-8")

@@ -94,5 +94,5 @@ def test_an_unknown_joint_crossing_is_one_line():
 
     data = boom40_data()
     data["pipeline"]["joint_crossing"] = "elbow"
-    with pytest.raises(InputError, match=r"^pipeline\.joint_crossing: must be one of chord, swivel, got 'elbow'$"):
+    with pytest.raises(InputError, match=r"^pipeline\.joint_crossing: must be one of swivel, chord, got 'elbow'$"):
         parse_boom(data)

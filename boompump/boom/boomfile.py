@@ -84,7 +84,7 @@ class Pipeline:
     concrete_density_kg_m3: float
     filled: bool
     offset_m: float  # pipe axis above the link axis, m (drawing and pipe path)
-    joint_crossing: str = "chord"  # the path across a joint: "chord" or "swivel" (`boompump.coupling.pipe_forces`)
+    joint_crossing: str = "swivel"  # the path across a joint: "swivel" or "chord" (`boompump.coupling.pipe_forces`)
 
     @property
     def bore_area_m2(self) -> float:
@@ -331,7 +331,7 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         concrete_density_kg_m3=p.number("concrete_density_kg_m3", **RANGES["pipeline.concrete_density_kg_m3"]),
         filled=p.boolean("filled"),
         offset_m=p.number("offset_m", 0.4, nonneg=True, hi=5.0),
-        joint_crossing=p.choice("joint_crossing", ("chord", "swivel"), "chord"),
+        joint_crossing=p.choice("joint_crossing", ("swivel", "chord"), "swivel"),
     )
     lateral_offset = p.number("lateral_offset_m", 0.0, lo=-5.0, hi=5.0)
     p.done()

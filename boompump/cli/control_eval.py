@@ -52,7 +52,9 @@ def _run(args) -> int:
     print(f"  first-mode damping ratio: open loop {rep['first_mode_damping_ratio_open_loop']:.3f}, closed loop "
           f"{rep['first_mode_damping_ratio']:.3f} (free-decay fit {rep['first_mode_damping_ratio_free_decay_fit']:.3f})")
     print(f"  tip acceleration RMS: {rep['tip_acceleration_rms_open_loop_m_s2']:.3f} -> "
-          f"{rep['tip_acceleration_rms_m_s2']:.3f} m/s² ({rep['rms_reduction_db']:.1f} dB)")
+          f"{rep['tip_acceleration_rms_m_s2']:.3f} m/s² ({rep['rms_reduction_db']:.1f} dB); below "
+          f"{rep['control_band_hz']:g} Hz {rep['tip_acceleration_rms_in_band_open_loop_m_s2']:.3f} -> "
+          f"{rep['tip_acceleration_rms_in_band_m_s2']:.3f} m/s² ({rep['rms_reduction_in_band_db']:.1f} dB)")
     print(f"  free-decay settling time (5 %): {rep['settling_time_open_loop_s']:.1f} -> {rep['settling_time_s']:.1f} s")
     if rep.get("tip_displacement_rms_mm") is not None:
         print(f"  tip placement: displacement RMS {rep['tip_displacement_rms_mm_open_loop']:.1f} -> "

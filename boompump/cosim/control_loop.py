@@ -11,6 +11,8 @@ through the cylinders' valves (and the slew servo), with the controller sampled 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from boompump.boom.cylinders import ActuatorLimits
@@ -230,6 +232,11 @@ class Commands:
         self._K = sim.steps_per_coupling
         self._P = sim.control_steps if self._loop is not None else self._K
         self._sub = self._K // self._P if self._P < self._K else 1  # controller samples per coupling step
+        # the coupling's force blocks per coupling step (the scenario's force_step_s; a rigid column has one)
+        self._coupling = sim.coupling
+        self._blocks = sim.coupling.force_blocks
+        self._F = self._K // self._blocks  # boom steps per force block
+        self._chunk = math.gcd(self._F, self._P if self._sub > 1 else self._K)  # boom steps between events
         self._u_cmd = np.zeros(len(actuators))
         self._valves = sim.valves
         dt = sim.boom.simulation.timestep_s
@@ -263,20 +270,24 @@ class Commands:
         self._valves.command(u, self._interval_s, self._limits)  # clamped to the ranges in place, in the valves' kernel
 
     def step_boom(self, after) -> None:
-        """Advance the boom one coupling step (``after``: `BoomPhysics.step`'s hook inside its first step)."""
-        if self._sub == 1:
+        """Advance the boom one coupling step (``after``: `BoomPhysics.step`'s hook inside its first step): in runs
+        between the controller's samples and the coupling's force blocks (`LineCoupling.hold_block`: from the
+        second block on, each block's mean pipe forces are written where it starts)."""
+        if self._sub == 1 and self._blocks == 1:
             self._physics.step(self._K, after)
             return
+        physics, K, P, F, C = self._physics, self._K, self._P, self._F, self._chunk
         loop, u_cmd = self._loop, self._u_cmd
         u_op = self._sim._u  # the operator's command (commands_at's buffer) holds over the coupling step
-        self._physics.step(self._P, after)
-        if self.lateral:
-            for _ in range(self._sub - 1):
-                self._slew(True)
-                self._physics.step(self._P)
-            return
-        for _ in range(self._sub - 1):
-            loop.update(u_op)
-            np.add(u_op, loop.correction, out=u_cmd)
-            self._valves.command(u_cmd, self._interval_s, self._limits)
-            self._physics.step(self._P)
+        physics.step(C, after)
+        for s in range(C, K, C):
+            if s % F == 0:
+                self._coupling.hold_block(s // F)
+            if s % P == 0:
+                if self.lateral:
+                    self._slew(True)
+                else:
+                    loop.update(u_op)
+                    np.add(u_op, loop.correction, out=u_cmd)
+                    self._valves.command(u_cmd, self._interval_s, self._limits)
+            physics.step(C)

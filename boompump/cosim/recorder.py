@@ -117,7 +117,7 @@ class Recorder:
         self._physics, self._coupling, self._pump, self._loop = physics, coupling, pump, control_loop
         self._m, self._d = m, d
         self._main_dofs, self._actuators = physics.main_dofs, physics.actuators
-        self._f_pipe = coupling.forces.forces_n
+        self._f_pipe = coupling.applied_forces_n  # what the boom was given
         self._bus = SensorBus(physics)
         cyl = [boom.joints[j].cylinder for j in physics.cylinder_joints]
         self._piston = np.array([c.piston_area_m2 for c in cyl])

@@ -119,6 +119,7 @@ class Scenario:
     slews: tuple[SlewMove, ...] = ()  # [[slews]]: the slew angle commands (a spatial boom's; boompump.cosim.slew)
     tip_moves: tuple[TipMove, ...] = ()  # [[tip_moves]]: straight tip moves (boompump.motion)
     tip_velocity: tuple[tuple[float, float, float], ...] | None = None  # joystick profile (t_s, vx, vz), m/s
+    force_step_s: float = 0.005  # the pipe forces' hold interval within a coupling step (`LineCoupling.hold_block`)
 
     @property
     def pumping(self) -> bool:
@@ -175,6 +176,10 @@ def parse_scenario(data: dict, name: str = "scenario", source: str = "", base_di
     if filled is not None and not isinstance(filled, bool):
         raise InputError(f"pipe_filled: must be true or false, got {filled!r}")
     coupling = top.number("coupling_step_s", 0.02, positive=True)
+    force_step = top.number("force_step_s", min(0.005, coupling), positive=True)
+    blocks = coupling / force_step
+    if force_step > coupling or abs(blocks - round(blocks)) > 1e-6:
+        raise InputError(f"force_step_s: must divide coupling_step_s ({coupling:g} s), got {force_step:g}")
     rate = top.number("sample_rate_hz", 50.0, positive=True)
     pump_file = top.raw("pump_file", None)
     if pump_file is not None:

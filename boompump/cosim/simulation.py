@@ -8,8 +8,10 @@ boom's time step). At each coupling instant t_k:
    the sensors are sampled;
 3. the pump advances from t_k to t_k + T_c with that head;
 4. the pipe forces of the pump's new state are written into ``xfrc_applied`` (rewritten, never accumulated) and
-   the boom advances T_c with them held (MuJoCo keeps xfrc_applied across its steps); the Rayleigh α M q̇ term
-   is refreshed on the same cadence (it only matters below ~1 Hz).
+   the boom advances T_c with them held (MuJoCo keeps xfrc_applied across its steps), in blocks of
+   ``scenario.force_step_s`` (5 ms): the compressible line's mean forces over each block (the boom gets the step's
+   impulse at 5 ms resolution, `boompump.coupling.line_forces`), the rigid column's at each block's end; the Rayleigh α M q̇
+   term is refreshed on the coupling cadence (it only matters below ~1 Hz).
 
 The pump sees the boom one coupling step late, the boom sees the pump's forces at the end of the step: a
 first-order scheme in T_c whose error is measured (halving T_c changes the steady tip-acceleration RMS by about
@@ -105,6 +107,14 @@ class CoSimulation:
         self._plan_movements()
         self.slews = plan_slews(scenario.slews, self.physics)  # the slew control's schedule ([[slews]]; None without)
         self.coupling = make_coupling(self.physics, pump_config.load_pump(scenario.pump_file))
+        # the pipe forces held in blocks of force_step_s (at most the coupling step) within each coupling step
+        # (a boom step longer than the force step: one block per boom step at most)
+        force_steps = max(min(scenario.force_step_s, scenario.coupling_step_s) / dt, 1.0)
+        blocks = self.steps_per_coupling / round(force_steps)
+        if abs(force_steps - round(force_steps)) > 1e-6 or abs(blocks - round(blocks)) > 1e-6:
+            raise InputError(f"force_step_s: must be a multiple of the boom's time step {dt:g} s and divide "
+                             f"coupling_step_s ({scenario.coupling_step_s:g} s), got {scenario.force_step_s:g}")
+        self.coupling.force_blocks = int(round(blocks))
         params = self.coupling.pump_params
         self.nominal_oil_flow_m3_s = 0.0  # the schedule's steady oil flow (at the profile's first frequency)
         if scenario.pump is not None:

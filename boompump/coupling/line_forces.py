@@ -7,12 +7,20 @@ and the line advance together to t_k + T_c (`boompump.pump.line.delivery.Deliver
 compressible charge and the line's inlet solved together every exchange), and the line's own pipe forces (the wall
 shear of each segment's cells, the bend thrusts (p + rho v^2) A (t_in - t_out) with the local pressure, beyond the
 column at rest, ``hydrostatic=False``: the boom carries the concrete as mass) go into ``xfrc_applied`` by the
-same kernels and body mapping as the rigid forces (the layouts are the same). The head h is then only a read-out:
+same kernels and body mapping as the rigid forces (the layouts are the same). The boom holds impulses, not
+samples: each coupling step is cut into ``force_blocks`` equal blocks (the scenario's ``force_step_s``, 5 ms by
+default, set by the co-simulation) and the boom holds each block's mean forces (trapezoidal on the line's
+exchanges) over that block (`hold_block`). With the swivel crossing the elbows' thrusts carry the changeover's
+transients into the boom above 8 Hz: forces held for a 20 ms coupling step, at its end value or its mean, cut that
+band by 40 % (steady long-span tip RMS 0.91-1.04 m/s² against 1.08 at 2 ms), 5 ms blocks keep it
+(`benchmarks/pipe_crossing.py coupling`). The head h is then only a read-out:
 the line carries gravity cell by cell (full pipe: downhill legs such as the hanging hose regain hydrostatic
 pressure, unlike the rigid model's highest-point rule).
 """
 
 from __future__ import annotations
+
+import numpy as np
 
 from boompump.boom.physics import BoomPhysics
 from boompump.coupling.pipe_forces import PipeCoupling
@@ -42,8 +50,11 @@ class LineCoupling(PipeCoupling):
                                      hydrostatic=False)
         # the line's outputs replace PipelineForces' (same layout: one point per group, segments then bends)
         self.forces = self.line
-        self._f_out, self._p_out, self._pr_out = self.line.forces_n, self.line.points_m, self.line.pressures_pa
-        f, p = self.line.forces_n, self.line.points_m
+        # the boom holds the mean pipe forces of each force block (its impulse; `Delivery` with average_forces):
+        # `hold_block` copies block j into this buffer, which `write_xfrc` writes
+        self.held_forces_n = np.zeros_like(self.line.forces_n)
+        self._f_out, self._p_out, self._pr_out = self.held_forces_n, self.line.points_m, self.line.pressures_pa
+        f, p = self.held_forces_n, self.line.points_m
         self._fxs, self._fzs = f[:, 0], f[:, 1]
         self._px, self._pz = p[:, 0], p[:, 1]
         self._delivery = None
@@ -53,9 +64,20 @@ class LineCoupling(PipeCoupling):
         """The pump and the line from t_k to t_k + dt_s on the path of the last `update_path` (head_m unused: the
         line carries gravity)."""
         d = self._delivery
-        if d is None or d.pump is not pump:
-            d = self._delivery = Delivery(pump, self.line)
+        if d is None or d.pump is not pump or d.force_blocks != self.force_blocks:
+            d = self._delivery = Delivery(pump, self.line, average_forces=True, force_blocks=self.force_blocks)
         d.advance_on_path(dt_s, self._points)  # the line's set_path_points and the advance in one compiled call
+        np.copyto(self.held_forces_n, d.means[0])
+
+    def hold_current(self) -> None:
+        """Hold the line's forces as they are now (after a direct `CompressibleLine.reset` or step, outside the
+        co-simulation's advance) for the next `write_xfrc`."""
+        np.copyto(self.held_forces_n, self.line.forces_n)
+
+    def hold_block(self, j: int) -> None:
+        """The mean pipe forces of the last advance's block ``j`` (of `force_blocks`) into xfrc_applied."""
+        np.copyto(self.held_forces_n, self._delivery.means[j])
+        self.write_xfrc()
 
     def start(self, pump) -> None:
         """The line at rest on the path of the last `update_path` (hydrostatic, full), held by the pump: the
@@ -63,6 +85,7 @@ class LineCoupling(PipeCoupling):
         into a charge at atmospheric pressure)."""
         self.line.set_path_points(self._points)
         self.line.reset()
+        np.copyto(self.held_forces_n, self.line.forces_n)
         pump.settle_charge(self.line.inlet_pressure_pa)
 
     def compute(self, pump) -> None:

@@ -15,21 +15,20 @@ ground and are dropped.
 
 The joints (``[pipeline] joint_crossing``):
 
-- "chord" (the default): the path runs straight from one link's last pipe point to the next link's first-piece
-  point. Its bend at the joint depends on the first piece's length (the pipe is ``offset_m`` off the pin), so in the
-  folded poses the stress ranges change by 11-16 % between 3 and 12 elements per link (issue 15's discretization
-  check), and in a straight pose the pipe runs on without a bend, so steady wall friction at the offset is an
-  unbalanced moment on the boom.
-- "swivel": a rigid pipe off the link axis can only follow a joint's rotation through a rotary joint coaxial with
-  the pin, as real booms cross their articulations. The riser tops out at the joint-0 pin, and at every further
-  joint the path runs from the link's end down to the pin (on that link's last piece) and up to the next link's pipe
-  start (on its first piece); in the plane the swivel's two lateral elbows project onto the pin point (their bend is
-  put on the inboard link: at the pin, the moment about it is nil and the generalised force the same on either
-  side). The crossing is then the same for any number of elements (3 vs 12: stress ranges within 3 % at resonance),
-  and a straight link between two swivels under steady flow feels no net force or moment (its wall friction is
-  balanced by the pressure drop between its elbows); the boom is excited by the column's inertia and momentum at the
-  elbows. Under a uniform pressure the pipe loads the part outboard of a pin only by its open end's thrust
-  (tests/test_pipe_path.py).
+- "swivel" (the default since issue 15): a rigid pipe off the link axis can only follow a joint's rotation through a
+  rotary joint coaxial with the pin, as real booms cross their articulations. The riser tops out at the joint-0 pin,
+  and at every further joint the path runs from the link's end down to the pin (on that link's last piece) and up to
+  the next link's pipe start (on its first piece); in the plane the swivel's two lateral elbows project onto the pin
+  point (their bend is put on the inboard link: at the pin, the moment about it is nil and the generalised force
+  the same on either side). The crossing is the same for any number of elements (3 vs 12: stress ranges within 3 %
+  at resonance), and a straight link between two swivels under steady flow feels no net force or moment (its wall
+  friction is balanced by the pressure drop between its elbows); the boom is excited by the column's inertia and
+  momentum at the elbows. Under a uniform pressure the pipe loads the part outboard of a pin only by its open end's
+  thrust (tests/test_pipe_path.py).
+- "chord" (the first rounds' path): straight from one link's last pipe point to the next link's first-piece point.
+  Its bend at the joint depends on the first piece's length, so in the folded poses the stress ranges change by
+  11-16 % between 3 and 12 elements per link, and in a straight pose steady wall friction at the offset is an
+  unbalanced moment on the boom (long-span at 0.45 Hz: tip RMS 1.63 m/s² against the swivel's 1.07).
 
 The spatial boom (``planar = false``): the pipe model stays planar in the boom's plane, the turret's x-z plane,
 which turns with the slew (and tilts on the base's compliance). Each exchange takes the pipe's 3-D points (the
@@ -48,7 +47,6 @@ or with BOOMPUMP_NO_JIT=1 (tests/test_kernels.py compares the two).
 """
 
 from __future__ import annotations
-
 
 import mujoco
 import numpy as np
@@ -168,6 +166,11 @@ class PipeCoupling:
         self.applied_forces_n = np.zeros((k, 2))
         self.applied_path_m = np.zeros_like(self._points)  # and the path they were computed on
         self.jit = JIT_ACTIVE  # False: the numpy methods (set it to compare the two)
+        #: equal parts of a coupling step whose pipe forces the boom holds in turn (`hold_block`; the co-simulation
+        #: sets it from its scenario's force_step_s before the run; 1: one force per step)
+        self.force_blocks = 1
+        self._blocks = np.zeros((1, k, 2))  # the rigid column's forces at each block's end (`advance_pump`)
+        self._blocks_fresh = False
         self.spatial = not boom.planar
         if self.spatial:  # its own kernels (`spatial_path_kernel`, `spatial_xfrc_kernel`) or numpy (self.jit False)
             self._init_spatial(boom, turret)
@@ -373,8 +376,24 @@ class PipeCoupling:
 
     def advance_pump(self, pump, dt_s: float, head_m: float) -> None:
         """The pump from t_k to t_k + dt_s with the head of the boom's path at t_k (`LineCoupling` also moves the
-        line)."""
-        pump.advance(dt_s, head_m)
+        line). With ``force_blocks`` > 1, in that many equal parts, the pipe forces at each part's end kept for
+        `hold_block` (the next `compute` then gives the first part's)."""
+        nb = self.force_blocks
+        if nb == 1:
+            pump.advance(dt_s, head_m)
+            return
+        if self._blocks.shape[0] != nb:  # set-up, once per run
+            self._blocks = np.zeros((nb, *self._f_out.shape))
+        for j in range(nb):
+            pump.advance(dt_s / nb, head_m)
+            self.compute(pump)
+            np.copyto(self._blocks[j], self._f_out)
+        self._blocks_fresh = True
+
+    def hold_block(self, j: int) -> None:
+        """The pipe forces of the last advance's part ``j`` (of `force_blocks`) into xfrc_applied."""
+        np.copyto(self._f_out, self._blocks[j])
+        self.write_xfrc()
 
     def apply(self, pump) -> None:
         """Compute the pipe forces for the pump's current state and write them into xfrc_applied."""
@@ -382,7 +401,11 @@ class PipeCoupling:
         self.write_xfrc()
 
     def compute(self, pump) -> None:
-        """Pipe forces for the pump's current state on the last path (touches no MjData: may run beside mj_step)."""
+        """Pipe forces for the pump's current state on the last path (no MjData); after a blocked advance, part 0's."""
+        if self._blocks_fresh:
+            self._blocks_fresh = False
+            np.copyto(self._f_out, self._blocks[0])
+            return
         if self.jit and forces_kernel(self._kc, self._points, self._f_out, self._p_out, self._pr_out,
                                       pump.inlet_pressure_pa(), pump.concrete_velocity_m_s(),
                                       pump.concrete_acceleration_m_s2()):

@@ -9,6 +9,11 @@ the same pumping scenario, without and with it, and a free decay (the boom relea
   (`boompump.cosim.analysis.fit_ring_down` on the tip's vertical position, NaN if the fit misses f1 by more than 30 %) as
   the nonlinear check;
 * ``rms_reduction_db``: 20 log10 of the steady tip-5 acceleration RMS, open over closed loop (second half of the run);
+  ``rms_reduction_in_band_db`` the same below ``CONTROL_BAND_HZ`` (4 Hz, the LQG's roll-off: the first three modes,
+  where the cylinders can act; zero-phase 4th-order Butterworth). Since the pipe crosses the joints through swivels
+  (issue 15) the changeover's pressure fronts load the elbow pairs at every joint and put a floor of 8-25 Hz tip
+  acceleration (about 0.6-0.8 m/s² RMS at 50 Hz sampling, long-span) into every run that no cylinder-driven
+  controller touches: the broadband figure is what an accelerometer reads, the in-band one what the controller does;
 * ``settling_time_s``: free decay, until the tip-5 acceleration envelope stays under 5 % of its first peak;
 * fatigue and placement (second half of the pumping runs): per monitored section the EN 1993-1-9 life open and
   closed loop (`boompump.cosim.analysis.section_fatigue`) and the life extension factor, closed over open-loop life
@@ -28,10 +33,18 @@ import numpy as np
 from boompump.errors import InputError, RunIncomplete
 
 TIP_LOAD_N = 1.0e4
+CONTROL_BAND_HZ = 4.0  # the band of ``rms_reduction_in_band_db`` (module doc)
 
 
-def _steady_rms(res) -> float:
+def _steady_rms(res, band_hz: float | None = None) -> float:
+    """Tip-5 acceleration RMS over the run's second half, m/s² (below ``band_hz`` if given: zero-phase 4th-order
+    Butterworth over the whole run first)."""
     a = res.signals["tip5_acceleration"]
+    if band_hz is not None:
+        from scipy.signal import butter, sosfiltfilt
+
+        fs = 1.0 / float(res.time_s[1] - res.time_s[0])
+        a = sosfiltfilt(butter(4, band_hz, fs=fs, output="sos"), a, axis=0)
     keep = res.time_s >= 0.5 * res.time_s[-1]
     return float(np.sqrt((a[keep] ** 2).sum(axis=1).mean()))
 
@@ -156,6 +169,7 @@ def evaluate(controller_name: str, config: str | None = None, pump_frequency_hz:
     zeta_cl = first_mode_damping(poles, *f_open)
     zeta_ol = first_mode_damping(np.linalg.eigvals(lin.A), *f_open)
     rms_ol, rms_cl = _steady_rms(open_loop), _steady_rms(closed)
+    band_ol, band_cl = _steady_rms(open_loop, CONTROL_BAND_HZ), _steady_rms(closed, CONTROL_BAND_HZ)
     decay_cl = _free_decay(boom, config, controller, 30.0, noise)
     decay_ol = _free_decay(boom, config, None, 30.0, None)
     t = decay_cl.time_s
@@ -196,6 +210,10 @@ def evaluate(controller_name: str, config: str | None = None, pump_frequency_hz:
         "tip_acceleration_rms_open_loop_m_s2": rms_ol,
         "tip_acceleration_rms_m_s2": rms_cl,
         "rms_reduction_db": float(20 * np.log10(rms_ol / rms_cl)),
+        "control_band_hz": CONTROL_BAND_HZ,
+        "tip_acceleration_rms_in_band_open_loop_m_s2": band_ol,
+        "tip_acceleration_rms_in_band_m_s2": band_cl,
+        "rms_reduction_in_band_db": float(20 * np.log10(band_ol / band_cl)),
         "settling_time_open_loop_s": _settling_time(t, az_ol),
         "settling_time_s": _settling_time(t, az_cl),
         "max_cylinder_force_n": force.tolist(),

@@ -23,6 +23,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from boompump.errors import InputError
 from boompump.pump._jit import JIT_ACTIVE, njit
 from boompump.pump.line import kernel as K
@@ -58,22 +60,53 @@ def inlet_impedance(kc, st, sc):
 
 
 @njit
-def delivery_kernel(pk, state, dt_s, q, p_in, acc, h_ad, relief, kc, st, sc, gp, op, forces, n_exchange):
+def delivery_kernel(pk, state, dt_s, q, p_in, acc, h_ad, relief, kc, st, sc, gp, op, forces, n_exchange, means,
+                    average):
     """``n_exchange`` exchanges of dt_s / n_exchange each: the pump (`advance_kernel`, head 0: the line carries the
     gravity) on the line's (J, Z), then the line (`kernel.step_kernel`, flow inlet) with the pump's mean inlet
-    velocity. Returns the pump's ``(state, p_in, acc, h_ad, relief)``."""
+    velocity. ``forces`` ends as the pipe forces at t + dt_s. ``means`` (n_blocks, n_forces, 2), n_exchange a
+    multiple of n_blocks: with ``average``, block b's mean pipe forces over its n_exchange / n_blocks exchanges (the
+    trapezoidal rule on the exchanges, the forces at the block's start its first node: what a held load must be to
+    give the boom the block's impulse); else every block the end forces. Returns the pump's
+    ``(state, p_in, acc, h_ad, relief)``."""
     h = dt_s / n_exchange
-    for i in range(n_exchange):
-        j_in, z_in = inlet_impedance(kc, st, sc)
-        state, p_in, acc, h_ad, relief = advance_kernel(pk, state, h, 0.0, q, p_in, acc, h_ad, relief, j_in, z_in)
-        # (from the second exchange on, the line's shock viscosity of the last exchange's outputs still holds)
-        K.step_kernel(kc, st, sc, gp, op, forces, h, 0, state[24], i == n_exchange - 1, i > 0)
+    nf = forces.shape[0]
+    nb = means.shape[0]
+    per = n_exchange // nb
+    i = 0
+    for b in range(nb):
+        if average:
+            for r in range(nf):
+                means[b, r, 0] = 0.5 * forces[r, 0]
+                means[b, r, 1] = 0.5 * forces[r, 1]
+        for e in range(per):
+            j_in, z_in = inlet_impedance(kc, st, sc)
+            state, p_in, acc, h_ad, relief = advance_kernel(pk, state, h, 0.0, q, p_in, acc, h_ad, relief, j_in,
+                                                            z_in)
+            # (from the second exchange on, the line's shock viscosity of the last exchange's outputs still holds)
+            K.step_kernel(kc, st, sc, gp, op, forces, h, 0, state[24], average or i == n_exchange - 1, i > 0)
+            i += 1
+            if average:
+                w = 0.5 if e == per - 1 else 1.0
+                for r in range(nf):
+                    means[b, r, 0] += w * forces[r, 0]
+                    means[b, r, 1] += w * forces[r, 1]
+        if average:
+            inv = 1.0 / per
+            for r in range(nf):
+                means[b, r, 0] *= inv
+                means[b, r, 1] *= inv
+    if not average:
+        for b in range(nb):
+            for r in range(nf):
+                means[b, r, 0] = forces[r, 0]
+                means[b, r, 1] = forces[r, 1]
     return state, p_in, acc, h_ad, relief
 
 
 @njit
 def path_delivery_kernel(points, pts, fpoints, pk, state, dt_s, q, p_in, acc, h_ad, relief, kc, st, sc, gp, op, forces,
-                         n_exchange):
+                         n_exchange, means, average):
     """`CompressibleLine.set_path_points` (``points`` copied into the line's ``pts``, `kernel.geometry_kernel`) and
     `delivery_kernel` in one call. Returns ``(state, p_in, acc, h_ad, relief, L_path)``; with a path of zero length
     (L_path <= 0) nothing is advanced (the caller raises)."""
@@ -84,7 +117,7 @@ def path_delivery_kernel(points, pts, fpoints, pk, state, dt_s, q, p_in, acc, h_
     if not total > 0.0:
         return state, p_in, acc, h_ad, relief, total
     state, p_in, acc, h_ad, relief = delivery_kernel(pk, state, dt_s, q, p_in, acc, h_ad, relief, kc, st, sc, gp, op,
-                                                     forces, n_exchange)
+                                                     forces, n_exchange, means, average)
     return state, p_in, acc, h_ad, relief, total
 
 
@@ -93,45 +126,54 @@ class Delivery:
 
     The pump's read-outs (inlet pressure: the charge's, at the S-valve outlet; concrete velocity: the line's inlet
     velocity) and the line's (pressure, velocity and flow at every pipe point, the pipe forces) describe the state
-    after the call. This class reads the pump's kernel state directly (same package: the pump's stepping is the
-    kernel's, not a copy)."""
+    after the call. ``means`` ((force_blocks, n_forces, 2), N): with ``average_forces``, the pipe forces' mean over
+    each of the call's ``force_blocks`` equal parts (trapezoidal on the exchanges: the load that, held over its part,
+    gives the boom the part's impulse), else their value at the call's end. This class reads the pump's kernel state
+    directly (same package: the pump's stepping is the kernel's, not a copy)."""
 
-    def __init__(self, pump: Pump, line: CompressibleLine, exchange_step_s: float | None = None):
+    def __init__(self, pump: Pump, line: CompressibleLine, exchange_step_s: float | None = None,
+                 average_forces: bool = False, force_blocks: int = 1):
         if not pump.into_line:
             raise ValueError("Delivery needs a pump built with into_line=True")
+        if int(force_blocks) < 1:
+            raise ValueError("force_blocks must be at least 1")
         self.pump, self.line = pump, line
+        self.average_forces, self.force_blocks = bool(average_forces), int(force_blocks)
         self.exchange_step_s = float(pump.params.exchange_step_s if exchange_step_s is None else exchange_step_s)
+        self.means = np.zeros((self.force_blocks, *line.forces_n.shape))
         if JIT_ACTIVE and not delivery_kernel.signatures:
             # compile (or load from numba's cache) once per process, on copies: nothing of the models changes
             delivery_kernel(pump._kernel_k, pump._state, 1e-6, pump.oil_flow_m3_s, pump._p_in, pump._a_col,
                             pump._h_ad, pump._relief, line._kc.copy(), line._st.copy(), line._sc.copy(),
-                            line._gp.copy(), line._op.copy(), line.forces_n.copy(), 1)
+                            line._gp.copy(), line._op.copy(), line.forces_n.copy(), 1, self.means.copy()[:1], False)
         if JIT_ACTIVE and not path_delivery_kernel.signatures:
             path_delivery_kernel(line._pts.copy(), line._pts.copy(), line.points_m.copy(), pump._kernel_k,
                                  pump._state, 1e-6, pump.oil_flow_m3_s, pump._p_in, pump._a_col, pump._h_ad,
                                  pump._relief, line._kc.copy(), line._st.copy(), line._sc.copy(), line._gp.copy(),
-                                 line._op.copy(), line.forces_n.copy(), 1)
+                                 line._op.copy(), line.forces_n.copy(), 1, self.means.copy()[:1], False)
 
-    def _call(self, dt_s: float, n: int) -> None:
-        pump, line = self.pump, self.line
-        pump._state, pump._p_in, pump._a_col, pump._h_ad, pump._relief = delivery_kernel(
-            pump._kernel_k, pump._state, float(dt_s), pump.oil_flow_m3_s, pump._p_in, pump._a_col, pump._h_ad,
-            pump._relief, line._kc, line._st, line._sc, line._gp, line._op, line.forces_n, n)
+    def _exchanges(self, dt_s: float) -> int:
+        """Exchanges for dt_s: at most ``exchange_step_s`` apart, a multiple of ``force_blocks``."""
+        nb = self.force_blocks
+        return nb * max(1, int(math.ceil(dt_s / (self.exchange_step_s * nb) - 1e-9)))
 
     def advance(self, dt_s: float) -> None:
         """Advance the pump and the line by dt_s (s), exchanging every ``exchange_step_s`` (or more often, so that
         the exchanges are equal)."""
-        self._call(dt_s, max(1, int(math.ceil(dt_s / self.exchange_step_s - 1e-9))))
+        pump, line = self.pump, self.line
+        pump._state, pump._p_in, pump._a_col, pump._h_ad, pump._relief = delivery_kernel(
+            pump._kernel_k, pump._state, float(dt_s), pump.oil_flow_m3_s, pump._p_in, pump._a_col, pump._h_ad,
+            pump._relief, line._kc, line._st, line._sc, line._gp, line._op, line.forces_n, self._exchanges(dt_s),
+            self.means, self.average_forces)
 
     def advance_on_path(self, dt_s: float, points_m) -> None:
         """`CompressibleLine.set_path_points` (points_m: (n_points, 2), float64, C-contiguous) then `advance`, in one
         compiled call (the co-simulation's coupling step)."""
         pump, line = self.pump, self.line
-        n = max(1, int(math.ceil(dt_s / self.exchange_step_s - 1e-9)))
         pump._state, pump._p_in, pump._a_col, pump._h_ad, pump._relief, total = path_delivery_kernel(
             points_m, line._pts, line.points_m, pump._kernel_k, pump._state, float(dt_s), pump.oil_flow_m3_s,
             pump._p_in, pump._a_col, pump._h_ad, pump._relief, line._kc, line._st, line._sc, line._gp, line._op,
-            line.forces_n, n)
+            line.forces_n, self._exchanges(dt_s), self.means, self.average_forces)
         if not total > 0.0:
             raise InputError("pipe path has zero length")
 
