@@ -397,18 +397,38 @@ def test_robust_shaper_at_20_percent_frequency_error(m_fold_move, high_reach_mov
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="shaping + LQG is not better than shaping alone in m-fold (in high-reach it is: "
-                                       "the next test): m-fold +5 m / 3 s, EI "
-                                       "26.3 dB alone, 3.6 dB with the scheduled LQG tracking the plan "
-                                       "(motion.tracking), ZVD 21.6 vs -7.8 dB; the joint move gains 3.4 dB from "
-                                       "it. The LQG in the loop wanders at rest (noiseless, from an exact rest: "
-                                       "corrections growing to 8 mm in 15 s), a 50 mm RMS floor")
+def test_scheduled_lqg_holds_m_fold_still_at_rest(boom):
+    """The scheduled LQG in the loop at rest in m-fold (the start's commands held): the tip stays put. Measured:
+    noiseless 0.1 mm, with the sensors' noise 0.8 mm RMS over 10-20 s (peak 1.5 mm). With the estimator's former
+    disturbance intensities (dynamic pressure 5e5 Pa, pressure gradient 2e3 Pa/m; now 1.5e4 / 60, controllers/lqg.py)
+    it wandered 14.6 mm RMS noiseless (corrections to 1.6 mm of stroke): the 'drift at rest' that kept shaping +
+    LQG below shaping alone in m-fold."""
+    from boompump.motion import simulate
+
+    lqg = ev._controller("lqg", boom, "m-fold")
+    p = BoomPhysics(boom, "m-fold")
+    u0 = p.data.ctrl[p.actuators].copy()
+    held = tr.CommandTrajectory(1.0, tr.SAMPLE_S, np.array([u0, u0]), boom.angles("m-fold"))
+    sc = simulate.rest_scenario("m-fold", None, 20.0)
+    for noise, peak_mm, rms_mm in ((None, 1.0, 1.0), ("default", 5.0, 3.0)):
+        res = simulate.TrajectorySimulation(sc, held, boom=boom, controller=lqg, noise=noise).run(progress=False)
+        pos, t = res.signals["tip5_position"], res.time_s
+        d = np.hypot(*(pos - pos[0]).T) * 1e3
+        print(f"m-fold LQG at rest, noise {noise}: peak {d.max():.1f} mm, RMS {np.sqrt(np.mean(d[t > 10] ** 2)):.1f} mm")
+        assert d.max() < peak_mm and np.sqrt(np.mean(d[t > 10] ** 2)) < rms_mm, noise
+
+
+@pytest.mark.slow
 def test_shaping_plus_lqg_beats_either_alone(m_fold_move):
+    """Issue 17 (2) in m-fold, now that the scheduled LQG holds still at rest (the test above): +5 m in 3 s,
+    residual against the joint-space move. Measured: EI alone 23.1 dB, the LQG alone (tracking the plan,
+    `motion.tracking`) 11.7 dB, both 26.4 dB; ZVD 21.5, both 26.8 dB."""
     ref = ev.run(m_fold_move, "joint")
     lqg = ev._controller("lqg", m_fold_move.boom, "m-fold")
     alone = ev.run(m_fold_move, "ei")
     fb = ev.run(m_fold_move, "joint", lqg, "lqg")
     both = ev.run(m_fold_move, "ei", lqg, "lqg")
+    print(f"m-fold ei: alone {_db(ref, alone):.1f} dB, LQG alone {_db(ref, fb):.1f} dB, both {_db(ref, both):.1f} dB")
     assert _db(ref, both) > max(_db(ref, alone), _db(ref, fb))
 
 
@@ -416,8 +436,10 @@ def test_shaping_plus_lqg_beats_either_alone(m_fold_move):
 def test_shaping_plus_lqg_beats_either_alone_in_high_reach(high_reach_move):
     """Issue 17 (2), where the LQG works through the valves (high-reach: none of its samples limited, README "Active
     vibration control"): -5 m in 3 s, residual against the joint-space move. Measured: ZVD alone 20.3 dB, the LQG
-    alone (tracking the joint-space plan) 12.7 dB, both 31.2 dB; EI 16.3 / 12.7 / 29.8 dB. (The final tip error with
-    the LQG is 55-57 mm: the tracking leaves a static offset, a read-out apart from the residual.)"""
+    alone (tracking the joint-space plan) 12.7 dB, both 31.2 dB; EI 16.3 / 12.7 / 29.8 dB (re-measured with the swivel
+    crossing and the LQG's current intensities: ZVD 19.6 / 14.2 / 31.0, EI 15.5 / 14.2 / 28.8 dB). Final tip errors
+    with the LQG: EI 4.5, ZVD 12.3 mm, the joint-space move 90.7 mm (docs/motion.md: the deadband compensation
+    with a controller in the loop)."""
     move = high_reach_move
     ref = ev.run(move, "joint")
     lqg = ev._controller("lqg", move.boom, "high-reach")
