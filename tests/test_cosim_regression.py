@@ -21,14 +21,12 @@ from boompump.cosim.simulation import CoSimulation
 from boompump.pump._jit import JIT_ACTIVE
 
 HASHES = {  # JIT_ACTIVE -> case -> sha256 of the signals
-    # the compressible line's rest reference without the air's pole at -1 bar gauge (pump/line/kernel.py): m-fold, the
-    # start of moving-pumping, has a slightly different reference (-2.74 instead of -2.82 bar at the top)
-    # issue 14 item 3: the cylinders' chambers (beta(p), EI recalibrated, damping refitted), the proportional valves and
-    # the chamber-pressure and valve-opening signals; with the compressible line as the default forcing (fe78cbc)
-    True: {"moving-pumping": "aeb060fdd1e0bd986e80a446dc84ed9b8810b42f8008d177328608d481977d1c",
-           "lqg": "c12db276fe2db6be526152766c8f36a9dde76266298295e00f19dd7a63ecfd14"},
-    False: {"moving-pumping": "d184bb21f39d4d58470602fb7dcb75b3b8e806c804b0f56e8c22307234448172",
-            "lqg": "c12db276fe2db6be526152766c8f36a9dde76266298295e00f19dd7a63ecfd14"},
+    # issue 15: the pipe crosses the joints through swivels, the line's pipe forces are held as 5 ms block means, the
+    # estimator's disturbance intensities retuned (the lqg case); the pure-Python kernels' (BOOMPUMP_NO_JIT=1, 2.6 min)
+    True: {"moving-pumping": "4803da57a3fb06db6d58fa09774268f95405001bdfd5fe63cf80337e1d23f2a3",
+           "lqg": "960e4f87ca901f4be3044215364063c3b2d7dec0f517aab31a9d7af55f3bd0ef"},
+    False: {"moving-pumping": "2a4b93c6ae7c329516515bae283e0187db7b5b7de3cd3caff70fbf27ab019f23",
+            "lqg": "166c3ef06c9d47085912ff4634626d39636cac08ce0951b0426c3bdf872941a5"},
 }
 
 

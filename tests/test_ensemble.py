@@ -251,7 +251,9 @@ def test_band_converges_on_the_linear_engine():
     within 10 % (measured, seeds 0 / 1 / 2: at most 3.4 / 3.2 / 5.4 %; docs/uncertainty.md has the table). A 60 s co-simulation member costs ~1.5 s and its 30-60 s window still holds the start-up transient
     of the lightly damped modes (a heavy upper tail), so N = 512 of them is out of a test's reach; the linear engine
     (0.1 s a member, steady state, held to the co-simulation within 15 % by tests/test_sweep.py) is where the
-    convergence is measured. The nominal lies inside every band, and the friction law's k2 moves the tip most."""
+    convergence is measured. The nominal lies inside every band, and the damping moves the tip most (measured
+    rho -0.47, then the friction law's k2 at -0.30: through the swivels steady wall friction no longer bends the
+    straight boom; on the first rounds' chord path k2 moved it most, +0.75)."""
     from boompump.studies.ensemble.linear import OUTPUTS, linear_ensemble
     from boompump.studies.ensemble.run import band_of
 
@@ -266,5 +268,6 @@ def test_band_converges_on_the_linear_engine():
         w2, w1 = r["p95"] - r["p5"], half[key]["p95"] - half[key]["p5"]
         assert abs(w1 - w2) <= 0.10 * w2, (key, w1, w2)
         assert r["nominal_inside_band"], key
-    top = full["results"]["tip_acceleration_rms_m_s2"]["ranks"][0]
-    assert top["parameter"] == "friction_k2" and top["spearman_rho"] > 0.5
+    ranks = full["results"]["tip_acceleration_rms_m_s2"]["ranks"]
+    top = ranks[0]
+    assert top["parameter"] == "damping_scale" and top["spearman_rho"] < -0.3, ranks[:3]

@@ -85,17 +85,19 @@ def test_control_eval_reports_life_extension_and_placement():
     assert rep["tip_displacement_rms_mm"] < 0.5 * rep["tip_displacement_rms_mm_open_loop"]
 
 
-POINTS = (("long-span", 0.48), ("high-reach", 0.43), ("m-fold", 0.37))
+POINTS = (("m-fold", 0.29), ("m-fold", 0.37), ("m-fold", 0.46))
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("config,frequency_hz", POINTS)
 def test_linear_and_time_engines_agree_on_stress_and_damage(tmp_path, config, frequency_hz):
     """The two sweep engines on the same forcing (the rigid column, the linear engine's pump spectra): at the worst
-    section the stress range within 10 % and the damage per hour within 30 %. The points are one per pose, each with
-    ranges well above the detail's cut-off (near it the damage jumps with a few per cent of range) and off the
-    1 %-wide peak of f1 itself, where the time engine's 1.5 %-damped start has not died out even in 200 s (issue 18's
-    subject; long-span at f1 = 0.47 Hz gives range +6.4 %, damage +28 %: benchmarks in the issue note)."""
+    section the stress range within 10 % and the damage per hour within 30 %. The points are those of the rigid
+    column's map where a section is damaged at all (linear engine: 748 h at 0.29 Hz, 3,292 h at 0.37 Hz, 13,317 h
+    at 0.46 Hz, all m-fold): since the pipe crosses the joints through swivels (issue 15) the rigid column leaves
+    every range of long-span and high-reach below its detail's cut-off over 0.2-0.5 Hz, f1 included (on the chord
+    path the points were long-span 0.48, high-reach 0.43 and m-fold 0.37 Hz). They lie off the 1 %-wide peak of
+    f1 itself, where the time engine's 1.5 %-damped start has not died out even in 200 s (issue 18's subject)."""
     import xarray as xr
 
     ds = {}

@@ -187,8 +187,9 @@ def test_free_decay_and_poles_see_the_damping_controller(boom40, canceller):
     sample, the decay with its LQG alone (canceller off), and the decay measured on each closed-loop mode of the
     first-mode band (a modal filter, the mode's left eigenvector of the loop's state matrix, applied to the
     simulated boom and controller states) is the pole `closed_loop_poles` gives. The band holds two pole pairs:
-    the regulated first mode (ζ 96.7 % at 0.80 Hz) and the estimator's (ζ 65.5 % at 0.68 Hz, the lower, which
-    `first_mode_damping` reports; by the separation principle it does not see the command). Measured to 3e-11 and
+    the regulated first mode (ζ 95.2 % at 0.79 Hz) and the estimator's (ζ 28.9 % at 0.56 Hz, the lower, which
+    `first_mode_damping` reports; by the separation principle it does not see the command; 65.5 % at 0.68 Hz before
+    the estimator's intensities were retuned for the swivel crossing, controllers/lqg.py). Measured to 3e-11 and
     6e-9, checked to 1e-6; the open-loop decay, measured the same way on the plant's first mode, is the boom's
     1.48 %."""
     lin = linear_model("long-span", boom=boom40)
@@ -208,7 +209,7 @@ def test_free_decay_and_poles_see_the_damping_controller(boom40, canceller):
     wn = np.abs(s_cl)
     band = np.flatnonzero((wn > 2 * np.pi * 0.3 * f1) & (wn < 2 * np.pi * 0.5 * (f1 + f2)) & (s_cl.imag >= 0))
     zeta1 = first_mode_damping(poles, f1, f2)
-    assert len(band) == 2 and zeta1 > 0.5
+    assert len(band) == 2 and zeta1 >= 0.15  # the designs' first-mode target
     assert min(-s_cl[band].real / wn[band]) == pytest.approx(zeta1, rel=1e-9)
     lam_ol, left_ol, right_ol = sl.eig(A, left=True, right=True)
     s_ol = np.log(lam_ol.astype(complex)) / T
@@ -260,12 +261,14 @@ def test_parameters_are_validated(boom40):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("config, floor_db", [("long-span", 15.0), ("high-reach", 15.0), ("m-fold", 12.0)])
+@pytest.mark.parametrize("config, floor_db", [("long-span", 20.0), ("high-reach", 18.0), ("m-fold", 20.0)])
 def test_cancellation_at_resonance_in_the_cosimulation(config, floor_db):
     """Pumping at f1 in the nonlinear co-simulation (sensor noise and actuator limits in the loop): the scheduled
     LQG with harmonic cancellation against open loop, through the design's actuator (the ideal stroke servo; the
-    proportional valves' deadband leaves 4.5 / 10.3 / -5.8 dB of it, docs/control.md). Measured 27.4 / 23.5 / 13.9 dB;
-    m-fold (the what-if high-output pump) is capped by its tip content above 6 Hz, beyond the cylinders' bandwidth."""
+    proportional valves' deadband leaves 4.5 / 10.3 / -5.8 dB of it, docs/control.md). Judged below 4 Hz
+    (`rms_reduction_in_band_db`): measured 25.9 / 20.3 / 25.7 dB (broadband 9.2 / 6.9 / 21.3, floored by the swivels'
+    8-25 Hz changeover content, which no cylinder reaches; on the first rounds' chord path 27.4 / 23.5 / 13.9 dB
+    broadband)."""
     from boompump.boom.boomfile import load_boom
     from boompump.studies.control_eval import evaluate
     from test_control import servo
@@ -274,7 +277,7 @@ def test_cancellation_at_resonance_in_the_cosimulation(config, floor_db):
                    params={"reject_harmonics": True})["report"]
     assert rep["harmonic_cancellation"]
     assert rep["closed_loop_stable"] and rep["first_mode_damping_ratio"] >= 0.15
-    assert rep["rms_reduction_db"] >= floor_db, rep["rms_reduction_db"]
+    assert rep["rms_reduction_in_band_db"] >= floor_db, rep["rms_reduction_in_band_db"]
     assert all(f < l for f, l in zip(rep["max_cylinder_force_n"], rep["cylinder_force_limit_n"]))
     assert max(rep["max_cylinder_flow_m3_s"]) <= rep["valve_flow_limit_m3_s"] * (1 + 1e-9)
 
@@ -289,7 +292,8 @@ def test_cancellation_at_resonance_in_the_cosimulation(config, floor_db):
     ("m-fold", "empty", None)])
 def test_cancellation_robust_in_the_cosimulation(boom40, config, case, pump, tmp_path):
     """The worst plant errors of the damping-only table (docs/control.md), pumping at the plant's own f1: ≥ 10 dB
-    through the design's actuator (the ideal stroke servo). ``pump`` "rigid-column": the high-output pump (the
+    below 4 Hz (measured 20.0 / 21.0 / 19.9 dB in the first three cases) through the design's actuator (the ideal
+    stroke servo). ``pump`` "rigid-column": the high-output pump (the
     stiffer m-fold plant's f1, 0.645 Hz, is beyond the default pump's 0.509 Hz) on the rigid column."""
     from pathlib import Path
 
@@ -307,7 +311,7 @@ def test_cancellation_robust_in_the_cosimulation(boom40, config, case, pump, tmp
         kw["pump_file"] = str(f)
     rep = evaluate("lqg", config, resonant=True, duration_s=60.0, boom=plant, design_boom=boom40,
                    params={"reject_harmonics": True}, **kw)["report"]
-    assert rep["closed_loop_stable"] and rep["rms_reduction_db"] >= 10.0, rep["rms_reduction_db"]
+    assert rep["closed_loop_stable"] and rep["rms_reduction_in_band_db"] >= 10.0, rep["rms_reduction_in_band_db"]
 
 
 def test_scenario_file_turns_the_cancellation_on(tmp_path):

@@ -147,13 +147,17 @@ def test_simulate_steady_writes_strokes_and_convergence(tmp_path, capsys):
 def test_steady_point_matches_the_fixed_110_s_run_within_2_percent(config, frequency_hz):
     """Issue 18's check at three of benchmarks/steady_reference.py's 12 points (long-span at its f1, high-reach and
     m-fold off resonance): the steady point (periodic start, stopped when converged) against today's time engine
-    (110 s from rest, the last 40 s): tip-5 acceleration RMS and peak within 2 %, in well under the fixed run's
-    simulated time."""
+    (110 s from rest, the last 40 s): tip-5 acceleration RMS, broadband and below 4 Hz, within 2 %, in well under
+    the fixed run's simulated time; the peak within 10 %. (Within 2 % too on the first rounds' chord path; since the
+    swivels (issue 15) the tip carries 8-25 Hz changeover content that the 50 Hz samples catch at varying phase, so a
+    window's largest sample grows with the window's length: m-fold 0.40 Hz read 6.07 m/s² over the steady run's
+    window against 6.59 over the fixed run's 40 s, with the RMS within 0.5 %.)"""
     conf = sweep.spec.Configuration(config, tuple(np.degrees(sweep.spec.load_boom().angles(config))))
     boom = sweep.spec.resolve_boom_path(None)
     fixed = sweep.time_point(boom, conf, frequency_hz, 110.0)
     steady = sweep.time_point(boom, conf, frequency_hz, 110.0, steady_tolerance=0.005)
     print({k: (fixed[k], steady[k]) for k in ("tip5_acceleration_rms", "tip5_acceleration_peak", "simulated_time")})
     assert steady["converged"] == 1 and steady["simulated_time"] < 0.9 * fixed["simulated_time"]
-    for q in ("tip5_acceleration_rms", "tip5_acceleration_peak"):
+    for q in ("tip5_acceleration_rms", "tip5_acceleration_rms_lowpass"):
         assert steady[q] == pytest.approx(fixed[q], rel=0.02), q
+    assert steady["tip5_acceleration_peak"] == pytest.approx(fixed["tip5_acceleration_peak"], rel=0.10)

@@ -108,15 +108,21 @@ def test_head_interpolated_spectrum_within_2_percent(config):
 def test_linear_and_time_engines_agree_within_15_percent(tmp_path):
     """Long-span and high-reach at 0.40, 0.435 and 0.47 Hz: the long-span resonance (f1 = 0.47 Hz) and off-resonance.
     Both with the rigid column: the linear engine's pump spectra are the rigid column's (the compressible line's
-    difference is a physics result, README "The forcing")."""
+    difference is a physics result, README "The forcing"). Below 4 Hz (``tip5_acceleration_rms_lowpass``) within 15 %;
+    broadband within 25 %: through the swivels' elbows the changeover's pressure fronts put 8-25 Hz content into the
+    time engine's tip acceleration that the linear engine's 30 harmonics do not reach (measured at long-span
+    0.435 Hz: +18 % broadband; on the first rounds' chord path both agreed within 15 % broadband)."""
     kw = dict(configs="long-span,high-reach", frequencies="0.40:0.47:0.035", pump_file="rigid-column")
     lin = sweep.run_sweep(sweep.make_spec(engine="linear", **kw), tmp_path / "lin", workers=2)
     tim = sweep.run_sweep(sweep.make_spec(engine="time", duration_s=110.0, **kw), tmp_path / "time", workers=2)
     a_lin, a_time = lin.values["tip5_acceleration_rms"], tim.values["tip5_acceleration_rms"]
-    print(np.round(a_lin, 3), np.round(a_time, 3))
+    b_lin, b_time = lin.values["tip5_acceleration_rms_lowpass"], tim.values["tip5_acceleration_rms_lowpass"]
+    print(np.round(a_lin, 3), np.round(a_time, 3), np.round(b_lin, 3), np.round(b_time, 3))
     assert not lin.errors and not tim.errors
     assert a_time[0, 2] > 2 * a_time[0, 0]  # the resonant point is one
-    np.testing.assert_allclose(a_lin, a_time, rtol=0.15)
+    np.testing.assert_allclose(b_lin, b_time, rtol=0.15)
+    np.testing.assert_allclose(a_lin, a_time, rtol=0.25)
+    assert np.all(b_lin < a_lin) and np.all(b_time < a_time)
     np.testing.assert_allclose(lin.natural_frequencies_hz[:, :2], tim.natural_frequencies_hz[:, :2], rtol=1e-6)
 
 
@@ -260,7 +266,8 @@ def test_a_higher_rated_pump_file_lets_the_sweep_go_beyond_the_defaults_maximum(
     assert nc["attrs"]["pump_file"] == spec.pump_file
     assert "max_output_m3_per_h = 260.0" in nc["attrs"]["pump_toml"]
     used = json.loads(nc["attrs"]["pump_parameters"])
-    assert used["max_output_m3_per_h"] == 260.0 and used["pipeline_length_m"] == pytest.approx(43.7, abs=0.1)
+    # the path: the riser, the links and the swivels' drops to and from the pins (43.7 m on the chord path)
+    assert used["max_output_m3_per_h"] == 260.0 and used["pipeline_length_m"] == pytest.approx(47.4, abs=0.1)
     assert nc["attrs"]["max_stroke_frequency_hz"] == pytest.approx(0.8278, abs=1e-4)
     # the linear engine's pump ran at the asked rhythm (its measured stroke frequency), 0.8 Hz included
     np.testing.assert_allclose(nc["stroke_frequency_measured"], np.broadcast_to([0.70, 0.75, 0.80], (2, 3)),

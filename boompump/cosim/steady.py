@@ -26,8 +26,11 @@ The convergence window: the run advances stroke by stroke (a stroke ends when th
 after each stroke its mean square and peak of the tip-3 and tip-5 acceleration magnitudes (m/s^2) and the
 monitored sections' stress extremes (MPa, both fibres) are kept. The window is the last half of the whole strokes
 after the first ``settle_strokes`` (at least ``window_strokes`` of them, all of them until there are that many): it
-slides, so that what is left of the start's transient leaves it. Its statistics (RMS, the largest peak, each
-section's stress range max - min, the more of its two fibres) after each stroke are compared with those after each
+slides, so that what is left of the start's transient leaves it. Its statistics (the tips' RMS and each
+section's mean stress range per stroke, both fibres; the tips' peaks are kept but not judged: since the swivels'
+8-25 Hz content, sampled at 50 Hz, a stroke's largest sample jitters by several per cent, and their window mean
+still beats by 0.5-1 % per stroke in m-fold while the RMS moves 0.05 %) after each stroke are compared with those
+after each
 of the last ``lookback_strokes`` strokes: the run has converged when none changed by more than ``tolerance``
 (relative; default 0.5 %) of its value (with a floor of 1e-6 of the unit, so that a zero signal converges), and the
 window holds at least ``window_strokes`` strokes. (The steady state is periodic to that level: long-span at its f1,
@@ -193,6 +196,8 @@ class StrokeMonitor:
         # per stroke: tip3 ms, tip3 max, tip5 ms, tip5 max, then per section: top min, top max, bottom min, bottom max
         self._per = np.zeros((max_strokes + 2, 4 + 4 * n_sec))
         self._win = np.zeros((max_strokes + 2, 4 + 2 * n_sec))  # window statistics after each stroke
+        self._judged = np.ones(4 + 2 * n_sec, dtype=bool)  # the statistics convergence is judged on: not the peaks
+        self._judged[[1, 3]] = False
         self._bounds = np.zeros(max_strokes + 3, dtype=np.int64)  # the recorder row each stroke started at
         self._bounds[0] = recorder.row
         self.strokes = 0
@@ -227,17 +232,18 @@ class StrokeMonitor:
         self._first = self.strokes - max(min(n, st.window_strokes), (n + 1) // 2)  # the window's first stroke
         win = self._per[self._first:self.strokes]
         W = self._win[self.strokes]
-        W[0], W[1] = math.sqrt(win[:, 0].mean()), win[:, 1].max()
-        W[2], W[3] = math.sqrt(win[:, 2].mean()), win[:, 3].max()
+        W[0], W[1] = math.sqrt(win[:, 0].mean()), win[:, 1].mean()
+        W[2], W[3] = math.sqrt(win[:, 2].mean()), win[:, 3].mean()
         S = self.n_sections
-        if S:
-            W[4:4 + S] = win[:, 4 + S:4 + 2 * S].max(axis=0) - win[:, 4:4 + S].min(axis=0)
-            W[4 + S:] = win[:, 4 + 3 * S:4 + 4 * S].max(axis=0) - win[:, 4 + 2 * S:4 + 3 * S].min(axis=0)
+        if S:  # the strokes' mean stress range, each fibre (the window's max - min grows with it, as the peaks)
+            W[4:4 + S] = (win[:, 4 + S:4 + 2 * S] - win[:, 4:4 + S]).mean(axis=0)
+            W[4 + S:] = (win[:, 4 + 3 * S:4 + 4 * S] - win[:, 4 + 2 * S:4 + 3 * S]).mean(axis=0)
         if n < max(st.window_strokes, st.lookback_strokes + 1):
             return False
         scale = np.maximum(np.abs(W), 1e-6)
+        judged = self._judged
         for j in range(1, st.lookback_strokes + 1):
-            if (np.abs(W - self._win[self.strokes - j]) > st.tolerance * scale).any():
+            if (np.abs(W - self._win[self.strokes - j]) > st.tolerance * scale)[judged].any():
                 return False
         self.converged = True
         return True

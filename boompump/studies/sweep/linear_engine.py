@@ -22,7 +22,7 @@ from boompump.boom.boomfile import Boom
 from boompump.coupling.linear_response import pattern_generalised_forces
 from boompump.errors import InputError, SimulationDiverged
 
-from .spec import HEAD_STEP_M, N_MODES, Configuration
+from .spec import BAND_HZ, HEAD_STEP_M, N_MODES, Configuration
 from .spectra import PumpSpectrum, head_nodes
 
 _COMPILED: list = []  # [(boom, its compiled model)], the last boom's (this process)
@@ -163,15 +163,18 @@ def _responses(model: ConfigurationModel, W: np.ndarray, C: np.ndarray, rhythm: 
     n = len(W)
     rms3 = np.sqrt(0.5 * p[:, :2].reshape(n, -1).sum(axis=-1))
     rms5 = np.sqrt(0.5 * p[:, 2:].reshape(n, -1).sum(axis=-1))
+    gain = 1.0 / (1.0 + (W / (2 * np.pi * BAND_HZ)) ** 8)  # the zero-phase Butterworth's |H|^2 (time_engine)
+    band5 = np.sqrt(0.5 * (p[:, 2:] * (gain * gain)[:, None, :]).reshape(n, -1).sum(axis=-1))
     x = y_t[:, :4] * y_t[:, :4]
     peak3 = np.sqrt((x[:, 0] + x[:, 1]).max(axis=-1))
     peak5 = np.sqrt((x[:, 2] + x[:, 3]).max(axis=-1))
     f_t = y_t[:, 4:]
     force = (0.5 * (f_t.max(axis=-1) - f_t.min(axis=-1))).max(axis=-1)
-    out = [{"tip5_acceleration_rms": a, "tip5_acceleration_peak": b, "tip3_acceleration_rms": c,
-            "tip3_acceleration_peak": d, "max_cylinder_force_amplitude": e, "stroke_frequency_measured": f}
-           for a, b, c, d, e, f in zip(rms5.tolist(), peak5.tolist(), rms3.tolist(), peak3.tolist(), force.tolist(),
-                                       np.asarray(rhythm, dtype=float).tolist())]
+    out = [{"tip5_acceleration_rms": a, "tip5_acceleration_peak": b, "tip5_acceleration_rms_lowpass": g,
+            "tip3_acceleration_rms": c, "tip3_acceleration_peak": d, "max_cylinder_force_amplitude": e,
+            "stroke_frequency_measured": f}
+           for a, b, g, c, d, e, f in zip(rms5.tolist(), peak5.tolist(), band5.tolist(), rms3.tolist(), peak3.tolist(),
+                                          force.tolist(), np.asarray(rhythm, dtype=float).tolist())]
     for r, extra in zip(out, _section_fatigue(model, Z, C, rhythm)):
         r.update(extra)
     return out

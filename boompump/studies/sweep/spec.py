@@ -23,10 +23,16 @@ from boompump.errors import InputError
 HEAD_STEP_M = 10.0  # spacing of the heads at which the linear engine computes the pump spectra, m
 STEADY_WINDOW_S = 40.0  # the time engine's steady window: the last 40 s
 N_HARMONICS = 30
+#: the band of ``tip5_acceleration_rms_lowpass``, Hz: where the cylinders act (the LQG's roll-off); since the swivel
+#: crossing (issue 15) the time engine's broadband RMS also carries 8-25 Hz changeover content beyond the harmonics
+BAND_HZ = 4.0
 N_MODES = 5  # natural frequencies reported per configuration
 QUANTITIES = {  # name -> (units, long name)
     "tip5_acceleration_rms": ("m s-2", "RMS of the tip-5 acceleration magnitude, steady state"),
     "tip5_acceleration_peak": ("m s-2", "peak of the tip-5 acceleration magnitude, steady state"),
+    "tip5_acceleration_rms_lowpass": ("m s-2", f"RMS of the tip-5 acceleration magnitude below {BAND_HZ:g} Hz (the first three "
+                                            "modes: a zero-phase 4th-order Butterworth, its gain on the linear "
+                                            "engine's harmonics), steady state"),
     "tip3_acceleration_rms": ("m s-2", "RMS of the tip-3 acceleration magnitude, steady state"),
     "tip3_acceleration_peak": ("m s-2", "peak of the tip-3 acceleration magnitude, steady state"),
     "max_cylinder_force_amplitude": ("N", "largest cylinder force amplitude (half peak-to-peak), all cylinders"),

@@ -126,12 +126,18 @@ def _harmonics(x: np.ndarray, start: int, periods: int, n_harmonics: int) -> np.
 
 
 def interpolate_spectrum(table: dict[float, PumpSpectrum], head_m: float) -> PumpSpectrum:
-    """The spectrum at ``head_m`` from spectra at the neighbouring nodes of the head grid (linear in head)."""
+    """The spectrum at ``head_m`` from spectra at the neighbouring nodes of the head grid: each harmonic's magnitude
+    and phase linear in head (its phase turns with the head as the stroke's timing moves; interpolating the complex
+    amplitudes themselves shortened them between the nodes: high-reach at 0.40 Hz, on its f1, read 2.3 % low
+    through the swivels' elbows, 0.4 % so)."""
     lo = math.floor(head_m / HEAD_STEP_M) * HEAD_STEP_M
     a, b = table[lo], table[lo + HEAD_STEP_M]
     u = (head_m - lo) / HEAD_STEP_M
+    ca, cb = a.coefficients, b.coefficients
+    turn = np.angle(cb * np.conj(ca))  # the shorter way from a's phase to b's
+    c = ((1 - u) * np.abs(ca) + u * np.abs(cb)) * np.exp(1j * (np.angle(ca) + u * turn))
     return PumpSpectrum(a.frequency_hz, (1 - u) * a.stroke_frequency_hz + u * b.stroke_frequency_hz,
-                        (1 - u) * a.omega_rad_s + u * b.omega_rad_s, (1 - u) * a.coefficients + u * b.coefficients)
+                        (1 - u) * a.omega_rad_s + u * b.omega_rad_s, c)
 
 
 def head_nodes(head_m: float) -> tuple[float, float]:

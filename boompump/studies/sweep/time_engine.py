@@ -13,7 +13,7 @@ import numpy as np
 
 from boompump.errors import InputError, SimulationDiverged
 
-from .spec import STEADY_WINDOW_S, Configuration
+from .spec import BAND_HZ, STEADY_WINDOW_S, Configuration
 
 # ------------------------------------------------------------------------------------------------ time engine
 def time_point(boom_path: str, conf: Configuration, frequency_hz: float, duration_s: float,
@@ -46,6 +46,17 @@ def time_point(boom_path: str, conf: Configuration, frequency_hz: float, duratio
     return point_record(res)
 
 
+def _band_rms(res, window) -> float:
+    """RMS of the tip-5 acceleration magnitude below ``BAND_HZ`` over the window (zero-phase 4th-order Butterworth
+    over the whole run first), m/s²."""
+    from scipy.signal import butter, sosfiltfilt
+
+    t, a = res.time_s, res.signals["tip5_acceleration"]
+    fs = 1.0 / float(t[1] - t[0])
+    a = sosfiltfilt(butter(4, min(BAND_HZ, 0.45 * fs), fs=fs, output="sos"), a, axis=0)[window]
+    return float(np.sqrt(np.mean(np.sum(a * a, axis=1))))
+
+
 def point_record(res, window_start_s: float | None = None) -> dict:
     """A point's record from a completed run: the steady values over its window, from ``window_start_s`` (s;
     None: a steady run's window, else the last ``STEADY_WINDOW_S``) to the end, and how long it ran."""
@@ -63,7 +74,9 @@ def point_record(res, window_start_s: float | None = None) -> dict:
         out[f"{which}_acceleration_rms"] = float(np.sqrt(np.mean(mag**2)))
         out[f"{which}_acceleration_peak"] = float(mag.max())
     f = res.signals["cylinder_force"][w]
+    band = _band_rms(res, w)
     out = {"tip5_acceleration_rms": out["tip5_acceleration_rms"], "tip5_acceleration_peak": out["tip5_acceleration_peak"],
+           "tip5_acceleration_rms_lowpass": band,
            "tip3_acceleration_rms": out["tip3_acceleration_rms"], "tip3_acceleration_peak": out["tip3_acceleration_peak"],
            "max_cylinder_force_amplitude": float((0.5 * (f.max(axis=0) - f.min(axis=0))).max()),
            "stroke_frequency_measured": stroke_frequency_hz(res, float(t0)),
