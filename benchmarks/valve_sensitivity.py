@@ -10,12 +10,18 @@ then the free decay) on the boom file with the cylinders' valve keys changed, th
 * stiff supply: the valves with a 1000 bar supply (the load hardly changes the flow gain), no spool lag, no deadband;
 * no lag, no deadband: the 350 bar supply, so the flow gain follows the live chamber pressure (orifice law);
 * spool lag: + the 10 Hz spool; then the deadbands 0.5, 1 (the default) and 2 %.
+
+The reduction is given broadband / below 4 Hz (``rms_reduction_db`` / ``rms_reduction_in_band_db`` of the report):
+since the pipe crosses the joints through swivels (issue 15) the broadband figure carries an 8-25 Hz floor that no
+cylinder-driven controller touches.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import os
+import time
 import warnings
 from concurrent.futures import ProcessPoolExecutor
 
@@ -52,14 +58,19 @@ def main() -> None:
     p.add_argument("--workers", type=int, default=2)
     a = p.parse_args()
     jobs = [(a.pose, v) for _, v in ROWS]
+    t0 = time.perf_counter()
     with ProcessPoolExecutor(a.workers) as pool:
         reports = dict(pool.map(_run, jobs))
-    print(f"| {a.pose}: LQG through | RMS reduction | zeta1 free-decay fit | settling (5 %) | samples limited |")
+    print(f"| {a.pose}: LQG through | RMS reduction: broadband / below 4 Hz | zeta1 free-decay fit | settling (5 %) |"
+          " samples limited |")
     print("|---|---|---|---|---|")
     for (label, v), job in zip(ROWS, jobs):
         r = reports[job]
-        print(f"| {label} | {r['rms_reduction_db']:.1f} dB | {r['first_mode_damping_ratio_free_decay_fit']:.3f} | "
+        print(f"| {label} | {r['rms_reduction_db']:.1f} / {r['rms_reduction_in_band_db']:.1f} dB | "
+              f"{r['first_mode_damping_ratio_free_decay_fit']:.3f} | "
               f"{r['settling_time_s']:.1f} s | {r['saturated_samples']} of {r['controller_samples']} |")
+    print(f"\n({time.perf_counter() - t0:.0f} s on {a.workers} workers; load average "
+          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())})")
 
 
 if __name__ == "__main__":
