@@ -35,6 +35,13 @@ from .run import (PERCENTILES, SAMPLER, Plan, _finite, band_of, check_workers, m
 #: headline -> (unit, label): the numbers of the control-eval report the ensemble reports.
 HEADLINES: dict[str, tuple[str, str]] = {
     "rms_reduction_db": ("dB", "tip RMS reduction, open over closed loop"),
+    "rms_reduction_in_band_db": ("dB", "tip RMS reduction below the control band's edge (4 Hz), open over closed loop"),
+    "tip_acceleration_rms_in_band_open_loop_m_s2": ("m/s²", "tip acceleration RMS below 4 Hz, open loop"),
+    "tip_acceleration_rms_in_band_m_s2": ("m/s²", "tip acceleration RMS below 4 Hz, closed loop"),
+    "tip_displacement_rms_mm_open_loop": ("mm", "tip displacement RMS about its mean (placement), open loop"),
+    "tip_displacement_rms_mm": ("mm", "tip displacement RMS about its mean (placement), closed loop"),
+    "max_damage_per_hour_open_loop": ("1/h", "largest Miner damage per hour of pumping over the sections, open loop"),
+    "max_damage_per_hour": ("1/h", "largest Miner damage per hour of pumping over the sections, closed loop"),
     "tip_acceleration_rms_open_loop_m_s2": ("m/s²", "tip acceleration RMS, open loop"),
     "tip_acceleration_rms_m_s2": ("m/s²", "tip acceleration RMS, closed loop"),
     "first_mode_damping_ratio_open_loop": ("1", "first-mode damping ratio, open loop"),
@@ -57,6 +64,12 @@ def headline(report: dict) -> dict[str, float]:
                                                                     report["cylinder_force_limit_n"]))
     out["max_valve_flow_ratio"] = max(report["max_cylinder_flow_m3_s"]) / report["valve_flow_limit_m3_s"]
     out["saturated_fraction"] = report["saturated_samples"] / max(report["controller_samples"], 1)
+    fatigue = report.get("fatigue") or {}  # per section (a boom without hot spots has none: NaN)
+    for key in ("damage_per_hour_open_loop", "damage_per_hour"):
+        values = [f[key] for f in fatigue.values() if f.get(key) is not None]
+        out[f"max_{key}"] = max(values) if values else float("nan")
+    for key in HEADLINES:
+        out.setdefault(key, float("nan"))
     return {k: float(out[k]) for k in HEADLINES}
 
 
