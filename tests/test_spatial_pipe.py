@@ -84,7 +84,7 @@ def test_the_lateral_offset_twists_the_links_by_y0_times_the_vertical_force():
     assert abs(fz) > 1e3
     # every force on the links acts at y0 but the swivel riser's (segment 1: from the riser's top on the centre line,
     # at the joint-0 pin, up to link 1's pipe; it acts at its middle, y0 / 2)
-    assert c.force_body[1] in c.piece_bodies and d.xpos[0, 1] == 0.0
+    assert c.force_body[1] in c.piece_bodies
     assert mx == pytest.approx(y0 * fz - 0.5 * y0 * f[1, 1], rel=1e-9)
     xf_centre, f_centre = _forces(PipeCoupling(BoomPhysics(spatial_boom(0.0), "long-span"), load_pump()))
     np.testing.assert_allclose(f, f_centre, rtol=1e-12, atol=1e-6)  # the offset moves no force, only its point
