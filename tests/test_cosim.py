@@ -246,3 +246,18 @@ def test_tip_moves_are_carried_out_by_simulate_and_refused_by_the_plain_cosimula
         tip = ds["tip5_position"].values
     moved = tip[-1] - tip[0]
     assert abs(moved[0] - 2.0) < 0.05 and abs(moved[1]) < 0.05, moved
+
+
+def test_force_step_must_divide_the_coupling_step():
+    """`force_step_s` (the pipe forces' hold interval, 5 ms by default) is checked at the edge, in one line; the
+    co-simulation cuts each coupling step into that many blocks."""
+    from boompump.errors import InputError
+
+    base = {"name": "fs", "config": "long-span", "duration_s": 1.0}
+    for bad in (0.003, 0.03, -0.005):
+        with pytest.raises(InputError, match=r"^force_step_s: "):
+            parse_scenario(dict(base, force_step_s=bad))
+    sc = parse_scenario(dict(base, force_step_s=0.01))
+    assert CoSimulation(sc).coupling.force_blocks == 2
+    assert CoSimulation(parse_scenario(base)).coupling.force_blocks == 4  # the default 5 ms of a 20 ms step
+    assert CoSimulation(parse_scenario(dict(base, coupling_step_s=0.002))).coupling.force_blocks == 1

@@ -247,7 +247,7 @@ def parse_scenario(data: dict, name: str = "scenario", source: str = "", base_di
         controller = (cname, tuple(sorted(params.items())))
     top.done()
     return Scenario(name, boom, config, angles, duration, filled, coupling, rate, pump, tuple(movements), source,
-                    pump_file, controller, slews, tip_moves, tip_velocity)
+                    pump_file, controller, slews, tip_moves, tip_velocity, force_step)
 
 
 def _finite_list(value, n: int) -> bool:
