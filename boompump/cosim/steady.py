@@ -124,10 +124,14 @@ def periodic_start(sim, ramp_s: float = 5.0, settle_s: float = 15.0, n_harmonics
             t = k * Tc
             pump.set_oil_flow(q_full * (1.0 if t >= ramp_s else 0.5 - 0.5 * math.cos(math.pi * t / ramp_s)))
         coupling.advance_pump(pump, Tc, head)
-        if k >= n_record:
+        if k >= n_record:  # the step's mean load: its force blocks' (xfrc_applied is linear in the pipe forces)
             coupling.compute(pump)
             coupling.write_xfrc()
             d.xfrc_applied.take(bodies, axis=0, out=rows[k])
+            for j in range(1, coupling.force_blocks):
+                coupling.hold_block(j)
+                rows[k] += d.xfrc_applied[bodies]
+            rows[k] /= coupling.force_blocks
         k += 1
         c = pump.stroke_count()
         if c != last:
