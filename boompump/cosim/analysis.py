@@ -59,6 +59,15 @@ def steady_rms(results, start_s: float) -> float:
     return float(np.sqrt(np.mean(np.sum(a**2, axis=1))))
 
 
+def lowpass_tip_acceleration(results, band_hz: float) -> np.ndarray:
+    """The (x, z) tip-5 acceleration of a whole run below ``band_hz`` (m/s²): zero-phase 4th-order Butterworth
+    (`scipy.signal.sosfiltfilt`), the filter of control-eval's and the sweeps' in-band RMS."""
+    from scipy.signal import butter, sosfiltfilt
+
+    fs = 1.0 / float(results.time_s[1] - results.time_s[0])
+    return sosfiltfilt(butter(4, band_hz, fs=fs, output="sos"), results.signals["tip5_acceleration"], axis=0)
+
+
 def weight_moment_cylinder_forces(physics) -> np.ndarray:
     """Cylinder forces (N) that hold the boom's weight, from a moment balance about every main joint.
 

@@ -39,12 +39,9 @@ CONTROL_BAND_HZ = 4.0  # the band of ``rms_reduction_in_band_db`` (module doc)
 def _steady_rms(res, band_hz: float | None = None) -> float:
     """Tip-5 acceleration RMS over the run's second half, m/s² (below ``band_hz`` if given: zero-phase 4th-order
     Butterworth over the whole run first)."""
-    a = res.signals["tip5_acceleration"]
-    if band_hz is not None:
-        from scipy.signal import butter, sosfiltfilt
+    from boompump.cosim.analysis import lowpass_tip_acceleration
 
-        fs = 1.0 / float(res.time_s[1] - res.time_s[0])
-        a = sosfiltfilt(butter(4, band_hz, fs=fs, output="sos"), a, axis=0)
+    a = res.signals["tip5_acceleration"] if band_hz is None else lowpass_tip_acceleration(res, band_hz)
     keep = res.time_s >= 0.5 * res.time_s[-1]
     return float(np.sqrt((a[keep] ** 2).sum(axis=1).mean()))
 

@@ -49,11 +49,10 @@ def time_point(boom_path: str, conf: Configuration, frequency_hz: float, duratio
 def _band_rms(res, window) -> float:
     """RMS of the tip-5 acceleration magnitude below ``BAND_HZ`` over the window (zero-phase 4th-order Butterworth
     over the whole run first), m/s²."""
-    from scipy.signal import butter, sosfiltfilt
+    from boompump.cosim.analysis import lowpass_tip_acceleration
 
-    t, a = res.time_s, res.signals["tip5_acceleration"]
-    fs = 1.0 / float(t[1] - t[0])
-    a = sosfiltfilt(butter(4, min(BAND_HZ, 0.45 * fs), fs=fs, output="sos"), a, axis=0)[window]
+    fs = 1.0 / float(res.time_s[1] - res.time_s[0])
+    a = lowpass_tip_acceleration(res, min(BAND_HZ, 0.45 * fs))[window]
     return float(np.sqrt(np.mean(np.sum(a * a, axis=1))))
 
 
