@@ -29,6 +29,7 @@ from boompump.boom.boomfile import Boom, check_angles
 from boompump.boom.chambers import ChamberPressures
 from boompump.errors import InputError, SimulationDiverged
 from boompump.boom.mjcf import build_model, cylinder_gains
+from boompump.boom.sensors import in_plane_horizontal, in_plane_inclination_rad
 
 
 class BoomPhysics:
@@ -330,10 +331,18 @@ class BoomPhysics:
         """Main joint angles (rad), one per cylinder-driven joint."""
         return self.data.qpos[self.main_dofs].copy()
 
+    def _sensor_slew_rad(self) -> float | None:
+        """The slew angle of the last sensor read-out (the sensor ``slew_angle``, rad; None: no slewing turret, the
+        boom's plane is the world x-z plane). It turns the in-plane read-outs (`boompump.boom.sensors`)."""
+        if self.boom.planar or self.slew_dof < 0:
+            return None
+        return float(self.sensor("slew_angle")[0])
+
     def link_inclination_rad(self, link: int) -> float:
-        """Inclinometer of link (1-based): angle of the link's mid-span piece from horizontal, rad."""
+        """Inclinometer of link (1-based): angle of the link's mid-span piece from horizontal in the boom's plane
+        (the turret's vertical plane on a slewed boom: `boompump.boom.sensors.in_plane_inclination_rad`), rad."""
         x = self.sensor(f"{self.boom.links[link - 1].name}_inclinometer")
-        return math.atan2(x[2], x[0])
+        return in_plane_inclination_rad(x, self._sensor_slew_rad())
 
     def tip_site(self, link: int) -> int:
         """MuJoCo site id of the tip of link (1-based)."""
@@ -345,7 +354,8 @@ class BoomPhysics:
         return np.array([p[0], p[2]])
 
     def tip_acceleration_m_s2(self, link: int) -> np.ndarray:
-        """World-frame (x, z) acceleration of the tip of link (1-based; links 3 and 5 carry accelerometers), m/s².
+        """(x, z) acceleration of the tip of link (1-based; links 3 and 5 carry accelerometers) in the boom's plane
+        (world x-z on a planar boom; x along the turret's heading on a slewed one, `boompump.boom.sensors`), m/s².
 
         MuJoCo's ``framelinacc`` reports the acceleration plus the gravity field (+9.81 m/s² up at rest); this
         read-out removes it, so a boom at rest reads zero. The proper acceleration an accelerometer measures is
@@ -353,7 +363,7 @@ class BoomPhysics:
         """
         a = self.sensor(f"{self.boom.links[link - 1].name}_tip_linacc")
         g = self.model.opt.gravity
-        return np.array([a[0] + g[0], a[2] + g[2]])
+        return np.array([in_plane_horizontal(a + g, self._sensor_slew_rad()), a[2] + g[2]])
 
     def cylinder_stroke_m(self, j: int) -> float:
         """Stroke of joint j's cylinder (0-based joint index), m."""

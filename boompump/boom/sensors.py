@@ -2,11 +2,30 @@
 
 A truck-mounted boom carries, and a controller may read (units SI, names carry them):
 
-* ``<link>_inclination_rad``: an inclinometer on every link (mid-span, angle of the link axis from horizontal);
+* ``<link>_inclination_rad``: an inclinometer on every link (mid-span, angle of the link axis from horizontal in
+  the boom's plane, `in_plane_inclination_rad`);
 * ``cylinder<j>_force_n``: each cylinder's force from its two chamber-pressure transducers (positive pushing);
 * ``cylinder<j>_stroke_m``: each cylinder's stroke transducer (extension beyond retracted);
-* ``<link>_tip_acceleration_{x,z}_m_s2``: accelerometers at the tips of links 3 and 5 (world frame, gravity
-  removed, as the inclinometer of the same link lets the machine do).
+* ``<link>_tip_acceleration_{x,z}_m_s2``: accelerometers at the tips of links 3 and 5 (in the boom's plane: z up,
+  x the horizontal heading of the boom plane; gravity removed, as the inclinometer of the same link lets the
+  machine do).
+
+The boom's plane is the world x-z plane of a planar boom and, on a spatial boom with a slew drive (issue 16), the
+turret's vertical plane: x is the turret's heading h = (cos ψ, sin ψ, 0), ψ the slew angle (the sensor
+``slew_angle``, read from the same ``sensordata`` row as the others, so a recorded row converts as the live one).
+An inclinometer then reads atan2(a_z, a_x cos ψ + a_y sin ψ) of its frame's x axis a, a horizontal accelerometer
+axis a_x cos ψ + a_y sin ψ: every in-plane reading of a boom slewed by ψ is the unslewed boom's (rotation about the
+vertical commutes with gravity), so the vertical controllers, designed on the linear model at any slew, see the same
+signals at every slew. On a planar boom (and at ψ = 0 exactly) the formulas are atan2(a_z, a_x) and a_x bit for bit.
+A link pointing back past the vertical (a_x cos ψ + a_y sin ψ < 0, m-fold's last link under sag) keeps its angle
+beyond ±90°, which atan2(a_z, hypot(a_x, a_y)) would fold back.
+
+Why the turret's plane and not the angle of a from the horizontal plane, asin(a_z): the two differ only by the link's
+out-of-plane angle β (lateral bending, twist), by about β² tan(θ)/2 (6e-6 rad at β = 1 mrad in high-reach, θ = 85°;
+the sensor noise is 1.75e-4 rad); the in-plane one is what the spatial boom's inclinometer rows always measured at
+slew 0 (its linear model and the vertical designs on it are unchanged) and is blind to the turret's heading at
+every slew, so a design at one slew holds at all. A tilting chassis ([base]) turns the turret's horizontal heading off
+(cos ψ, sin ψ) by a second-order angle (roll x pitch), neglected.
 
 `SensorBus.read` fills a preallocated vector from ``MjData.sensordata`` (no allocation): after ``mj_step`` the
 sensor data are those computed at the start of the last step, i.e. one physics step (1 ms) old, a realistic
@@ -18,10 +37,28 @@ share it).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import mujoco
 import numpy as np
+
+
+def in_plane_inclination_rad(axis, slew_rad: float | None = None) -> float:
+    """An inclinometer's reading (rad, from horizontal) of its frame's world x axis ``axis`` (3,): atan2(a_z, a_x) on a
+    planar boom (``slew_rad`` None), atan2(a_z, a_x cos ψ + a_y sin ψ) in the plane of a turret slewed by ψ (rad)
+    (the module doc)."""
+    if slew_rad is None:
+        return math.atan2(axis[2], axis[0])
+    return math.atan2(axis[2], axis[0] * math.cos(slew_rad) + axis[1] * math.sin(slew_rad))
+
+
+def in_plane_horizontal(vector, slew_rad: float | None = None) -> float:
+    """The horizontal component of a world vector (3,) in the boom's plane: v_x on a planar boom (``slew_rad`` None),
+    v_x cos ψ + v_y sin ψ on a turret slewed by ψ (rad) (the module doc)."""
+    if slew_rad is None:
+        return float(vector[0])
+    return float(vector[0] * math.cos(slew_rad) + vector[1] * math.sin(slew_rad))
 
 
 class SensorBus:
@@ -58,6 +95,17 @@ class SensorBus:
         self._acc = np.array(acc)
         g = m.opt.gravity
         self._g = np.tile([g[0], g[2]], len(tips))
+        # a slewing turret: the slew angle's sensordata address (-1: the boom's plane is the world x-z plane)
+        sid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, "slew_angle")
+        self._slew = int(m.sensor_adr[sid]) if (not boom.planar and sid >= 0) else -1
+        self._iy = self._incl + 1  # y components of each inclinometer axis
+        self._ax_at = np.arange(0, len(acc), 2)  # the x accelerometers' places in the acceleration group
+        self._ax_rows = self._acc[self._ax_at]
+        self._ay_rows = self._ax_rows + 1
+        self._gxy = (float(g[0]), float(g[1]))
+        self._ty = np.zeros(boom.n_links)
+        self._ax = np.zeros(len(tips))
+        self._ay = np.zeros(len(tips))
         self.names = tuple(names)
         self.units = tuple(units)
         self.n = len(names)
@@ -85,10 +133,17 @@ class SensorBus:
         rows = np.atleast_2d(rows)
         out = np.empty((rows.shape[0], self.n))
         gi = self.groups
-        out[:, gi["inclination"]] = np.arctan2(rows[:, self._iz], rows[:, self._ix])
+        acc = rows[:, self._acc] + self._g
+        if self._slew < 0:
+            out[:, gi["inclination"]] = np.arctan2(rows[:, self._iz], rows[:, self._ix])
+        else:  # the boom's plane turns with the slew (the module doc)
+            c, s = np.cos(rows[:, self._slew])[:, None], np.sin(rows[:, self._slew])[:, None]
+            out[:, gi["inclination"]] = np.arctan2(rows[:, self._iz], rows[:, self._ix] * c + rows[:, self._iy] * s)
+            gx, gy = self._gxy
+            acc[:, self._ax_at] = (rows[:, self._ax_rows] * c + rows[:, self._ay_rows] * s) + (gx * c + gy * s)
         out[:, gi["cylinder_force"]] = rows[:, self._force]
         out[:, gi["cylinder_stroke"]] = rows[:, self._length] - self._retracted
-        out[:, gi["tip_acceleration"]] = rows[:, self._acc] + self._g
+        out[:, gi["tip_acceleration"]] = acc
         return out
 
     def read(self, out: np.ndarray | None = None) -> np.ndarray:
@@ -98,6 +153,13 @@ class SensorBus:
         gi = self.groups
         np.take(sd, self._ix, out=self._tx)
         np.take(sd, self._iz, out=self._tz)
+        if self._slew >= 0:  # the boom's plane turns with the slew (the module doc)
+            psi = sd[self._slew]
+            cos_psi, sin_psi = math.cos(psi), math.sin(psi)
+            np.take(sd, self._iy, out=self._ty)
+            self._tx *= cos_psi
+            self._ty *= sin_psi
+            self._tx += self._ty
         np.arctan2(self._tz, self._tx, out=out[gi["inclination"]])
         np.take(sd, self._force, out=out[gi["cylinder_force"]])
         s = out[gi["cylinder_stroke"]]
@@ -106,6 +168,14 @@ class SensorBus:
         a = out[gi["tip_acceleration"]]
         np.take(sd, self._acc, out=a)
         a += self._g
+        if self._slew >= 0:
+            np.take(sd, self._ax_rows, out=self._ax)
+            np.take(sd, self._ay_rows, out=self._ay)
+            self._ax *= cos_psi
+            self._ay *= sin_psi
+            self._ax += self._ay
+            self._ax += self._gxy[0] * cos_psi + self._gxy[1] * sin_psi
+            a[self._ax_at] = self._ax
         return out
 
 
