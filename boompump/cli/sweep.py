@@ -59,7 +59,14 @@ def _run(args) -> int:
             peak_s = f"{peak:.2f} m/s² at {c['at_frequency_hz']:.3f} Hz" if peak is not None else "-"
             f1 = c["natural_frequencies_hz"][0]
             print(f"  {c['label']:<16} f1 {f1:.3f} Hz  max tip RMS {peak_s}  safe (< {args.threshold:g} m/s²) {band_s}")
-        print(f"  results in {args.out}/ (sweep.nc, resonance_map.png, summary.json)")
+            if "max_tip5_lateral_acceleration_rms_m_s2" in c:  # a spatial boom
+                lat = c["max_tip5_lateral_acceleration_rms_m_s2"]
+                lat_s = f"{lat:.3g} m/s² at {c['lateral_at_frequency_hz']:.3f} Hz" if lat is not None else "-"
+                print(f"  {'':<16} slew {c['slew_deg']:g} deg  max lateral tip RMS {lat_s}")
+        if "lateral_response" in summary:
+            print(f"  lateral response: {summary['lateral_response']}")
+        lateral_map = ", lateral_map.png" if "lateral_response" in summary else ""
+        print(f"  results in {args.out}/ (sweep.nc, resonance_map.png{lateral_map}, summary.json)")
         if ens is not None:
             _print_ensemble(summary["ensemble"], args.out)
     if ens is not None and (ens.status != "complete" or ens.failed):

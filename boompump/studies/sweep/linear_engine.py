@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import copy
 import functools
+import math
 from dataclasses import dataclass
 
 import mujoco
@@ -55,6 +56,9 @@ class ConfigurationModel:
     stress_feedthrough: np.ndarray | None = None
     stress_category_mpa: np.ndarray | None = None
     stress_gamma_mf: np.ndarray | None = None
+    #: a spatial boom's tip-5 lateral velocity row (1, 2nv), along the turret's y axis (× iω: acceleration); None
+    #: on a planar boom
+    lateral_outputs: np.ndarray | None = None
 
     @functools.cached_property
     def outputs(self) -> np.ndarray:
@@ -63,14 +67,34 @@ class ConfigurationModel:
 
 
 
-def configuration_model(boom: Boom, angles_deg, pump_params=None) -> ConfigurationModel:
-    """Equilibrium, linearisation and modal projection of one pose (the per-configuration set-up)."""
+def set_slew(physics, slew_rad: float) -> None:
+    """Turn a spatial boom at rest in its equilibrium to the slew angle ``slew_rad`` (rad): the turret's hinge and
+    the slew drive's command both at it, so the drive holds it with no torque. Gravity is vertical, so the turned
+    equilibrium is the unslewed one turned about the slew axis, exactly. (The angle is validated at the edge:
+    the boom file's [slew] range.)"""
+    if slew_rad == 0.0 and physics.slew_dof < 0:
+        return
+    if physics.slew_dof < 0:
+        raise InputError(f"slew_deg: the boom {physics.boom.name!r} has no slew drive (a spatial boom with a [slew] "
+                         f"table)")
+    m, d = physics.model, physics.data
+    d.qpos[m.jnt_qposadr[m.dof_jntid[physics.slew_dof]]] = slew_rad
+    d.ctrl[physics.slew_actuator] = slew_rad
+    mujoco.mj_forward(m, d)
+
+
+def configuration_model(boom: Boom, angles_deg, pump_params=None, slew_deg: float = 0.0) -> ConfigurationModel:
+    """Equilibrium, linearisation and modal projection of one pose (the per-configuration set-up); a spatial
+    boom's at the slew angle ``slew_deg`` (deg), its tip accelerations in the turret's frame: (x, z) in the boom's
+    plane and, beside them, the lateral row along the turret's y axis."""
     from boompump.coupling.pipe_forces import PipeCoupling
     from boompump.boom.modal import linearize
     from boompump.boom.physics import BoomPhysics
     from boompump.pump.config import load_pump
 
     physics = BoomPhysics(boom, angles_deg=list(angles_deg), model=_model_for(boom))
+    if not boom.planar:
+        set_slew(physics, math.radians(slew_deg))
     m, d = physics.model, physics.data
     nv = m.nv
     lin = linearize(physics)
@@ -79,9 +103,18 @@ def configuration_model(boom: Boom, angles_deg, pump_params=None) -> Configurati
     mujoco.mj_forward(m, d)
     jacp = np.zeros((3, nv))
     J = []
-    for li in (min(2, boom.n_links - 1), boom.n_links - 1):
-        mujoco.mj_jacSite(m, d, jacp, None, physics.tip_site(li + 1))
-        J.append(jacp[[0, 2]].copy())
+    lateral = None
+    if boom.planar:
+        for li in (min(2, boom.n_links - 1), boom.n_links - 1):
+            mujoco.mj_jacSite(m, d, jacp, None, physics.tip_site(li + 1))
+            J.append(jacp[[0, 2]].copy())
+    else:  # the turret's heading h = (cos psi, sin psi, 0) and normal n = (-sin psi, cos psi, 0), as the sensors
+        psi = physics.slew_angle_rad()
+        c, s = math.cos(psi), math.sin(psi)
+        for li in (min(2, boom.n_links - 1), boom.n_links - 1):
+            mujoco.mj_jacSite(m, d, jacp, None, physics.tip_site(li + 1))
+            J.append(np.vstack([c * jacp[0] + s * jacp[1], jacp[2]]))
+        lateral = (-s * jacp[0] + c * jacp[1])[None]  # the last: tip 5
     J = np.vstack(J)
     # cylinder-force sensitivities to position and velocity, by central differences of the force sensors
     adr = [m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"cylinder{j}_force")]
@@ -122,6 +155,8 @@ def configuration_model(boom: Boom, angles_deg, pump_params=None) -> Configurati
         stress = {"stress_outputs": so.state_rows @ V / 1e6, "stress_feedthrough": so.feedthrough / 1e6,
                   "stress_category_mpa": np.tile([h.detail_category_mpa for h in spots], 2).astype(float),
                   "stress_gamma_mf": np.tile([h.gamma_mf for h in spots], 2).astype(float)}
+    if lateral is not None:
+        stress["lateral_outputs"] = lateral @ V[nv:]
     return ConfigurationModel(f_n, coupling.head_m(), lam, inputs, J @ V[nv:], Fq @ V[:nv] + Fv @ V[nv:], **stress)
 
 
@@ -177,6 +212,13 @@ def _responses(model: ConfigurationModel, W: np.ndarray, C: np.ndarray, rhythm: 
                                           force.tolist(), np.asarray(rhythm, dtype=float).tolist())]
     for r, extra in zip(out, _section_fatigue(model, Z, C, rhythm)):
         r.update(extra)
+    if model.lateral_outputs is not None:  # a spatial boom: the tip's lateral acceleration, the same filter
+        pl = np.abs(jw[:, 0] * (model.lateral_outputs @ Z)[:, 0]) ** 2  # (F, N)
+        lat = np.sqrt(0.5 * pl.sum(axis=-1))
+        lat_band = np.sqrt(0.5 * (pl * (gain * gain)).sum(axis=-1))
+        for r, a, b in zip(out, lat.tolist(), lat_band.tolist()):
+            r["tip5_lateral_acceleration_rms"] = a
+            r["tip5_lateral_acceleration_rms_lowpass"] = b
     return out
 
 
@@ -243,7 +285,7 @@ def _model_task(boom: Boom, confs: list[Configuration], pump_params) -> list:
     out = []
     for conf in confs:
         try:
-            out.append(configuration_model(boom, conf.angles_deg, pump_params))
+            out.append(configuration_model(boom, conf.angles_deg, pump_params, conf.slew_deg))
         except (InputError, SimulationDiverged) as exc:
             out.append(str(exc))
     return out

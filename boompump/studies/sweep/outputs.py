@@ -3,7 +3,8 @@ acceleration RMS under a threshold in m/s²: `safe_band`), the labelled, self-de
 through xarray: coordinates configuration, frequency, joint, mode; units and long names per variable, the inputs
 as attributes: `to_dataset`, `write_netcdf`, `read_sweep`), the resonance map with the Campbell curves
 f = f_k / n (`plot_resonance_map`), and `write_sweep`: sweep.nc, summary.json and resonance_map.png into one
-folder.
+folder. A spatial boom's sweep (``planar = false``) adds the lateral response (`LATERAL_QUANTITIES`) to sweep.nc and
+summary.json and its map, lateral_map.png (`plot_lateral_map`); a planar sweep's files are those before it.
 """
 
 from __future__ import annotations
@@ -16,7 +17,8 @@ import numpy as np
 
 from boompump.io import atomic_netcdf, read_netcdf
 
-from .spec import HEAD_STEP_M, N_HARMONICS, N_MODES, QUANTITIES, RUN_QUANTITIES, SECTION_QUANTITIES, STEADY_WINDOW_S
+from .spec import (HEAD_STEP_M, LATERAL_QUANTITIES, N_HARMONICS, N_MODES, QUANTITIES, RUN_QUANTITIES, SECTION_QUANTITIES,
+                   STEADY_WINDOW_S)
 from .spectra import pump_parameters
 
 if TYPE_CHECKING:
@@ -33,10 +35,12 @@ def forcing_of(spec, params) -> str:
         return "rigid column (the linear engine's pump spectra)"
     return "compressible line" if params.compressible else "rigid column"
 
-def safe_band(results: SweepResults, threshold_m_s2: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Per configuration: the mask of frequencies whose tip-5 acceleration RMS stays under the threshold, and the
-    widest contiguous safe band (low, high Hz; NaN when no frequency is safe)."""
-    a = results.values["tip5_acceleration_rms"]
+def safe_band(results: SweepResults, threshold_m_s2: float,
+              quantity: str = "tip5_acceleration_rms") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per configuration: the mask of frequencies whose tip-5 acceleration RMS (``quantity``: another acceleration
+    of the grid) stays under the threshold, and the widest contiguous safe band (low, high Hz; NaN when no frequency
+    is safe)."""
+    a = results.values[quantity]
     safe = np.isfinite(a) & (a < threshold_m_s2)
     f = np.asarray(results.spec.frequencies_hz)
     lo, hi = np.full(len(a), np.nan), np.full(len(a), np.nan)
@@ -97,7 +101,8 @@ def to_dataset(results: SweepResults, threshold_m_s2: float,
         "natural_frequency": (("configuration", "mode"), np.asarray(results.natural_frequencies_hz, dtype="f8"),
                               {"units": "Hz", "long_name": "damped natural frequencies of the configuration, lowest first"}),
     }
-    for q, (units, long_name) in QUANTITIES.items():
+    lateral = {q: v for q, v in LATERAL_QUANTITIES.items() if q in results.values}  # a spatial boom's
+    for q, (units, long_name) in (QUANTITIES | lateral).items():
         data[q] = (grid, np.asarray(results.values[q], dtype="f8"), {"units": units, "long_name": long_name})
     if results.section_names:
         spots = _hot_spots(spec)
@@ -157,8 +162,16 @@ def to_dataset(results: SweepResults, threshold_m_s2: float,
                                      for (c, f), e in results.errors.items()}, ensure_ascii=False),
         "conventions": "tip accelerations: magnitude of the world-frame (x, z) acceleration, gravity removed; SI units",
     }
+    if lateral:
+        data["slew_angle"] = ("configuration", np.array([c.slew_deg for c in spec.configurations], dtype="f8"),
+                              {"units": "deg", "long_name": "slew angle of the configuration (turret about the "
+                                                            "vertical axis)"})
+        attrs["conventions"] = ("tip accelerations: in the boom's plane, the turret's (x, z) (x its horizontal "
+                                "heading), magnitude, gravity removed; lateral: along the turret's y axis; SI units")
+        attrs["lateral_offset_m"] = _lateral_offset_m(spec)
+        attrs["lateral_response"] = lateral_note(results)
     ds = tidy_dataset(xr.Dataset(data, coords, attrs))
-    for q in QUANTITIES:
+    for q in (*QUANTITIES, *lateral):
         ds[q].encoding["missing_value"] = np.nan  # as the files before xarray: the quantities' missing_value
     return ds
 
@@ -198,7 +211,8 @@ def plot_resonance_map(results: SweepResults, path=None, threshold_m_s2: float =
     finite = z[np.isfinite(z) & (z > 0)]
     norm = LogNorm(finite.min(), finite.max()) if finite.size else None
     mesh = ax.pcolormesh(_edges(f), _edges(y), np.ma.masked_invalid(z), norm=norm, cmap="magma", shading="flat")
-    fig.colorbar(mesh, ax=bx, label=f"{quantity.replace('_', ' ')} [{QUANTITIES[quantity][0].replace('m s-2', 'm/s²')}]")
+    units = (QUANTITIES | LATERAL_QUANTITIES)[quantity][0]
+    fig.colorbar(mesh, ax=bx, label=f"{quantity.replace('_', ' ')} [{units.replace('m s-2', 'm/s²')}]")
     colours = ["#3fd0ff", "#7dff7a", "#ffffff"]
     styles = ["-", (0, (5, 2)), (0, (2, 2)), (0, (1, 2))]
     for k in range(min(modes_drawn, N_MODES)):
@@ -220,11 +234,13 @@ def plot_resonance_map(results: SweepResults, path=None, threshold_m_s2: float =
         ax.set_ylabel(f"{spec.family}" + (" (0 m-fold .. 1 long-span)" if spec.family == "reach" else " [°]"))
     else:
         ax.set_yticks(y, [c.label for c in spec.configurations])
-    ax.set_title(f"resonance map ({spec.engine} engine): harmonic n of the stroke meets mode k at f = f_k / n",
-                 fontsize=9)
+    lateral = quantity.startswith("tip5_lateral")
+    ax.set_title(f"{'lateral' if lateral else 'resonance'} map ({spec.engine} engine): harmonic n of the stroke meets "
+                 f"mode k at f = f_k / n", fontsize=9)
     if ax.get_legend_handles_labels()[0]:  # below the map: a legend inside would hide a row
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.16), ncol=6, frameon=False)
-    safe, lo, hi = safe_band(results, threshold_m_s2)
+    safe, lo, hi = safe_band(results, threshold_m_s2, "tip5_lateral_acceleration_rms" if lateral else
+                             "tip5_acceleration_rms")
     dy = _step(y) if len(y) > 1 else 1.0
     for ci in range(nc_):
         for fi in np.nonzero(safe[ci])[0]:
@@ -233,7 +249,8 @@ def plot_resonance_map(results: SweepResults, path=None, threshold_m_s2: float =
             bx.plot([lo[ci], hi[ci]], [y[ci], y[ci]], color="k", lw=1.2)
     bx.set_xlim(ax.get_xlim())
     bx.set_xlabel("stroke frequency [Hz]")
-    bx.set_title(f"safe: tip-5 RMS < {threshold_m_s2:g} m/s²\n(green; black: widest band)", fontsize=9)
+    bx.set_title(f"safe: tip-5 {'lateral ' if lateral else ''}RMS < {threshold_m_s2:g} m/s²\n(green; black: widest "
+                 f"band)", fontsize=9)
     fig.tight_layout()
     finish(fig, path)
     return fig
@@ -347,6 +364,17 @@ def _cell(f, y, fi, ci):
                      edgecolor="w", lw=0)
 
 
+def _lateral_summary(results: SweepResults, ci: int) -> dict:
+    """A spatial sweep's configuration: its slew angle and largest lateral tip RMS (nothing on a planar boom)."""
+    if "tip5_lateral_acceleration_rms" not in results.values:
+        return {}
+    lat = results.values["tip5_lateral_acceleration_rms"][ci]
+    ok = np.isfinite(lat).any()
+    return {"slew_deg": results.spec.configurations[ci].slew_deg,
+            "max_tip5_lateral_acceleration_rms_m_s2": float(np.nanmax(lat)) if ok else None,
+            "lateral_at_frequency_hz": results.spec.frequencies_hz[int(np.nanargmax(lat))] if ok else None}
+
+
 def _run_summary(results: SweepResults) -> dict:
     """The time engine's runs in summary.json: the steady rule, the mean simulated seconds per point and, for a
     steady sweep, how many points converged and which did not (never silently)."""
@@ -364,6 +392,71 @@ def _run_summary(results: SweepResults) -> dict:
     return out
 
 
+#: a lateral map whose largest RMS is below this fraction of the vertical map's is zero to round-off (a centred pipe
+#: on a boom symmetric about its plane: no lateral forcing at all; measured: 2e-12 at slew 0, 2e-9 slewed in the linear engine, whose finite-difference linearisation moves the
+#: vertical figures by ~5e-8 between slews)
+LATERAL_ZERO_RATIO = 1e-6
+
+
+def _lateral_offset_m(spec) -> float:
+    from .run import _boom_of
+
+    return float(_boom_of(spec).spatial.lateral_offset_m)
+
+
+def lateral_is_zero(results: SweepResults) -> bool:
+    """Whether a spatial sweep's lateral response is zero to round-off (`LATERAL_ZERO_RATIO` of the vertical)."""
+    lat = results.values["tip5_lateral_acceleration_rms"]
+    ver = results.values["tip5_acceleration_rms"]
+    if not np.isfinite(lat).any():
+        return False
+    return bool(np.nanmax(lat) <= LATERAL_ZERO_RATIO * np.nanmax(ver))
+
+
+def lateral_note(results: SweepResults) -> str:
+    """One line on a spatial sweep's lateral response: zero by symmetry, or where it is largest."""
+    lat = results.values["tip5_lateral_acceleration_rms"]
+    if not np.isfinite(lat).any():
+        return "no point computed"
+    offset = _lateral_offset_m(results.spec)
+    peak = float(np.nanmax(lat))
+    if lateral_is_zero(results):
+        return (f"zero to round-off (largest {peak:.1e} m/s2): [pipeline] lateral_offset_m = {offset:g} m puts the pipe "
+                f"forces in the boom's plane and the boom is symmetric about it, so nothing forces it laterally")
+    ci, fi = np.unravel_index(int(np.nanargmax(lat)), lat.shape)
+    spec = results.spec
+    return (f"largest RMS {peak:.3g} m/s2 at {spec.configurations[ci].label} {spec.frequencies_hz[fi]:g} Hz "
+            f"(the pipe {offset:g} m beside the link axis twists the links)")
+
+
+def plot_lateral_map(results: SweepResults, path=None, threshold_m_s2: float = 1.0, ax=None):
+    """A spatial sweep's lateral map: `plot_resonance_map` of ``tip5_lateral_acceleration_rms`` (the tip's
+    acceleration along the turret's y axis), its safe bands judged on it; a response zero to round-off
+    (`lateral_is_zero`) is drawn as zero, with the reason written on the map, not as a colour scale of round-off."""
+    import dataclasses
+
+    q = "tip5_lateral_acceleration_rms"
+    shown = results
+    zero = lateral_is_zero(results)
+    if zero:
+        shown = dataclasses.replace(results, values={**results.values, q: np.where(np.isfinite(results.values[q]),
+                                                                                   0.0, np.nan)})
+    fig = plot_resonance_map(shown, None, threshold_m_s2, quantity=q, ax=ax)
+    if zero:
+        import textwrap
+
+        ax0 = fig.axes[0]
+        ax0.collections[0].set_clim(0.0, threshold_m_s2)  # zero at the scale's foot, the threshold at its top
+        why = textwrap.fill(lateral_note(results).split(": ", 1)[1], 70)
+        ax0.text(0.5, 0.5, f"lateral response zero to round-off\n(largest {np.nanmax(results.values[q]):.1e} m/s²):\n"
+                           f"{why}", transform=ax0.transAxes, ha="center", va="center", fontsize=8,
+                 bbox={"facecolor": "white", "alpha": 0.85, "lw": 0})
+    from boompump.figures import finish
+
+    finish(fig, path)
+    return fig
+
+
 def write_sweep(results: SweepResults, out_dir, threshold_m_s2: float = 1.0) -> dict:
     """sweep.nc, summary.json and resonance_map.png into ``out_dir``; returns the summary."""
     from boompump.io import atomic_write_text
@@ -375,6 +468,10 @@ def write_sweep(results: SweepResults, out_dir, threshold_m_s2: float = 1.0) -> 
 
     plt.close(plot_resonance_map(results, out_dir / "resonance_map.png", threshold_m_s2))
     files = ["sweep.nc", "resonance_map.png", "summary.json", "points/"]
+    lateral = "tip5_lateral_acceleration_rms" in results.values  # a spatial boom's sweep
+    if lateral:
+        plt.close(plot_lateral_map(results, out_dir / "lateral_map.png", threshold_m_s2))
+        files.insert(2, "lateral_map.png")
     if results.section_names:
         plt.close(plot_life_map(results, out_dir / "life_map.png"))
         files.insert(2, "life_map.png")
@@ -392,9 +489,11 @@ def write_sweep(results: SweepResults, out_dir, threshold_m_s2: float = 1.0) -> 
             "max_tip5_acceleration_rms_m_s2": float(np.nanmax(a[ci])) if np.isfinite(a[ci]).any() else None,
             "at_frequency_hz": spec.frequencies_hz[int(np.nanargmax(a[ci]))] if np.isfinite(a[ci]).any() else None,
             "safe_band_hz": [float(lo[ci]), float(hi[ci])] if np.isfinite(lo[ci]) else None,
-        } | _life_summary(results, life, ci) for ci, c in enumerate(spec.configurations)],
+        } | _lateral_summary(results, ci) | _life_summary(results, life, ci)
+            for ci, c in enumerate(spec.configurations)],
         "errors": {f"{spec.configurations[c].label}@{spec.frequencies_hz[f]:g}": e for (c, f), e in results.errors.items()},
         **_run_summary(results),
+        **({"lateral_response": lateral_note(results)} if lateral else {}),
         "files": files,
     }
     atomic_write_text(out_dir / "summary.json", json.dumps(summary, indent=2))

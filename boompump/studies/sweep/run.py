@@ -51,14 +51,14 @@ def _point_path(out_dir: Path, spec: SweepSpec, ci: int, fi: int) -> Path:
     return out_dir / "points" / _point_name(ci, fi, spec.point_key(ci, fi))
 
 
-def _read_record(path: Path, key: str) -> dict:
+def _read_record(path: Path, key: str, quantities=tuple(QUANTITIES)) -> dict:
     try:
         raw = path.read_bytes()
     except IsADirectoryError:
         raise DamagedRecord("a directory") from None
     except OSError as exc:
         raise DamagedRecord(f"unreadable: {exc.strerror}") from None
-    return check_point_record(parse_json_record(raw), key)
+    return check_point_record(parse_json_record(raw), key, quantities)
 
 
 def _remove_orphans(folder: Path, names: set[str]) -> None:
@@ -114,7 +114,7 @@ class _Folder:
 @dataclass
 class SweepResults:
     spec: SweepSpec
-    values: dict[str, np.ndarray]  # quantity -> (n_config, n_freq), NaN where a point failed
+    values: dict[str, np.ndarray]  # quantity (`SweepSpec.quantities`) -> (n_config, n_freq), NaN where a point failed
     natural_frequencies_hz: np.ndarray  # (n_config, N_MODES)
     errors: dict[tuple[int, int], str]
     computed: int  # points computed in this run (the others were loaded)
@@ -150,7 +150,7 @@ def run_sweep(spec: SweepSpec, out_dir, workers: int | None = None, scheduler: s
             name = _point_name(ci, fi, keys[ci][fi])
             if name in present:
                 try:
-                    records[ci, fi] = _read_record(out_dir / "points" / name, keys[ci][fi])
+                    records[ci, fi] = _read_record(out_dir / "points" / name, keys[ci][fi], spec.quantities)
                     continue
                 except DamagedRecord as exc:
                     warn(f"sweep: point {spec.configurations[ci].label}@{spec.frequencies_hz[fi]:g} Hz: damaged point "
@@ -192,7 +192,7 @@ def run_sweep(spec: SweepSpec, out_dir, workers: int | None = None, scheduler: s
                         store(ci, fis, recs)
             finally:
                 bar.close()
-    values = {q: np.full((nc, nf), np.nan) for q in QUANTITIES}
+    values = {q: np.full((nc, nf), np.nan) for q in spec.quantities}
     runs = {q: np.full((nc, nf), np.nan) for q in RUN_QUANTITIES} if spec.engine == "time" else {}
     names = tuple(s.name for s in _boom_of(spec).sections.hot_spots)
     sections = {q: np.full((nc, nf, len(names)), np.nan) for q in SECTION_QUANTITIES}
@@ -202,7 +202,7 @@ def run_sweep(spec: SweepSpec, out_dir, workers: int | None = None, scheduler: s
         if "error" in r:
             errors[ci, fi] = r["error"]
             continue
-        for q in QUANTITIES:
+        for q in values:
             values[q][ci, fi] = r[q]
         for q in SECTION_QUANTITIES:
             sections[q][ci, fi] = r[q]

@@ -40,6 +40,16 @@ QUANTITIES = {  # name -> (units, long name)
     "max_damage_per_hour": ("h-1", "EN 1993-1-9 Miner damage per hour of pumping at the worst monitored section "
                                    "(0: every stress range below the cut-off; its inverse is the fatigue life in hours)"),
 }
+#: a spatial boom's lateral response (boom file ``planar = false``; absent from a planar sweep's records and files):
+#: the link-5 tip's acceleration along the turret's y axis (normal to the boom's plane, turning with the slew), forced
+#: by the pipe's lateral offset ([pipeline] lateral_offset_m twists the links; zero by symmetry without it)
+LATERAL_QUANTITIES = {
+    "tip5_lateral_acceleration_rms": ("m s-2", "RMS of the tip-5 acceleration along the turret's y axis (normal to "
+                                               "the boom's plane), steady state"),
+    "tip5_lateral_acceleration_rms_lowpass": ("m s-2", f"RMS of the tip-5 acceleration along the turret's y axis "
+                                                       f"below {BAND_HZ:g} Hz (the filter of "
+                                                       f"tip5_acceleration_rms_lowpass), steady state"),
+}
 #: the time engine's run per point (optional in a record: points of the fixed-duration runs before issue 18 lack
 #: them; NaN / -1 in sweep.nc then)
 RUN_QUANTITIES = {
@@ -64,6 +74,7 @@ class Configuration:
     label: str  # "long-span", or "reach=0.250"
     angles_deg: tuple[float, ...]
     parameter: float | None = None  # the family's parameter value
+    slew_deg: float = 0.0  # a spatial boom's slew angle (a named configuration's slew_deg), deg
 
 
 @dataclass(frozen=True)
@@ -82,6 +93,14 @@ class SweepSpec:
     #: time engine: the convergence tolerance of a steady run (periodic start, stop when converged, at the latest
     #: at duration_s; `boompump.cosim.steady`); None: the fixed-duration run over the last STEADY_WINDOW_S
     steady_tolerance: float | None = None
+    #: False: a spatial boom (``planar = false``): its records carry `LATERAL_QUANTITIES` and its points' hashes the
+    #: slew angle
+    planar: bool = True
+
+    @property
+    def quantities(self) -> tuple[str, ...]:
+        """The quantities of a point's record: `QUANTITIES`, and `LATERAL_QUANTITIES` on a spatial boom."""
+        return tuple(QUANTITIES) + (() if self.planar else tuple(LATERAL_QUANTITIES))
 
     @property
     def n_points(self) -> int:
@@ -99,6 +118,8 @@ class SweepSpec:
             spec["pump"] = self._pump_hash
         if self.steady_tolerance is not None and self.engine == "time":
             spec["steady_tolerance"] = self.steady_tolerance
+        if not self.planar:  # (a spatial point before the lateral quantities had no slew: it is not reused)
+            spec["slew_deg"] = c.slew_deg
         return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
 
     @cached_property
@@ -137,10 +158,10 @@ def parse_json_record(raw: bytes) -> dict:
     return rec
 
 
-def check_point_record(rec: dict, key: str) -> dict:
+def check_point_record(rec: dict, key: str, quantities=tuple(QUANTITIES)) -> dict:
     """``rec`` if it is the record of the point ``key``: its key, then either an error (a string) or every
-    quantity of `QUANTITIES` (numbers), the natural frequencies and the `SECTION_QUANTITIES` (lists of numbers);
-    else `DamagedRecord`."""
+    quantity of ``quantities`` (numbers; default `QUANTITIES`, a spatial sweep's `SweepSpec.quantities`), the
+    natural frequencies and the `SECTION_QUANTITIES` (lists of numbers); else `DamagedRecord`."""
     if not isinstance(rec, dict):
         raise DamagedRecord(f"a JSON {_JSON_KINDS.get(type(rec), 'value')}, not an object")
     if "key" not in rec:
@@ -151,10 +172,10 @@ def check_point_record(rec: dict, key: str) -> dict:
         if not isinstance(rec["error"], str):
             raise DamagedRecord("'error' is not a string")
         return rec
-    for q in (*QUANTITIES, "natural_frequencies_hz"):
+    for q in (*quantities, "natural_frequencies_hz"):
         if q not in rec:
             raise DamagedRecord(f"no {q!r}")
-    for q in QUANTITIES:
+    for q in quantities:
         if not is_number(rec[q]):
             raise DamagedRecord(f"{q!r} is a {_JSON_KINDS.get(type(rec[q]), 'value')}, not a number")
     nat = rec["natural_frequencies_hz"]
@@ -203,7 +224,8 @@ def named_configurations(boom: Boom, text: str) -> tuple[Configuration, ...]:
     for name in names:
         if name not in boom.configurations:
             raise InputError(f"--configs: unknown configuration {name!r}; known: {', '.join(sorted(boom.configurations))}")
-        out.append(Configuration(name, tuple(float(a) for a in np.degrees(boom.configurations[name]))))
+        out.append(Configuration(name, tuple(float(a) for a in np.degrees(boom.configurations[name])),
+                                 slew_deg=math.degrees(boom.slew_rad(name))))
     if len(set(names)) != len(names):
         raise InputError("--configs: a configuration is listed twice")
     return tuple(out)
@@ -240,7 +262,8 @@ def family_configurations(boom: Boom, text: str) -> tuple[str, tuple[Configurati
         for v in values:
             q = base.copy()
             q[j] = v
-            out.append(Configuration(f"{name}={v:.4g}", tuple(float(a) for a in q), float(v)))
+            out.append(Configuration(f"{name}={v:.4g}", tuple(float(a) for a in q), float(v),
+                                     math.degrees(boom.slew_rad())))
     else:
         raise InputError(f"--family: unknown parameter {name!r}; use reach or a joint name ({', '.join(joints)})")
     for c in out:
@@ -290,4 +313,4 @@ def make_spec(boom_path=None, configs: str | None = None, family: str | None = N
         raise InputError(f"--duration: must be from {STEADY_WINDOW_S + 20:g} to 3600 s (the steady window is the last "
                          f"{STEADY_WINDOW_S:g} s), got {duration_s:g}")
     return SweepSpec(str(path), confs, freqs, engine, float(duration_s), fam, boom.source, pump_file, pump_source,
-                     steady_tolerance)
+                     steady_tolerance, boom.planar)

@@ -3,11 +3,18 @@
 force amplitude (N) over the last ``STEADY_WINDOW_S`` seconds, the monitored sections' stress ranges (MPa) and
 fatigue damage per hour (`section_record`), the measured stroke rhythm (Hz) and the natural
 frequencies (Hz); the worker task that wraps it, and a worker's start (`warm_up`: imports and compiled kernels).
+
+A spatial boom (``planar = false``) runs at its configuration's slew angle (the turret and the drive's command
+turned before the run: `linear_engine.set_slew`); its tip accelerations are the recorder's, in the boom's plane
+(the sensors' (x, z), x along the turret's heading), and its record adds `LATERAL_QUANTITIES` from the recorded
+``tip5_lateral_acceleration`` (normal to the commanded boom plane).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
+from types import SimpleNamespace
 
 import numpy as np
 
@@ -30,13 +37,18 @@ def time_point(boom_path: str, conf: Configuration, frequency_hz: float, duratio
     try:
         sc = replace(pumping_scenario(None, frequency_hz, duration_s), config=None, angles_deg=tuple(conf.angles_deg),
                      boom=boom_path, pump_file=pump_file)
+        sim = CoSimulation(sc)
+        if not sim.boom.planar:
+            from .linear_engine import set_slew
+
+            set_slew(sim.physics, math.radians(conf.slew_deg))
         if steady_tolerance is None:
-            res = CoSimulation(sc).run(progress=False)
+            res = sim.run(progress=False)
         else:
             from boompump.cosim.steady import SteadyStop
 
             stop = SteadyStop(tolerance=steady_tolerance, max_duration_s=duration_s)
-            res = CoSimulation(sc).run(progress=False, steady=stop, periodic=True)
+            res = sim.run(progress=False, steady=stop, periodic=True)
     except (InputError, SimulationDiverged) as exc:
         return {"error": str(exc)}
     if res.status == "interrupted":  # Ctrl-C: not a result of the point; never persist it as one
@@ -46,13 +58,17 @@ def time_point(boom_path: str, conf: Configuration, frequency_hz: float, duratio
     return point_record(res)
 
 
-def _band_rms(res, window) -> float:
+def _band_rms(res, window, signal: str = "tip5_acceleration") -> float:
     """RMS of the tip-5 acceleration magnitude below ``BAND_HZ`` over the window (zero-phase 4th-order Butterworth
-    over the whole run first), m/s²."""
+    over the whole run first), m/s²; ``signal``: another recorded acceleration through the same filter (the
+    lateral one)."""
     from boompump.cosim.analysis import lowpass_tip_acceleration
 
     fs = 1.0 / float(res.time_s[1] - res.time_s[0])
+    if signal != "tip5_acceleration":  # the one filter of `lowpass_tip_acceleration`, on that signal
+        res = SimpleNamespace(time_s=res.time_s, signals={"tip5_acceleration": res.signals[signal]})
     a = lowpass_tip_acceleration(res, min(BAND_HZ, 0.45 * fs))[window]
+    a = a.reshape(len(a), -1)
     return float(np.sqrt(np.mean(np.sum(a * a, axis=1))))
 
 
@@ -83,6 +99,10 @@ def point_record(res, window_start_s: float | None = None) -> dict:
            "simulated_time": float(res.time_s[-1]),
            "strokes_simulated": int(steady["strokes_simulated"]) if steady else _strokes(res),
            "converged": (1 if steady["converged"] else 0) if steady else -1}
+    if "tip5_lateral_acceleration" in res.signals:  # a spatial boom
+        lat = res.signals["tip5_lateral_acceleration"][w]
+        out["tip5_lateral_acceleration_rms"] = float(np.sqrt(np.mean(lat**2)))
+        out["tip5_lateral_acceleration_rms_lowpass"] = _band_rms(res, w, "tip5_lateral_acceleration")
     return out | section_record(res, w)
 
 
