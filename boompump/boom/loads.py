@@ -31,7 +31,8 @@ and the fibre stresses σ = N/A ± M/W of `boompump.boom.sections`. Left out: th
 checks it against MuJoCo's hinge torque, and the default chain against a 4x finer one.
 
 Hot path: `SectionLoads.sample` runs the two MuJoCo passes and copies a handful of rows into preallocated arrays
-(no allocation); `SectionLoads.resultants` derives N, V, M for all samples at once, vectorised.
+(no allocation); `SectionLoads.resultants` derives N, V, M for all samples after the run, in one numba pass
+(`boompump.boom.loads_kernel`).
 """
 
 from __future__ import annotations
@@ -41,6 +42,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from boompump.boom.loads_kernel import section_resultants_kernel
 from boompump.boom.sections import HotSpot, Section
 from boompump.boom.structure import all_lumped_masses, link_pieces, piece_index
 
@@ -95,7 +97,7 @@ class SectionLoads:
         piece_com_off, piece_inertia = np.zeros(S), np.ones(S)
         children: list[list[int]] = []
         pieces_of = {}  # link -> its pieces, built once
-        lumped = all_lumped_masses(boom)
+        lumped = [(lm, piece_index(boom, lm.link - 1, lm.position_m)) for lm in all_lumped_masses(boom) if lm.link >= 1]
         for k, s in enumerate(self.spots):
             if s.link == 0:
                 children.append([turret])
@@ -122,17 +124,14 @@ class SectionLoads:
         self._is_turret = np.array([s.link == 0 for s in self.spots])
         self._base_z = float(m.body_pos[turret][2])
 
-        # the bodies whose rows a sample copies: the cut bodies and every child of a cut
-        rows = sorted({int(b) for b in cut if b >= 0} | {c for ch in children for c in ch})
-        self._rows = np.array(rows, dtype=int)
-        pos = {b: r for r, b in enumerate(rows)}
-        self._cut_row = np.array([pos[b] if b >= 0 else 0 for b in cut])
-        self._child = np.zeros((S, len(rows)))
+        # per section, 0/1 over all bodies: the children of its cut (whose cfrc_int carry the outboard subtrees)
+        self._cut_body = np.where(cut >= 0, cut, 0)  # (the turret: any row; its sliver terms are masked)
+        self._child = np.zeros((S, m.nbody))
         for k, ch in enumerate(children):
-            for c in ch:
-                self._child[k, pos[c]] = 1.0
-        # children of the cut body among all bodies (the cut body's own net force: cfrc_int[b] − Σ cfrc_int[child])
-        self._sub_mass = m.body_subtreemass[self._rows].copy()
+            self._child[k, ch] = 1.0
+        # the cut body's own net force is cfrc_int[b] − Σ cfrc_int[child]: the children of each cut (turret: none)
+        self._child_of_cut = self._child * (cut >= 0)[:, None]
+        self._sub_mass = m.body_subtreemass.copy()
         self._alpha = float(physics.alpha_per_s)
 
         # cylinder ends: site, physical place (link 0 = turret; x along the link, or minus the depth on the turret)
@@ -173,9 +172,12 @@ class SectionLoads:
         self.n_samples = int(n_samples)
         self.row = 0
         self._pipe = None  # `attach_pipe`
-        self._raw = self._allocate(max(self.n_samples, 1))
-        self._bufs = tuple(self._raw.values())  # (the order of `_allocate`)
         self._m, self._d = m, physics.data
+        self._raw = self._allocate(max(self.n_samples, 1))
+        self._copies = self._pairs(self._raw)
+        self._area = np.array([s.area_m2 for s in self.sections])
+        self._w_top = np.array([s.section_modulus_top_m3 for s in self.sections])
+        self._w_bot = np.array([s.section_modulus_bottom_m3 for s in self.sections])
 
     @staticmethod
     def _section_of(boom, spot: HotSpot) -> Section:
@@ -216,19 +218,23 @@ class SectionLoads:
                 else:
                     W[s, j] = min(max(se, 0.0), se - sa) / (se - sa)
                     C[s, j] = 0.5 * W[s, j]
-        self._pipe = (W, W * C, a, e)
+        j = np.nonzero(W.any(axis=0))[0]  # the forces on a cut piece: the only ones a sliver takes a part of
+        self._pipe = (W[:, j], (W * C)[:, j], a[j], e[j], j)
         self._pipe_src = (forces_n, path_points_m)
-        self._raw = self._allocate(max(self.n_samples, 1))
-        self._bufs = tuple(self._raw.values())
+        n = max(self.n_samples, 1)
+        self._raw["pipe_force"] = np.empty((n, k, 2))
+        self._raw["pipe_path"] = np.empty((n, path_points_m.shape[0], 2))
+        self._copies = self._pairs(self._raw)
 
     def _allocate(self, n: int) -> dict[str, np.ndarray]:
+        """The sample buffers, uninitialised: `sample` writes every row `resultants` reads (the subtrees' momenta are
+        read only with a Rayleigh α, the pipe's only once attached)."""
         m = self.physics.model
         R, E, J = m.nbody, m.nsite, m.nu
-        k, P = (0, 0) if self._pipe is None else (self._pipe[0].shape[1], self._pipe_src[1].shape[0])
-        return {"cint": np.zeros((n, R, 6)), "xfrc": np.zeros((n, R, 6)), "xpos": np.zeros((n, R, 3)),
-                "xmat": np.zeros((n, R, 9)), "scom": np.zeros((n, R, 3)), "svel": np.zeros((n, R, 3)),
-                "samom": np.zeros((n, R, 3)), "o": np.zeros((n, 3)), "site": np.zeros((n, E, 3)),
-                "force": np.zeros((n, J)), "pipe_force": np.zeros((n, k, 2)), "pipe_path": np.zeros((n, P, 2))}
+        k, P = (0, 0) if self._pipe is None else (self._pipe_src[0].shape[0], self._pipe_src[1].shape[0])
+        shapes = {"cint": (R, 6), "xfrc": (R, 6), "xpos": (R, 3), "xmat": (R, 9), "scom": (R, 3), "svel": (R, 3),
+                  "samom": (R, 3), "o": (3,), "site": (E, 3), "force": (J,), "pipe_force": (k, 2), "pipe_path": (P, 2)}
+        return {key: np.empty((n, *shape)) for key, shape in shapes.items()}
 
     # ------------------------------------------------------------------------------------
     # Hot path
@@ -240,26 +246,26 @@ class SectionLoads:
         m, d = self._m, self._d
         r = self.row if row is None else row
         mujoco.mj_rnePostConstraint(m, d)
-        cint, xfrc, xpos, xmat, scom, svel, samom, o, site, force, pf, pp = \
-            self._bufs if raw is None else raw.values()
-        # whole arrays by slice assignment (a fifth of np.take's cost); `resultants` picks the rows it needs
-        cint[r] = d.cfrc_int
-        xfrc[r] = d.xfrc_applied
-        xpos[r] = d.xpos
-        xmat[r] = d.xmat
         if self._alpha:
             mujoco.mj_subtreeVel(m, d)
-            scom[r] = d.subtree_com
-            svel[r] = d.subtree_linvel
-            samom[r] = d.subtree_angmom
-        o[r] = d.subtree_com[1]
-        site[r] = d.site_xpos
-        force[r] = d.actuator_force
-        if self._pipe is not None:
-            pf[r] = self._pipe_src[0]
-            pp[r] = self._pipe_src[1]
+        # whole arrays by slice assignment (a fifth of np.take's cost) from views of MjData's arrays taken once;
+        # `resultants` picks the rows it needs
+        for buf, src in (self._copies if raw is None else self._pairs(raw)):
+            buf[r] = src
         if row is None:
             self.row += 1
+
+    def _pairs(self, raw: dict) -> tuple:
+        """(buffer, live source) of every row `sample` copies: views of MjData's arrays (valid for the data's
+        lifetime) and the pipe's live arrays; the subtrees' momenta only with a Rayleigh α."""
+        d = self._d
+        src = {"cint": d.cfrc_int, "xfrc": d.xfrc_applied, "xpos": d.xpos, "xmat": d.xmat, "o": d.subtree_com[1],
+               "site": d.site_xpos, "force": d.actuator_force}
+        if self._alpha:
+            src.update(scom=d.subtree_com, svel=d.subtree_linvel, samom=d.subtree_angmom)
+        if self._pipe is not None:
+            src.update(pipe_force=self._pipe_src[0], pipe_path=self._pipe_src[1])
+        return tuple((raw[k], v) for k, v in src.items())
 
     # ------------------------------------------------------------------------------------
     # Read-outs
@@ -271,124 +277,35 @@ class SectionLoads:
         return self.resultants(raw)
 
     def resultants(self, raw: dict | None = None) -> SectionForces:
-        """N, V, M and the fibre stresses of every sample recorded so far (or of ``raw``), vectorised."""
+        """N, V, M and the fibre stresses of every sample recorded so far (or of ``raw``): one pass of
+        `boompump.boom.loads_kernel.section_resultants_kernel` over the samples."""
         if raw is None:
             raw = {k: v[: self.row] for k, v in self._raw.items()}
-        rows = self._rows  # the bodies a section needs, then the cylinders' sites and actuators
-        raw = {k: (v[:, rows] if v.ndim == 3 and k not in ("site", "pipe_force", "pipe_path") else v) for k, v in raw.items()}
-        raw["site"] = raw["site"][:, self._ends_site]
-        raw["force"] = raw["force"][:, self._actuators]
-        cint, xfrc = raw["cint"], raw["xfrc"]
-        T = cint.shape[0]
-        cut_children = self._child_of_cut
-        o = raw["o"][:, None, :]  # (T, 1, 3)
-        cr = self._cut_row
-        xmat = raw["xmat"][:, cr].reshape(T, -1, 3, 3)
-        t_ax, n_ax = xmat[..., :, 0], xmat[..., :, 2]  # (T, S, 3)
-        c = raw["xpos"][:, cr] + t_ax * self._offset[None, :, None]
-        # the turret: a vertical column under the pivot, its cut at the depth below it
-        tur = self._is_turret
-        if tur.any():
-            c[:, tur] = np.array([0.0, 0.0, 1.0]) * (self._base_z - self._turret_depth[tur])[None, :, None]
-            c[:, tur, 0] = 0.0
-            c[:, tur, 1] = 0.0
-            t_ax[:, tur] = np.array([0.0, 0.0, 1.0])
-            n_ax[:, tur] = np.array([1.0, 0.0, 0.0])
-
-        # cylinder end forces (rod +F u, barrel −F u, u from barrel to rod), at the sites
-        site = raw["site"]  # (T, E, 3)
-        rod, bar = site[:, 1::2], site[:, 0::2]
-        u = rod - bar
-        u /= np.linalg.norm(u, axis=-1, keepdims=True)
-        f_cyl = raw["force"][:, :, None] * u  # (T, J, 3) on the rod end
-        f_end = f_cyl[:, self._ends_cyl] * self._ends_sign[None, :, None]  # (T, E, 3)
-        tq_end = _cross(site, f_end)  # about the origin
-
-        # the children subtrees: cfrc_int (torque about o) and their momentum for the Rayleigh α term
-        F = self._child @ cint[..., 3:]
-        tq_o = self._child @ cint[..., :3]
-        tq = tq_o + _cross(np.broadcast_to(o, F.shape), F)  # about the world origin
-        if self._alpha:
-            p = raw["svel"] * self._sub_mass[None, :, None]
-            L = raw["samom"] + _cross(raw["scom"], p)  # about the world origin
-            # the outboard children's momentum, and the cut piece's own (its subtree's less its children's) by the
-            # sliver's mass share
-            share = self._share_m[None, :, None] * (~self._is_turret)[None, :, None]
-            p_out = self._child @ p
-            L_out = self._child @ L
-            p_own = p[:, self._cut_row] - cut_children @ p
-            L_own = L[:, self._cut_row] - cut_children @ L
-            F = F + self._alpha * (p_out + share * p_own)
-            tq = tq + self._alpha * (L_out + share * L_own)
-
-        # the cut piece's outboard sliver (rigid with the piece): its share of the piece's inertial force and moment.
-        # The piece's own inertial force is cfrc_int − Σ children's + its external forces (pipe, its cylinder sites);
-        # its angular acceleration follows from its inertial moment about its centre of mass, I α.
-        own = cint[:, cr] - cut_children @ cint  # (T, S, 6) about o
-        f_in = own[..., 3:] + xfrc[:, cr, :3] + self._own @ f_end
-        r_com = raw["xpos"][:, cr] + t_ax * self._piece_com_off[None, :, None]
-        tq_in = (own[..., :3] + _cross(np.broadcast_to(o, f_in.shape), own[..., 3:])  # about the world origin
-                 + _cross(r_com, xfrc[:, cr, :3]) + xfrc[:, cr, 3:] + self._own @ tq_end)
-        alpha_acc = (tq_in - _cross(r_com, f_in)) / self._piece_inertia[None, :, None]  # I α about the com
-        r_sl = raw["xpos"][:, cr] + t_ax * self._com_off[None, :, None]
-        f_sl = self._share_m[None, :, None] * f_in + self._sliver_mass[None, :, None] * _cross(alpha_acc, r_sl - r_com)
-        tq_sl = _cross(r_sl, f_sl) + self._sliver_inertia[None, :, None] * alpha_acc
-        if self._pipe is None:  # the sliver's length share of the piece's pipe forces
-            f_sl = f_sl - self._share_l[None, :, None] * xfrc[:, cr, :3]
-            tq_sl = tq_sl - _cross(r_sl, self._share_l[None, :, None] * xfrc[:, cr, :3]) \
-                - self._share_l[None, :, None] * xfrc[:, cr, 3:]
-        else:  # the outboard parts of the forces themselves (`attach_pipe`)
-            W, WC, a, e = self._pipe
-            pf, pp = raw["pipe_force"], raw["pipe_path"]  # (T, k, 2), (T, P, 2): world x, z
-            pe, dp = pp[:, e], pp[:, a] - pp[:, e]  # each force's end point, and its start less its end
-            fx, fz = pf[..., 0], pf[..., 1]
-            g1 = pe[..., 1] * fx - pe[..., 0] * fz  # y of r × f at the end point
-            g2 = dp[..., 1] * fx - dp[..., 0] * fz  # and per unit shift toward the start
-            f_sl[..., 0] -= fx @ W.T
-            f_sl[..., 2] -= fz @ W.T
-            tq_sl[..., 1] -= g1 @ W.T + g2 @ WC.T
-        live = (~tur).astype(float)[None, :, None]
-        F = F + live * f_sl
-        tq = tq + live * tq_sl
-
-        # cylinder ends where MuJoCo's bodies and the brackets' physical places disagree
-        F = F + self._kappa @ f_end
-        tq = tq + self._kappa @ tq_end
-
-        M_c = tq - _cross(c, F)
-        axis = _cross(n_ax, t_ax)
-        N = -(F * t_ax).sum(axis=-1)
-        V = (F * n_ax).sum(axis=-1)
-        M = -(M_c * axis).sum(axis=-1)
-        area = np.array([s.area_m2 for s in self.sections])
-        w_top = np.array([s.section_modulus_top_m3 for s in self.sections])
-        w_bot = np.array([s.section_modulus_bottom_m3 for s in self.sections])
-        return SectionForces(self.names, N, V, M, N / area + M / w_top, N / area - M / w_bot)
-
-    @property
-    def _child_of_cut(self) -> np.ndarray:
-        """(S, R) 0/1: the children of each section's cut body (the same as the outboard children; the turret: none)."""
-        out = self._child.copy()
-        out[self._is_turret] = 0.0
-        return out
+        T, S = raw["cint"].shape[0], len(self.spots)
+        N, V, M = np.empty((T, S)), np.empty((T, S)), np.empty((T, S))
+        if self._pipe is None:
+            pipe = (False, np.zeros((S, 0)), np.zeros((S, 0)), *(np.zeros(0, dtype=np.int64),) * 3)
+        else:
+            pipe = (True, *self._pipe)
+        section_resultants_kernel(
+            *(np.ascontiguousarray(raw[k]) for k in ("cint", "xfrc", "xpos", "xmat", "scom", "svel", "samom", "o",
+                                                     "site", "force", "pipe_force", "pipe_path")),
+            self._child, self._cut_body, self._is_turret, self._offset, self._base_z - self._turret_depth,
+            self._ends_site, self._actuators, self._ends_cyl, self._ends_sign, self._own, self._kappa,
+            self._share_m, self._share_l, self._com_off, self._sliver_mass, self._sliver_inertia,
+            self._piece_com_off, self._piece_inertia, self._sub_mass, self._alpha, *pipe, N, V, M)
+        return SectionForces(self.names, N, V, M, N / self._area + M / self._w_top, N / self._area - M / self._w_bot)
 
 
-def _cross(a, b):
-    """a × b over the last axis (length 3), broadcasting: numpy.cross without its axis shuffles."""
-    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
-    b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack((a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0), axis=-1)
-
-
-def _sliver(boom, i: int, piece, x: float, lumped) -> tuple[float, float, float]:
+def _sliver(boom, i: int, piece, x: float, lumped: list) -> tuple[float, float, float]:
     """Mass (kg), centre of mass (m along link i) and rotary inertia about that centre (kg m², the boom-plane normal)
     of piece ``piece``'s part beyond x: its beam and its lumped masses past x (a lumped mass exactly at x stays
     inboard)."""
     mu = boom.link_mass_per_length_kg_m(i)
     end = piece.start_m + piece.length_m
     parts = [(mu * (end - x), 0.5 * (x + end), mu * (end - x) ** 3 / 12.0)]  # (mass, centre, own inertia)
-    for lm in lumped:  # (`structure.all_lumped_masses`)
-        if lm.link == i + 1 and piece_index(boom, i, lm.position_m) == piece.index and lm.position_m > x:
+    for lm, k in lumped:  # (`structure.all_lumped_masses` with each one's piece)
+        if lm.link == i + 1 and k == piece.index and lm.position_m > x:
             parts.append((lm.mass_kg, lm.position_m, lm.rot_inertia_kgm2))
     mass = sum(p[0] for p in parts)
     if mass <= 0:
