@@ -225,10 +225,16 @@ def named_configurations(boom: Boom, text: str) -> tuple[Configuration, ...]:
         if name not in boom.configurations:
             raise InputError(f"--configs: unknown configuration {name!r}; known: {', '.join(sorted(boom.configurations))}")
         out.append(Configuration(name, tuple(float(a) for a in np.degrees(boom.configurations[name])),
-                                 slew_deg=math.degrees(boom.slew_rad(name))))
+                                 slew_deg=_slew_deg(boom, name)))
     if len(set(names)) != len(names):
         raise InputError("--configs: a configuration is listed twice")
     return tuple(out)
+
+
+def _slew_deg(boom: Boom, name: str | None) -> float:
+    """A named configuration's slew angle in degrees as the file gives it (the round trip through radians
+    rounded off: 30, not 29.999999999999996)."""
+    return round(math.degrees(boom.slew_rad(name)), 9) + 0.0
 
 
 def family_configurations(boom: Boom, text: str) -> tuple[str, tuple[Configuration, ...]]:
@@ -263,7 +269,7 @@ def family_configurations(boom: Boom, text: str) -> tuple[str, tuple[Configurati
             q = base.copy()
             q[j] = v
             out.append(Configuration(f"{name}={v:.4g}", tuple(float(a) for a in q), float(v),
-                                     math.degrees(boom.slew_rad())))
+                                     _slew_deg(boom, None)))
     else:
         raise InputError(f"--family: unknown parameter {name!r}; use reach or a joint name ({', '.join(joints)})")
     for c in out:
