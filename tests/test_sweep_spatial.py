@@ -215,3 +215,22 @@ def test_the_command_line_prints_the_lateral_response(tmp_path, capsys):
     assert re.search(r"slew 30 deg  max lateral tip RMS [0-9.]+ m/s² at 0\.4[05]0 Hz", out)
     assert "lateral response: largest RMS" in out
     assert "(sweep.nc, resonance_map.png, lateral_map.png, summary.json)" in out
+
+
+@pytest.mark.slow
+def test_the_engines_lateral_responses_agree_below_4_hz(tmp_path):
+    """The lateral response by two paths: the linear engine's modal superposition and the nonlinear co-simulation
+    (110 s runs), both with the rigid column (as tests/test_sweep.py's vertical comparison), the pipe 0.35 m aside,
+    long-span and m-fold from the first lateral mode's neighbourhood (0.28 Hz) to 0.47 Hz. Below 4 Hz within 15 %
+    (measured: within 11.6 %; the vertical one within 17 % here, 4.5 % at and above 0.34 Hz). Broadband the time
+    engine carries the changeover's 8-25 Hz content (measured up to +64 %, m-fold at 0.28 Hz): not compared."""
+    kw = dict(boom_path=_boom_file(tmp_path, 0.35), configs="long-span,m-fold", frequencies="0.28:0.47:0.0633333",
+              pump_file="rigid-column")
+    lin = sweep.run_sweep(sweep.make_spec(engine="linear", **kw), tmp_path / "lin", workers=1)
+    tim = sweep.run_sweep(sweep.make_spec(engine="time", duration_s=110.0, **kw), tmp_path / "time", workers=2)
+    assert not lin.errors and not tim.errors
+    a, b = lin.values["tip5_lateral_acceleration_rms_lowpass"], tim.values["tip5_lateral_acceleration_rms_lowpass"]
+    print(np.round(a, 3), np.round(b, 3))
+    assert np.all(a > 0.3)
+    np.testing.assert_allclose(b, a, rtol=0.15)
+    assert np.all(b <= tim.values["tip5_lateral_acceleration_rms"])
