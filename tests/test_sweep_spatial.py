@@ -151,13 +151,20 @@ def test_the_time_engine_does_not_depend_on_the_slew_angle(tmp_path):
             assert b[q] == pytest.approx(a[q], rel=1e-8), q
     assert a["tip5_lateral_acceleration_rms"] > 0.3 * a["tip5_acceleration_rms"]
     assert a["tip5_lateral_acceleration_rms_lowpass"] < a["tip5_lateral_acceleration_rms"]
+    # the links' sections too (the turret column's does not: test_section_stresses_do_not_depend_on_the_slew_angle)
+    names = [h.name for h in sweep.run._boom_of(spec).sections.hot_spots]
+    links = [k for k, n in enumerate(names) if n != "turret_column"]
+    for q in ("section_stress_range", "section_damage_per_hour"):
+        np.testing.assert_allclose(np.array(b[q])[links], np.array(a[q])[links], rtol=1e-8, atol=1e-300, err_msg=q)
     np.testing.assert_allclose(b["natural_frequencies_hz"], a["natural_frequencies_hz"], rtol=1e-8)
 
 
-@pytest.mark.xfail(strict=True, reason="the monitored sections' stresses turn with the world, not with the boom: on "
-                   "a slewed spatial boom the linear engine's stress ranges move by up to 56 % (long-span, slew 30 "
-                   "deg), 165 % (m-fold, 30 deg) and 553 % (high-reach, -120 deg) over 0.25-0.5 Hz, the same with "
-                   "the pipe centred or 0.35 m aside (the time engine's by 23 % at long-span 0.40 Hz); the section loads "
+@pytest.mark.xfail(strict=True, reason="the monitored sections' stresses are not those of the boom's frame on a slewed "
+                   "spatial boom: the linear engine's stress ranges move at every section, by up to 56 % (long-span, "
+                   "slew 30 deg), 165 % (m-fold, 30 deg) and 553 % (high-reach, -120 deg) over 0.25-0.5 Hz, the same "
+                   "with the pipe centred or 0.35 m aside; the co-simulation's only at the turret column (23 % at "
+                   "long-span 0.40 Hz, slew 30 deg; `simulate`: its range 3.61 -> 2.76 MPa, static utilisation "
+                   "0.136 -> 0.118); the section loads "
                    "(boompump/boom/loads.py, coupling/section_response.py) are not the sweep's to fix")
 def test_section_stresses_do_not_depend_on_the_slew_angle(tmp_path):
     spec, res = _linear(tmp_path, _boom_file(tmp_path, 0.35), ",".join(c for pair in PAIRS for c in pair))
