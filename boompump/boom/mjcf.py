@@ -27,6 +27,7 @@ import numpy as np
 from boompump.boom import chambers, cylinders, statics
 from boompump.boom.boomfile import Boom
 from boompump.boom.hose import hose_layout
+from boompump.boom.spatial import lateral_hinges
 from boompump.boom.structure import Piece, link_pieces
 
 _INTEGRATORS = {
@@ -251,8 +252,13 @@ def _add_piece(boom: Boom, i: int, piece: Piece, parent: mujoco.MjsBody, pos: li
                            damping=[joint.damper_Nms_per_rad, 0.0, 0.0])
     else:
         body.add_joint(name=f"{link.name}_flex{piece.index:02d}", default=classes.flex[i])
-        if not boom.planar:  # the same point's lateral bending and torsion hinges
-            body.add_joint(name=f"{link.name}_flex{piece.index:02d}_lateral", default=classes.lateral[i])
+        if not boom.planar:  # the lateral bending and torsion hinges (link 1's first lateral ones: `lateral_hinges`)
+            lateral = body.add_joint(name=f"{link.name}_flex{piece.index:02d}_lateral", default=classes.lateral[i])
+            x, k = lateral_hinges(boom, i)[piece.index - 1]
+            if not np.allclose([x, k], [piece.start_m, piece.lateral_stiffness_Nm_per_rad], rtol=1e-12, atol=0.0):
+                lateral.pos = [x - piece.start_m, 0.0, 0.0]
+                lateral.stiffness = [k, 0.0, 0.0]
+                lateral.damping = [boom.damping.beta_s * k, 0.0, 0.0]
             body.add_joint(name=f"{link.name}_flex{piece.index:02d}_torsion", default=classes.torsion[i])
     y = 0.0 if boom.planar else boom.spatial.lateral_offset_m
     sh, sw = link.section_height_m, link.section_width_m

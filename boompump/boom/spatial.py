@@ -52,6 +52,9 @@ LUMPED_TORSION_FRACTION = 0.5
 #: The torsion chain's highest frequency is kept below OMEGA_DT_MAX / dt (rad/s): MuJoCo integrates joint
 #: stiffness explicitly, stable for ω dt < 2 undamped (notes/mujoco4.md); 1.8 leaves a margin (286 Hz at 1 ms).
 OMEGA_DT_MAX = 1.8
+#: The root link's first lateral hinge sits at this fraction of an element length from the turret (not at h/2):
+#: the chain's one second-order boundary is the clamp (`lateral_hinges`). 1/sqrt(6) is the measured optimum.
+ROOT_LATERAL_HINGE_FRACTION = 1.0 / math.sqrt(6.0)
 
 RANGES: dict[str, dict[str, float | bool]] = {
     "links[].EI_lateral_Nm2": {"positive": True, "lo": 1e4, "hi": 1e15},
@@ -203,6 +206,40 @@ def torsion_inertia_floor_kgm(boom, i: int) -> float:
     h = link.length_m / link.elements
     dt = boom.simulation.timestep_s
     return 4.0 * boom.spatial.links[i].GJ_Nm2 * (dt / (h * OMEGA_DT_MAX)) ** 2
+
+
+def lateral_hinges(boom, i: int) -> list[tuple[float, float]]:
+    """The lateral-bending hinges of link i (0-based), k = 1..N: (position of the hinge axis along the link from its
+    root, m; stiffness, N m/rad).
+
+    Every link but the first: the in-plane hinges' points (k − 1/2) h, each EI_lateral/h, like the planar chain.
+    Laterally the main joints are rigid, so the links form one continuous beam from the turret to the tip whose only
+    boundaries are the free tip and the root, where link 1 is clamped to the turret (the slew drive turns the turret,
+    not the clamp). A midpoint-hinge chain of rigid pieces with their exact mass and rotary inertia is fourth-order
+    accurate inside a uniform beam and at a free or pinned end, but only second order at a clamp: there the clamped
+    piece's rotation, not the beam's slope, is held (the rotation of a piece is the slope times
+    tan(βh/2)/(βh/2) for a bending wave, tanh for the clamp's decaying wave), which makes the chain stiff by
+    ≈ 0.23 / 0.80 / 1.30 % on a uniform cantilever's first three modes at 10 elements. Link 1's first hinge is
+    therefore placed at ``ROOT_LATERAL_HINGE_FRACTION`` h = h/√6 from the root, on the same pieces (its axis on the
+    root piece's side of the piece it turns), and each of the first two hinges carries the compliance between the
+    centres of the pieces on either side of it (the clamp, (h/√6 + 3h/2)/2, 2h): k₁ = EI_lateral/c₁,
+    k₂ = EI_lateral/(2h − c₁), c₁ = (1/√6 + 3/2) h/2 (for one element the tip's 'centre' L: k₁ = EI_lateral/L).
+    Measured on a uniform cantilever: −0.005 / −0.06 / −0.15 % at 10 elements, −0.0006 / −0.008 / −0.022 % at 20
+    (order ~3 instead of 2); the optimum fraction converges to 1/√6 (0.4088 at 40 elements, 0.4085 at 80); an elastic
+    root (a spring and inertia on the turret) also gains, a pinned root stays ~third order (tests/test_spatial.py).
+    The in-plane chain is the planar model's, untouched."""
+    link = boom.links[i]
+    n = link.elements
+    h = link.length_m / n
+    ei = boom.spatial.links[i].EI_lateral_Nm2
+    hinges = [((k - 0.5) * h, ei / h) for k in range(1, n + 1)]
+    if i == 0:
+        a = ROOT_LATERAL_HINGE_FRACTION * h
+        c1 = 0.5 * (a + 1.5 * h) if n > 1 else link.length_m
+        hinges[0] = (a, ei / c1)
+        if n > 1:
+            hinges[1] = (hinges[1][0], ei / (2.0 * h - c1))
+    return hinges
 
 
 def link_torsional_inertia_kgm(boom, i: int) -> float:
