@@ -145,12 +145,13 @@ def run_sweep(spec: SweepSpec, out_dir, workers: int | None = None, scheduler: s
     except OSError:
         present = set()
     _remove_orphans(out_dir / "points", present)
+    quantities = spec.quantities
     for ci in range(nc):
         for fi in range(nf):
             name = _point_name(ci, fi, keys[ci][fi])
             if name in present:
                 try:
-                    records[ci, fi] = _read_record(out_dir / "points" / name, keys[ci][fi], spec.quantities)
+                    records[ci, fi] = _read_record(out_dir / "points" / name, keys[ci][fi], quantities)
                     continue
                 except DamagedRecord as exc:
                     warn(f"sweep: point {spec.configurations[ci].label}@{spec.frequencies_hz[fi]:g} Hz: damaged point "
@@ -192,7 +193,7 @@ def run_sweep(spec: SweepSpec, out_dir, workers: int | None = None, scheduler: s
                         store(ci, fis, recs)
             finally:
                 bar.close()
-    values = {q: np.full((nc, nf), np.nan) for q in spec.quantities}
+    values = {q: np.full((nc, nf), np.nan) for q in quantities}
     runs = {q: np.full((nc, nf), np.nan) for q in RUN_QUANTITIES} if spec.engine == "time" else {}
     names = tuple(s.name for s in _boom_of(spec).sections.hot_spots)
     sections = {q: np.full((nc, nf, len(names)), np.nan) for q in SECTION_QUANTITIES}
