@@ -102,6 +102,63 @@ def test_cantilever_matches_euler_bernoulli_in_both_planes_and_the_shaft_in_tors
     assert set(md.kinds) <= {"vertical", "lateral", "torsional"}  # a straight cantilever's modes are uncoupled
 
 
+def _cantilever_errors(elements: int) -> dict[str, np.ndarray]:
+    """The uniform clamped cantilever with EI_lateral = EI: the first three in-plane and lateral frequencies' errors
+    against Euler-Bernoulli (the two chains differ only in the lateral root hinge, `spatial.lateral_hinges`)."""
+    L, EI, GJ, mu, rho_ip = 10.0, 2.0e9, 2.0e6, 100.0, 0.5
+    text = SPATIAL_CANTILEVER.format(L=L, EI=EI, EI_lat=EI, GJ=GJ, mu=mu, rho_ip=rho_ip, elements=elements)
+    md = modal.modes(BoomPhysics(parse_boom(tomllib.loads(text), source=text), gravity=False), count=None)
+    exact = BETA_L**2 / (2 * np.pi * L**2) * np.sqrt(EI / mu)
+    return {kind: by_kind(md, kind, 3) / exact - 1 for kind in ("vertical", "lateral")}
+
+
+def test_lateral_chain_from_the_turret_converges_at_third_order():
+    """The clamp is a midpoint-hinge chain's one second-order boundary (free and pinned ends and the uniform interior
+    are fourth order): the in-plane chain (the planar model's) is +0.16 / +0.56 / +0.91 % stiff at 12 elements and
+    +0.04 / +0.14 / +0.23 % at 24 (order 2.0). The lateral chain's first hinge at h/sqrt(6) with the piece-centre
+    compliance partition (`spatial.lateral_hinges`) makes it -0.003 / -0.036 / -0.096 % and -0.0003 / -0.004 /
+    -0.012 % (order 3.0 / 3.1 / 2.95)."""
+    coarse, fine = _cantilever_errors(12), _cantilever_errors(24)
+    order = np.log2(np.abs(coarse["lateral"] / fine["lateral"]))
+    assert np.all(order > 2.7), (coarse, fine, order)
+    assert np.all(np.abs(fine["lateral"]) < 0.2 * np.abs(fine["vertical"])), fine
+
+
+def _undamped_against_the_fe(config: str, elements: int) -> tuple[np.ndarray, np.ndarray]:
+    """boom40-spatial at ``elements`` per link (a 0.1 ms step: no torsion floor, so describe is the same at every
+    count): the model's first 8 undamped frequencies (gravity off) against tests/fe3d_reference.py's at 16 elements per
+    link fed its `describe`, and the FE's lateral kinetic-energy shares."""
+    import fe3d_reference as fe3d
+
+    data = spatial_data()
+    data["simulation"]["timestep_s"] = 1e-4
+    for link in data["links"]:
+        link["elements"] = elements
+    boom = parse_boom(data)
+    f = modal.undamped_frequencies_hz(BoomPhysics(boom, config, gravity=False), 8)
+    fe = fe3d.modes(json.loads(json.dumps(describe(boom, boom.angles(config)))), count=8, elements_per_link=16)
+    return f / fe.frequencies_hz - 1, fe.shares[:, 1]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("config", CONFIGS)
+def test_lateral_modes_converge_at_second_order_against_the_3d_fe(config):
+    """Undamped (the FE has no damping), the model's lateral modes among the first 8 converge to the independent 3D FE
+    at second order or better in the elements per link: 3 -> 6 elements the error falls at least 3.5x (order 1.8) or
+    below the FE's own 2e-4, and at the default 3 it is under 0.5 %. Measured at 3 elements: long-span +0.04 / +0.09
+    / +0.13 / +0.36 %, high-reach +0.07 / +0.08 / +0.08 / +0.28 %, m-fold +0.09 / +0.07 / +0.02 / +0.19 % (before
+    the root hinge at h/sqrt(6): up to +1.05 %, high-reach mode 8, whose root is nearly clamped: the slew axis is
+    almost the boom's). `modes` reports the damped |lambda|: the slew drive's damper, 12x the stiffness-proportional
+    beta k, adds +0.00 ... +0.35 % to the lateral modes whatever the elements (< 0.003 % with beta k; the
+    comparison of tests/test_fe3d.py includes it)."""
+    e3, lateral = _undamped_against_the_fe(config, 3)
+    e6, _ = _undamped_against_the_fe(config, 6)
+    lat = lateral > 0.99
+    assert lat.sum() == 4, lateral
+    assert np.all(np.abs(e3[lat]) < 0.005), e3
+    assert np.all((np.abs(e6[lat]) <= np.abs(e3[lat]) / 3.5) | (np.abs(e6[lat]) < 2e-4)), (e3, e6)
+
+
 def rigid_boom_data() -> dict:
     """boom40-spatial with every link 1000x stiffer in all three directions (its section tables, which would refuse
     the scaled EI, and the hot spots on them left out) and a 10 us step (the torsion floor, which scales with dt^2,
