@@ -5,7 +5,10 @@ The grid is configurations (named poses, or a one-parameter family such as ``rea
 × stroke frequencies (``START:STOP:STEP``, each reachable by the pump). Every point gives the tip acceleration RMS
 and peak of links 3 and 5 (m/s², magnitude of the world-frame (x, z) acceleration, the steady state only), the
 largest cylinder force amplitude (N, half the peak-to-peak of the dynamic force, over all cylinders) and the
-configuration's natural frequencies. Two engines:
+configuration's natural frequencies. On a spatial boom (``planar = false``) the tip accelerations are taken in the
+turret's frame (the boom's plane), each point adds the lateral response (`LATERAL_QUANTITIES`: the tip-5 acceleration
+along the turret's y axis, RMS and below 4 Hz) and runs at its configuration's slew angle (a named configuration's
+``slew_deg``); the pumping response does not depend on it (tests/test_sweep_spatial.py). Two engines:
 
 ``linear`` (fast)
     The linear engine of `boompump.coupling.linear_response`, factored for a grid. With ``hydrostatic=False`` the pipe forces
@@ -43,21 +46,23 @@ from __future__ import annotations
 
 from . import executors, linear_engine, outputs, run, spec, spectra, time_engine
 from .linear_engine import ConfigurationModel, configuration_model, linear_point, time_grid
-from .outputs import plot_resonance_map, read_sweep, safe_band, write_netcdf, write_sweep
+from .linear_engine import set_slew
+from .outputs import plot_lateral_map, plot_resonance_map, read_sweep, safe_band, write_netcdf, write_sweep
 from .run import SweepResults, run_sweep
-from .spec import (HEAD_STEP_M, N_HARMONICS, N_MODES, QUANTITIES, STEADY_WINDOW_S, Configuration, SweepSpec,
+from .spec import (HEAD_STEP_M, LATERAL_QUANTITIES, N_HARMONICS, N_MODES, QUANTITIES, STEADY_WINDOW_S, Configuration,
+                   SweepSpec,
                    family_configurations, make_spec, named_configurations, parse_frequencies)
 from .spectra import (PumpSpectrum, SpectrumCache, cache_dir, head_nodes, interpolate_spectrum, pipe_head_m,
                       pump_parameters, pump_spectrum)
 from .time_engine import time_point
 
 __all__ = [
-    "HEAD_STEP_M", "STEADY_WINDOW_S", "N_HARMONICS", "N_MODES", "QUANTITIES",
+    "HEAD_STEP_M", "STEADY_WINDOW_S", "N_HARMONICS", "N_MODES", "QUANTITIES", "LATERAL_QUANTITIES",
     "Configuration", "SweepSpec", "parse_frequencies", "named_configurations", "family_configurations", "make_spec",
     "PumpSpectrum", "pump_spectrum", "interpolate_spectrum", "head_nodes", "pipe_head_m", "pump_parameters",
     "SpectrumCache", "cache_dir",
-    "ConfigurationModel", "configuration_model", "time_grid", "linear_point",
+    "ConfigurationModel", "configuration_model", "time_grid", "linear_point", "set_slew",
     "time_point",
     "SweepResults", "run_sweep",
-    "safe_band", "write_netcdf", "read_sweep", "plot_resonance_map", "write_sweep",
+    "safe_band", "write_netcdf", "read_sweep", "plot_resonance_map", "plot_lateral_map", "write_sweep",
 ]
