@@ -20,7 +20,7 @@ moment about its centre of mass, times the sliver's rotary inertia and mass offs
 barrel brackets ride on the link's last piece) is counted where the bracket physically is, along the link.
 
 The read-outs, in the section's frame (t along the link toward its tip, n its upward normal, the side the pipe
-is on; for the turret t up and n toward the boom):
+is on; for the turret t up and n toward the boom: its body's z and x axes, turning with a slew):
 
     axial_force_N    N = −F·t        (tension positive)
     shear_force_N    V = F·n         (the inboard part pushing the outboard part along +n positive)
@@ -122,7 +122,7 @@ class SectionLoads:
         self._piece_com_off, self._piece_inertia = piece_com_off, piece_inertia
         self._turret_depth = np.array([s.position_m if s.link == 0 else 0.0 for s in self.spots])
         self._is_turret = np.array([s.link == 0 for s in self.spots])
-        self._base_z = float(m.body_pos[turret][2])
+        self._turret = int(turret)
 
         # per section, 0/1 over all bodies: the children of its cut (whose cfrc_int carry the outboard subtrees)
         self._cut_body = np.where(cut >= 0, cut, 0)  # (the turret: any row; its sliver terms are masked)
@@ -290,7 +290,7 @@ class SectionLoads:
         section_resultants_kernel(
             *(np.ascontiguousarray(raw[k]) for k in ("cint", "xfrc", "xpos", "xmat", "scom", "svel", "samom", "o",
                                                      "site", "force", "pipe_force", "pipe_path")),
-            self._child, self._cut_body, self._is_turret, self._offset, self._base_z - self._turret_depth,
+            self._child, self._cut_body, self._is_turret, self._offset, self._turret, self._turret_depth,
             self._ends_site, self._actuators, self._ends_cyl, self._ends_sign, self._own, self._kappa,
             self._share_m, self._share_l, self._com_off, self._sliver_mass, self._sliver_inertia,
             self._piece_com_off, self._piece_inertia, self._sub_mass, self._alpha, *pipe, N, V, M)

@@ -24,7 +24,7 @@ from boompump.jit import njit
 
 @njit
 def section_resultants_kernel(cint, xfrc, xpos, xmat, scom, svel, samom, o, site, force, pipe_force, pipe_path,
-                              child, cut_body, is_turret, offset, turret_c, ends_site, actuators, ends_cyl, ends_sign,
+                              child, cut_body, is_turret, offset, turret_body, turret_depth, ends_site, actuators, ends_cyl, ends_sign,
                               own_end, kappa, share_m, share_l, com_off, sliver_mass, sliver_inertia, piece_com_off,
                               piece_inertia, sub_mass, alpha, has_pipe, pipe_w, pipe_wc, pipe_a, pipe_e, pipe_j,
                               out_n, out_v, out_m):
@@ -37,7 +37,9 @@ def section_resultants_kernel(cint, xfrc, xpos, xmat, scom, svel, samom, o, site
     ``site`` (nsite, 3), ``force`` (nu) actuator forces, ``pipe_force`` (k, 2) and ``pipe_path`` (P, 2) the pipe's
     world (x, z) forces and path points. Constants (per section S, per cylinder end E): ``child`` (S, nbody) 0/1
     the cut's children (``is_turret`` rows: the turret subtree), ``cut_body`` (S), ``offset`` (S) the cut along the
-    cut body's x axis, m; ``turret_c`` (S) the turret cut's height, m; ``ends_site`` (E), ``actuators`` (J),
+    cut body's x axis, m; ``turret_body`` the turret's body, ``turret_depth`` (S) a turret cut's depth below its
+    origin (the joint-0 pivot) along its z axis, m (the turret's frame: t its z axis, n its x axis, toward the boom,
+    turning with a slew); ``ends_site`` (E), ``actuators`` (J),
     ``ends_cyl`` (E), ``ends_sign`` (E, −1 barrel, +1 rod); ``own_end`` and ``kappa`` (S, E) the ends on the cut
     body and the bodies-versus-brackets correction; the sliver's mass share, length share, centre offset, mass and
     rotary inertia and the piece's centre offset and inertia (S); ``sub_mass`` (nbody) subtree masses, kg;
@@ -84,11 +86,14 @@ def section_resultants_kernel(cint, xfrc, xpos, xmat, scom, svel, samom, o, site
         for s in range(S):
             cb = cut_body[s]
             tur = is_turret[s]
-            if tur:
-                t0, t1, t2 = 0.0, 0.0, 1.0
-                n0, n1, n2 = 1.0, 0.0, 0.0
+            if tur:  # a vertical column under the pivot in the turret's frame, its cut at the depth below it
+                t0, t1, t2 = xmat[t, turret_body, 2], xmat[t, turret_body, 5], xmat[t, turret_body, 8]
+                n0, n1, n2 = xmat[t, turret_body, 0], xmat[t, turret_body, 3], xmat[t, turret_body, 6]
                 x0, x1, x2 = 0.0, 0.0, 0.0
-                cc0, cc1, cc2 = 0.0, 0.0, turret_c[s]
+                dp = turret_depth[s]
+                cc0 = xpos[t, turret_body, 0] - dp * t0
+                cc1 = xpos[t, turret_body, 1] - dp * t1
+                cc2 = xpos[t, turret_body, 2] - dp * t2
             else:
                 t0, t1, t2 = xmat[t, cb, 0], xmat[t, cb, 3], xmat[t, cb, 6]
                 n0, n1, n2 = xmat[t, cb, 2], xmat[t, cb, 5], xmat[t, cb, 8]

@@ -45,7 +45,8 @@ def section_outputs(physics, coupling, lin, loads: SectionLoads | None = None, h
     m, d = physics.model, physics.data
     loads = SectionLoads(physics) if loads is None else loads  # (its pipe source is set here)
     pattern_f = np.zeros((len(coupling.force_body), 2))  # the pipe forces each sample sees (the patterns' rows)
-    loads.attach_pipe(coupling.pipe_layout(), pattern_f, coupling.path_points_m)
+    if physics.boom.planar:  # as the co-simulation's recorder: the split of the forces at the sections is planar
+        loads.attach_pipe(coupling.pipe_layout(), pattern_f, coupling.path_points_m)
     nv = m.nv
     qpos0, qvel0 = d.qpos.copy(), d.qvel.copy()
     xfrc0 = d.xfrc_applied.copy()
@@ -79,19 +80,23 @@ def section_outputs(physics, coupling, lin, loads: SectionLoads | None = None, h
     # the force patterns as MuJoCo would apply them: force at each point, moved to its body's centre of mass
     at(qacc=zero)  # (refreshes the path's state; this row is not used)
     G = generalised_force_matrix(physics, coupling) @ force_patterns(coupling).reshape(3, -1).T
-    pts = coupling.forces.points_m
-    pattern = force_patterns(coupling)  # (3, k, 2)
+    pattern = force_patterns(coupling)  # (3, k, 2): in the pipe model's plane
+    ex, ez = coupling.plane_axes()  # that plane's x and z in the world (a spatial boom's turn with the slew)
     f_rows = []
     on_piece = [i for i, b in enumerate(coupling.force_body) if b in coupling.piece_bodies]
     bodies = np.asarray(coupling.force_body)[on_piece]
+    pts = coupling.force_points_world()[on_piece]  # (x, 0, z) on a planar boom; 3-D, with the pipe's offset
     for j in range(3):
         d.xfrc_applied[:] = 0.0
         pattern_f[:] = pattern[j]
-        fx, fz = pattern[j, on_piece, 0], pattern[j, on_piece, 1]
-        rx, rz = pts[on_piece, 0] - d.xipos[bodies, 0], pts[on_piece, 1] - d.xipos[bodies, 2]
-        np.add.at(d.xfrc_applied[:, 0], bodies, fx)
-        np.add.at(d.xfrc_applied[:, 2], bodies, fz)
-        np.add.at(d.xfrc_applied[:, 4], bodies, rz * fx - rx * fz)  # y of (r × f) in the x-z plane
+        f = pattern[j, on_piece, 0, None] * ex + pattern[j, on_piece, 1, None] * ez  # world forces, N
+        r = pts - d.xipos[bodies]
+        np.add.at(d.xfrc_applied[:, 0], bodies, f[:, 0])
+        np.add.at(d.xfrc_applied[:, 1], bodies, f[:, 1])
+        np.add.at(d.xfrc_applied[:, 2], bodies, f[:, 2])
+        np.add.at(d.xfrc_applied[:, 3], bodies, r[:, 1] * f[:, 2] - r[:, 2] * f[:, 1])  # r × f about the CoM
+        np.add.at(d.xfrc_applied[:, 4], bodies, r[:, 2] * f[:, 0] - r[:, 0] * f[:, 2])
+        np.add.at(d.xfrc_applied[:, 5], bodies, r[:, 0] * f[:, 1] - r[:, 1] * f[:, 0])
         mujoco.mj_forward(m, d)
         d.qacc[:] = 0.0
         f_rows.append(next(row))
