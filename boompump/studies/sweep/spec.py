@@ -2,7 +2,8 @@
 ``reach:0:1:9``, joint angles in deg) × stroke frequencies (Hz, ``START:STOP:STEP``, each within the pump's maximum),
 validated from the command line's inputs into a `SweepSpec` whose `SweepSpec.point_key` hashes what defines each
 point; and the sweep's constants: the linear engine's head grid (``HEAD_STEP_M``, m), the time engine's steady window
-(``STEADY_WINDOW_S``, s), the harmonics and modes kept, and the reported `QUANTITIES` with their units (m s-2, N, Hz);
+(``STEADY_WINDOW_S``, s), the harmonics and modes kept, and the reported `QUANTITIES` with their units (m s-2, N, Hz;
+a spatial boom's `LATERAL_QUANTITIES` beside them, its configurations with their slew angles, deg);
 and what a stored point record is (`check_point_record`; `DamagedRecord` says what is wrong with one).
 """
 
