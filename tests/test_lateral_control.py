@@ -126,14 +126,26 @@ def test_slew_stop_residual_cut_by_15_db_within_the_drive_limits(lins, lateral, 
 
 
 @pytest.mark.xfail(strict=True, reason="known gap: the lateral LQG blended by its parts half-way between two named "
-                   "poses is unstable on the half-way plant (a pole at the Nyquist frequency, Re s ~ +170/s); exact at "
-                   "the named poses only. The design model's stiff torsion chain (aliased above 50 Hz) is the suspect")
+                   "poses is unstable on the half-way plant (max Re s +179, +172, +205 /s for long-span/high-reach, "
+                   "long-span/m-fold, high-reach/m-fold); exact at the named poses only. Measured cause: the design's "
+                   "regulator and Kalman gains, in physical joint coordinates, lean on the stiff local lateral/torsion "
+                   "hinge states. At its own pose the regulator's one-sample loop gain K (1 - a) B is 0.007-0.01, on the "
+                   "other poses' plants 0.3-40 (high-reach's K on the long-span plant: -24): state feedback with the "
+                   "blended K is unstable on the half-way plant (|z| 2.8-4.1), and so is the blended estimator alone "
+                   "(|z| 5.6-7.8); each named pose's own design on a half-way plant is unstable too (up to +59 /s), while "
+                   "the half-way pose's own design is stable (-0.041..-0.045 /s). A reduced design model (the first 5 "
+                   "lateral modes in modal coordinates scaled to unit accelerometer response, the rest residualised) "
+                   "blends stably (-0.041..-0.045 /s) but only with a slow estimator (slew disturbance 0.001 rad: slew-"
+                   "stop residual 6.8/12.3/7.2 dB, first-mode zeta 0.05 in long-span, below the 15 dB and 15 % floors); a "
+                   "faster one is destabilised by spillover of the 15-30 Hz modes (/tmp/w/h3_blend_diagnosis.py, h3)")
 @pytest.mark.parametrize("pair", [("long-span", "high-reach"), ("long-span", "m-fold"), ("high-reach", "m-fold")])
 def test_scheduled_blend_half_way_is_stable(spatial, lateral, pair):
+    # the named poses hold radians; the half-way pose's main joint angles in degrees, as linear_model takes them
     angles = 0.5 * (np.array(spatial.configurations[pair[0]]) + np.array(spatial.configurations[pair[1]]))
-    lin = linear_model(boom=spatial, angles_deg=list(angles))
+    lin = linear_model(boom=spatial, angles_deg=list(np.degrees(angles)))
+    assert lin.x0[list(lin.state_names).index("joint0_rad")] == pytest.approx(angles[0], abs=1e-3)
     lateral.reset(lin.y0)
-    assert lateral.weights.max() < 1.0
+    assert lateral.weights.max() < 0.9  # a real blend, not one pose
     poles = L.closed_loop_poles(lin, lateral)
     assert poles.real.max() < 0
 
