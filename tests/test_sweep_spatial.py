@@ -106,8 +106,9 @@ def test_the_lateral_response_is_mirror_symmetric_and_linear_in_a_small_offset(t
     plus = _linear(tmp_path, _boom_file(tmp_path, 0.35, "plus"), cfg, f, "plus")[1]
     minus = _linear(tmp_path, _boom_file(tmp_path, -0.35, "minus"), cfg, f, "minus")[1]
     for q in (*sweep.QUANTITIES, *LATERAL):
-        if q != "max_damage_per_hour":
-            np.testing.assert_allclose(minus.values[q], plus.values[q], rtol=1e-6, err_msg=q)
+        np.testing.assert_allclose(minus.values[q], plus.values[q], rtol=1e-6, err_msg=q)
+    np.testing.assert_allclose(minus.section_values["section_stress_range"],
+                               plus.section_values["section_stress_range"], rtol=1e-6)
     one = _linear(tmp_path, _boom_file(tmp_path, 0.01, "one"), cfg, f, "one")[1]
     two = _linear(tmp_path, _boom_file(tmp_path, 0.02, "two"), cfg, f, "two")[1]
     for q in LATERAL:
@@ -129,7 +130,7 @@ def test_the_linear_engines_map_does_not_depend_on_the_slew_angle(tmp_path):
     assert not res.errors
     for q in (*sweep.QUANTITIES, *LATERAL):
         if q == "max_damage_per_hour":
-            continue  # the sections: test_section_stresses_do_not_depend_on_the_slew_angle
+            continue  # the sections: test_section_stresses_do_not_depend_on_the_slew_angle (its tolerance)
         for a, b in _pairs(res, q):
             np.testing.assert_allclose(b, a, rtol=1e-6, err_msg=q)
     fn = res.natural_frequencies_hz
@@ -147,30 +148,30 @@ def test_the_time_engine_does_not_depend_on_the_slew_angle(tmp_path):
             for c in spec.configurations)
     assert "error" not in a and "error" not in b
     for q in (*sweep.QUANTITIES, *LATERAL):
-        if q != "max_damage_per_hour":
-            assert b[q] == pytest.approx(a[q], rel=1e-8), q
+        assert b[q] == pytest.approx(a[q], rel=1e-8), q
     assert a["tip5_lateral_acceleration_rms"] > 0.3 * a["tip5_acceleration_rms"]
     assert a["tip5_lateral_acceleration_rms_lowpass"] < a["tip5_lateral_acceleration_rms"]
-    # the links' sections too (the turret column's does not: test_section_stresses_do_not_depend_on_the_slew_angle)
-    names = [h.name for h in sweep.run._boom_of(spec).sections.hot_spots]
-    links = [k for k, n in enumerate(names) if n != "turret_column"]
+    # the monitored sections too (the turret column's moved by 23 % before b7d57cb)
+    assert b["max_damage_per_hour"] == pytest.approx(a["max_damage_per_hour"], rel=1e-8)
     for q in ("section_stress_range", "section_damage_per_hour"):
-        np.testing.assert_allclose(np.array(b[q])[links], np.array(a[q])[links], rtol=1e-8, atol=1e-300, err_msg=q)
+        np.testing.assert_allclose(b[q], a[q], rtol=1e-8, err_msg=q)
     np.testing.assert_allclose(b["natural_frequencies_hz"], a["natural_frequencies_hz"], rtol=1e-8)
 
 
-@pytest.mark.xfail(strict=True, reason="the monitored sections' stresses are not those of the boom's frame on a slewed "
-                   "spatial boom: the linear engine's stress ranges move at every section, by up to 56 % (long-span, "
-                   "slew 30 deg), 165 % (m-fold, 30 deg) and 553 % (high-reach, -120 deg) over 0.25-0.5 Hz, the same "
-                   "with the pipe centred or 0.35 m aside; the co-simulation's only at the turret column (23 % at "
-                   "long-span 0.40 Hz, slew 30 deg; `simulate`: its range 3.61 -> 2.76 MPa, static utilisation "
-                   "0.136 -> 0.118); the section loads "
-                   "(boompump/boom/loads.py, coupling/section_response.py) are not the sweep's to fix")
 def test_section_stresses_do_not_depend_on_the_slew_angle(tmp_path):
+    """The linear engine's monitored sections at 0 and slewed, stress ranges and damage per hour (measured within
+    3.4e-7 and 1.7e-8; until b7d57cb the
+    section outputs took the pump's force patterns in the world's x-z plane: up to 56 % off in long-span at 30 deg,
+    165 % in m-fold, 553 % in high-reach at -120 deg; the co-simulation's turret column 23 %)."""
     spec, res = _linear(tmp_path, _boom_file(tmp_path, 0.35), ",".join(c for pair in PAIRS for c in pair))
     s = res.section_values["section_stress_range"]
+    d = res.section_values["section_damage_per_hour"]
+    assert np.nanmax(s) > 1.0
     for i in range(0, 6, 2):
         np.testing.assert_allclose(s[i + 1], s[i], rtol=1e-6)
+        np.testing.assert_allclose(d[i + 1], d[i], rtol=1e-5, atol=1e-12 * np.nanmax(d))
+    for a, b in _pairs(res, "max_damage_per_hour"):
+        np.testing.assert_allclose(b, a, rtol=1e-5, atol=1e-12 * np.nanmax(a))
 
 
 # ------------------------------------------------------------------------------------------------ bookkeeping
