@@ -141,7 +141,8 @@ def test_the_linear_engines_map_does_not_depend_on_the_slew_angle(tmp_path):
 
 def test_the_time_engine_does_not_depend_on_the_slew_angle(tmp_path):
     """One point (long-span at 0.40 Hz; a steady run capped at 20 s: the comparison, not convergence, is the point)
-    at slew 0 and 30 deg: the co-simulations agree to round-off (measured 3e-10), the lateral response included."""
+    at slew 0 and 30 deg: the co-simulations agree to round-off (measured 9e-10, the sections 1.6e-9), the lateral
+    response included."""
     boom = _boom_file(tmp_path, 0.35)
     spec = sweep.make_spec(boom, "long-span,long-span-30", None, "0.4:0.4:0.1", "time", 20.0, None, 0.005)
     a, b = (sweep.time_point(spec.boom_path, c, 0.4, spec.duration_s, None, spec.steady_tolerance)
