@@ -116,8 +116,9 @@ def model_xml(boom: Boom) -> str:
     held = _count_controls_from(spec, printed, trim)
     qpos0 = _rest_pose(_compiled(spec), qpos_default)
     _rest_joints_at(spec, printed, qpos0)
+    stateful = printed.actuator_actnum > 0  # the cylinders' valve states (a spatial boom's slew servo has none)
     for name, (qpos, ctrl, act) in states.items():
-        spec.add_key(name=name, qpos=qpos.tolist(), ctrl=(ctrl - held).tolist(), act=(act - held).tolist())
+        spec.add_key(name=name, qpos=qpos.tolist(), ctrl=(ctrl - held).tolist(), act=(act - held[stateful]).tolist())
     header += (
         f"<!-- At rest without a keyframe: the cylinders' ctrl/act are stroke commands minus the\n"
         f"     {boom.default_config} trim ({', '.join(f'{s:.6g}' for s in held)} m), so ctrl = 0 holds that pose,\n"

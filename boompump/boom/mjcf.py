@@ -180,6 +180,7 @@ def _add_base(world: mujoco.MjsBody, boom: Boom, classes: _Classes) -> mujoco.Mj
     if not boom.planar and boom.spatial.slew is not None:
         slew = boom.spatial.slew
         turret.explicitinertial = True
+        turret.ipos = [0.0, 0.0, 0.0]  # set explicitly, or MjSpec.to_xml leaves the <inertial> out (MuJoCo 4.0.1)
         turret.mass = TURRET_MASS_KG
         turret.inertia = [0.5 * slew.turret_inertia_kgm2, 0.5 * slew.turret_inertia_kgm2, slew.turret_inertia_kgm2]
         turret.add_joint(name="slew", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0.0, 0.0, 1.0],
@@ -203,6 +204,7 @@ def _add_chassis(world: mujoco.MjsBody, boom: Boom) -> mujoco.MjsBody:
         return world
     body = world.add_body(name="base", pos=[0.0, 0.0, 0.0])
     body.explicitinertial = True
+    body.ipos = [0.0, 0.0, 0.0]  # as the turret's: else MjSpec.to_xml leaves the <inertial> out
     body.mass = TURRET_MASS_KG
     body.inertia = [CHASSIS_INERTIA_KGM2] * 3
     beta = boom.damping.beta_s
