@@ -278,6 +278,27 @@ def test_spatial_model_structure_and_describe():
     assert desc["base"] == {"roll_stiffness_Nm_per_rad": None, "pitch_stiffness_Nm_per_rad": None, "pivot_height_m": 0.0}
 
 
+def test_spatial_mjcf_prints_the_model_it_builds():
+    """`boompump generate`'s MJCF of boom40-spatial compiles to the model `build_model` makes (the turret's inertia
+    and every joint's stiffness and point to the file's 6 digits), link 1's first lateral hinge at h/sqrt(6)."""
+    import mujoco
+
+    from boompump.boom.generate import model_xml
+    from boompump.boom.mjcf import build_model
+
+    boom = load_boom("boom40-spatial")
+    printed, built = mujoco.MjModel.from_xml_string(model_xml(boom)), build_model(boom)
+    assert printed.nkey == 3 and printed.nv == built.nv
+    turret = built.body("turret").id
+    assert np.allclose(printed.body_inertia[turret], [1250.0, 1250.0, 2500.0], rtol=1e-6)
+    assert np.allclose(printed.body_inertia, built.body_inertia, rtol=1e-5)
+    assert np.allclose(printed.jnt_stiffness, built.jnt_stiffness, rtol=1e-5)
+    h = boom.links[0].length_m / boom.links[0].elements
+    for m in (printed, built):
+        assert m.jnt_pos[m.joint("link1_flex01_lateral").id][0] == pytest.approx((6**-0.5 - 0.5) * h, rel=1e-5)
+        assert not m.jnt_pos[m.joint("link1_flex03_lateral").id].any()
+
+
 def test_box_section_derivation():
     """Link 1 of boom40: I_lat and Bredt's J of the 800 x 450 mm box by hand, with E/2.6 and EI's calibration."""
     boom = load_boom("boom40-spatial")
