@@ -112,7 +112,7 @@ def test_the_lateral_response_is_mirror_symmetric_and_linear_in_a_small_offset(t
     one = _linear(tmp_path, _boom_file(tmp_path, 0.01, "one"), cfg, f, "one")[1]
     two = _linear(tmp_path, _boom_file(tmp_path, 0.02, "two"), cfg, f, "two")[1]
     for q in LATERAL:
-        np.testing.assert_allclose(two.values[q] / one.values[q], 2.0, rtol=5e-4, err_msg=q)  # measured 6e-5
+        np.testing.assert_allclose(two.values[q] / one.values[q], 2.0, rtol=5e-4, err_msg=q)  # measured 3e-5
     # and the vertical response does not see it (by symmetry the two decouple to first order; measured 4e-11)
     np.testing.assert_allclose(two.values["tip5_acceleration_rms"], one.values["tip5_acceleration_rms"], rtol=1e-8)
 
@@ -231,7 +231,7 @@ def test_the_engines_lateral_responses_agree_below_4_hz(tmp_path):
     """The lateral response by two paths: the linear engine's modal superposition and the nonlinear co-simulation
     (110 s runs), both with the rigid column (as tests/test_sweep.py's vertical comparison), the pipe 0.35 m aside,
     long-span and m-fold from the first lateral mode's neighbourhood (0.28 Hz) to 0.47 Hz. Below 4 Hz within 15 %
-    (measured: within 11.6 %; the vertical one within 17 % here, 4.5 % at and above 0.34 Hz). Broadband the time
+    (measured: within 12.0 %; the vertical one within 17 % here, 4.5 % at and above 0.34 Hz). Broadband the time
     engine carries the changeover's 8-25 Hz content (measured up to +64 %, m-fold at 0.28 Hz): not compared."""
     kw = dict(boom_path=_boom_file(tmp_path, 0.35), configs="long-span,m-fold", frequencies="0.28:0.47:0.0633333",
               pump_file="rigid-column")
