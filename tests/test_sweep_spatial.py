@@ -231,8 +231,8 @@ def test_the_engines_lateral_responses_agree_below_4_hz(tmp_path):
     """The lateral response by two paths: the linear engine's modal superposition and the nonlinear co-simulation
     (110 s runs), both with the rigid column (as tests/test_sweep.py's vertical comparison), the pipe 0.35 m aside,
     long-span and m-fold from the first lateral mode's neighbourhood (0.28 Hz) to 0.47 Hz. Below 4 Hz within 15 %
-    (measured: within 12.0 %; the vertical one within 17 % here, 4.5 % at and above 0.34 Hz). Broadband the time
-    engine carries the changeover's 8-25 Hz content (measured up to +64 %, m-fold at 0.28 Hz): not compared."""
+    (measured: within 12.0 %). Broadband the time engine carries the changeover's 8-25 Hz content (measured up to
+    +64 %, m-fold at 0.28 Hz, before a6c2a3f's lateral hinge): not compared."""
     kw = dict(boom_path=_boom_file(tmp_path, 0.35), configs="long-span,m-fold", frequencies="0.28:0.47:0.0633333",
               pump_file="rigid-column")
     lin = sweep.run_sweep(sweep.make_spec(engine="linear", **kw), tmp_path / "lin", workers=1)
