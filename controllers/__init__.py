@@ -10,6 +10,9 @@ stroke-command corrections added to the operator's (`boompump.controllers.base`)
 * ``lqg-lateral``: a spatial boom's lateral LQG through the slew drive (`.lateral`), scheduled like ``lqg``; its one
   output is the slew angle command correction (rad), not a stroke correction.
 
+On a spatial boom (issue 16) the three vertical designs act through the cylinders alone, on the sensors of the
+co-simulation's bus (`boompump.coupling.linear_model.vertical_submodel`); the slew drive is ``lqg-lateral``'s.
+
 Any of them can carry the stroke-synchronous cancellation of the pump's harmonics (`.harmonic`, parameter
 ``reject_harmonics = true``), an adaptive feedforward on top of the damping.
 
@@ -44,6 +47,8 @@ def make_controller(name: str, boom, config: str | None = None, scheduled: bool 
     cancel = {k: params.pop(k) for k in HARMONIC_PARAMETERS if k in params}
     if name == "lqg-lateral" and cancel.get("reject_harmonics", False):
         raise InputError("controller.reject_harmonics: not for lqg-lateral (the cancellation acts through the cylinders)")
+    if name != "lqg-lateral" and not boom.planar:
+        design = _vertical(design)  # the cylinders' group on a spatial boom: no slew, no lateral accelerometers
     if scheduled is None:
         scheduled = name != "imsc"
     if scheduled and name == "imsc":
@@ -61,9 +66,21 @@ def make_controller(name: str, boom, config: str | None = None, scheduled: bool 
 
     rates = np.array([ActuatorLimits().valve_flow_m3_s / j.cylinder.piston_area_m2 for j in boom.joints if j.cylinder])
     share = cancel.pop("harmonic_rate_share", DEFAULT_RATE_SHARE)
-    return design_harmonic_canceller(base, [linear_model(p, boom=boom) for p in poses],
+    from boompump.coupling.linear_model import vertical_submodel
+
+    return design_harmonic_canceller(base, [vertical_submodel(linear_model(p, boom=boom)) for p in poses],
                                      command_scale=rates / rates.max(), rate_budget_m_s=share * rates,
                                      **{HARMONIC_PARAMETERS[k]: v for k, v in cancel.items()})
+
+
+def _vertical(design):
+    """``design`` on a spatial boom's `vertical_submodel` (the cylinders, the bus's sensors, the in-plane states)."""
+    from boompump.coupling.linear_model import vertical_submodel
+
+    def on_cylinders(lin, **params):
+        return design(vertical_submodel(lin), **params)
+
+    return on_cylinders
 
 
 # parameters of the harmonic cancellation (`boompump.controllers.harmonic`): name -> design_harmonic_canceller's

@@ -25,7 +25,7 @@ from __future__ import annotations
 import control
 import numpy as np
 
-from boompump.coupling.linear_model import Linearization, modal_basis
+from boompump.coupling.linear_model import Linearization, modal_basis, vertical_submodel
 from boompump.boom.sensors import SensorNoise
 from boompump.controllers.base import DEFAULT_SAMPLE_TIME_S, LinearController, discrete_plant, natural_frequencies_hz
 
@@ -71,7 +71,12 @@ def design_lqg(lin: Linearization, sample_time_s: float = DEFAULT_SAMPLE_TIME_S,
 
     The defaults are the robust choice of the design study in docs/control.md: they keep every named configuration
     stable, with the pipe empty and with ±30 % mass and stiffness errors, at ζ1 ≥ 15 %.
+
+    On a spatial boom (issue 16) the design model is `vertical_submodel(lin)`: the LQG acts through the cylinders
+    alone, on the sensors of the co-simulation's bus, with the in-plane states (the slew drive and the lateral
+    accelerometers are the lateral LQG's, `boompump.controllers.lateral`); a planar boom's model is that already.
     """
+    lin = vertical_submodel(lin)  # a spatial boom: the cylinders, the bus's sensors, the in-plane states
     A, Bu, Bw, C, _, _ = discrete_plant(lin, sample_time_s)
     nx, nu = Bu.shape
     # roll-off: a first-order low-pass on every command (inside the controller), so its gain falls above rolloff_hz

@@ -238,6 +238,9 @@ class Commands:
         self._F = self._K // self._blocks  # boom steps per force block
         self._chunk = math.gcd(self._F, self._P if self._sub > 1 else self._K)  # boom steps between events
         self._u_cmd = np.zeros(len(actuators))
+        # the operator's stroke commands: commands_at's buffer holds every control, a spatial boom's slew last (the
+        # slew schedule's or the lateral loop's), so a cylinder loop adds its correction to the cylinders' part
+        self._u_op = sim._u[: len(actuators)]
         self._valves = sim.valves
         dt = sim.boom.simulation.timestep_s
         # the valves' command interval: the coupling step, or the controller's sample time inside it
@@ -264,8 +267,8 @@ class Commands:
             self._slew((k * self._K) % self._P == 0)
         elif loop is not None:
             if (k * self._K) % self._P == 0:
-                loop.update(u)  # sensors as of the last physics step (1 ms acquisition latency)
-            np.add(u, loop.correction, out=self._u_cmd)
+                loop.update(self._u_op)  # sensors as of the last physics step (1 ms acquisition latency)
+            np.add(self._u_op, loop.correction, out=self._u_cmd)
             u = self._u_cmd
         self._valves.command(u, self._interval_s, self._limits)  # clamped to the ranges in place, in the valves' kernel
 
@@ -278,7 +281,7 @@ class Commands:
             return
         physics, K, P, F, C = self._physics, self._K, self._P, self._F, self._chunk
         loop, u_cmd = self._loop, self._u_cmd
-        u_op = self._sim._u  # the operator's command (commands_at's buffer) holds over the coupling step
+        u_op = self._u_op  # the operator's command (commands_at's buffer) holds over the coupling step
         physics.step(C, after)
         for s in range(C, K, C):
             if s % F == 0:

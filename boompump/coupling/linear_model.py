@@ -28,13 +28,14 @@ links 3 and 5 (after the sensors of the bus): the tip sites' accelerations along
 turret's y axis at the equilibrium; gravity has no component along it, so a lateral accelerometer needs no
 correction to first order). The slew servo's torque k (u − ψ) acts at once, so the outputs have a direct
 feedthrough D from the slew command (the cylinders' commands pass through the valve lag and have none). A planar
-boom's model is unchanged.
+boom's model is unchanged. `vertical_submodel` is a spatial model as the cylinders see it (their commands, the
+bus's sensors, the in-plane states): what the vertical controllers design on.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import control
 import mujoco
@@ -191,6 +192,51 @@ def _lateral_readout(physics: BoomPhysics, bus: SensorBus):
         names.append(lateral_output_name(link))
     P = np.kron(np.eye(len(links)), normal[None, :])
     return np.array(idx), P, tuple(names)
+
+
+OUT_OF_PLANE_JOINTS = ("slew", "base_roll")  # a spatial boom's joints out of its plane besides the links' hinges
+
+
+def out_of_plane(state_name: str) -> bool:
+    """Whether a joint state (``<joint>_rad`` or ``<joint>_rate_rad_s``) moves the boom out of its plane: the links'
+    lateral and torsion hinges, the slew and the base's roll."""
+    joint = state_name.removesuffix("_rate_rad_s").removesuffix("_rad")
+    return joint.endswith(("_lateral", "_torsion")) or joint in OUT_OF_PLANE_JOINTS
+
+
+def vertical_submodel(lin: Linearization, tolerance: float = 1e-12) -> Linearization:
+    """A spatial boom's model as the cylinders see it (issue 16): the stroke commands and the disturbances as its
+    inputs (no slew command), the sensors of `boompump.boom.sensors` as its outputs (no lateral accelerometers), and
+    the in-plane states (the joints but the lateral and torsion hinges, the slew and the base's roll, their rates,
+    the valves) where they are decoupled from the others: on a boom symmetric about its plane A, the cylinders' and
+    the disturbances' columns of B and the sensors' rows of C have no entry between the two sets (boom40-spatial:
+    exactly zero in every pose), so the restriction is exact. A boom that couples them (a pipe beside the links'
+    axis) keeps every state. What the vertical controllers (`boompump.controllers`: lqg, imsc, decentralized, the
+    harmonic cancellation) design on, on the sensors the co-simulation's `SensorBus` gives; the slew drive is the
+    lateral controller's (`boompump.controllers.lateral`). A planar boom's model is returned as it is."""
+    nq = lin.n_q
+    out = np.array([out_of_plane(n) for n in lin.state_names[: 2 * nq]] + [False] * (len(lin.state_names) - 2 * nq))
+    lateral = np.array([n.endswith("_tip_acceleration_lateral_m_s2") for n in lin.output_names])
+    cols = [i for i, n in enumerate(lin.input_names) if n != SLEW_INPUT]
+    if not out.any() and not lateral.any() and len(cols) == len(lin.input_names):
+        return lin
+    rows = np.flatnonzero(~lateral)
+    n_commands = sum(1 for i in cols if i < lin.n_commands)
+    s, o = np.flatnonzero(~out), np.flatnonzero(out)
+    scale = lambda M: max(np.abs(M).max(), 1.0)  # noqa: E731
+    coupled = (np.abs(lin.A[np.ix_(s, o)]).max(initial=0.0) > tolerance * scale(lin.A)
+               or np.abs(lin.A[np.ix_(o, s)]).max(initial=0.0) > tolerance * scale(lin.A)
+               or np.abs(lin.B[np.ix_(o, cols)]).max(initial=0.0) > tolerance * scale(lin.B)
+               or np.abs(lin.C[np.ix_(rows, o)]).max(initial=0.0) > tolerance * scale(lin.C))
+    if coupled:
+        s = np.arange(len(lin.state_names))
+    n_q = int(np.count_nonzero(s < nq))
+    return replace(lin, A=lin.A[np.ix_(s, s)], B=lin.B[np.ix_(s, cols)], C=lin.C[np.ix_(rows, s)],
+                   D=lin.D[np.ix_(rows, cols)], state_names=tuple(lin.state_names[i] for i in s),
+                   input_names=tuple(lin.input_names[i] for i in cols),
+                   output_names=tuple(lin.output_names[i] for i in rows), x0=lin.x0[s],
+                   u0=lin.u0[[i for i in cols if i < lin.n_commands]], y0=lin.y0[rows], n_commands=n_commands,
+                   n_q=n_q)
 
 
 def linear_model(config: str | None = None, *, boom: Boom | None = None, angles_deg=None,
