@@ -179,7 +179,8 @@ class BoomPhysics:
 
     def set_configuration(self, config: str | None = None, angles_deg=None, angles_rad=None, tol_n: float = 1e-6,
                           pose_stiffness: bool = True) -> None:
-        """Put the boom at rest in static equilibrium under gravity with its main joints at the configured angles.
+        """Put the boom at rest in static equilibrium under gravity with its main joints at the configured angles
+        (and a spatial boom's turret at the named configuration's slew angle, `Boom.slew_rad`; at 0 for angles given).
 
         Solves for the elastic hinge angles and the stroke commands (cylinders locked, valve state =
         command) with Newton's method on the generalised forces. Raises `InputError` if a cylinder
@@ -200,6 +201,10 @@ class BoomPhysics:
             self.chambers.reference(statics.cylinder_forces_n(boom, q_main)[self.cylinder_joints])
             self.set_cylinder_stiffness(cylinder_gains(boom, q_main)[self.cylinder_joints])
         d.qpos[self.main_dofs] = q_main[self.cylinder_joints]
+        if self.slew_dof >= 0:  # a named configuration's slew angle (0 for angles given directly), held by the drive
+            slew = boom.slew_rad(config) if angles_rad is None and angles_deg is None else 0.0
+            d.qpos[m.jnt_qposadr[m.dof_jntid[self.slew_dof]]] = slew
+            d.ctrl[self.slew_actuator] = slew
         strokes = np.array([cylinders.stroke_m(boom.joints[j].cylinder, q_main[j]) for j in self.cylinder_joints])
         x = np.concatenate([np.zeros(len(self.flex_dofs)), strokes])
         nf = len(self.flex_dofs)
