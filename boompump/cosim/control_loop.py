@@ -70,8 +70,14 @@ class ControlLoop:
         self.bus = bus
         self.sample_time_s = controller.sample_time_s
         if tuple(controller.sensor_names) != tuple(bus.names):
-            raise ValueError("controller: its sensors do not match the boom's sensor vector")
+            extra = [n for n in controller.sensor_names if n not in bus.names]
+            raise ValueError("controller: its sensors do not match the boom's sensor vector"
+                             + (f" (not on the bus: {', '.join(extra)}; a spatial boom's cylinder controller is "
+                                f"designed on linear_model.vertical_submodel)" if extra else ""))
         cyl = [physics.boom.joints[j].cylinder for j in physics.cylinder_joints]
+        n_commands = getattr(controller, "n_commands", len(cyl))
+        if n_commands != len(cyl):
+            raise ValueError(f"controller: {n_commands} commands for the boom's {len(cyl)} cylinders")
         areas = np.array([c.piston_area_m2 for c in cyl])
         self.noise_std = (noise.std_for(bus.names, force_noise_areas(physics.boom, physics.cylinder_joints))
                           if noise is not None else np.zeros(bus.n))

@@ -1,0 +1,188 @@
+"""The vertical controllers on the spatial boom (issue 16): the LQG through the five cylinders alone.
+
+On a spatial boom the linear model has the slew command as a sixth input and the lateral tip accelerometers as two
+more outputs; the vertical LQG designs on `linear_model.vertical_submodel` (the cylinders' commands, the sensors of
+the co-simulation's `SensorBus`, the in-plane states), so it runs in `ControlLoop` and leaves the slew drive to the
+lateral LQG (tests/test_lateral_loop.py). boom40-spatial's in-plane part is boom40 (models/boom40-spatial.toml), and
+its in-plane states are exactly decoupled from the lateral and torsion hinges and the slew: the truth here is the
+planar boom, an independent model file and MJCF, and the energy-share mode kinds of `boompump.boom.modal`.
+
+Measured on this machine (long-span; the command that reproduces each is the test named):
+
+* designed closed loop (`closed_loop_poles` on the vertical submodel): ζ1 = 0.289 on both booms (0.014 open loop),
+  equal to 1e-9; stable;
+* resonant pumping at the first vertical mode (0.470 Hz from `modes`, the default pump), 60 s, tip-5 vertical
+  acceleration RMS over the second half, open over closed loop: 6.47 dB broadband and 10.01 dB below 4 Hz on
+  boom40-spatial, the same on boom40 to 1e-9 (the test asserts floors 3 dB under: 3.5 dB and 7 dB, and the two booms
+  within 0.5 dB); with the harmonic cancellation 7.76 dB and 16.20 dB on boom40-spatial.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from boompump.boom.boomfile import load_boom
+from boompump.boom.physics import BoomPhysics
+from boompump.boom.sensors import SensorBus
+from boompump.controllers import make_controller
+from boompump.controllers.base import closed_loop_poles, first_mode_damping, natural_frequencies_hz
+from boompump.coupling.linear_model import SLEW_INPUT, linear_model, out_of_plane, vertical_submodel
+
+SPATIAL = "models/boom40-spatial.toml"
+PLANAR = "models/boom40.toml"
+CONFIG = "long-span"
+
+
+@pytest.fixture(scope="module")
+def booms(repo):
+    return load_boom(repo / SPATIAL), load_boom(repo / PLANAR)
+
+
+@pytest.fixture(scope="module")
+def models(booms):
+    spatial, planar = booms
+    return linear_model(CONFIG, boom=spatial), linear_model(CONFIG, boom=planar)
+
+
+def first_vertical_mode_hz(boom, config=CONFIG) -> float:
+    """The lowest mode `modes` calls vertical (kinetic-energy share in-plane above 80 %)."""
+    from boompump.boom.modal import modes
+
+    md = modes(BoomPhysics(boom, config), 8)
+    return float(md.frequencies_hz[[k == "vertical" for k in md.kinds]][0])
+
+
+def test_the_vertical_submodel_is_the_cylinders_view_of_the_spatial_boom(booms, models):
+    spatial, planar = booms
+    full, flat = models
+    sub = vertical_submodel(full)
+    # inputs: the five stroke commands and the disturbances, no slew; outputs: the bus's sensors, no lateral ones
+    assert SLEW_INPUT in full.input_names and SLEW_INPUT not in sub.input_names
+    assert sub.n_commands == 5 and sub.input_names[:5] == flat.input_names[:5]
+    assert sub.output_names == tuple(SensorBus(BoomPhysics(spatial, CONFIG)).names) == flat.output_names
+    assert not any(out_of_plane(n) for n in sub.state_names)
+    assert len(sub.state_names) == 2 * sub.n_q + 5
+    # the restriction is exact: the dropped states neither drive nor are driven by the kept ones
+    keep = [full.state_names.index(n) for n in sub.state_names]
+    drop = sorted(set(range(len(full.state_names))) - set(keep))
+    assert np.abs(full.A[np.ix_(keep, drop)]).max() == 0.0 and np.abs(full.A[np.ix_(drop, keep)]).max() == 0.0
+    # ... and it is the planar boom: its vertical frequencies are boom40's and `modes`' vertical ones
+    np.testing.assert_allclose(natural_frequencies_hz(sub.A, 4), natural_frequencies_hz(flat.A, 4), rtol=1e-7)
+    assert natural_frequencies_hz(sub.A, 1)[0] == pytest.approx(first_vertical_mode_hz(spatial), rel=1e-6)
+    assert natural_frequencies_hz(full.A, 1)[0] < 0.7 * natural_frequencies_hz(sub.A, 1)[0]  # the full model's f1 is lateral
+    # a planar boom's model is returned as it is (its controllers bit-identical)
+    assert vertical_submodel(flat) is flat
+
+
+def test_the_vertical_lqg_runs_on_the_bus_through_the_cylinders_and_damps_the_first_vertical_mode(booms, models):
+    spatial, planar = booms
+    zetas = {}
+    for boom, lin in zip(booms, models):
+        sub = vertical_submodel(lin)
+        c = make_controller("lqg", boom, CONFIG, scheduled=False)
+        assert c.n_commands == 5
+        assert tuple(c.sensor_names) == tuple(SensorBus(BoomPhysics(boom, CONFIG)).names)
+        poles = closed_loop_poles(sub, c)
+        assert poles.real.max() < 0.0
+        f = natural_frequencies_hz(sub.A)
+        zetas[boom.name] = (first_mode_damping(np.linalg.eigvals(sub.A), *f), first_mode_damping(poles, *f))
+    print("zeta1 open -> closed:", zetas)
+    (z_open, z_spatial), (_, z_planar) = zetas[spatial.name], zetas[planar.name]
+    assert z_open < 0.03
+    assert z_spatial >= 0.15  # the planar LQG's design floor (docs/control.md)
+    assert z_spatial == pytest.approx(z_planar, abs=1e-6)  # the same in-plane boom, the same design
+
+
+def test_the_cylinder_loop_refuses_a_controller_that_is_not_on_the_bus(booms, models):
+    from boompump.controllers.base import LinearController
+    from boompump.cosim.control_loop import ControlLoop
+
+    spatial, _ = booms
+    full, _ = models
+    physics = BoomPhysics(spatial, CONFIG)
+    bus = SensorBus(physics)
+    ny, nu = len(full.output_names), full.n_commands
+    on_full = LinearController("x", 0.01, np.zeros((1, 1)), np.zeros((1, ny)), np.zeros((1, nu)), np.zeros((nu, 1)),
+                               np.zeros((nu, ny)), full.y0.copy(), full.output_names)
+    with pytest.raises(ValueError, match="not on the bus: link3_tip_acceleration_lateral_m_s2"):
+        ControlLoop(on_full, bus, physics)
+    nb = bus.n
+    six = LinearController("x", 0.01, np.zeros((1, 1)), np.zeros((1, nb)), np.zeros((1, 6)), np.zeros((6, 1)),
+                           np.zeros((6, nb)), np.zeros(nb), tuple(bus.names))
+    with pytest.raises(ValueError, match="6 commands for the boom's 5 cylinders"):
+        ControlLoop(six, bus, physics)
+
+
+def _resonant_reduction_db(boom, controller, duration_s=60.0):
+    """(broadband, below 4 Hz) reduction of the tip-5 vertical acceleration RMS (second half), open over closed loop,
+    pumping at the boom's first vertical mode (`modes`) with the default pump."""
+    from boompump.cosim.analysis import lowpass_tip_acceleration
+    from boompump.cosim.scenario import scenario_from_options
+    from boompump.cosim.simulation import CoSimulation
+
+    sc = scenario_from_options(None, CONFIG, first_vertical_mode_hz(boom), duration_s)
+    rms = []
+    for c in (None, controller):
+        res = CoSimulation(sc, boom=boom, controller=c).run(progress=False)
+        assert res.status == "complete"
+        keep = res.time_s >= 0.5 * res.time_s[-1]
+        az = res.signals["tip5_acceleration"][keep, 1]
+        az_band = lowpass_tip_acceleration(res, 4.0)[keep, 1]
+        rms.append((math.sqrt(np.mean(az**2)), math.sqrt(np.mean(az_band**2))))
+    (o, ob), (c_, cb) = rms
+    return 20 * math.log10(o / c_), 20 * math.log10(ob / cb)
+
+
+@pytest.mark.slow
+def test_the_vertical_lqg_in_the_cosimulation_cuts_resonant_vertical_acceleration_as_on_the_planar_boom(booms):
+    # the API of the issue: CoSimulation(scenario, controller=make_controller("lqg", boom, "long-span")), scheduled
+    spatial, planar = booms
+    db_spatial = _resonant_reduction_db(spatial, make_controller("lqg", spatial, CONFIG))
+    db_planar = _resonant_reduction_db(planar, make_controller("lqg", planar, CONFIG))
+    print(f"resonant pumping, tip-5 vertical RMS reduction (broadband, below 4 Hz): boom40-spatial "
+          f"{db_spatial[0]:.2f}, {db_spatial[1]:.2f} dB; boom40 {db_planar[0]:.2f}, {db_planar[1]:.2f} dB")
+    # measured 6.47 and 10.01 dB on both booms (module doc): floors 3 dB under, and the planar boom's margin
+    assert db_spatial[0] >= 3.5 and db_spatial[1] >= 7.0
+    assert db_spatial == pytest.approx(db_planar, abs=0.5)
+
+
+@pytest.mark.slow
+def test_the_harmonic_cancellation_runs_on_the_spatial_boom(booms):
+    spatial, _ = booms
+    c = make_controller("lqg", spatial, CONFIG, reject_harmonics=True)
+    assert tuple(c.sensor_names) == tuple(SensorBus(BoomPhysics(spatial, CONFIG)).names) and c.n_commands == 5
+    db = _resonant_reduction_db(spatial, c)
+    print(f"resonant pumping with the harmonic cancellation: {db[0]:.2f} dB broadband, {db[1]:.2f} dB below 4 Hz")
+    assert db[0] >= 4.5 and db[1] >= 13.0  # measured 7.76 and 16.20 dB (module doc): 3 dB under
+
+
+def test_the_other_cylinder_designs_build_on_the_bus_of_the_spatial_boom(booms):
+    spatial, _ = booms
+    names = tuple(SensorBus(BoomPhysics(spatial, CONFIG)).names)
+    for name in ("imsc", "decentralized"):
+        c = make_controller(name, spatial, CONFIG, scheduled=False)
+        assert tuple(c.sensor_names) == names and c.n_commands == 5, name
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, raises=AssertionError,
+                   reason="studies/control_eval.py (outside this change's files) judges the closed loop on the full "
+                          "spatial model (6 inputs, the slew's feedthrough: closed_loop_poles raises) and takes its "
+                          "first mode, the lateral 0.28 Hz, for f1; /tmp/w/h5-control-eval.patch evaluates on "
+                          "vertical_submodel (then: exit 0, zeta1 0.289, f1 0.470 Hz)")
+def test_control_eval_runs_the_vertical_lqg_on_the_spatial_boom_from_the_command_line(repo, tmp_path):
+    r = subprocess.run([sys.executable, "-m", "boompump", "control-eval", "--boom", str(repo / SPATIAL),
+                        "--controller", "lqg", "--config", CONFIG, "--duration", "20", "--json",
+                        "--out", str(tmp_path)], capture_output=True, text=True, timeout=900, cwd=tmp_path)
+    assert r.returncode == 0, r.stderr[-2000:]
+    rep = json.loads(r.stdout)
+    assert rep["controller"] == "lqg" and rep["closed_loop_stable"]
+    assert rep["natural_frequencies_hz"][0] == pytest.approx(0.470, abs=0.002)  # the first vertical mode
+    assert rep["first_mode_damping_ratio"] >= 0.15
+    assert (tmp_path / "control_eval.json").exists()
