@@ -182,11 +182,6 @@ def test_the_sweeps_linear_model_of_a_slewed_configuration_has_the_unslewed_freq
     assert turned.head_m == pytest.approx(flat.head_m, abs=1e-9)
 
 
-@pytest.mark.xfail(strict=True, reason="BoomPhysics.set_configuration (boompump/boom/physics.py, not the sweep's) does "
-                   "not yet turn the turret to a named configuration's slew angle, so simulate, modes and describe run "
-                   "a slewed name at slew 0 (measured: 0.0 rad for long-span-30); the sweep turns it itself "
-                   "(set_slew). A 9-line change in set_configuration (with describe's slew.angle_rad) was proposed "
-                   "with this test")
 def test_a_named_configurations_slew_reaches_the_physics():
     from boompump.boom.physics import BoomPhysics
 

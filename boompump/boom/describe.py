@@ -20,8 +20,9 @@ from boompump.boom.spatial import link_torsional_inertia_kgm
 from boompump.boom.structure import all_lumped_masses
 
 
-def describe(boom: Boom, angles_rad: np.ndarray) -> dict:
-    """The complete mechanical description of the linear boom model at a configuration (SI units)."""
+def describe(boom: Boom, angles_rad: np.ndarray, slew_rad: float = 0.0) -> dict:
+    """The complete mechanical description of the linear boom model at a configuration (SI units); ``slew_rad``:
+    a spatial boom's slew angle (a named configuration's, `Boom.slew_rad`), reported as slew.angle_rad."""
     links = []
     absolute = 0.0
     for i, link in enumerate(boom.links):
@@ -87,7 +88,7 @@ def describe(boom: Boom, angles_rad: np.ndarray) -> dict:
         "links": links,
         "joints": joints,
         "lumped_masses": lumped,
-        **_spatial(boom),
+        **_spatial(boom, slew_rad),
         "damping": {"alpha_per_s": boom.damping.alpha_per_s, "beta_s": boom.damping.beta_s},
         "hydraulics": {"air_content": hyd.air_content, "rod_back_pressure_pa": hyd.rod_back_pressure_pa,
                        "vapour_pressure_pa": hyd.vapour_pressure_pa, "atmospheric_pressure_pa": chambers.P_ATM_PA},
@@ -107,14 +108,14 @@ def describe(boom: Boom, angles_rad: np.ndarray) -> dict:
     }
 
 
-def _spatial(boom: Boom) -> dict:
+def _spatial(boom: Boom, slew_rad: float = 0.0) -> dict:
     """``slew`` and ``base`` (docs/boom-file.md, "describe --json"): null slew where the turret is fixed (a planar
     boom, or a spatial one without [slew]); base stiffnesses null where rigid; the pipe's lateral offset."""
     sp = boom.spatial
     slew = None
     if not boom.planar and sp.slew is not None:
         slew = {"stiffness_Nm_per_rad": sp.slew.stiffness_Nm_per_rad, "damping_Nms_per_rad": sp.slew.damping_Nms_per_rad,
-                "turret_inertia_kgm2": sp.slew.turret_inertia_kgm2, "angle_rad": 0.0,
+                "turret_inertia_kgm2": sp.slew.turret_inertia_kgm2, "angle_rad": float(slew_rad),
                 "angle_limits_rad": list(sp.slew.angle_limits_rad)}
     base = sp.base if not boom.planar else None
     return {

@@ -57,7 +57,7 @@ def _boom_and_angles(args) -> tuple[Boom, np.ndarray, str]:
 
 def _cmd_describe(args) -> int:
     boom, q, label = _boom_and_angles(args)
-    desc = describe(boom, q)
+    desc = describe(boom, q, boom.slew_rad(args.config) if args.angles is None else 0.0)
     desc["config"] = label
     if args.json:
         print(json_text(desc, "describe", allow_nan=False, default=str).replace("Infinity", '"inf"'))
@@ -88,7 +88,8 @@ def _cmd_describe(args) -> int:
         slew, base = desc["slew"], desc["base"]
         print("slew: fixed turret" if slew is None else
               f"slew: k {slew['stiffness_Nm_per_rad']:.3e} N m/rad, c {slew['damping_Nms_per_rad']:.3e} N m s/rad, "
-              f"J_turret {slew['turret_inertia_kgm2']:.3g} kg m^2")
+              f"J_turret {slew['turret_inertia_kgm2']:.3g} kg m^2"
+              + (f"; at {math.degrees(slew['angle_rad']):g} deg" if slew["angle_rad"] else ""))
         print("base: " + ", ".join(f"{axis} {'rigid' if base[key] is None else f'{base[key]:.3e} N m/rad'}"
                                    for axis, key in (("roll", "roll_stiffness_Nm_per_rad"),
                                                      ("pitch", "pitch_stiffness_Nm_per_rad"))))
@@ -111,7 +112,8 @@ def _cmd_modes(args) -> int:
     if args.plot:
         check_output(args.plot, "--plot", "file", (".png", ".pdf", ".svg"))
     boom, q, label = _boom_and_angles(args)
-    physics = BoomPhysics(boom, angles_deg=np.degrees(q), gravity=not args.no_gravity)
+    physics = (BoomPhysics(boom, angles_deg=np.degrees(q), gravity=not args.no_gravity) if args.angles is not None
+               else BoomPhysics(boom, args.config, gravity=not args.no_gravity))  # a named one: with its slew
     md = modes(physics, args.count)
     if (md.damping_ratios < 0).any():
         k = int(np.argmax(md.damping_ratios < 0))
