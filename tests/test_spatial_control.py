@@ -14,7 +14,8 @@ Measured on this machine (long-span; the command that reproduces each is the tes
 * resonant pumping at the first vertical mode (0.470 Hz from `modes`, the default pump), 60 s, tip-5 vertical
   acceleration RMS over the second half, open over closed loop: 6.47 dB broadband and 10.01 dB below 4 Hz on
   boom40-spatial, the same on boom40 to 1e-9 (the test asserts floors 3 dB under: 3.5 dB and 7 dB, and the two booms
-  within 0.5 dB); with the harmonic cancellation 7.76 dB and 16.20 dB on boom40-spatial.
+  within 0.5 dB); slewing 30 deg while pumping 6.42 and 9.98 dB; with the harmonic cancellation 7.76 dB and
+  16.20 dB on boom40-spatial.
 """
 
 from __future__ import annotations
@@ -119,18 +120,27 @@ def test_the_cylinder_loop_refuses_a_controller_that_is_not_on_the_bus(booms, mo
         ControlLoop(six, bus, physics)
 
 
-def _resonant_reduction_db(boom, controller, duration_s=60.0):
+def _resonant_reduction_db(boom, controller, duration_s=60.0, slew_to_deg=None):
     """(broadband, below 4 Hz) reduction of the tip-5 vertical acceleration RMS (second half), open over closed loop,
-    pumping at the boom's first vertical mode (`modes`) with the default pump."""
+    pumping at the boom's first vertical mode (`modes`) with the default pump; ``slew_to_deg``: slewing there
+    (trapezoidal, from 0.5 to 7.5 s) while pumping."""
+    import dataclasses
+
     from boompump.cosim.analysis import lowpass_tip_acceleration
     from boompump.cosim.scenario import scenario_from_options
     from boompump.cosim.simulation import CoSimulation
+    from boompump.cosim.slew import SlewMove
 
     sc = scenario_from_options(None, CONFIG, first_vertical_mode_hz(boom), duration_s)
+    if slew_to_deg is not None:
+        sc = dataclasses.replace(sc, slews=(SlewMove(start_s=0.5, duration_s=7.0, to_deg=slew_to_deg, by_deg=None,
+                                                     profile="trapezoidal"),))
     rms = []
     for c in (None, controller):
         res = CoSimulation(sc, boom=boom, controller=c).run(progress=False)
         assert res.status == "complete"
+        if slew_to_deg is not None:  # the slew schedule drives the turret while the cylinder loop runs
+            assert math.degrees(res.signals["slew_angle"][-1]) == pytest.approx(slew_to_deg, abs=0.1)
         keep = res.time_s >= 0.5 * res.time_s[-1]
         az = res.signals["tip5_acceleration"][keep, 1]
         az_band = lowpass_tip_acceleration(res, 4.0)[keep, 1]
@@ -150,6 +160,14 @@ def test_the_vertical_lqg_in_the_cosimulation_cuts_resonant_vertical_acceleratio
     # measured 6.47 and 10.01 dB on both booms (module doc): floors 3 dB under, and the planar boom's margin
     assert db_spatial[0] >= 3.5 and db_spatial[1] >= 7.0
     assert db_spatial == pytest.approx(db_planar, abs=0.5)
+    # slewing 30 deg while pumping: the slew schedule writes the slew control while the loop corrects the cylinders'
+    # commands, and the bus reads in the turret's plane, so the slewed boom is the unslewed one turned. Measured
+    # 6.42 / 9.98 dB. (Not a check of the turret-plane read-out itself: with the bus forced to the world x-z plane it
+    # was 6.46 / 10.17 dB, the estimator's biases absorbing the inclinometers' offsets; tests/test_slewed_sensors.py
+    # checks the read-out.)
+    db_slewed = _resonant_reduction_db(spatial, make_controller("lqg", spatial, CONFIG), slew_to_deg=30.0)
+    print(f"... while slewing 30 deg: {db_slewed[0]:.2f}, {db_slewed[1]:.2f} dB")
+    assert db_slewed == pytest.approx(db_spatial, abs=0.3)
 
 
 @pytest.mark.slow
