@@ -189,3 +189,36 @@ def test_a_named_configurations_slew_reaches_the_physics():
     physics = BoomPhysics(boom, "long-span-30")
     assert physics.slew_angle_rad() == pytest.approx(math.radians(30.0), abs=1e-12)
     assert physics.data.ctrl[physics.slew_actuator] == pytest.approx(math.radians(30.0), abs=1e-15)
+
+
+def test_simulate_reads_the_slewed_boom_in_its_own_plane():
+    """A co-simulation of a slewed named configuration (the pipe 0.35 m aside, so the boom also moves laterally)
+    gives the unslewed one's read-outs: the tips' positions along the boom's plane (recorder: x along the slew
+    command's plane), the tip placement and the section fatigue, within round-off. With the tips' horizontal positions
+    along the world x axis (before), `simulate`'s horizontal RMS read 0.55 mm at slew 0 and 19.6 mm at 30 deg
+    (long-span, centred pipe)."""
+    import dataclasses
+
+    from boompump.cosim import analysis
+    from boompump.cosim.scenario import load_scenario
+    from boompump.cosim.simulation import CoSimulation
+
+    text = SPATIAL.replace("lateral_offset_m = 0.0 ", "lateral_offset_m = 0.35 ", 1)
+    assert text != SPATIAL
+    out = {}
+    for slew in (0.0, 30.0):
+        boom = _boom(_with_configs(text, f"ls = {{ angles_deg = [0.0, 0.0, 0.0, 0.0, 0.0], slew_deg = {slew} }}"))
+        sc = dataclasses.replace(load_scenario("pumping"), duration_s=30.0, config="ls")
+        res = CoSimulation(sc, boom=boom).run(progress=False)
+        assert res.status == "complete"
+        w = analysis.analysis_window(res)
+        out[slew] = (res.signals, analysis.tip_placement(res, w), analysis.section_fatigue(res, w))
+    (s0, p0, f0), (s1, p1, f1) = out[0.0], out[30.0]
+    assert p0["tip_displacement_mm"]["horizontal_rms"] > 0.1  # the boom moves: there is something to compare
+    for key, v in p0["tip_displacement_mm"].items():
+        assert p1["tip_displacement_mm"][key] == pytest.approx(v, rel=1e-6, abs=1e-6), key
+    for name in ("tip5_position", "tip3_position", "tip5_lateral_position", "tip5_acceleration"):
+        np.testing.assert_allclose(s1[name], s0[name], rtol=0, atol=1e-7 * (1 + np.abs(s0[name]).max()), err_msg=name)
+    assert np.abs(s0["tip5_lateral_position"] - s0["tip5_lateral_position"].mean()).max() > 1e-4  # lateral motion
+    for name, r in f0["fatigue"].items():
+        assert f1["fatigue"][name]["max_stress_range_mpa"] == pytest.approx(r["max_stress_range_mpa"], rel=1e-6)

@@ -20,8 +20,10 @@ from boompump.boom.sensors import SensorBus
 SIGNALS = {
     "tip3_acceleration": ("m s-2", "world-frame (x, z) acceleration of the tip of link 3 (accelerometer site), gravity removed"),
     "tip5_acceleration": ("m s-2", "world-frame (x, z) acceleration of the tip of link 5 (accelerometer site), gravity removed"),
-    "tip3_position": ("m", "world (x, z) of the tip of link 3"),
-    "tip5_position": ("m", "world (x, z) of the tip of link 5"),
+    "tip3_position": ("m", "world (x, z) of the tip of link 3 (a spatial boom: x along the boom plane of the slew "
+                           "command)"),
+    "tip5_position": ("m", "world (x, z) of the tip of link 5 (a spatial boom: x along the boom plane of the slew "
+                           "command)"),
     "inclination": ("rad", "inclinometer of each link: mid-span angle from horizontal"),
     "joint_angle": ("rad", "main joint angles"),
     "cylinder_stroke": ("m", "cylinder strokes (extension beyond retracted)"),
@@ -208,13 +210,17 @@ class Recorder:
     def _lateral(self, rec, n: int) -> None:
         """The spatial boom's signals from the raw rows: the slew sensors, and the tip's world position and
         acceleration (FRAMELINACC, world frame; gravity has no y part) projected on the normal of the commanded
-        boom plane (-sin u, cos u, 0) about the slew axis (world z through the origin)."""
+        boom plane (-sin u, cos u, 0) about the slew axis (world z through the origin); the tips' horizontal
+        positions along that plane (cos u, sin u, 0)."""
         m, raw = self._m, self._raw_sensor[:n]
         adr = lambda name: int(m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, name)])  # noqa: E731
         u = rec["slew_angle_command"][:n] if self._slew >= 0 else np.zeros(n)
         s, c = np.sin(u), np.cos(u)
         tip = self._raw_tips[:n, 1]
         rec["tip5_lateral_position"][:n] = -s * tip[:, 0] + c * tip[:, 1]
+        # the tips' horizontal positions along that plane (c, s, 0): a slew turns the boom, not its read-outs
+        rec["tip5_position"][:n, 0] = c * tip[:, 0] + s * tip[:, 1]
+        rec["tip3_position"][:n, 0] = c * self._raw_tips[:n, 0, 0] + s * self._raw_tips[:n, 0, 1]
         a = adr(f"{self._physics.boom.links[-1].name}_tip_linacc")
         rec["tip5_lateral_acceleration"][:n] = -s * raw[:, a] + c * raw[:, a + 1]
         if self._slew >= 0:
