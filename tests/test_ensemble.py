@@ -191,6 +191,26 @@ def test_calibration_holds_the_first_frequency():
     assert low.ei_scale > 1.2 and high.ei_scale < 0.9
 
 
+def test_calibration_on_the_spatial_boom_holds_its_first_vertical_mode():
+    """On boom40-spatial the calibrated f1 is the first in-plane mode (the measured 0.47 Hz), not the lowest one
+    (lateral, the slew drive's 0.28 Hz, which the links' EI hardly move: calibrating on it rejected members); it
+    equals the planar boom's within 0.5 % (the spatial model's vertical modes are the planar ones), and the low and
+    high members are held to it as on the planar boom, with the planar boom's EI factors."""
+    from boompump.boom import modal
+    from boompump.boom.physics import BoomPhysics
+
+    planar, spatial, pump = load_boom(), load_boom("boom40-spatial"), load_pump()
+    f1 = mb.first_frequency_hz(spatial, "long-span")
+    assert f1 == pytest.approx(mb.first_frequency_hz(planar, "long-span"), rel=5e-3)
+    lowest = modal.undamped_frequencies_hz(BoomPhysics(spatial.with_pipe(True), "long-span"), 1)[0]
+    assert lowest < 0.7 * f1  # the lateral mode lies below it: the choice matters
+    reg = _registry(hold=True)
+    ref = member_inputs(planar, pump, reg, [p.low for p in reg.parameters], mb.first_frequency_hz(planar, "long-span"))
+    low = member_inputs(spatial, pump, reg, [p.low for p in reg.parameters], f1)
+    assert mb.first_frequency_hz(low.boom, "long-span") == pytest.approx(f1, rel=1e-7)
+    assert low.ei_scale == pytest.approx(ref.ei_scale, rel=5e-3)
+
+
 def _ensemble_json(path) -> dict:
     data = json.loads((path / "ensemble.json").read_text(encoding="utf-8"))
     for m in data["member_runs"]:

@@ -94,11 +94,24 @@ def _boom_value(name: str, key: str, mode: str, value: float):
 
 def first_frequency_hz(boom: Boom, config: str) -> float:
     """The undamped first natural frequency (Hz) of the boom with its pipe full in ``config``: the quantity the boom
-    file's EI are calibrated on."""
+    file's EI are calibrated on. On a spatial boom the first mode whose kinetic energy is mostly in the boom's
+    plane (`modal.energy_shares`): the measured f1 (0.47 Hz in long-span) is the first vertical mode, while the
+    spatial boom's lowest is lateral (the slew drive's, 0.28 Hz), which the links' EI hardly move."""
+    import scipy.linalg as sl
+
     from boompump.boom import modal
     from boompump.boom.physics import BoomPhysics
 
-    return float(modal.undamped_frequencies_hz(BoomPhysics(boom.with_pipe(True), config), 1)[0])
+    physics = BoomPhysics(boom.with_pipe(True), config)
+    if boom.planar:
+        return float(modal.undamped_frequencies_hz(physics, 1)[0])
+    lin = modal.linearize(physics)
+    w2, shapes = sl.eigh(lin.K, lin.M)
+    n = min(12, len(w2))
+    vertical = np.argmax(modal.energy_shares(physics, shapes[:, :n]), axis=1) == 0
+    if not vertical.any():
+        raise InputError(f"uncertainty: calibration: none of the first {n} modes of {config} is in the boom's plane")
+    return float(np.sqrt(max(w2[int(np.argmax(vertical))], 0.0)) / (2 * np.pi))
 
 
 class CalibrationImpossible(InputError):
