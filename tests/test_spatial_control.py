@@ -15,7 +15,7 @@ Measured on this machine (long-span; the command that reproduces each is the tes
   acceleration RMS over the second half, open over closed loop: 6.47 dB broadband and 10.01 dB below 4 Hz on
   boom40-spatial, the same on boom40 to 1e-9 (the test asserts floors 3 dB under: 3.5 dB and 7 dB, and the two booms
   within 0.5 dB); slewing 30 deg while pumping 6.42 and 9.98 dB; with the harmonic cancellation 7.76 dB and
-  16.20 dB on boom40-spatial.
+  16.20 dB on both booms.
 """
 
 from __future__ import annotations
@@ -172,12 +172,15 @@ def test_the_vertical_lqg_in_the_cosimulation_cuts_resonant_vertical_acceleratio
 
 @pytest.mark.slow
 def test_the_harmonic_cancellation_runs_on_the_spatial_boom(booms):
-    spatial, _ = booms
+    spatial, planar = booms
     c = make_controller("lqg", spatial, CONFIG, reject_harmonics=True)
     assert tuple(c.sensor_names) == tuple(SensorBus(BoomPhysics(spatial, CONFIG)).names) and c.n_commands == 5
     db = _resonant_reduction_db(spatial, c)
-    print(f"resonant pumping with the harmonic cancellation: {db[0]:.2f} dB broadband, {db[1]:.2f} dB below 4 Hz")
-    assert db[0] >= 4.5 and db[1] >= 13.0  # measured 7.76 and 16.20 dB (module doc): 3 dB under
+    db_planar = _resonant_reduction_db(planar, make_controller("lqg", planar, CONFIG, reject_harmonics=True))
+    print(f"resonant pumping with the harmonic cancellation: {db[0]:.2f} dB broadband, {db[1]:.2f} dB below 4 Hz "
+          f"(boom40 {db_planar[0]:.2f}, {db_planar[1]:.2f} dB)")
+    assert db[0] >= 4.5 and db[1] >= 13.0  # measured 7.76 and 16.20 dB on both booms (module doc): 3 dB under
+    assert db == pytest.approx(db_planar, abs=0.5)
 
 
 def test_the_other_cylinder_designs_build_on_the_bus_of_the_spatial_boom(booms):
