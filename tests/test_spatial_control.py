@@ -81,6 +81,25 @@ def test_the_vertical_submodel_is_the_cylinders_view_of_the_spatial_boom(booms, 
     assert vertical_submodel(flat) is flat
 
 
+def test_a_pipe_beside_the_axis_drives_the_lateral_states_but_not_the_cylinder_loop(repo, models):
+    # a pipe 0.35 m aside twists the links (tests/test_spatial_pipe.py): the disturbances' columns of B reach the
+    # out-of-plane states, but neither A, the cylinders' columns nor the sensors' rows couple them, so the vertical
+    # model stays the in-plane one (and boom40's)
+    import tomllib
+
+    from boompump.boom.boomfile import parse_boom
+
+    data = tomllib.loads((repo / SPATIAL).read_text())
+    data["pipeline"]["lateral_offset_m"] = 0.35
+    full = linear_model(CONFIG, boom=parse_boom(data))
+    out = [i for i, n in enumerate(full.state_names) if out_of_plane(n)]
+    w = [full.input_index(n) for n in full.input_names[full.n_commands:]]
+    assert np.abs(full.B[np.ix_(out, w)]).max() > 0.0  # the offset pipe's forces twist the boom
+    sub = vertical_submodel(full)
+    assert not any(out_of_plane(n) for n in sub.state_names)
+    np.testing.assert_allclose(natural_frequencies_hz(sub.A, 4), natural_frequencies_hz(models[1].A, 4), rtol=1e-7)
+
+
 def test_the_vertical_lqg_runs_on_the_bus_through_the_cylinders_and_damps_the_first_vertical_mode(booms, models):
     spatial, planar = booms
     zetas = {}

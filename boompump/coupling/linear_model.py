@@ -208,10 +208,12 @@ def vertical_submodel(lin: Linearization, tolerance: float = 1e-12) -> Lineariza
     """A spatial boom's model as the cylinders see it (issue 16): the stroke commands and the disturbances as its
     inputs (no slew command), the sensors of `boompump.boom.sensors` as its outputs (no lateral accelerometers), and
     the in-plane states (the joints but the lateral and torsion hinges, the slew and the base's roll, their rates,
-    the valves) where they are decoupled from the others: on a boom symmetric about its plane A, the cylinders' and
-    the disturbances' columns of B and the sensors' rows of C have no entry between the two sets (boom40-spatial:
-    exactly zero in every pose), so the restriction is exact. A boom that couples them (a pipe beside the links'
-    axis) keeps every state. What the vertical controllers (`boompump.controllers`: lqg, imsc, decentralized, the
+    the valves) where the loop through the cylinders cannot reach the others: A has no entry between the two sets,
+    the cylinders' columns of B none into the out-of-plane states, the sensors' rows of C none from them (a boom
+    symmetric about its plane: boom40-spatial, exactly zero in every pose), so the restriction is exact for the
+    closed loop. The disturbances' columns may drive the out-of-plane states (a pipe beside the links' axis twists
+    them: boom40-spatial with it 0.35 m aside) without reaching the sensors. A model that couples them keeps every
+    state. What the vertical controllers (`boompump.controllers`: lqg, imsc, decentralized, the
     harmonic cancellation) design on, on the sensors the co-simulation's `SensorBus` gives; the slew drive is the
     lateral controller's (`boompump.controllers.lateral`). A planar boom's model is returned as it is."""
     nq = lin.n_q
@@ -224,10 +226,11 @@ def vertical_submodel(lin: Linearization, tolerance: float = 1e-12) -> Lineariza
     n_commands = sum(1 for i in cols if i < lin.n_commands)
     s, o = np.flatnonzero(~out), np.flatnonzero(out)
     scale = lambda M: max(np.abs(M).max(), 1.0)  # noqa: E731
+    commands = [i for i in cols if i < lin.n_commands]
     coupled = (np.abs(lin.A[np.ix_(s, o)]).max(initial=0.0) > tolerance * scale(lin.A)
                or np.abs(lin.A[np.ix_(o, s)]).max(initial=0.0) > tolerance * scale(lin.A)
-               or np.abs(lin.B[np.ix_(o, cols)]).max(initial=0.0) > tolerance * scale(lin.B)
-               or np.abs(lin.C[np.ix_(rows, o)]).max(initial=0.0) > tolerance * scale(lin.C))
+               or np.abs(lin.B[np.ix_(o, commands)]).max(initial=0.0) > tolerance * scale(lin.B[:, commands])
+               or np.abs(lin.C[np.ix_(rows, o)]).max(initial=0.0) > tolerance * scale(lin.C[rows]))
     if coupled:
         s = np.arange(len(lin.state_names))
     n_q = int(np.count_nonzero(s < nq))
