@@ -100,6 +100,20 @@ def test_a_pipe_beside_the_axis_drives_the_lateral_states_but_not_the_cylinder_l
     np.testing.assert_allclose(natural_frequencies_hz(sub.A, 4), natural_frequencies_hz(models[1].A, 4), rtol=1e-7)
 
 
+def test_a_model_that_couples_the_planes_keeps_every_state(models):
+    import dataclasses
+
+    full = models[0]
+    i = full.state_names.index("slew_rad")
+    j = full.state_names.index(next(n for n in full.state_names if n.startswith("cylinder0")))
+    A = full.A.copy()
+    A[j, i] = 1e-3 * np.abs(A).max()  # an in-plane state driven by an out-of-plane one
+    sub = vertical_submodel(dataclasses.replace(full, A=A))
+    assert sub.state_names == full.state_names and sub.n_q == full.n_q
+    assert SLEW_INPUT not in sub.input_names and sub.n_commands == 5
+    assert not any("lateral" in n for n in sub.output_names)
+
+
 def test_the_vertical_lqg_runs_on_the_bus_through_the_cylinders_and_damps_the_first_vertical_mode(booms, models):
     spatial, planar = booms
     zetas = {}
