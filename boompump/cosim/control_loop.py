@@ -246,7 +246,7 @@ class Commands:
         self._u_cmd = np.zeros(len(actuators))
         # the operator's stroke commands: commands_at's buffer holds every control, a spatial boom's slew last (the
         # slew schedule's or the lateral loop's), so a cylinder loop adds its correction to the cylinders' part
-        self._u_op = sim._u[: len(actuators)]
+        self._u_full, self._u_op = sim._u, sim._u[: len(actuators)]
         self._valves = sim.valves
         dt = sim.boom.simulation.timestep_s
         # the valves' command interval: the coupling step, or the controller's sample time inside it
@@ -272,9 +272,10 @@ class Commands:
             self._slew_base = self._slews.command_at(t) if self._slews is not None else self._slew_hold
             self._slew((k * self._K) % self._P == 0)
         elif loop is not None:
+            u_op = self._u_op if u is self._u_full else u[: len(self._u_cmd)]
             if (k * self._K) % self._P == 0:
-                loop.update(self._u_op)  # sensors as of the last physics step (1 ms acquisition latency)
-            np.add(self._u_op, loop.correction, out=self._u_cmd)
+                loop.update(u_op)  # sensors as of the last physics step (1 ms acquisition latency)
+            np.add(u_op, loop.correction, out=self._u_cmd)
             u = self._u_cmd
         self._valves.command(u, self._interval_s, self._limits)  # clamped to the ranges in place, in the valves' kernel
 
