@@ -177,6 +177,248 @@ def test_base_pitch_and_joint_0_in_series_about_the_pivot():
     assert abs(f / exact - 1) < 0.005, (f, exact)
 
 
+# ------------------------------------------------------------------------------------------------ with gravity
+
+GREENHILL = 7.8373  # q L^3 / EI at which a uniform column, clamped at its foot, buckles under its weight (Greenhill)
+MICHELL = 4.0126  # P L^2 / sqrt(EI_lat GJ): a cantilever's lateral-torsional buckling under a tip load at the centroid
+
+
+def _with_g(desc: dict, g: float) -> dict:
+    desc = copy.deepcopy(desc)
+    desc["gravity_m_s2"] = g
+    return desc
+
+
+@pytest.mark.parametrize("angle", [0.5 * math.pi, 0.4, 0.0, -0.5 * math.pi])
+def test_pendulum_on_a_joint_spring_with_gravity(angle):
+    """A rigid link (1e13 N m2) with a tip mass on a joint spring, upright (the inverted pendulum), inclined,
+    horizontal and hanging: exactly w^2 = (k - g (mu L^2/2 + m L) sin a) / J, J = mu L^3/3 + m L^2 + J_tip, within
+    1e-5 (measured <= 2e-7); upright it drops 3.5 %, hanging it rises 3.4 %. The joint is a pure spring here (no
+    cylinder anchors in the description: no preload term)."""
+    L, mu, k, m, J_tip = 10.0, 100.0, 1.0e6, 200.0, 50.0
+    tip = {"link": 1, "position_m": L, "mass_kg": m, "rot_inertia_kgm2": J_tip}
+    desc = _beam(L, 1e13, 1e13, 1e13, mu, 10.0, angle=angle, joint_stiffness=k, lumped=[tip],
+                 slew={"stiffness_Nm_per_rad": None, "turret_inertia_kgm2": 0.0, "angle_rad": 0.9})
+    f = fe3d.modes(desc, count=1, elements_per_link=4, gravity=True).frequencies_hz[0]
+    J = mu * L**3 / 3 + m * L**2 + J_tip
+    exact = math.sqrt((k - 9.81 * (mu * L**2 / 2 + m * L) * math.sin(angle)) / J) / (2 * np.pi)
+    assert abs(f / exact - 1) < 1e-5, (f, exact)
+
+
+def _cheb(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Chebyshev points t_j = cos(pi j / n) and their differentiation matrix (Trefethen, Spectral Methods, ch. 6)."""
+    t = np.cos(np.pi * np.arange(n + 1) / n)
+    c = np.r_[2.0, np.ones(n - 1), 2.0] * (-1.0) ** np.arange(n + 1)
+    dt = t[:, None] - t[None, :]
+    D = np.outer(c, 1.0 / c) / (dt + np.eye(n + 1))
+    return D - np.diag(D.sum(axis=1)), t
+
+
+def _heavy_cantilever_w2(EI: float, mu: float, L: float, g: float, standing: bool, n: int = 32) -> np.ndarray:
+    """Independent truth (no FE): the eigenvalues w^2 of a uniform cantilever under its own weight,
+    EI w'''' - (N w')' = mu w^2 w, N = -/+ mu g (L - x) standing / hanging (x from the clamp), w = w' = 0 at the clamp,
+    w'' = w''' = 0 at the free end, by Chebyshev collocation (the boundary values eliminated)."""
+    D, t = _cheb(n)
+    x = 0.5 * L * (1 - t)
+    D = -2.0 / L * D
+    D2 = D @ D
+    D3 = D2 @ D
+    s = 1.0 if standing else -1.0
+    A = EI * D3 @ D + np.diag(s * mu * g * (L - x)) @ D2 - s * mu * g * D
+    bc = np.array([np.eye(n + 1)[0], D[0], D2[n], D3[n]])
+    b = [0, 1, n - 1, n]
+    i = [k for k in range(n + 1) if k not in b]
+    A = A[np.ix_(i, i)] - A[np.ix_(i, b)] @ np.linalg.solve(bc[:, b], bc[:, i])
+    w2 = np.linalg.eigvals(A) / mu
+    return np.sort(w2[np.abs(w2.imag) < 1e-6 * np.abs(w2)].real)
+
+
+def test_the_spectral_heavy_cantilever_is_right():
+    """The truth of the next test checked against what is known exactly: without gravity (beta L)^4 = 12.362, 485.52;
+    the standing column's lowest w^2 changes sign at Greenhill's q L^3/EI = 7.8373; hanging it stays stable."""
+    EI, mu, L = 2.0e9, 100.0, 10.0
+    w2 = _heavy_cantilever_w2(EI, mu, L, 0.0, True)[:2] * mu * L**4 / EI
+    assert np.allclose(w2, BETA_L[:2] ** 4, rtol=1e-7), w2
+    g_cr = GREENHILL * EI / (mu * L**3)
+    assert _heavy_cantilever_w2(EI, mu, L, 0.9995 * g_cr, True)[0] > 0
+    assert _heavy_cantilever_w2(EI, mu, L, 1.0005 * g_cr, True)[0] < 0
+    assert _heavy_cantilever_w2(EI, mu, L, 1.0005 * g_cr, False)[0] > 0
+
+
+@pytest.mark.parametrize("standing", [True, False])
+@pytest.mark.parametrize("plane", ["vertical", "lateral"])
+@pytest.mark.parametrize("share", [0.5, 0.9])
+def test_heavy_cantilever_standing_and_hanging(standing, plane, share):
+    """A uniform cantilever clamped at its foot (standing) or its head (hanging) under its own weight, at half and
+    nine tenths of Greenhill's load in the plane's bending stiffness: its first two bending frequencies in that
+    plane against the spectral solution within 1e-4 (16 elements; measured <= 6e-6). Standing, f1 drops to 0.708 /
+    0.317 of its gravity-free value; hanging it rises to 1.224 / 1.376 (the axial force term N (v'^2 + w'^2)/2)."""
+    L, EI, EI_lat, GJ, mu = 10.0, 2.0e9, 5.0e9, 1.0e9, 100.0
+    stiff = EI if plane == "vertical" else EI_lat
+    g = share * GREENHILL * stiff / (mu * L**3)
+    desc = _with_g(_beam(L, EI, EI_lat, GJ, mu, 10.0, angle=(0.5 if standing else -0.5) * math.pi), g)
+    modes = fe3d.modes(desc, count=8, elements_per_link=16, gravity=True)
+    f = _by_kind(modes)[plane][:2]
+    exact = np.sqrt(_heavy_cantilever_w2(stiff, mu, L, g, standing)[:2]) / (2 * np.pi)
+    assert np.all(np.abs(f / exact - 1) < 1e-4), (f, exact)
+    free = BETA_L[0] ** 2 / (2 * np.pi * L**2) * math.sqrt(stiff / mu)
+    assert (f[0] < 0.75 * free) if standing else (f[0] > 1.2 * free), (f[0], free)
+
+
+def _buckles_between(desc: dict, g_cr: float, elements: int, lo: float, hi: float) -> bool:
+    """Whether the FE's lowest frequency (about the described, unsagged pose) is still positive at lo x g_cr and gone
+    (w^2 <= 0) at hi x g_cr."""
+    f = [fe3d.frequencies_hz(_with_g(desc, s * g_cr), count=1, elements_per_link=elements, gravity=True, sag=False)[0]
+         for s in (lo, hi)]
+    return f[0] > 0.0 and f[1] == 0.0
+
+
+def test_greenhill_and_michell_critical_loads():
+    """The geometric stiffness's two parts at their classical buckling loads. The axial force: a standing column under
+    its own weight buckles at q L^3/EI_lat = 7.8373 (16 elements; measured 7.83735). The shear and bending moment's
+    coupling of lateral bending and torsion, -V phi v'/2 - M (v' phi' - phi v'')/2: a horizontal cantilever with a
+    weight at its tip's centroid (its own mass negligible) buckles laterally at P L^2/sqrt(EI_lat GJ) = 4.0126
+    (Michell 1899; Timoshenko & Gere, Theory of Elastic Stability, 6.3; 32 elements, measured 4.01357, 4.01284 at 64:
+    second order). Both within +-0.1 % about the straight pose, as the classical theory has it (``sag=False``; about
+    the FE's sagged pose the cantilever's pre-buckling curvature raises Michell's load by 0.99 %, the effect Pi and
+    Trahair describe); with torsion rigid the same cantilever does not buckle at 1.5x that load."""
+    L, EI, EI_lat, GJ = 10.0, 2.0e10, 5.0e8, 1.0e8
+    column = _beam(L, EI, EI_lat, GJ, 100.0, 1.0, angle=0.5 * math.pi)
+    assert _buckles_between(column, GREENHILL * EI_lat / (100.0 * L**3), 16, 0.999, 1.001)
+    m = 1000.0
+    tip = {"link": 1, "position_m": L, "mass_kg": m, "rot_inertia_kgm2": 10.0}
+    cantilever = _beam(L, EI, EI_lat, GJ, 1e-6, 1.0, angle=0.0, lumped=[tip])
+    assert _buckles_between(cantilever, MICHELL * math.sqrt(EI_lat * GJ) / (m * L**2), 32, 0.999, 1.001)
+    no_coupling = _beam(L, EI, EI_lat, GJ, 1e-6, 1.0, angle=0.0, lumped=[tip])
+    no_coupling["links"][0]["GJ_Nm2"] = 1e13  # torsion rigid: no lateral-torsional buckling near Michell's load
+    f = fe3d.frequencies_hz(_with_g(no_coupling, 1.5 * MICHELL * math.sqrt(EI_lat * GJ) / (m * L**2)), count=1,
+                            elements_per_link=8, gravity=True, sag=False)[0]
+    assert f > 0.5 * fe3d.frequencies_hz(no_coupling, count=1, elements_per_link=8)[0]
+
+
+def _rigid_body_modes(points, J_rot, J_turret, k, depth, g):
+    """Truth for a rigid boom on the base roll, pitch and slew springs (the turret a depth d above the base axes,
+    the slew bearing on the tilted chassis: R = R_x(b_x) R_y(b_y) R_z(s)): frequencies of M q'' + (K + H) q = 0 about
+    q = 0, H the Hessian of the exact potential g sum m z(q) by central differences, M from the points' velocities.
+    points: (mass, position from the pivot); J_rot: the body's rotary inertia tensor (world axes) at q = 0."""
+    def rot(axis, a):
+        c, s = math.cos(a), math.sin(a)
+        i, j = [(1, 2), (2, 0), (0, 1)][axis]
+        R = np.eye(3)
+        R[i, i], R[i, j], R[j, i], R[j, j] = c, -s, s, c
+        return R
+
+    centre = np.array([0.0, 0.0, -depth])
+
+    def positions(q):
+        Rb = rot(0, q[0]) @ rot(1, q[1])
+        return [centre + Rb @ (np.array([0.0, 0.0, depth]) + rot(2, q[2]) @ r) for _, r in points]
+
+    def potential(q):
+        return g * sum(m * p[2] for (m, _), p in zip(points, positions(q)))
+
+    h = 1e-4
+    E = np.eye(3) * h
+    H = np.array([[(potential(E[i] + E[j]) - potential(E[i] - E[j]) - potential(-E[i] + E[j])
+                    + potential(-E[i] - E[j])) / (4 * h * h) for j in range(3)] for i in range(3)])
+    M = np.zeros((3, 3))
+    axes = np.eye(3)
+    for m, r in points:
+        Jv = np.array([np.cross(axes[i], r - centre) if i < 2 else np.cross(axes[2], r) for i in range(3)]).T
+        M += m * Jv.T @ Jv
+    M += J_rot  # the angular velocity is q' itself (x, y, z) at q = 0
+    M[2, 2] += J_turret
+    w2 = np.sort(np.linalg.eigvals(np.linalg.solve(M, np.diag(k) + H)).real)
+    return np.sqrt(w2) / (2 * np.pi)
+
+
+@pytest.mark.parametrize("angle, slew_angle, depth", [(0.0, 0.0, 2.0), (0.6, 0.0, 2.0), (0.6, 0.8, 3.0),
+                                                       (1.3, 2.0, 0.0)])
+def test_rigid_boom_on_the_base_and_slew_springs_with_gravity(angle, slew_angle, depth):
+    """A rigid link with a tip mass on the turret (joint clamped), the turret on the slew drive and on base roll and
+    pitch springs about axes a depth d below the pivot, with gravity: the FE's three frequencies (its geometric
+    stiffness about the described pose, ``sag=False``: what the truth linearises about) against the rigid body's
+    exact linearisation (`_rigid_body_modes`) within 1e-4 (measured <= 7e-7). This holds the turret's second-order
+    terms: the weight on the pivot's drop d (b_x^2 + b_y^2)/2, and the slew bearing turning on the tilted chassis (a
+    slew-tilt coupling of g sum m x, half of it from the turret's second-order rotation, half from the element's
+    shear-torsion term); gravity moves the three frequencies by 0.5-6.4 % here, and without those turret terms the FE
+    is 0.6-3.5 % off."""
+    L, mu, m, rho_ip = 10.0, 100.0, 400.0, 10.0
+    J = {"rot_inertia_kgm2": 900.0, "rot_inertia_lateral_kgm2": 300.0, "rot_inertia_torsion_kgm2": 150.0}
+    tip = {"link": 1, "position_m": L, "mass_kg": m, **J}
+    k = np.array([1.0e6, 1.5e6, 5.0e5])
+    desc = _beam(L, 1e13, 1e13, 1e13, mu, rho_ip, angle=angle, lumped=[tip],
+                 slew={"stiffness_Nm_per_rad": k[2], "turret_inertia_kgm2": 3000.0, "angle_rad": slew_angle},
+                 base={"roll_stiffness_Nm_per_rad": k[0], "pitch_stiffness_Nm_per_rad": k[1]})
+    R = fe3d.link_frame(angle, slew_angle)
+    xg, wg = np.polynomial.legendre.leggauss(4)  # the rod's mass at Gauss points: exact for its quadratic energy
+    points = [(mu * L * 0.5 * w, 0.5 * L * (1 + x) * R[:, 0]) for x, w in zip(xg, wg)] + [(m, L * R[:, 0])]
+    J_rot = R @ np.diag([rho_ip * L + J["rot_inertia_torsion_kgm2"], J["rot_inertia_kgm2"],
+                         J["rot_inertia_lateral_kgm2"]]) @ R.T
+    f = fe3d.frequencies_hz(desc, count=3, elements_per_link=4, base_centre_depth_m=depth, gravity=True, sag=False)
+    exact = _rigid_body_modes(points, J_rot, 3000.0, k, depth, 9.81)
+    free = _rigid_body_modes(points, J_rot, 3000.0, k, depth, 0.0)
+    assert np.all(np.abs(f / exact - 1) < 1e-4), (f, exact)
+    assert np.abs(exact / free - 1).max() > 0.01, (exact, free)
+
+
+def test_the_sag_turns_the_geometry():
+    """With ``sag`` (the default) the FE is linearised about its own static deflection: a rigid inclined link (angle
+    0.6) with a tip mass on a short, in-plane flexible first link (0.5 m, 0.5 kg, laterally and torsionally rigid),
+    on the slew drive. The weight bends the first link down by theta = P l^2/(2 EI) + M l / EI (2.2 deg) and the
+    slew mode's inertia becomes J_t + int mu rho^2 + m rho_tip^2 with rho = l + x cos(0.6 - theta): the FE's slew
+    frequency against that within 1e-3 (measured -1.2e-4: the linear sag's second-order error), 2.2 % from the
+    unsagged FE's."""
+    l, L, mu, m, EI, k, J_t = 0.5, 10.0, 100.0, 400.0, 1.0e6, 2.0e7, 3000.0
+    a = 0.6
+    rigid = {"EI_Nm2": 1e13, "EI_lateral_Nm2": 1e13, "GJ_Nm2": 1e13}
+    desc = _beam(l, EI, 1e13, 1e13, 1.0, 0.0, angle=0.0,  # 1 kg/m: 0.5 kg, < 1e-5 of the slew inertia
+                 slew={"stiffness_Nm_per_rad": k, "turret_inertia_kgm2": J_t, "angle_rad": 0.0})
+    desc["links"].append({"length_m": L, **rigid, "mass_per_length_kg_m": mu, "torsional_inertia_per_length_kgm": 0.0,
+                          "elements": 3, "angle_rad": a})
+    desc["joints"].append({"clamped": True, "rotational_stiffness_Nm_per_rad": math.inf})
+    desc["lumped_masses"] = [{"link": 2, "position_m": L, "mass_kg": m, "rot_inertia_kgm2": 0.0}]
+    g = 9.81
+    P = g * (mu * L + m)
+    M = g * math.cos(a) * (mu * L**2 / 2 + m * L)
+    theta = P * l**2 / (2 * EI) + M * l / EI
+    c = math.cos(a - theta)
+    J = J_t + mu * (l**2 * L + l * c * L**2 + c * c * L**3 / 3) + m * (l + c * L) ** 2
+    exact = math.sqrt(k / J) / (2 * np.pi)
+    sagged = _by_kind(fe3d.modes(desc, count=4, elements_per_link=8, gravity=True), 0.99)["lateral"][0]
+    unsagged = _by_kind(fe3d.modes(desc, count=4, elements_per_link=8, gravity=True, sag=False), 0.99)["lateral"][0]
+    assert abs(sagged / exact - 1) < 1e-3, (sagged, exact, theta)
+    assert abs(unsagged / exact - 1) > 0.015, (unsagged, exact)
+
+
+def test_zero_gravity_is_the_gravity_free_model():
+    """``gravity=True`` with describe's gravity_m_s2 = 0: the gravity-free frequencies (within 1e-9)."""
+    desc = _beam(10.0, 2.0e9, 5.0e9, 1.0e9, 100.0, 10.0, angle=0.7, joint_stiffness=3.0e7,
+                 slew={"stiffness_Nm_per_rad": 2.0e7, "turret_inertia_kgm2": 3000.0, "angle_rad": 0.4},
+                 base={"roll_stiffness_Nm_per_rad": 3.0e8, "pitch_stiffness_Nm_per_rad": 4.0e8})
+    free = fe3d.frequencies_hz(desc, count=6, elements_per_link=6)
+    zero = fe3d.frequencies_hz(_with_g(desc, 0.0), count=6, elements_per_link=6, gravity=True)
+    assert np.allclose(zero, free, rtol=1e-9, atol=0.0), (zero, free)
+
+
+@pytest.mark.skipif(not SPATIAL.exists(), reason="models/boom40-spatial.toml does not exist")
+def test_cylinders_from_describe():
+    """What the gravity path reads of the cylinders: its lever arm r = dL/dtheta from describe's anchors
+    (`fe3d_reference.cylinder_rates`) is describe's lever_arm_m (within 1e-9 m), and the FE's own statics (each
+    cylinder's force F = M_pin / r from the weight outboard of the pin, on the described geometry) is describe's
+    static_force_n, the model's equilibrium under gravity, within 0.1 % in long-span (measured <= 5.3e-4: the model's
+    sag). The preload term -F dr/dtheta is there +1.5 ... +1.9 % of joints 1-4's k r^2."""
+    desc = describe(str(SPATIAL), "long-span")
+    state = fe3d._gravity_state(desc, 0.0)
+    for j, joint in enumerate(desc["joints"]):
+        _, r, dr = fe3d.cylinder_rates(joint)
+        assert abs(r - joint["lever_arm_m"]) < 1e-9, (j, r, joint["lever_arm_m"])
+        force = state.joint_moment(j) / r
+        assert abs(force / joint["static_force_n"] - 1) < 1e-3, (j, force, joint["static_force_n"])
+        if j > 0:
+            assert 0.01 < -force * dr / joint["rotational_stiffness_Nm_per_rad"] < 0.025, (j, force, dr)
+
+
 # -------------------------------------------------------------------------------- reduction to the planar FE
 
 
@@ -241,19 +483,19 @@ def test_spatial_model_matches_the_independent_3d_fe(config, base, tmp_path, req
     it is (chassis rigid), and with its commented-out [base] (roll and pitch 3e8 N m/rad about ground level) added.
 
     The FE at 16 elements per link; its own convergence checked here: 8 against 16 elements per link within 1e-4
-    (measured <= 2.1e-5). The model's chain has describe's `elements` per link (3): its discretization error is what
-    this measures, all positive (the chain stiffer). First measured (the spatial model as of commit f5e0abf plus its
-    author's work in progress), rigid base: long-span +0.08 ... +0.86 %, high-reach +0.06 ... +1.22 %, m-fold
-    +0.09 ... +1.06 %, the largest on mode 8 (lateral): the two fail; compliant base: +0.08 ... +0.78 / +0.06 ...
-    +0.70 / +0.08 ... +0.61 %. The same boom file at 6 elements per link: rigid <= 0.39 / 0.38 / 0.45 %, compliant
-    <= 0.34 / 0.19 / 0.14 % (the lateral modes converge at order ~1.1-1.9 in the elements, the vertical ones ~2).
+    (measured <= 2.1e-5). The model's chain has describe's `elements` per link (3); `modes` reports the damped
+    |lambda|, the FE is undamped. Measured (link 1's first lateral hinge at h/sqrt(6) from the turret,
+    boompump/boom/spatial.py lateral_hinges), rigid base: long-span +0.06 ... +0.71 % (mode 8, lateral), high-reach
+    +0.07 ... +0.46 % (mode 7, vertical), m-fold +0.09 ... +0.53 % (mode 7, vertical; mode 8 +0.53 %); compliant base:
+    +0.06 ... +0.65 / +0.06 ... +0.34 / +0.08 ... +0.37 %, all positive (the chain stiffer). Of these, up to +0.35 %
+    on the lateral modes is the slew drive's damper (6.6e5 N m s/rad, 12x beta k: not proportional, it raises |lambda|
+    by the same amount at any element count), up to +0.25 % on the vertical ones the joint dampers; undamped the chain
+    is within 0.45 % everywhere and its lateral modes converge at second order or better (tests/test_spatial.py).
+    Before the root hinge moved (commit a6c2a3f): high-reach mode 8 +1.22 %, m-fold +1.06 % (then strict xfails), of
+    which +1.05 / +0.69 % undamped (the clamp at the turret, the midpoint chain's one second-order boundary). At 6
+    elements per link: rigid <= 0.35 / 0.26 / 0.32 %, compliant <= 0.30 / 0.19 / 0.12 %.
     Where the model gives each mode a kind, a mode the FE finds pure (one share > 0.95) must have that kind or
     'mixed' (measured: the 8 kinds agree in all six cases)."""
-    if base == "rigid" and config in ("high-reach", "m-fold"):
-        request.node.add_marker(pytest.mark.xfail(strict=True, reason=(
-            "the 3-element chain's lateral mode 8 is 1.06-1.22 % stiff against the FE (lateral modes converge at order "
-            "~1.1-1.9 in the elements); 6 elements per link meet 1 % everywhere but make the undamped torsion chain "
-            "unstable at the 1 ms step (tests/test_spatial.py): issue 16, open")))
     boom = SPATIAL
     if base == "compliant":
         text = SPATIAL.read_text()
@@ -278,21 +520,56 @@ def test_spatial_model_matches_the_independent_3d_fe(config, base, tmp_path, req
     assert np.all(np.abs(err) < 0.01), (err, fine.kinds())
 
 
+def _spatial_boom(base: str, tmp_path: Path) -> Path:
+    """models/boom40-spatial.toml as it is (chassis rigid), or with its commented-out [base] added."""
+    if base == "rigid":
+        return SPATIAL
+    text = SPATIAL.read_text()
+    assert "\n[base]" not in text, "the spatial boom file has a [base] table now: revisit this test"
+    boom = tmp_path / "boom40-spatial-base.toml"
+    boom.write_text(text + BASE)
+    return boom
+
+
 @pytest.mark.skipif(not SPATIAL.exists(), reason="models/boom40-spatial.toml does not exist")
 @pytest.mark.parametrize("config", CONFIGS)
-def test_spatial_model_with_gravity_against_the_3d_fe(config, request):
-    """Issue 16, 'What it must show' 1, second half: with gravity on (`modes --json`, the weight's geometric
-    stiffness in the linearisation about the sagged pose) the model's first 8 frequencies within 3 % of the same FE
-    (which has no geometric stiffness: the comparison bounds gravity's effect plus the discretization's). Measured:
-    long-span ≤ 1.50 %, m-fold ≤ 1.52 %; high-reach −3.94 / −3.04 % on modes 1-2 (the nearly upright boom's weight
-    softens its first bending modes; without gravity the same modes are +0.19 / +0.06 %)."""
-    if config == "high-reach":
-        request.node.add_marker(pytest.mark.xfail(strict=True, reason=(
-            "high-reach's first two modes are 3.94 / 3.04 % below the FE with gravity on: the FE has no geometric "
-            "stiffness of the weight, which softens the upright boom; issue 16, open")))
-    desc = describe(str(SPATIAL), config)
-    fe = fe3d.modes(desc, count=8, elements_per_link=16).frequencies_hz
-    model = np.asarray(_cli("modes", "--boom", str(SPATIAL), "--config", config, "--count", "8")["frequencies_hz"][:8])
-    err = model / fe - 1
-    print(config, "with gravity, model vs FE", err)
-    assert np.all(np.abs(err) < 0.03), err
+@pytest.mark.parametrize("base", ["rigid", "compliant"])
+def test_spatial_model_with_gravity_against_the_3d_fe(config, base, tmp_path):
+    """Issue 16, 'What it must show' 1, second half: with gravity on (`modes --json`: MuJoCo linearised about the sagged
+    equilibrium) the model's first 8 frequencies within 3 % of the independent FE with gravity (``gravity=True``: the
+    weight's geometric stiffness, the cylinders' preload, the turret's second-order terms, about the FE's own sagged
+    geometry; fe3d_reference's docstring, "Gravity"), rigid chassis and with the commented-out [base]. The FE at 16
+    elements per link, its convergence checked against 8 (within 1e-4; measured <= 4.2e-5).
+
+    Measured (the model at a6c2a3f), rigid: long-span <= 0.94 %, high-reach <= 0.55 %, m-fold <= 0.56 %; compliant
+    base <= 0.70 / 0.40 / 0.35 %; all positive but one (the 3-element chain stiff, as without gravity). Against the
+    gravity-free FE the model was -4.06 / -3.03 % on high-reach's modes 1-2 (the upright boom's weight): the FE's
+    gravity lowers them by 4.12 / 3.21 %, the model's by 4.12 / 3.10 %.
+
+    The gravity shifts f(gravity)/f(no gravity) of the two also agree within 0.75 % (the discretization cancels):
+    measured high-reach and m-fold <= 0.12 %, long-span <= 0.66 % on its in-plane modes 2, 4, 6, 7, where the model's
+    gravity linearisation stiffens the cylinders: it evaluates each chamber's beta A^2/V at the stroke command
+    (geometric stroke + F/k, the oil's compression, 2-8 mm) where describe (and the gravity-free model) take the
+    geometric stroke: k +3.0 / +2.4 / +1.5 % on joints 1-3 in long-span, +0.60 / +0.34 / +0.28 / +0.41 % on those
+    modes (the model's undamped frequencies with k at the geometric stroke are <= 0.46 % from the FE's in all three
+    poses). The rest is <= 0.2 %, largest on long-span's lateral mode 1: the FE's lateral-torsional coupling of the
+    in-plane moment lowers it by 0.13 / 0.23 % (rigid / compliant), the 3-element chain's by 0.01 / 0.04 %."""
+    boom = _spatial_boom(base, tmp_path)
+    desc = describe(str(boom), config)
+    fine = fe3d.modes(desc, count=8, elements_per_link=16, gravity=True)
+    coarse = fe3d.frequencies_hz(desc, count=8, elements_per_link=8, gravity=True)
+    assert np.all(np.abs(coarse / fine.frequencies_hz - 1) < 1e-4), coarse / fine.frequencies_hz - 1
+    fe_free = fe3d.frequencies_hz(desc, count=8, elements_per_link=16)
+    model = _cli("modes", "--boom", str(boom), "--config", config, "--count", "8")
+    f_model = np.asarray(model["frequencies_hz"][:8])
+    f_model_free = np.asarray(_cli("modes", "--boom", str(boom), "--config", config, "--count", "8",
+                                   "--no-gravity")["frequencies_hz"][:8])
+    err = f_model / fine.frequencies_hz - 1
+    shift = (f_model / f_model_free) / (fine.frequencies_hz / fe_free) - 1
+    print(config, base, "with gravity: model", f_model, "FE", fine.frequencies_hz, "error", err, "shift difference",
+          shift, "FE kinds", fine.kinds())
+    for got, share in zip(model["kinds"], fine.shares):
+        if share.max() > 0.95:
+            assert got in (fe3d.KINDS[int(np.argmax(share))], "mixed"), (got, share)
+    assert np.all(np.abs(err) < 0.03), (err, fine.kinds())
+    assert np.all(np.abs(shift) < 0.0075), shift

@@ -1,7 +1,10 @@
 """The complete mechanical description of the linear boom model at a configuration (what `boompump describe`
 prints): links (length, EI, mass per length, absolute angle), joints (locked-cylinder rotational stiffness, lever
-arm, stroke, oil stiffness, damper, and the chamber pressures behind the stiffness), lumped masses and the Rayleigh
-coefficients, in SI units, so that an independent code can rebuild the linear model from it alone.
+arm, the cylinder's anchors, stroke, oil stiffness, damper, and the chamber pressures behind the stiffness), lumped
+masses and the Rayleigh coefficients, in SI units, so that an independent code can rebuild the linear model from it
+alone. The anchors (``proximal_anchor_m``, ``distal_anchor_m``: the boom file's, [along, normal] in the proximal
+body's and the distal link's frame at the joint) give the lever arm's rate dr/dθ, whose product with the static
+cylinder force is the preload's part of the joint stiffness about the equilibrium under gravity (−F dr/dθ).
 
 The cylinders' chamber pressures are those of the pose's static equilibrium under gravity (the cylinder forces
 MuJoCo reports at `BoomPhysics.set_configuration`'s equilibrium, eq. 2 of `boompump.boom.chambers`); each chamber's
@@ -56,6 +59,8 @@ def describe(boom: Boom, angles_rad: np.ndarray, slew_rad: float = 0.0) -> dict:
             entry.update(
                 rotational_stiffness_Nm_per_rad=k * r * r,
                 lever_arm_m=r,
+                proximal_anchor_m=[float(v) for v in cyl.proximal_anchor_m],
+                distal_anchor_m=[float(v) for v in cyl.distal_anchor_m],
                 stroke_m=s,
                 oil_stiffness_N_per_m=k,
                 piston_chamber_stiffness_N_per_m=float(k_p),
