@@ -252,9 +252,12 @@ class Commands:
         # the valves' command interval: the coupling step, or the controller's sample time inside it
         self._interval_s = (self._P if self._sub > 1 else self._K) * dt
         # a lateral loop (through the slew drive): the slew command (the scenario's slews, or the start's) plus its
-        # correction goes into the slew control; the stroke commands stay the operator's
+        # correction goes into the slew control; the stroke commands stay the operator's. With a cylinder loop
+        # beside it (the simulation's ``lateral_loop``, a pair of controllers) both run, at the same sample time.
         self.lateral = self._loop is not None and sim.lateral_control(self._loop.controller)
-        if self.lateral:
+        self._slew_loop = self._loop if self.lateral else getattr(sim, "lateral_loop", None)
+        self.writes_slew = self._slew_loop is not None  # the slew control is the lateral loop's, not the schedule's
+        if self.writes_slew:
             self._slew_ctrl, self._slew_act = physics.data.ctrl, physics.slew_actuator
             self._slews = sim.slews
             self._slew_hold = float(physics.data.ctrl[physics.slew_actuator])
@@ -262,16 +265,16 @@ class Commands:
 
     def _slew(self, update: bool) -> None:
         if update:
-            self._loop.update(self._slew_base)
-        self._slew_ctrl[self._slew_act] = self._slew_base + self._loop.correction[0]
+            self._slew_loop.update(self._slew_base)
+        self._slew_ctrl[self._slew_act] = self._slew_base + self._slew_loop.correction[0]
 
     def apply(self, k: int, t: float) -> None:
         u = self._sim.commands_at(t)
         loop = self._loop
-        if self.lateral:
+        if self.writes_slew:
             self._slew_base = self._slews.command_at(t) if self._slews is not None else self._slew_hold
             self._slew((k * self._K) % self._P == 0)
-        elif loop is not None:
+        if loop is not None and not self.lateral:
             u_op = self._u_op if u is self._u_full else u[: len(self._u_cmd)]
             if (k * self._K) % self._P == 0:
                 loop.update(u_op)  # sensors as of the last physics step (1 ms acquisition latency)
@@ -294,9 +297,9 @@ class Commands:
             if s % F == 0:
                 self._coupling.hold_block(s // F)
             if s % P == 0:
-                if self.lateral:
+                if self.writes_slew:
                     self._slew(True)
-                else:
+                if not self.lateral:
                     loop.update(u_op)
                     np.add(u_op, loop.correction, out=u_cmd)
                     self._valves.command(u_cmd, self._interval_s, self._limits)
