@@ -240,3 +240,59 @@ def test_control_eval_runs_the_vertical_lqg_on_the_spatial_boom_from_the_command
     assert rep["natural_frequencies_hz"][0] == pytest.approx(0.470, abs=0.002)  # the first vertical mode
     assert rep["first_mode_damping_ratio"] >= 0.15
     assert (tmp_path / "control_eval.json").exists()
+
+
+def _slew_stop_residual_m(controller) -> tuple[float, object]:
+    """The built-in `slew` scenario (boom40-spatial, long-span, 30 deg, pump off): the lateral tip position's RMS
+    about its mean after the stop (tests/test_lateral_loop.py's measure), and the simulation."""
+    from boompump.cosim.scenario import load_scenario
+    from boompump.cosim.simulation import CoSimulation
+
+    sc = load_scenario("slew")
+    sim = CoSimulation(sc, controller=controller)
+    res = sim.run(progress=False)
+    assert res.status == "complete"
+    after = res.time_s > sc.slews[0].start_s + sc.slews[0].duration_s
+    y = np.asarray(res.signals["tip5_lateral_position"])[after]
+    return float(np.sqrt(np.mean((y - y.mean()) ** 2))), sim
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="a co-simulation takes one controller: /tmp/w/h5-simulation-pair.patch "
+                                       "(boompump/cosim/simulation.py, outside this change's files) lets it take a "
+                                       "pair (cylinders, slew drive), which control_loop.Commands already runs; with "
+                                       "it: open 1201.3 mm, lqg-lateral alone 137.4 mm, the pair 137.4 mm")
+def test_the_vertical_and_the_lateral_lqg_run_together(booms):
+    spatial, _ = booms
+    vertical, lateral = make_controller("lqg", spatial, CONFIG), make_controller("lqg-lateral", spatial, CONFIG)
+    open_rms, _ = _slew_stop_residual_m(None)
+    alone, _ = _slew_stop_residual_m(lateral)
+    both, sim = _slew_stop_residual_m((vertical, lateral))
+    print(f"slew-stop residual: open {open_rms * 1e3:.1f} mm, lqg-lateral {alone * 1e3:.1f} mm, "
+          f"with the vertical lqg {both * 1e3:.1f} mm")
+    assert sim.control_loop.samples > 0 and sim.lateral_loop.samples > 0
+    assert 20 * math.log10(both / open_rms) <= -15.0  # the lateral floor of issue 16 (tests/test_lateral_loop.py)
+    assert 20 * math.log10(both / alone) == pytest.approx(0.0, abs=0.5)  # the planes decoupled: no worse together
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured: lqg-lateral alone, pumping in long-span (0.47 Hz, default noise, no "
+                                       "slew), grows from the sensor noise into a lateral limit cycle: tip lateral "
+                                       "position std 0.025 m in the first 5 s, 1.5 m from 15 s on, slew angle std "
+                                       "1.6 deg, 3037 of 4000 samples rate-limited (0.40 Hz: the same; 0.2 Hz: slower "
+                                       "growth); noiseless, or with the pump off (the slew scenario), it stays still. "
+                                       "Not the accelerometers' turning axis (a fixed one: the same). The design "
+                                       "model has no pumping forces (w = 0)")
+def test_the_lateral_lqg_holds_the_boom_still_while_pumping(booms):
+    from boompump.cosim.scenario import scenario_from_options
+    from boompump.cosim.simulation import CoSimulation
+
+    spatial, _ = booms
+    sc = scenario_from_options(None, CONFIG, first_vertical_mode_hz(spatial), 40.0)
+    res = CoSimulation(sc, boom=spatial, controller=make_controller("lqg-lateral", spatial, CONFIG)).run(progress=False)
+    assert res.status == "complete"
+    last = res.time_s >= 30.0
+    y = np.asarray(res.signals["tip5_lateral_position"])[last]
+    psi = np.degrees(np.asarray(res.signals["slew_angle"])[last])
+    print(f"lateral tip std {np.std(y) * 1e3:.0f} mm, slew angle std {np.std(psi):.3f} deg over the last 10 s")
+    assert np.std(y) < 0.05 and np.std(psi) < 0.15  # the noise-driven stillness at rest (tests/test_lateral_loop.py)
