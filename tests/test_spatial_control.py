@@ -224,6 +224,16 @@ def test_the_other_cylinder_designs_build_on_the_bus_of_the_spatial_boom(booms):
         assert tuple(c.sensor_names) == names and c.n_commands == 5, name
 
 
+def test_control_eval_refuses_the_lateral_lqg_in_one_line(repo, tmp_path, capsys):
+    from boompump.cli import main
+
+    assert main(["control-eval", "--boom", str(repo / SPATIAL), "--controller", "lqg-lateral",
+                 "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--controller lqg-lateral" in err[0]
+    assert not (tmp_path / "out").exists()
+
+
 @pytest.mark.slow
 @pytest.mark.xfail(strict=True, raises=AssertionError,
                    reason="studies/control_eval.py (outside this change's files) judges the closed loop on the full "

@@ -16,6 +16,9 @@ def _run(args) -> int:
     from boompump.io import atomic_write_text, check_output
     from boompump.studies.control_eval import evaluate, plot
 
+    if args.controller == "lqg-lateral":
+        raise InputError("--controller lqg-lateral: control-eval judges a controller through the cylinders (the tip's "
+                         "vertical response); the lateral LQG runs in CoSimulation, e.g. on the built-in slew scenario")
     out = check_output(args.out, "--out", "dir")  # before the runs: nothing computed is lost to a bad location
     boom = load_boom(args.boom) if args.boom else None
     if args.duration is not None and not (args.duration >= 20.0):
