@@ -290,9 +290,12 @@ def test_the_vertical_and_the_lateral_lqg_run_together(booms):
                                        "slew), grows from the sensor noise into a lateral limit cycle: tip lateral "
                                        "position std 0.025 m in the first 5 s, 1.5 m from 15 s on, slew angle std "
                                        "1.6 deg, 3037 of 4000 samples rate-limited (0.40 Hz: the same; 0.2 Hz: slower "
-                                       "growth); noiseless, or with the pump off (the slew scenario), it stays still. "
-                                       "Not the accelerometers' turning axis (a fixed one: the same). The design "
-                                       "model has no pumping forces (w = 0)")
+                                       "growth); with the pump off (the slew scenario) it stays still. Not the noise: "
+                                       "noiseless, a 0.3 deg slew kick at 10 s grows into the same 1.5 m cycle at "
+                                       "1.15-1.2 Hz (the second lateral mode, zeta 0.043 as designed) while pumping "
+                                       "and decays to 0.4 um with the pump off; the open-loop mode is not less damped "
+                                       "while pumping (envelope fit 0.041 against 0.026). Not the accelerometers' "
+                                       "turning axis (a fixed one: the same). The design model has no pump forces")
 def test_the_lateral_lqg_holds_the_boom_still_while_pumping(booms):
     from boompump.cosim.scenario import scenario_from_options
     from boompump.cosim.simulation import CoSimulation
