@@ -268,7 +268,7 @@ def _slew_stop_residual_m(controller) -> tuple[float, object]:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="a co-simulation takes one controller: /tmp/w/h5-simulation-pair.patch "
+@pytest.mark.xfail(strict=True, raises=AttributeError, reason="a co-simulation takes one controller: /tmp/w/h5-simulation-pair.patch "
                                        "(boompump/cosim/simulation.py, outside this change's files) lets it take a "
                                        "pair (cylinders, slew drive), which control_loop.Commands already runs; with "
                                        "it: open 1201.3 mm, lqg-lateral alone 137.4 mm, the pair 137.4 mm")
@@ -286,7 +286,7 @@ def test_the_vertical_and_the_lateral_lqg_run_together(booms):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: lqg-lateral alone, pumping in long-span (0.47 Hz, default noise, no "
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="measured: lqg-lateral alone, pumping in long-span (0.47 Hz, default noise, no "
                                        "slew), grows from the sensor noise into a lateral limit cycle: tip lateral "
                                        "position std 0.025 m in the first 5 s, 1.5 m from 15 s on, slew angle std "
                                        "1.6 deg, 3037 of 4000 samples rate-limited (0.40 Hz: the same; 0.2 Hz: slower "
