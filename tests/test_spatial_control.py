@@ -76,7 +76,8 @@ def test_the_vertical_submodel_is_the_cylinders_view_of_the_spatial_boom(booms, 
     # ... and it is the planar boom: its vertical frequencies are boom40's and `modes`' vertical ones
     np.testing.assert_allclose(natural_frequencies_hz(sub.A, 4), natural_frequencies_hz(flat.A, 4), rtol=1e-7)
     assert natural_frequencies_hz(sub.A, 1)[0] == pytest.approx(first_vertical_mode_hz(spatial), rel=1e-6)
-    assert natural_frequencies_hz(full.A, 1)[0] < 0.7 * natural_frequencies_hz(sub.A, 1)[0]  # the full model's f1 is lateral
+    # the full model's first mode is lateral (0.28 Hz)
+    assert natural_frequencies_hz(full.A, 1)[0] < 0.7 * natural_frequencies_hz(sub.A, 1)[0]
     # a planar boom's model is returned as it is (its controllers bit-identical)
     assert vertical_submodel(flat) is flat
 
@@ -252,6 +253,12 @@ def test_control_eval_runs_the_vertical_lqg_on_the_spatial_boom_from_the_command
     assert (tmp_path / "control_eval.json").exists()
 
 
+PAIR_REASON = ("a co-simulation takes one controller: /tmp/w/h5-simulation-pair.patch (boompump/cosim/simulation.py, "
+               "outside this change's files) lets it take a pair (cylinders, slew drive), which "
+               "control_loop.Commands already runs; with it: open 1201.3 mm, lqg-lateral alone 137.4 mm, the pair "
+               "137.4 mm")
+
+
 def _slew_stop_residual_m(controller) -> tuple[float, object]:
     """The built-in `slew` scenario (boom40-spatial, long-span, 30 deg, pump off): the lateral tip position's RMS
     about its mean after the stop (tests/test_lateral_loop.py's measure), and the simulation."""
@@ -268,10 +275,7 @@ def _slew_stop_residual_m(controller) -> tuple[float, object]:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=AttributeError, reason="a co-simulation takes one controller: /tmp/w/h5-simulation-pair.patch "
-                                       "(boompump/cosim/simulation.py, outside this change's files) lets it take a "
-                                       "pair (cylinders, slew drive), which control_loop.Commands already runs; with "
-                                       "it: open 1201.3 mm, lqg-lateral alone 137.4 mm, the pair 137.4 mm")
+@pytest.mark.xfail(strict=True, raises=AttributeError, reason=PAIR_REASON)
 def test_the_vertical_and_the_lateral_lqg_run_together(booms):
     spatial, _ = booms
     vertical, lateral = make_controller("lqg", spatial, CONFIG), make_controller("lqg-lateral", spatial, CONFIG)
@@ -285,17 +289,18 @@ def test_the_vertical_and_the_lateral_lqg_run_together(booms):
     assert 20 * math.log10(both / alone) == pytest.approx(0.0, abs=0.5)  # the planes decoupled: no worse together
 
 
+PUMPING_REASON = ("measured: lqg-lateral alone, pumping in long-span (0.47 Hz, default noise, no slew), grows from the "
+                  "sensor noise into a lateral limit cycle: tip lateral position std 0.025 m in the first 5 s, 1.5 m "
+                  "from 15 s on, slew angle std 1.6 deg, 3037 of 4000 samples rate-limited (0.40 Hz: the same; 0.2 Hz: "
+                  "slower growth); with the pump off (the slew scenario) it stays still. Not the noise: noiseless, a "
+                  "0.3 deg slew kick at 10 s grows into the same 1.5 m cycle at 1.15-1.2 Hz (the second lateral mode, "
+                  "zeta 0.043 as designed) while pumping and decays to 0.4 um with the pump off; the open-loop mode is "
+                  "not less damped while pumping (envelope fit 0.041 against 0.026). Not the accelerometers' turning "
+                  "axis (a fixed one: the same). The design model has no pump forces")
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason="measured: lqg-lateral alone, pumping in long-span (0.47 Hz, default noise, no "
-                                       "slew), grows from the sensor noise into a lateral limit cycle: tip lateral "
-                                       "position std 0.025 m in the first 5 s, 1.5 m from 15 s on, slew angle std "
-                                       "1.6 deg, 3037 of 4000 samples rate-limited (0.40 Hz: the same; 0.2 Hz: slower "
-                                       "growth); with the pump off (the slew scenario) it stays still. Not the noise: "
-                                       "noiseless, a 0.3 deg slew kick at 10 s grows into the same 1.5 m cycle at "
-                                       "1.15-1.2 Hz (the second lateral mode, zeta 0.043 as designed) while pumping "
-                                       "and decays to 0.4 um with the pump off; the open-loop mode is not less damped "
-                                       "while pumping (envelope fit 0.041 against 0.026). Not the accelerometers' "
-                                       "turning axis (a fixed one: the same). The design model has no pump forces")
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason=PUMPING_REASON)
 def test_the_lateral_lqg_holds_the_boom_still_while_pumping(booms):
     from boompump.cosim.scenario import scenario_from_options
     from boompump.cosim.simulation import CoSimulation
