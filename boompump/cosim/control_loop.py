@@ -5,8 +5,10 @@ The controller (any design of `boompump.controllers`: ``sample_time_s``, ``senso
 `SensorNoise` added; its correction (m) is limited by `ActuatorLimits` (magnitude, rate from the valve's rated flow,
 and the cylinder's stroke range together with the operator's command) and held until the next sample.
 `LateralLoop` is the same for a lateral controller through a spatial boom's slew drive (its correction in rad, on
-the slew command), and `Commands` is the co-simulation's step 1: the operator's commands plus either correction,
-through the cylinders' valves (and the slew servo), with the controller sampled inside a coupling step.
+the slew command), and `Commands` is the co-simulation's step 1: the operator's commands plus either correction
+(or both, when the simulation has a ``lateral_loop`` beside a cylinder loop), through the cylinders' valves (and the
+slew servo), with the controller sampled inside a coupling step. On a spatial boom a cylinder controller's sensors
+are the bus's (`boompump.coupling.linear_model.vertical_submodel`), its corrections the five strokes'.
 """
 
 from __future__ import annotations
