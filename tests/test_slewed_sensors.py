@@ -150,23 +150,18 @@ def test_linear_model_sensor_rows_do_not_depend_on_the_slew(spatial):
 
 
 def _closed_loop_commands(spatial, controller, psi: float, seconds: float = 2.0) -> np.ndarray:
-    """The vertical LQG (all the spatial model's commands: the strokes and the slew) on the MuJoCo boom at rest at
-    slew ``psi``, started at rest (its reference the design's y0); its sensor vector is the bus's and the lateral
-    accelerometers along the turret's current y axis (`boompump.cosim.control_loop.LateralLoop`). The commands, (n, 6)."""
+    """The vertical LQG (through the five cylinders, on the bus's sensors: `linear_model.vertical_submodel`) on the
+    MuJoCo boom at rest at slew ``psi``, started at rest (its reference the design's y0). The commands, (n, 5)."""
     physics = _at(spatial, "long-span", psi)
     m, d = physics.model, physics.data
     bus = SensorBus(physics)
-    turret = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "turret")
-    lat = [int(m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, f"{n}_tip_linacc")])
-           for n in ("link3", "link5")]
-    acts = list(physics.actuators) + [physics.slew_actuator]
+    acts = list(physics.actuators)
     u0 = d.ctrl[acts].copy()
     controller.reset(None)
     steps = int(round(controller.sample_time_s / m.opt.timestep))
     out = []
     for _ in range(int(round(seconds / controller.sample_time_s))):
-        y = np.concatenate([bus.read(), [d.sensordata[a : a + 3] @ d.xmat[turret, 1::3] for a in lat]])
-        u = controller.output(y).copy()
+        u = controller.output(bus.read()).copy()
         controller.advance(u)
         d.ctrl[acts] = u0 + u
         physics.step(steps)
@@ -178,7 +173,7 @@ def test_vertical_lqg_designed_unslewed_holds_the_slewed_boom_still(spatial):
     from boompump.controllers import make_controller
 
     c = make_controller("lqg", spatial, "long-span", scheduled=False)
-    assert tuple(c.sensor_names[:5]) == tuple(f"link{i}_inclination_rad" for i in range(1, 6))
+    assert tuple(c.sensor_names) == tuple(SensorBus(_at(spatial, "long-span", 0.0)).names) and c.n_commands == 5
     u_rest = _closed_loop_commands(spatial, c, 0.0)
     u_slewed = _closed_loop_commands(spatial, c, SLEW_RAD)
     strokes = slice(0, 5)

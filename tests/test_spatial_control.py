@@ -236,11 +236,6 @@ def test_control_eval_refuses_the_lateral_lqg_in_one_line(repo, tmp_path, capsys
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=AssertionError,
-                   reason="studies/control_eval.py (outside this change's files) judges the closed loop on the full "
-                          "spatial model (6 inputs, the slew's feedthrough: closed_loop_poles raises) and takes its "
-                          "first mode, the lateral 0.28 Hz, for f1; /tmp/w/h5-control-eval.patch evaluates on "
-                          "vertical_submodel (then: exit 0, zeta1 0.289, f1 0.470 Hz)")
 def test_control_eval_runs_the_vertical_lqg_on_the_spatial_boom_from_the_command_line(repo, tmp_path):
     r = subprocess.run([sys.executable, "-m", "boompump", "control-eval", "--boom", str(repo / SPATIAL),
                         "--controller", "lqg", "--config", CONFIG, "--duration", "20", "--json",
@@ -251,12 +246,6 @@ def test_control_eval_runs_the_vertical_lqg_on_the_spatial_boom_from_the_command
     assert rep["natural_frequencies_hz"][0] == pytest.approx(0.470, abs=0.002)  # the first vertical mode
     assert rep["first_mode_damping_ratio"] >= 0.15
     assert (tmp_path / "control_eval.json").exists()
-
-
-PAIR_REASON = ("a co-simulation takes one controller: /tmp/w/h5-simulation-pair.patch (boompump/cosim/simulation.py, "
-               "outside this change's files) lets it take a pair (cylinders, slew drive), which "
-               "control_loop.Commands already runs; with it: open 1201.3 mm, lqg-lateral alone 137.4 mm, the pair "
-               "137.4 mm")
 
 
 def _slew_stop_residual_m(controller) -> tuple[float, object]:
@@ -275,7 +264,6 @@ def _slew_stop_residual_m(controller) -> tuple[float, object]:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=AttributeError, reason=PAIR_REASON)
 def test_the_vertical_and_the_lateral_lqg_run_together(booms):
     spatial, _ = booms
     vertical, lateral = make_controller("lqg", spatial, CONFIG), make_controller("lqg-lateral", spatial, CONFIG)

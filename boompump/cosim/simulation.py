@@ -76,7 +76,10 @@ class CoSimulation:
         """``controller``: a controller of `boompump.controllers` (it sees only the sensor vector of
         `boompump.boom.sensors`, at its own sample time, and returns stroke-command corrections added to the operator's);
         ``noise``: its `SensorNoise` ("default": the realistic defaults; None: noiseless); ``limits``: its
-        `ActuatorLimits` (None: the defaults); ``controller_start``: "bumpless" or "rest" (`ControlLoop`)."""
+        `ActuatorLimits` (None: the defaults); ``controller_start``: "bumpless" or "rest" (`ControlLoop`). On a spatial
+        boom ``controller`` may be a pair (a cylinder controller, a lateral one through the slew drive, e.g.
+        ``(make_controller("lqg", boom), make_controller("lqg-lateral", boom))``, at the same sample time): both run,
+        `control_loop` the cylinders' and `lateral_loop` the slew drive's."""
         if (scenario.tip_moves or scenario.tip_velocity) and not self.follows_tip_moves:
             raise InputError("tip_moves: a scenario with tip moves runs through boompump.motion (`boompump simulate` "
                              "plans them; in Python boompump.motion.simulate.run_tip_scenario)")
@@ -130,8 +133,18 @@ class CoSimulation:
 
             name, cparams = scenario.controller
             controller = make_controller(name, boom, scenario.config or boom.default_config, **dict(cparams))
+        lateral = None  # the lateral controller of a pair (cylinders, slew drive)
+        if isinstance(controller, tuple):
+            if len(controller) != 2 or self.lateral_control(controller[0]) or not self.lateral_control(controller[1]):
+                raise InputError("controller: a pair is (a cylinder controller, a lateral controller through the "
+                                 "slew drive)")
+            if controller[0].sample_time_s != controller[1].sample_time_s:
+                raise InputError(f"controller: the pair's sample times differ ({controller[0].sample_time_s:g} s, "
+                                 f"{controller[1].sample_time_s:g} s)")
+            controller, lateral = controller
         self.controller = controller
         self.control_loop = None
+        self.lateral_loop = None
         if controller is not None:
             from boompump.cosim.control_loop import ActuatorLimits, ControlLoop, SensorNoise
             from boompump.boom.sensors import SensorBus
@@ -144,12 +157,16 @@ class CoSimulation:
                                  f"({scenario.coupling_step_s:g} s) in boom steps ({dt:g} s), got "
                                  f"{controller.sample_time_s:g} s")
             self.control_steps = p
-            if self.lateral_control(controller):  # through the slew drive: `Commands` adds its slew correction
-                from boompump.cosim.control_loop import LateralLoop
+            if self.lateral_control(controller) or lateral is not None:  # through the slew drive: `Commands` adds
+                from boompump.cosim.control_loop import LateralLoop  # its slew correction
 
                 if self.boom.planar or self.physics.slew_actuator < 0:
-                    raise InputError(f"controller: {controller.name!r} acts through the slew drive; the boom "
-                                     f"{self.boom.name!r} has none (a spatial boom with a [slew] table)")
+                    raise InputError(f"controller: {(lateral or controller).name!r} acts through the slew drive; the "
+                                     f"boom {self.boom.name!r} has none (a spatial boom with a [slew] table)")
+            if lateral is not None:
+                self.lateral_loop = LateralLoop(lateral, SensorBus(self.physics), self.physics,
+                                                SensorNoise() if noise == "default" else noise, controller_start)
+            if self.lateral_control(controller):
                 self.control_loop = LateralLoop(controller, SensorBus(self.physics), self.physics,
                                                 SensorNoise() if noise == "default" else noise, controller_start)
             else:
@@ -301,7 +318,7 @@ class CoSimulation:
         guard = _DivergenceGuard(physics, self.boom)
         check_every = max(1, int(round(0.1 / Tc)))  # divergence checks every 0.1 s of simulated time
         flow = _FlowSchedule(self)
-        slews = None if commands.lateral else self.slews  # a lateral loop writes the slew command itself
+        slews = None if commands.writes_slew else self.slews  # a lateral loop writes the slew command itself
         strokes = pump.stroke_count()
         for k in range(n_couple + 1):
             t = k * Tc

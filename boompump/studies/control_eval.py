@@ -5,7 +5,9 @@ the same pumping scenario, without and with it, and a free decay (the boom relea
 10 kN, pump stopped) with each, and reports:
 
 * ``first_mode_damping_ratio``: closed-loop, from the poles of the sampled linear model with the controller
-  (`closed_loop_poles`; open loop from the same model without it), and the free decay's fitted ratio
+  (`closed_loop_poles`; open loop from the same model without it; on a spatial boom the model the vertical
+  controllers design on, `boompump.coupling.linear_model.vertical_submodel`, so f1 is the first vertical mode and
+  ``--resonant`` pumps at it), and the free decay's fitted ratio
   (`boompump.cosim.analysis.fit_ring_down` on the tip's vertical position, NaN if the fit misses f1 by more than 30 %) as
   the nonlinear check;
 * ``rms_reduction_db``: 20 log10 of the steady tip-5 acceleration RMS, open over closed loop (second half of the run);
@@ -131,7 +133,7 @@ def evaluate(controller_name: str, config: str | None = None, pump_frequency_hz:
     from boompump.controllers import make_controller
     from boompump.controllers.base import closed_loop_poles, first_mode_damping, natural_frequencies_hz
     from boompump.cosim.simulation import CoSimulation
-    from boompump.coupling.linear_model import linear_model
+    from boompump.coupling.linear_model import linear_model, vertical_submodel
     from boompump.pump import config as pump_config
     from boompump.pump import oil_side
     from boompump.cosim.scenario import resolve_pump_file, scenario_from_options
@@ -143,6 +145,8 @@ def evaluate(controller_name: str, config: str | None = None, pump_frequency_hz:
     if config not in boom.configurations:
         raise InputError(f"--config: unknown configuration {config!r}; known: {', '.join(boom.configurations)}")
     lin = linear_model(config, boom=boom)
+    if controller_name != "lqg-lateral":  # a spatial boom: the cylinders' model, its first mode the first vertical
+        lin = vertical_submodel(lin)
     f_open = natural_frequencies_hz(lin.A)
     if resonant:
         if pump_frequency_hz is not None:
