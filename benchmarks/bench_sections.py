@@ -8,7 +8,8 @@ same boom with no hot spots, and times each run (`CoSimulation.run`, which deriv
 fatigue read-outs of the summary (`boompump.cosim.analysis.section_fatigue`: rainflow counting and Miner over the
 analysis window of both fibres of every section). Prints each turn, the medians, their ratio (issue 15's floor: at
 most +10 %) and the load average before and after; the same for the process's CPU time (`time.process_time`), which
-another process sharing the core disturbs less than the wall clock.
+another process sharing the core disturbs less than the wall clock; and the fastest turns' ratio and the median of
+the turns' ratios (each turn runs both, so a slow spell of the machine cancels).
 """
 
 from __future__ import annotations
@@ -57,6 +58,10 @@ def main() -> None:
           f"time): +{100 * (b / a - 1):.1f} % (floor: +10 %)")
     a, b = statistics.median(without_cpu), statistics.median(with_cpu)
     print(f"CPU time: median {a:.3f} s without, {b:.3f} s with: +{100 * (b / a - 1):.1f} %")
+    # noise on a shared machine only slows a turn down: the fastest turns of each side are the least disturbed
+    a, b = min(without_s), min(with_s)
+    print(f"fastest turns: {a:.3f} s without, {b:.3f} s with: +{100 * (b / a - 1):.1f} %; median of the turns' "
+          f"ratios: +{100 * (statistics.median(w / o for w, o in zip(with_s, without_s)) - 1):.1f} %")
     print(f"load average after: {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 
