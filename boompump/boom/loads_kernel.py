@@ -23,6 +23,17 @@ from boompump.jit import njit
 
 
 @njit
+def _weighted_sum(weights, rows, out) -> None:
+    """out[:] = Σ_k weights[k] rows[k, :] over the nonzero weights (a 0/1 selection or a correction's ±1)."""
+    out[:] = 0.0
+    for k in range(weights.shape[0]):
+        w = weights[k]
+        if w != 0.0:
+            for i in range(rows.shape[1]):
+                out[i] += w * rows[k, i]
+
+
+@njit
 def section_resultants_kernel(cint, xfrc, xpos, xmat, scom, svel, samom, o, site, force, pipe_force, pipe_path,
                               child, cut_body, is_turret, offset, turret_body, turret_depth, ends_site, actuators, ends_cyl, ends_sign,
                               own_end, kappa, share_m, share_l, com_off, sliver_mass, sliver_inertia, piece_com_off,
@@ -51,11 +62,11 @@ def section_resultants_kernel(cint, xfrc, xpos, xmat, scom, svel, samom, o, site
     J = actuators.shape[0]
     E = ends_site.shape[0]
     q_n = pipe_j.shape[0]
-    f_end = np.empty((E, 3))
-    tq_end = np.empty((E, 3))
-    p = np.empty((nb, 3))
-    L = np.empty((nb, 3))
-    own = np.zeros(6)  # the cut piece's own cfrc_int: its subtree's less its children's
+    ends = np.empty((E, 6))  # per cylinder end: its force, then its moment about the origin
+    mom = np.empty((nb, 6))  # per subtree: its momentum, then its angular momentum about the origin
+    kids = np.empty(6)  # the children's cfrc_int summed (torque about o, then force)
+    own = np.empty(6)  # the cut piece's own cfrc_int: its subtree's less its children's
+    acc = np.empty(6)
     for t in range(T):
         o0, o1, o2 = o[t, 0], o[t, 1], o[t, 2]
         # cylinder end forces (rod +F u, barrel −F u, u from barrel to rod) and their moments about the origin
@@ -70,19 +81,19 @@ def section_resultants_kernel(cint, xfrc, xpos, xmat, scom, svel, samom, o, site
                 sg = ends_sign[e] * fc
                 f0, f1, f2 = sg * u0, sg * u1, sg * u2
                 s0, s1, s2 = site[t, ends_site[e], 0], site[t, ends_site[e], 1], site[t, ends_site[e], 2]
-                f_end[e, 0], f_end[e, 1], f_end[e, 2] = f0, f1, f2
-                tq_end[e, 0] = s1 * f2 - s2 * f1
-                tq_end[e, 1] = s2 * f0 - s0 * f2
-                tq_end[e, 2] = s0 * f1 - s1 * f0
+                ends[e, 0], ends[e, 1], ends[e, 2] = f0, f1, f2
+                ends[e, 3] = s1 * f2 - s2 * f1
+                ends[e, 4] = s2 * f0 - s0 * f2
+                ends[e, 5] = s0 * f1 - s1 * f0
         if alpha != 0.0:  # every subtree's momentum and angular momentum about the origin
             for b in range(nb):
                 m = sub_mass[b]
                 p0, p1, p2 = m * svel[t, b, 0], m * svel[t, b, 1], m * svel[t, b, 2]
                 c0, c1, c2 = scom[t, b, 0], scom[t, b, 1], scom[t, b, 2]
-                p[b, 0], p[b, 1], p[b, 2] = p0, p1, p2
-                L[b, 0] = samom[t, b, 0] + c1 * p2 - c2 * p1
-                L[b, 1] = samom[t, b, 1] + c2 * p0 - c0 * p2
-                L[b, 2] = samom[t, b, 2] + c0 * p1 - c1 * p0
+                mom[b, 0], mom[b, 1], mom[b, 2] = p0, p1, p2
+                mom[b, 3] = samom[t, b, 0] + c1 * p2 - c2 * p1
+                mom[b, 4] = samom[t, b, 1] + c2 * p0 - c0 * p2
+                mom[b, 5] = samom[t, b, 2] + c0 * p1 - c1 * p0
         for s in range(S):
             cb = cut_body[s]
             tur = is_turret[s]
@@ -99,59 +110,27 @@ def section_resultants_kernel(cint, xfrc, xpos, xmat, scom, svel, samom, o, site
                 n0, n1, n2 = xmat[t, cb, 2], xmat[t, cb, 5], xmat[t, cb, 8]
                 x0, x1, x2 = xpos[t, cb, 0], xpos[t, cb, 1], xpos[t, cb, 2]
                 cc0, cc1, cc2 = x0 + t0 * offset[s], x1 + t1 * offset[s], x2 + t2 * offset[s]
-            # the children subtrees: cfrc_int (torque about o, moved to the origin), their own cfrc_int summed
-            F0 = F1 = F2 = 0.0
-            q0 = q1 = q2 = 0.0
-            for b in range(nb):
-                w = child[s, b]
-                if w != 0.0:
-                    q0 += w * cint[t, b, 0]
-                    q1 += w * cint[t, b, 1]
-                    q2 += w * cint[t, b, 2]
-                    F0 += w * cint[t, b, 3]
-                    F1 += w * cint[t, b, 4]
-                    F2 += w * cint[t, b, 5]
-            tq0 = q0 + o1 * F2 - o2 * F1
-            tq1 = q1 + o2 * F0 - o0 * F2
-            tq2 = q2 + o0 * F1 - o1 * F0
-            if not tur:
-                for i in range(6):
-                    own[i] = cint[t, cb, i]
-                for b in range(nb):
-                    w = child[s, b]
-                    if w != 0.0:
-                        for i in range(6):
-                            own[i] -= w * cint[t, b, i]
-            if alpha != 0.0:
-                pa0 = pa1 = pa2 = la0 = la1 = la2 = 0.0
-                for b in range(nb):
-                    w = child[s, b]
-                    if w != 0.0:
-                        pa0 += w * p[b, 0]
-                        pa1 += w * p[b, 1]
-                        pa2 += w * p[b, 2]
-                        la0 += w * L[b, 0]
-                        la1 += w * L[b, 1]
-                        la2 += w * L[b, 2]
-                if tur:
-                    F0 += alpha * pa0
-                    F1 += alpha * pa1
-                    F2 += alpha * pa2
-                    tq0 += alpha * la0
-                    tq1 += alpha * la1
-                    tq2 += alpha * la2
-                else:  # and the cut piece's own momentum (its subtree's less its children's) by the mass share
-                    sh = share_m[s]
-                    F0 += alpha * (pa0 + sh * (p[cb, 0] - pa0))
-                    F1 += alpha * (pa1 + sh * (p[cb, 1] - pa1))
-                    F2 += alpha * (pa2 + sh * (p[cb, 2] - pa2))
-                    tq0 += alpha * (la0 + sh * (L[cb, 0] - la0))
-                    tq1 += alpha * (la1 + sh * (L[cb, 1] - la1))
-                    tq2 += alpha * (la2 + sh * (L[cb, 2] - la2))
+            # the children subtrees: cfrc_int (torque about o, moved to the origin)
+            _weighted_sum(child[s], cint[t], kids)
+            F0, F1, F2 = kids[3], kids[4], kids[5]
+            tq0 = kids[0] + o1 * F2 - o2 * F1
+            tq1 = kids[1] + o2 * F0 - o0 * F2
+            tq2 = kids[2] + o0 * F1 - o1 * F0
+            if alpha != 0.0:  # the Rayleigh α force on the outboard bodies: their momentum, and by the sliver's
+                _weighted_sum(child[s], mom, acc)  # mass share the cut piece's own (its subtree's less its children's)
+                sh = 0.0 if tur else share_m[s]
+                F0 += alpha * (acc[0] + sh * (mom[cb, 0] - acc[0]))
+                F1 += alpha * (acc[1] + sh * (mom[cb, 1] - acc[1]))
+                F2 += alpha * (acc[2] + sh * (mom[cb, 2] - acc[2]))
+                tq0 += alpha * (acc[3] + sh * (mom[cb, 3] - acc[3]))
+                tq1 += alpha * (acc[4] + sh * (mom[cb, 4] - acc[4]))
+                tq2 += alpha * (acc[5] + sh * (mom[cb, 5] - acc[5]))
             if not tur:
                 # the cut piece's outboard sliver: its share of the piece's inertial force and moment; the piece's
                 # own inertial force is its cfrc_int less its children's plus its external forces, its angular
                 # acceleration from its inertial moment about its centre of mass
+                for i in range(6):
+                    own[i] = cint[t, cb, i] - kids[i]
                 fi0 = own[3] + xfrc[t, cb, 0]
                 fi1 = own[4] + xfrc[t, cb, 1]
                 fi2 = own[5] + xfrc[t, cb, 2]
@@ -159,15 +138,9 @@ def section_resultants_kernel(cint, xfrc, xpos, xmat, scom, svel, samom, o, site
                 ti0 = own[0] + o1 * own[5] - o2 * own[4] + rc1 * xfrc[t, cb, 2] - rc2 * xfrc[t, cb, 1] + xfrc[t, cb, 3]
                 ti1 = own[1] + o2 * own[3] - o0 * own[5] + rc2 * xfrc[t, cb, 0] - rc0 * xfrc[t, cb, 2] + xfrc[t, cb, 4]
                 ti2 = own[2] + o0 * own[4] - o1 * own[3] + rc0 * xfrc[t, cb, 1] - rc1 * xfrc[t, cb, 0] + xfrc[t, cb, 5]
-                for e in range(E):
-                    w = own_end[s, e]
-                    if w != 0.0:
-                        fi0 += w * f_end[e, 0]
-                        fi1 += w * f_end[e, 1]
-                        fi2 += w * f_end[e, 2]
-                        ti0 += w * tq_end[e, 0]
-                        ti1 += w * tq_end[e, 1]
-                        ti2 += w * tq_end[e, 2]
+                _weighted_sum(own_end[s], ends, acc)  # the cylinder ends on the piece itself
+                fi0, fi1, fi2 = fi0 + acc[0], fi1 + acc[1], fi2 + acc[2]
+                ti0, ti1, ti2 = ti0 + acc[3], ti1 + acc[4], ti2 + acc[5]
                 ip = piece_inertia[s]
                 aa0 = (ti0 - (rc1 * fi2 - rc2 * fi1)) / ip
                 aa1 = (ti1 - (rc2 * fi0 - rc0 * fi2)) / ip
@@ -208,15 +181,9 @@ def section_resultants_kernel(cint, xfrc, xpos, xmat, scom, svel, samom, o, site
                 tq1 += ts1
                 tq2 += ts2
             # cylinder ends where MuJoCo's bodies and the brackets' physical places disagree
-            for e in range(E):
-                w = kappa[s, e]
-                if w != 0.0:
-                    F0 += w * f_end[e, 0]
-                    F1 += w * f_end[e, 1]
-                    F2 += w * f_end[e, 2]
-                    tq0 += w * tq_end[e, 0]
-                    tq1 += w * tq_end[e, 1]
-                    tq2 += w * tq_end[e, 2]
+            _weighted_sum(kappa[s], ends, acc)
+            F0, F1, F2 = F0 + acc[0], F1 + acc[1], F2 + acc[2]
+            tq0, tq1, tq2 = tq0 + acc[3], tq1 + acc[4], tq2 + acc[5]
             m0 = tq0 - (cc1 * F2 - cc2 * F1)
             m1 = tq1 - (cc2 * F0 - cc0 * F2)
             m2 = tq2 - (cc0 * F1 - cc1 * F0)
