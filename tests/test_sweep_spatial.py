@@ -94,8 +94,8 @@ def test_the_centred_pipe_has_no_lateral_response_and_the_files_say_so(tmp_path)
     # the shipped file itself: the same statement (whatever its frequencies)
     shipped = sweep.run_sweep(sweep.make_spec("boom40-spatial", "long-span", None, "0.4:0.45:0.05"),
                               tmp_path / "shipped", workers=1)
-    if sweep.outputs._lateral_offset_m(shipped.spec) == 0.0:
-        assert sweep.outputs.lateral_is_zero(shipped)
+    if sweep.maps._lateral_offset_m(shipped.spec) == 0.0:
+        assert sweep.maps.lateral_is_zero(shipped)
 
 
 def test_the_lateral_response_is_mirror_symmetric_and_linear_in_a_small_offset(tmp_path):

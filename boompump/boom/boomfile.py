@@ -20,6 +20,7 @@ import numpy as np
 
 from boompump.boom import cylinders, spatial as sp
 from boompump.boom.chambers import Hydraulics, parse_hydraulics
+from boompump.boom.configurations import check_angles, check_configuration_slews, parse_configurations
 from boompump.boom.cylinders import Cylinder
 from boompump.boom.hose import Hose, parse_hose
 from boompump.boom.sections import Sections, check_stiffness, parse_hot_spots, parse_section, parse_turret
@@ -205,22 +206,6 @@ class Boom:
         return self.configuration_slews_rad.get(name, 0.0)
 
 
-def check_angles(boom: Boom, q: np.ndarray, label: str) -> None:
-    for i, (angle, joint) in enumerate(zip(q, boom.joints)):
-        if not math.isfinite(angle):
-            raise InputError(f"{label}[{i}]: angle of {joint.name} must be a finite number of degrees")
-        lo, hi = joint.limits_rad
-        if joint.cylinder is None:
-            if abs(angle) > 1e-12:
-                raise InputError(f"{label}[{i}]: {joint.name} is clamped; its angle must be 0")
-            continue
-        if not lo - 1e-9 <= angle <= hi + 1e-9:
-            raise InputError(
-                f"{label}[{i}]: {joint.name} angle {math.degrees(angle):.2f} deg is outside its limits "
-                f"[{math.degrees(lo):.1f}, {math.degrees(hi):.1f}] deg"
-            )
-
-
 # ----------------------------------------------------------------------------------------
 # Parsing and validation
 
@@ -365,7 +350,7 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         lumped_spatial[lumped[-1].name] = sp.parse_lumped(t, lumped[-1].rot_inertia_kgm2)
         t.done()
 
-    configs, config_slews_deg = _parse_configurations(top.table("configurations", {}), len(links))
+    configs, config_slews_deg = parse_configurations(top.table("configurations", {}), len(links))
     default_config = top.string("default_config", next(iter(configs), ""))
     if configs and default_config not in configs:
         raise InputError(f"default_config: {default_config!r} is not one of [configurations]: {', '.join(configs)}")
@@ -401,7 +386,7 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         # the chain replaces the point mass that stood for the hose (docs/boom-file.md, "[hose]")
         lumped = [m for m in lumped if m.name != hose.replaces_lumped_mass]
     spatial = sp.parse_spatial(top, planar, link_spatial, lumped_spatial, lateral_offset)
-    config_slews = _check_configuration_slews(config_slews_deg, planar, spatial)
+    config_slews = check_configuration_slews(config_slews_deg, planar, spatial)
     top.done()
 
     boom = Boom(
@@ -427,50 +412,6 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
     for cname, q in configs.items():
         check_angles(boom, np.asarray(q), f"configurations.{cname}")
     return boom
-
-
-def _parse_configurations(ct: Table, n: int) -> tuple[dict[str, tuple[float, ...]], dict[str, float]]:
-    """``[configurations]``: each name either a list of the ``n`` main joint angles (deg) or a table
-    ``{ angles_deg = [...], slew_deg = ... }`` (``slew_deg`` optional: a spatial boom's slew angle, checked by
-    `_check_configuration_slews` once the [slew] table is read). Returns the angles (rad) and the slews given (deg)."""
-    configs: dict[str, tuple[float, ...]] = {}
-    slews_deg: dict[str, float] = {}
-    for key in list(ct.data):
-        value = ct.data[key]
-        if isinstance(value, dict):
-            t = ct.table(key)
-            v = t.vector("angles_deg", n)
-            if t.has("slew_deg"):
-                slews_deg[key] = t.number("slew_deg")
-            t.done()
-        elif isinstance(value, list):
-            v = ct.vector(key, n)
-        else:
-            raise InputError(f"{ct._name(key)}: must be a list of {n} joint angles (deg) or a table "
-                             f"{{ angles_deg = [...], slew_deg = ... }}, got {value!r}")
-        configs[key] = tuple(math.radians(x) for x in v)
-    ct.done()
-    return configs, slews_deg
-
-
-def _check_configuration_slews(slews_deg: dict[str, float], planar: bool, spatial) -> dict[str, float]:
-    """The configurations' slew angles (rad), each within the [slew] range; refused on a planar boom and on a
-    spatial boom whose turret is fixed (no [slew] table), in one line naming the field."""
-    out = {}
-    for name, deg in slews_deg.items():
-        where = f"configurations.{name}.slew_deg"
-        if planar:
-            raise InputError(f"{where}: a slew angle needs a spatial boom (planar = false, with a [slew] table); this "
-                             f"boom is planar")
-        if spatial.slew is None:
-            raise InputError(f"{where}: the turret is fixed (no [slew] table); a slew angle needs a slew drive")
-        lo, hi = spatial.slew.angle_limits_rad
-        rad = math.radians(deg)
-        if not lo - 1e-12 <= rad <= hi + 1e-12:
-            raise InputError(f"{where}: {deg:g} deg is outside the slew range [{math.degrees(lo):g}, "
-                             f"{math.degrees(hi):g}] deg ([slew] angle_limits_deg)")
-        out[name] = rad
-    return out
 
 
 DEFAULT_BOOM = "boom40"

@@ -25,7 +25,8 @@ import mujoco
 import numpy as np
 
 from boompump.boom import cylinders, statics
-from boompump.boom.boomfile import Boom, check_angles
+from boompump.boom.boomfile import Boom
+from boompump.boom.configurations import check_angles
 from boompump.boom.chambers import ChamberPressures
 from boompump.errors import InputError, SimulationDiverged
 from boompump.boom.mjcf import build_model, cylinder_gains

@@ -18,7 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
-from boompump.boom.boomfile import Boom, check_angles, load_boom, resolve_boom_path
+from boompump.boom.boomfile import Boom, load_boom, resolve_boom_path
+from boompump.boom.configurations import check_angles
 from boompump.errors import InputError
 
 HEAD_STEP_M = 10.0  # spacing of the heads at which the linear engine computes the pump spectra, m
