@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from boompump.figures import finish, panels
+from boompump.studies.sweep.maps import cell_edges
 
 from .run import PERCENTILES
 from .sweep import HEADLINES, SweepEnsemble, _quantities, map_summary, nominal_grid, to_json
@@ -129,14 +130,6 @@ def to_dataset(ens: SweepEnsemble, written_by: str = "boompump.studies.ensemble.
     return ds
 
 
-def _edges(x: np.ndarray) -> np.ndarray:
-    x = np.asarray(x, dtype=float)
-    if len(x) == 1:
-        return np.array([x[0] - 0.5, x[0] + 0.5])
-    mid = 0.5 * (x[1:] + x[:-1])
-    return np.r_[x[0] - (mid[0] - x[0]), mid, x[-1] + (x[-1] - mid[-1])]
-
-
 def _rows_drawn(n: int) -> list[int]:
     return list(range(n)) if n <= 4 else sorted({0, n // 3, (2 * n) // 3, n - 1})
 
@@ -155,11 +148,11 @@ def plot_map(ens: SweepEnsemble, path=None, ax=None):
     band = ens.band["tip5_acceleration_rms"]
     fin = band[1][np.isfinite(band[1]) & (band[1] > 0)]
     norm = LogNorm(fin.min(), fin.max()) if fin.size else None
-    m = a_med.pcolormesh(_edges(f), _edges(y), np.ma.masked_invalid(band[1]), norm=norm, cmap="magma", shading="flat")
+    m = a_med.pcolormesh(cell_edges(f), cell_edges(y), np.ma.masked_invalid(band[1]), norm=norm, cmap="magma", shading="flat")
     fig.colorbar(m, ax=a_med, label="median tip-5 acceleration RMS [m/s²]")
     with np.errstate(all="ignore"):
         width = 20 * np.log10(band[2] / band[0])
-    w = a_wid.pcolormesh(_edges(f), _edges(y), np.ma.masked_invalid(width), cmap="viridis", shading="flat")
+    w = a_wid.pcolormesh(cell_edges(f), cell_edges(y), np.ma.masked_invalid(width), cmap="viridis", shading="flat")
     fig.colorbar(w, ax=a_wid, label="5-95 % band width [dB]")
     for a, title in ((a_med, f"median of {len(ens.complete)} members"), (a_wid, "band width 20 log10(p95 / p5)")):
         a.set_xlabel("stroke frequency [Hz]")

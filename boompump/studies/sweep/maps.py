@@ -59,7 +59,7 @@ def plot_resonance_map(results: SweepResults, path=None, threshold_m_s2: float =
                            gridspec_kw={"width_ratios": [3, 1.2]}, sharey=True)
     finite = z[np.isfinite(z) & (z > 0)]
     norm = LogNorm(finite.min(), finite.max()) if finite.size else None
-    mesh = ax.pcolormesh(_edges(f), _edges(y), np.ma.masked_invalid(z), norm=norm, cmap="magma", shading="flat")
+    mesh = ax.pcolormesh(cell_edges(f), cell_edges(y), np.ma.masked_invalid(z), norm=norm, cmap="magma", shading="flat")
     units = (QUANTITIES | LATERAL_QUANTITIES)[quantity][0]
     fig.colorbar(mesh, ax=bx, label=f"{quantity.replace('_', ' ')} [{units.replace('m s-2', 'm/s²')}]")
     colours = ["#3fd0ff", "#7dff7a", "#ffffff"]
@@ -109,7 +109,8 @@ def _step(x: np.ndarray) -> float:
     return float(np.min(np.diff(x))) if len(x) > 1 else 0.02
 
 
-def _edges(x: np.ndarray) -> np.ndarray:
+def cell_edges(x: np.ndarray) -> np.ndarray:
+    """The cell edges of a map's axis of cell centres ``x`` (midpoints; the end cells as wide as their neighbours)."""
     x = np.asarray(x, dtype=float)
     if len(x) == 1:
         return np.array([x[0] - 0.5, x[0] + 0.5])
@@ -154,7 +155,7 @@ def plot_life_map(results: SweepResults, path=None, threshold_h: float = LIFE_TH
     fig, (ax, bx) = panels(ax, 2, 1, 2, (12, 1.6 + max(3.0, 0.45 * nc_ if not spec.family else 4.5)), sharey=True)
     finite = shown[np.isfinite(shown)]
     lo = min(float(finite.min()), threshold_h / 10) if finite.size else 1.0
-    mesh = ax.pcolormesh(_edges(f), _edges(y), np.ma.masked_invalid(shown), norm=LogNorm(lo, LIFE_CAP_H),
+    mesh = ax.pcolormesh(cell_edges(f), cell_edges(y), np.ma.masked_invalid(shown), norm=LogNorm(lo, LIFE_CAP_H),
                          cmap="viridis", shading="flat")
     fig.colorbar(mesh, ax=ax, label=f"fatigue life [h of pumping] (top: ≥ {LIFE_CAP_H:.0e} or unlimited)")
     if spec.family and nc_ > 1 and len(f) > 1 and np.isfinite(shown).any():  # (categorical rows: hatching only)
@@ -174,7 +175,7 @@ def plot_life_map(results: SweepResults, path=None, threshold_h: float = LIFE_TH
     index[worst == -1] = 0
     for k, w in enumerate(used):
         index[worst == w] = k + 1
-    bx.pcolormesh(_edges(f), _edges(y), np.ma.masked_invalid(index), cmap=colours,
+    bx.pcolormesh(cell_edges(f), cell_edges(y), np.ma.masked_invalid(index), cmap=colours,
                   norm=BoundaryNorm(np.arange(len(used) + 2) - 0.5, len(used) + 1), shading="flat")
     from matplotlib.patches import Patch
 
@@ -197,7 +198,7 @@ def plot_life_map(results: SweepResults, path=None, threshold_h: float = LIFE_TH
 def _cell(f, y, fi, ci):
     from matplotlib.patches import Rectangle
 
-    ex, ey = _edges(f), _edges(y)
+    ex, ey = cell_edges(f), cell_edges(y)
     return Rectangle((ex[fi], ey[ci]), ex[fi + 1] - ex[fi], ey[ci + 1] - ey[ci], fill=False, hatch="///",
                      edgecolor="w", lw=0)
 
