@@ -203,9 +203,7 @@ class BoomPhysics:
             self.set_cylinder_stiffness(cylinder_gains(boom, q_main)[self.cylinder_joints])
         d.qpos[self.main_dofs] = q_main[self.cylinder_joints]
         if self.slew_dof >= 0:  # a named configuration's slew angle (0 for angles given directly), held by the drive
-            slew = boom.slew_rad(config) if angles_rad is None and angles_deg is None else 0.0
-            d.qpos[m.jnt_qposadr[m.dof_jntid[self.slew_dof]]] = slew
-            d.ctrl[self.slew_actuator] = slew
+            self._put_slew(boom.slew_rad(config) if angles_rad is None and angles_deg is None else 0.0)
         strokes = np.array([cylinders.stroke_m(boom.joints[j].cylinder, q_main[j]) for j in self.cylinder_joints])
         x = np.concatenate([np.zeros(len(self.flex_dofs)), strokes])
         nf = len(self.flex_dofs)
@@ -391,6 +389,24 @@ class BoomPhysics:
         cyl = self.boom.joints[j].cylinder
         f = self.cylinder_force_n(j)
         return f / cyl.piston_area_m2 if f >= 0 else -f / cyl.annulus_area_m2
+
+    def set_slew(self, slew_rad: float) -> None:
+        """Turn a spatial boom at rest in its equilibrium to the slew angle ``slew_rad`` (rad): the turret's hinge and
+        the slew drive's command both at it, so the drive holds it with no torque. Gravity is vertical, so the turned
+        equilibrium is the unslewed one turned about the slew axis, exactly (the angle is validated at the edge: the
+        boom file's [slew] range). A boom without a slew drive takes only 0."""
+        if self.slew_dof < 0:
+            if slew_rad == 0.0:
+                return
+            raise InputError(f"slew_deg: the boom {self.boom.name!r} has no slew drive (a spatial boom with a [slew] "
+                             f"table)")
+        self._put_slew(slew_rad)
+        mujoco.mj_forward(self.model, self.data)
+
+    def _put_slew(self, slew_rad: float) -> None:
+        m = self.model
+        self.data.qpos[m.jnt_qposadr[m.dof_jntid[self.slew_dof]]] = slew_rad
+        self.data.ctrl[self.slew_actuator] = slew_rad
 
     def slew_angle_rad(self) -> float:
         """The turret's slew angle (rad, about the vertical axis; 0 along the boom file's x), 0 without a slew."""

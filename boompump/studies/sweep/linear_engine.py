@@ -68,19 +68,8 @@ class ConfigurationModel:
 
 
 def set_slew(physics, slew_rad: float) -> None:
-    """Turn a spatial boom at rest in its equilibrium to the slew angle ``slew_rad`` (rad): the turret's hinge and
-    the slew drive's command both at it, so the drive holds it with no torque. Gravity is vertical, so the turned
-    equilibrium is the unslewed one turned about the slew axis, exactly. (The angle is validated at the edge:
-    the boom file's [slew] range.)"""
-    if slew_rad == 0.0 and physics.slew_dof < 0:
-        return
-    if physics.slew_dof < 0:
-        raise InputError(f"slew_deg: the boom {physics.boom.name!r} has no slew drive (a spatial boom with a [slew] "
-                         f"table)")
-    m, d = physics.model, physics.data
-    d.qpos[m.jnt_qposadr[m.dof_jntid[physics.slew_dof]]] = slew_rad
-    d.ctrl[physics.slew_actuator] = slew_rad
-    mujoco.mj_forward(m, d)
+    """Turn a spatial boom at rest in its equilibrium to the slew angle ``slew_rad`` (rad): `BoomPhysics.set_slew`."""
+    physics.set_slew(slew_rad)
 
 
 def configuration_model(boom: Boom, angles_deg, pump_params=None, slew_deg: float = 0.0) -> ConfigurationModel:
