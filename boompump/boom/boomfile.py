@@ -329,7 +329,7 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         offset_m=p.number("offset_m", 0.4, nonneg=True, hi=5.0),
         joint_crossing=p.choice("joint_crossing", ("swivel", "chord"), "swivel"),
     )
-    lateral_offset = p.number("lateral_offset_m", 0.0, lo=-5.0, hi=5.0)
+    lateral_offsets = sp.parse_lateral_offsets(p, len(links), pipeline)
     p.done()
 
     lumped = []
@@ -385,7 +385,7 @@ def parse_boom(data: dict, name: str = "boom", source: str = "") -> Boom:
         hose = parse_hose(top.table("hose"), pipeline, simulation.timestep_s, [m.name for m in lumped])
         # the chain replaces the point mass that stood for the hose (docs/boom-file.md, "[hose]")
         lumped = [m for m in lumped if m.name != hose.replaces_lumped_mass]
-    spatial = sp.parse_spatial(top, planar, link_spatial, lumped_spatial, lateral_offset)
+    spatial = sp.parse_spatial(top, planar, link_spatial, lumped_spatial, lateral_offsets)
     config_slews = check_configuration_slews(config_slews_deg, planar, spatial)
     top.done()
 

@@ -42,7 +42,8 @@ def describe(boom: Boom, angles_rad: np.ndarray, slew_rad: float = 0.0) -> dict:
         )
         if not boom.planar:
             links[-1].update(EI_lateral_Nm2=boom.spatial.links[i].EI_lateral_Nm2, GJ_Nm2=boom.spatial.links[i].GJ_Nm2,
-                             torsional_inertia_per_length_kgm=link_torsional_inertia_kgm(boom, i))
+                             torsional_inertia_per_length_kgm=link_torsional_inertia_kgm(boom, i),
+                             pipe_lateral_offset_m=boom.spatial.link_lateral_offset_m(i))
     joints = []
     hyd = boom.hydraulics
     statics = _static_state(boom, angles_rad)
@@ -128,6 +129,7 @@ def _spatial(boom: Boom, slew_rad: float = 0.0) -> dict:
         "base": {"roll_stiffness_Nm_per_rad": base.roll_stiffness_Nm_per_rad if base else None,
                  "pitch_stiffness_Nm_per_rad": base.pitch_stiffness_Nm_per_rad if base else None,
                  "pivot_height_m": 0.0},
+        # the offset common to every link; null where they differ (a crossover: links[].pipe_lateral_offset_m)
         "pipeline_lateral_offset_m": 0.0 if boom.planar else sp.lateral_offset_m,
     }
 

@@ -262,7 +262,7 @@ def _add_piece(boom: Boom, i: int, piece: Piece, parent: mujoco.MjsBody, pos: li
                 lateral.stiffness = [k, 0.0, 0.0]
                 lateral.damping = [boom.damping.beta_s * k, 0.0, 0.0]
             body.add_joint(name=f"{link.name}_flex{piece.index:02d}_torsion", default=classes.torsion[i])
-    y = 0.0 if boom.planar else boom.spatial.lateral_offset_m
+    y = 0.0 if boom.planar else boom.spatial.link_lateral_offset_m(i)
     sh, sw = link.section_height_m, link.section_width_m
     body.add_geom(name=f"{piece.name}_box", default=classes.visual, type=mujoco.mjtGeom.mjGEOM_BOX,
                   size=[0.5 * piece.length_m, 0.5 * sw, 0.5 * sh], pos=[0.5 * piece.length_m, 0.0, 0.0])
@@ -281,7 +281,7 @@ def _add_piece_sites(boom: Boom, i: int, piece: Piece, n_pieces: int, body: mujo
         body.add_site(name=f"{link.name}_imu", pos=[0.0, 0.0, 0.0], size=[0.1, 0, 0])
     if piece.index == n_pieces - 1:
         body.add_site(name=f"{link.name}_tip", pos=[piece.length_m, 0.0, 0.0], size=[0.12, 0, 0])
-        y = 0.0 if boom.planar else boom.spatial.lateral_offset_m
+        y = 0.0 if boom.planar else boom.spatial.link_lateral_offset_m(i)
         body.add_site(name=f"{link.name}_pipe_out", pos=[piece.length_m, y, boom.pipeline.offset_m],
                       size=[0.05, 0, 0])
         if i + 1 < boom.n_links and boom.joints[i + 1].cylinder is not None:

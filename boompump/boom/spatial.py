@@ -17,7 +17,9 @@ extra keys are parsed and validated here (docs/boom-file.md, "The spatial boom")
   so the lateral and torsional stiffnesses carry the same calibration factor c as the in-plane EI_Nm2 relative to
   the section (1.00 within 2 % for boom40, whose plates reproduce the calibrated EI), and the polar inertia is the
   file's structural mass spread like the box's plates (its radius of gyration (I + I_lat)/A).
-* ``[pipeline] lateral_offset_m``: the pipe's axis beside the link axis (m, + toward +y), default 0.0.
+* ``[pipeline] lateral_offset_m``: the pipe's axis beside the link axis (m, + toward +y), default 0.0: one number for
+  every link, or a list of one per link (the line on the side of the box, crossing over at the joints where two
+  links' values differ: `boompump.coupling.pipe_spatial`, "The crossover"; only with the swivel crossing).
 * per lumped mass ``rot_inertia_lateral_kgm2`` (about the link's vertical axis; default ``rot_inertia_kgm2``:
   the hinge hardware is about as wide as it is tall) and ``rot_inertia_torsion_kgm2`` (about the link axis;
   default `LUMPED_TORSION_FRACTION` x ``rot_inertia_kgm2``).
@@ -27,7 +29,8 @@ extra keys are parsed and validated here (docs/boom-file.md, "The spatial boom")
   outriggers, each optional (absent: rigid about that axis).
 
 The model's torsional inertia of a link (`link_torsional_inertia_kgm`) is the structure's plus the pipe's
-(its mass per length times its squared distance from the link axis, offset_m² + lateral_offset_m²), raised, if
+(its mass per length times its squared distance from the link axis, offset_m² + y_i², y_i that link's lateral
+offset), raised, if
 needed, to the floor `torsion_inertia_floor_kgm` that keeps the explicit stiffness integration stable.
 This module does not import the boom file module (which imports it); it reads a `Boom` by its attributes.
 """
@@ -102,9 +105,25 @@ class Spatial:
 
     links: tuple[LinkSpatial | None, ...]
     lumped: dict[str, tuple[float, float]]  # name -> (rot_inertia_lateral_kgm2, rot_inertia_torsion_kgm2)
-    lateral_offset_m: float = 0.0
+    lateral_offsets_m: tuple[float, ...] = ()  # the pipe beside each link's axis, m (+ toward +y); () all 0
     slew: Slew | None = None
     base: Base | None = None
+
+    def link_lateral_offset_m(self, i: int) -> float:
+        """The pipe's lateral offset on link i (0-based), m."""
+        return self.lateral_offsets_m[i] if self.lateral_offsets_m else 0.0
+
+    @property
+    def lateral_offset_m(self) -> float | None:
+        """The pipe's lateral offset common to every link, m (0.0 without links); None where the links' differ
+        (the line crosses over: `link_lateral_offset_m`)."""
+        values = set(self.lateral_offsets_m)
+        return 0.0 if not values else values.pop() if len(values) == 1 else None
+
+    @property
+    def crosses_over(self) -> bool:
+        """Whether the pipe changes sides at a joint (two consecutive links' lateral offsets differ)."""
+        return self.lateral_offset_m is None
 
     def lumped_inertias(self, name: str) -> tuple[float, float]:
         """(lateral, torsional) rotary inertia of a lumped mass, kg m²; 0 for masses the file does not list
@@ -184,14 +203,41 @@ def parse_base(t: Table | None) -> Base | None:
     return Base(**k)
 
 
-def parse_spatial(top: Table, planar: bool, links: list, lumped: dict, lateral_offset_m: float) -> Spatial:
+#: the range of ``[pipeline] lateral_offset_m``, m (each link's)
+LATERAL_OFFSET_RANGE_M = (-5.0, 5.0)
+
+
+def parse_lateral_offsets(p: Table, n_links: int, pipeline) -> tuple[float, ...]:
+    """``[pipeline] lateral_offset_m``: one number (every link) or a list of ``n_links`` numbers, each in
+    `LATERAL_OFFSET_RANGE_M`; per link. Offsets that differ between links (a crossover) need the swivel crossing
+    (``joint_crossing = "swivel"`` with ``offset_m`` > 0: the crossover runs along the pin between two elbows)."""
+    lo, hi = LATERAL_OFFSET_RANGE_M
+    name = p._name("lateral_offset_m")
+    v = p.raw("lateral_offset_m", 0.0, "a number")
+    kind = f"a number in [{lo}, {hi}] or a list of {n_links} such numbers (one per link)"
+
+    def value(x) -> float:
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or not lo <= x <= hi:
+            raise InputError(f"{name}: must be {kind}, got {v!r}")
+        return float(x)
+
+    values = tuple(value(x) for x in v) if isinstance(v, list) else (value(v),) * n_links
+    if len(values) != n_links:
+        raise InputError(f"{name}: must be {kind}, got a list of {len(values)}")
+    if len(set(values)) > 1 and not (pipeline.joint_crossing == "swivel" and pipeline.offset_m > 0.0):
+        raise InputError(f"{name}: offsets that differ between links (a crossover) need joint_crossing = \"swivel\" "
+                         f"and offset_m > 0 (the pipe crosses along the pin)")
+    return values
+
+
+def parse_spatial(top: Table, planar: bool, links: list, lumped: dict, lateral_offsets_m: tuple[float, ...]) -> Spatial:
     """The top-level spatial tables and the per-link and per-mass values read in the boom file's loops."""
     slew = parse_slew(top.table("slew", None))
     base = parse_base(top.table("base", None))
     if planar and (slew is not None or base is not None):
         raise InputError(f"{'slew' if slew is not None else 'base'}: only for a spatial boom; set planar = false "
                          f"(docs/boom-file.md)")
-    return Spatial(tuple(links), dict(lumped), lateral_offset_m, slew, base)
+    return Spatial(tuple(links), dict(lumped), tuple(lateral_offsets_m), slew, base)
 
 
 # ----------------------------------------------------------------------------------------
@@ -244,9 +290,9 @@ def lateral_hinges(boom, i: int) -> list[tuple[float, float]]:
 
 def link_torsional_inertia_kgm(boom, i: int) -> float:
     """The polar mass moment per length (kg m) of link i (0-based) that the spatial model uses: the structure's,
-    plus the pipe's (steel and concrete if filled) at (offset_m, lateral_offset_m) from the link axis, raised to
-    `torsion_inertia_floor_kgm` if below it."""
+    plus the pipe's (steel and concrete if filled) at (offset_m, y_i) from the link axis (y_i its lateral offset on
+    this link), raised to `torsion_inertia_floor_kgm` if below it."""
     sp = boom.spatial
-    pipe = boom.pipeline.mass_per_length_kg_m * (boom.pipeline.offset_m**2 + sp.lateral_offset_m**2)
+    pipe = boom.pipeline.mass_per_length_kg_m * (boom.pipeline.offset_m**2 + sp.link_lateral_offset_m(i)**2)
     value = sp.links[i].torsional_inertia_per_length_kgm + pipe
     return max(value, torsion_inertia_floor_kgm(boom, i))

@@ -58,6 +58,11 @@ class LineCoupling(PipeCoupling):
         self._fxs, self._fzs = f[:, 0], f[:, 1]
         self._px, self._pz = p[:, 0], p[:, 1]
         self._delivery = None
+        # the crossovers' lateral force (`boompump.coupling.pipe_spatial`, "The crossover"): the line's velocity at
+        # each crossover's pin point before and after a coupling step
+        self._cross_v0 = np.zeros(self._n_cross)
+        self._cross_v1 = np.zeros(self._n_cross)
+        self._cross_pts = self._cross_q if self._n_cross else np.zeros(0, dtype=np.int64)
         Delivery(Pump(self.pump_params, oil_flow_m3_s=0.0, into_line=True), self.line)  # compiles the kernels now
 
     def advance_pump(self, pump, dt_s: float, head_m: float) -> None:
@@ -66,8 +71,14 @@ class LineCoupling(PipeCoupling):
         d = self._delivery
         if d is None or d.pump is not pump or d.force_blocks != self.force_blocks:
             d = self._delivery = Delivery(pump, self.line, average_forces=True, force_blocks=self.force_blocks)
+        if self._n_cross:
+            np.take(self.line.velocities_m_s, self._cross_pts, out=self._cross_v0)
         d.advance_on_path(dt_s, self._points)  # the line's set_path_points and the advance in one compiled call
         np.copyto(self.held_forces_n, d.means[0])
+        if self._n_cross:  # the step's mean dv/dt at each pin (its impulse), held over the step's blocks
+            np.take(self.line.velocities_m_s, self._cross_pts, out=self._cross_v1)
+            np.subtract(self._cross_v1, self._cross_v0, out=self._cross_acc)
+            self._cross_acc *= 1.0 / dt_s
 
     def hold_current(self) -> None:
         """Hold the line's forces as they are now (after a direct `CompressibleLine.reset` or step, outside the
@@ -86,6 +97,7 @@ class LineCoupling(PipeCoupling):
         self.line.set_path_points(self._points)
         self.line.reset()
         np.copyto(self.held_forces_n, self.line.forces_n)
+        self._cross_acc[:] = 0.0
         pump.settle_charge(self.line.inlet_pressure_pa)
 
     def compute(self, pump) -> None:

@@ -72,11 +72,13 @@ class PipeCoupling(SpatialPipe):
         bodies, local, pieces, piece_points = [], [], [], []
         last = None  # (body, length) of the previous link's last piece
         where = []  # (link, position along it, m) of each point, for `pipe_layout`
+        self._pins = []  # path index of the pin point of joints 1.. (swivels)
         for i, link in enumerate(boom.links):
             chain = link_pieces(boom, i)
             ids = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, piece.name) for piece in chain]
             if swivels:
                 if last is not None:  # the pin of joint i, on the previous link's last piece
+                    self._pins.append(len(bodies) + 2)
                     bodies.append(last[0])
                     local.append((last[1], 0.0, 0.0))
                     where.append((i - 1, boom.links[i - 1].length_m))
@@ -166,6 +168,9 @@ class PipeCoupling(SpatialPipe):
         self.force_blocks = 1
         self._blocks = np.zeros((1, k, 2))  # the rigid column's forces at each block's end (`advance_pump`)
         self._blocks_fresh = False
+        self._n_cross = 0  # the crossovers (`boompump.coupling.pipe_spatial`): none on a planar or uncrossed boom
+        self._cross_acc = np.zeros(0)  # the concrete's acceleration at each crossover, m/s2 (`crossover_forces_n`)
+        self._blocks_acc = np.zeros(1)  # the rigid column's acceleration at each block's end
         self.spatial = not boom.planar
         if self.spatial:  # its own kernels (`spatial_path_kernel`, `spatial_xfrc_kernel`) or numpy (self.jit False)
             self._init_spatial(boom, turret)
@@ -285,15 +290,20 @@ class PipeCoupling(SpatialPipe):
             return
         if self._blocks.shape[0] != nb:  # set-up, once per run
             self._blocks = np.zeros((nb, *self._f_out.shape))
+            self._blocks_acc = np.zeros(nb)
         for j in range(nb):
             pump.advance(dt_s / nb, head_m)
             self.compute(pump)
             np.copyto(self._blocks[j], self._f_out)
+            if self._n_cross:
+                self._blocks_acc[j] = pump.concrete_acceleration_m_s2()
         self._blocks_fresh = True
 
     def hold_block(self, j: int) -> None:
         """The pipe forces of the last advance's part ``j`` (of `force_blocks`) into xfrc_applied."""
         np.copyto(self._f_out, self._blocks[j])
+        if self._n_cross:
+            self._cross_acc.fill(self._blocks_acc[j])
         self.write_xfrc()
 
     def apply(self, pump) -> None:
@@ -306,7 +316,11 @@ class PipeCoupling(SpatialPipe):
         if self._blocks_fresh:
             self._blocks_fresh = False
             np.copyto(self._f_out, self._blocks[0])
+            if self._n_cross:
+                self._cross_acc.fill(self._blocks_acc[0])
             return
+        if self._n_cross:  # the rigid column: one acceleration everywhere
+            self._cross_acc.fill(pump.concrete_acceleration_m_s2())
         if self.jit and forces_kernel(self._kc, self._points, self._f_out, self._p_out, self._pr_out,
                                       pump.inlet_pressure_pa(), pump.concrete_velocity_m_s(),
                                       pump.concrete_acceleration_m_s2()):
@@ -325,6 +339,8 @@ class PipeCoupling(SpatialPipe):
                                     self._world, len(self._seg_a), self._xfrc)
             else:
                 self._write_xfrc_spatial()
+            if self._n_cross:
+                self._write_crossovers()
         elif self.jit:
             xfrc_kernel(self._xipos, self._force_body_k, self._f_out, self._p_out, self._xfrc)
         else:

@@ -196,6 +196,58 @@ def spatial_xfrc_kernel(xipos, xmat, turret, force_body, forces, world, n_seg, x
         xfrc[b, 5] += r0 * f1 - r1 * f0
 
 
+@njit
+def crossover_kernel(xipos, xmat, turret, points, world, forces, cross_q, cross_dy, cross_body, cross_up, n_seg,
+                     rho_area, acc, xfrc):
+    """The crossovers' corrections added to a spatial ``xfrc`` (`SpatialPipe._write_crossovers`, the same formulas;
+    `boompump.coupling.pipe_spatial`, "The crossover"): per crossover c at pin point q (dy its offset step, e the
+    pin body's y axis), the up leg's segment force moved by dy e / 2 (torque on the up leg's body), the pin bend's
+    outgoing part -B t_out (B = F . d / d . d, d = t_in - t_out) moved by dy e, and the lateral force
+    -rho_area dy acc[c] e at world point q, all on the pin's body."""
+    t = turret
+    ex0, ex1, ex2 = xmat[t, 0], xmat[t, 3], xmat[t, 6]
+    ez0, ez1, ez2 = xmat[t, 2], xmat[t, 5], xmat[t, 8]
+    for c in range(cross_q.shape[0]):
+        q = cross_q[c]
+        dy = cross_dy[c]
+        b = cross_body[c]
+        bu = cross_up[c]
+        e0, e1, e2 = xmat[b, 1], xmat[b, 4], xmat[b, 7]
+        fa, fb = forces[q, 0], forces[q, 1]
+        f0 = fa * ex0 + fb * ez0
+        f1 = fa * ex1 + fb * ez1
+        f2 = fa * ex2 + fb * ez2
+        s0, s1, s2 = 0.5 * dy * e0, 0.5 * dy * e1, 0.5 * dy * e2
+        xfrc[bu, 3] += s1 * f2 - s2 * f1
+        xfrc[bu, 4] += s2 * f0 - s0 * f2
+        xfrc[bu, 5] += s0 * f1 - s1 * f0
+        ax, az = points[q, 0] - points[q - 1, 0], points[q, 1] - points[q - 1, 1]
+        la = math.hypot(ax, az)
+        bx, bz = points[q + 1, 0] - points[q, 0], points[q + 1, 1] - points[q, 1]
+        lb = math.hypot(bx, bz)
+        ax, az, bx, bz = ax / la, az / la, bx / lb, bz / lb
+        dx, dz = ax - bx, az - bz
+        dd = dx * dx + dz * dz
+        r = n_seg + q - 1
+        B = (forces[r, 0] * dx + forces[r, 1] * dz) / dd if dd > 1e-24 else 0.0
+        f0 = -B * (bx * ex0 + bz * ez0)
+        f1 = -B * (bx * ex1 + bz * ez1)
+        f2 = -B * (bx * ex2 + bz * ez2)
+        s0, s1, s2 = dy * e0, dy * e1, dy * e2
+        xfrc[b, 3] += s1 * f2 - s2 * f1
+        xfrc[b, 4] += s2 * f0 - s0 * f2
+        xfrc[b, 5] += s0 * f1 - s1 * f0
+        g = -rho_area * dy * acc[c]
+        f0, f1, f2 = g * e0, g * e1, g * e2
+        r0, r1, r2 = world[q, 0] - xipos[b, 0], world[q, 1] - xipos[b, 1], world[q, 2] - xipos[b, 2]
+        xfrc[b, 0] += f0
+        xfrc[b, 1] += f1
+        xfrc[b, 2] += f2
+        xfrc[b, 3] += r1 * f2 - r2 * f1
+        xfrc[b, 4] += r2 * f0 - r0 * f2
+        xfrc[b, 5] += r0 * f1 - r1 * f0
+
+
 def _warm_up() -> None:
     """Compile (or load from numba's cache) the kernels once per process, on scratch arrays of the coupling's
     types, so that the first `update_path` / `exchange` of a run does not pay it (~0.5 s with a warm cache)."""
@@ -211,3 +263,5 @@ def _warm_up() -> None:
     w3 = np.zeros((3, 3))
     spatial_path_kernel(f3, f9, np.zeros(1, dtype=np.int64), f3, 0, np.zeros((2, 3)), 0.0, w3, f2)
     spatial_xfrc_kernel(f3, f9, 0, i1, f2, w3, 2, f6)
+    crossover_kernel(f3, f9, 0, f2, w3, f2, np.zeros(0, dtype=np.int64), np.zeros(0), np.zeros(0, dtype=np.int64),
+                     np.zeros(0, dtype=np.int64), 2, 0.0, np.zeros(0), f6)

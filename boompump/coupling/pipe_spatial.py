@@ -9,11 +9,52 @@ into the world at the 3-D points: force plus the full torque about each body's c
 twists the links (y0 Fz about their axis) and yaws the turret (-y0 Fx), and a slewed boom feels its unslewed forces
 turned by the slew (tests/test_spatial_pipe.py). Its kernels are `spatial_path_kernel` and `spatial_xfrc_kernel`
 (numpy methods `_update_path_spatial` and `_write_xfrc_spatial` the reference, without numba or with jit False).
+
+Per-link offsets (``lateral_offset_m = [y_1, ..., y_n]``): the pipe points of link i, its pin point at the next
+joint included, lie at y_i, so the in-plane forces of link i's pipe act at y_i (torsion y_i F_n per link).
+
+The crossover (tests/test_crossover.py). At a swivel joint i (1..n-1) where y_i (the inboard link) differs from
+y_{i+1}, the pipe comes down link i's swivel leg at y_i to the pin, runs along the pin axis (the boom's lateral
+direction e, the inboard piece's y axis) from y_i to y_{i+1} through two elbows, and goes up link i+1's leg at
+y_{i+1}. The planar model sees the run as its pin point (it is normal to the plane). Momentum balance of the
+concrete in the run and its elbows (control volume from the down leg's end to the up leg's start; force of the
+concrete on the pipe, B = (p + rho v^2) A at each elbow, f the wall friction gradient, a = dv/dt,
+L_y = |y_{i+1} - y_i|, s = sign(y_{i+1} - y_i) e the flow's direction in the run, p_2 = p_1 - (f + rho a) L_y):
+
+    elbow 1 (at y_i):      B_1 (t_down - s)       run wall:  f A L_y s
+    elbow 2 (at y_{i+1}):  B_2 (s - t_up)
+    along e:  -B_1 + f A L_y + B_2 = A (p_2 - p_1 + f L_y) = -rho A L_y a        F_y = -rho A (y_{i+1} - y_i) dv/dt
+
+The lateral parts +-B s lie on the pin axis, on one line with the run: in steady flow they cancel without a couple.
+In the plane the two elbows are the planar model's pin bend B (t_down - t_up) (B at the pin's pressure: the
+run's pressure drop (f + rho a) L_y, below 1 % of B, is left out), but its two parts act at different y: B t_down
+at y_i, -B t_up at y_{i+1}. So on top of the per-link placement (`_write_crossovers`, kernel `crossover_kernel`):
+
+- the up leg's segment force (link i+1's first piece) acts at y_{i+1}, not at the middle of its 3-D chord:
+  moved by (y_{i+1} - y_i) e / 2;
+- the pin bend's outgoing part -B t_up is moved by (y_{i+1} - y_i) e (on the inboard link's last piece, where
+  the bend is: the pin carries moments about the link's axis), B = F_bend . d / d . d, d = t_down - t_up, exact
+  for the rigid column and for the line's block means alike (the path is fixed over a coupling step);
+- the lateral force F_y e, F_y = -rho A (y_{i+1} - y_i) dv/dt, on the inboard link's last piece at the pin (on its
+  line of action, the pin axis, any point gives the same moment). rho is the pump file's concrete density; dv/dt
+  the rigid column's acceleration (per force block), or for the compressible line (`LineCoupling`) the change of
+  the line's velocity at the pin point over the coupling step over its length (the step's mean, its impulse).
+
+Under a uniform static pressure the crossover thus adds no net force and no moment (each leg's thrust pair acts
+on the leg's line); pumping, F_y pushes the pins sideways even when the offsets are symmetric (sum y_i = 0).
+Joint 0 (the riser, on the turret's centre line, up to link 1's y_1) stays as before: its riser top is on the
+turret, whose forces go to the ground. Not modelled: the runs' length (sum L_y, a few tenths of a metre per
+crossover against the path's ~45 m) in the pump's friction and column inertia, in the line's cells and in the
+boom's mass (the run's concrete and steel, ~30 kg per 0.7 m crossover, against the links' tonnes); the linear
+engine (`linear_response`, `section_response`) takes the up legs at y_{i+1} from `force_points_world` but neither
+the pin bend's split nor F_y (a known gap: the sweep's linear engine on a crossover boom is approximate).
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from boompump.coupling.pipe_kernels import crossover_kernel
 
 
 class SpatialPipe:
@@ -24,7 +65,8 @@ class SpatialPipe:
         """Buffers of the spatial boom's path (module docstring, "The spatial boom")."""
         n = len(self.path_bodies)
         local3 = self._local.copy()
-        local3[:n - len(self.hose_bodies), 1] = boom.spatial.lateral_offset_m  # the links' pipe points beside the axis
+        for k, (link, _) in enumerate(self._where):  # the links' pipe points beside the axis (a pin: its inboard link's)
+            local3[k, 1] = boom.spatial.link_lateral_offset_m(link)
         self._local3 = local3
         self._turret = turret
         self._h = boom.base_height_m
@@ -42,6 +84,49 @@ class SpatialPipe:
         self._T3 = np.zeros((k, 3))  # its torque about its body's centre of mass, N m
         self._c3 = np.zeros((k, 3))
         self._body_tot = np.zeros((self.physics.model.nbody, 3))
+        # the crossovers: pin point q (path index) of every joint whose two links' offsets differ, dy = y_out - y_in
+        cross = [(q, local3[q - 1, 1] - local3[q - 2, 1]) for q in self._pins if local3[q - 1, 1] != local3[q - 2, 1]]
+        self._n_cross = len(cross)
+        self._cross_q = np.array([q for q, _ in cross], dtype=np.int64)
+        self._cross_dy = np.array([dy for _, dy in cross], dtype=float)
+        self._cross_body = np.ascontiguousarray(self.path_bodies[self._cross_q - 2], dtype=np.int64)  # the pin's
+        self._cross_up = np.ascontiguousarray(self.force_body[self._cross_q], dtype=np.int64)  # the up leg's
+        self._cross_acc = np.zeros(self._n_cross)
+        pp = self.pump_params
+        self._rho_area = pp.concrete_density_kg_m3 * pp.pipe_area_m2  # kg/m
+
+    @property
+    def crossover_forces_n(self) -> np.ndarray:
+        """(c,) the lateral force at each crossover as last written, N, along the inboard piece's y axis
+        (-rho A dy dv/dt; module docstring, "The crossover")."""
+        return -self._rho_area * self._cross_dy * self._cross_acc
+
+    def _write_crossovers(self) -> None:
+        """The crossovers' corrections on top of the spatial xfrc_applied (module docstring, "The crossover"):
+        `crossover_kernel`, or the numpy formulas with jit off."""
+        d = self.physics.data
+        if self.jit:
+            crossover_kernel(self._xipos, self._xmat_d, self._turret, self._points, self._world, self._f_out,
+                             self._cross_q, self._cross_dy, self._cross_body, self._cross_up, len(self._seg_a),
+                             self._rho_area, self._cross_acc, self._xfrc)
+            return
+        ex, ez = self.plane_axes()
+        n_seg = len(self._seg_a)
+        for c in range(self._n_cross):
+            q, dy, b, bu = self._cross_q[c], self._cross_dy[c], self._cross_body[c], self._cross_up[c]
+            e = d.xmat[b].reshape(3, 3)[:, 1]
+            f_up = self._f_out[q, 0] * ex + self._f_out[q, 1] * ez
+            self._xfrc[bu, 3:] += np.cross(0.5 * dy * e, f_up)
+            t_in = self._points[q] - self._points[q - 1]
+            t_out = self._points[q + 1] - self._points[q]
+            t_in, t_out = t_in / np.hypot(*t_in), t_out / np.hypot(*t_out)
+            dd = t_in - t_out
+            bend = self._f_out[n_seg + q - 1]
+            B = float(bend @ dd) / float(dd @ dd) if dd @ dd > 1e-24 else 0.0
+            self._xfrc[b, 3:] += np.cross(dy * e, -B * (t_out[0] * ex + t_out[1] * ez))
+            f_lat = -self._rho_area * dy * self._cross_acc[c] * e
+            self._xfrc[b, :3] += f_lat
+            self._xfrc[b, 3:] += np.cross(self._world[q] - d.xipos[b], f_lat)
 
     def plane_axes(self) -> tuple[np.ndarray, np.ndarray]:
         """World directions of the pipe model's x (along the boom's plane, horizontal) and z axes: the turret's x and
@@ -58,7 +143,10 @@ class SpatialPipe:
             p = self.forces.points_m
             return np.column_stack([p[:, 0], np.zeros(len(p)), p[:, 1]])
         self._application_points()
-        return self._P3.copy()
+        out = self._P3.copy()
+        for q, dy, b in zip(self._cross_q, self._cross_dy, self._cross_body):  # the up legs at the outboard offset
+            out[q] += 0.5 * dy * self.physics.data.xmat[b].reshape(3, 3)[:, 1]
+        return out
 
     def _update_path_spatial(self) -> None:
         """World points of the pipe (the links' pieces with the lateral offset), and their (x, z) in the turret's

@@ -220,10 +220,26 @@ def _lateral_summary(results: SweepResults, ci: int) -> dict:
 LATERAL_ZERO_RATIO = 1e-6
 
 
-def _lateral_offset_m(spec) -> float:
+def _lateral_offsets_m(spec) -> tuple[float, ...]:
+    """The pipe's lateral offset on each link of the sweep's boom, m."""
     from .run import _boom_of
 
-    return float(_boom_of(spec).spatial.lateral_offset_m)
+    boom = _boom_of(spec)
+    return tuple(boom.spatial.link_lateral_offset_m(i) for i in range(boom.n_links))
+
+
+def _lateral_offset_m(spec) -> float | list[float]:
+    """The pipe's lateral offset for sweep.nc's attributes, m: the links' common value, or the list of one per link
+    where the line crosses over."""
+    offsets = _lateral_offsets_m(spec)
+    return float(offsets[0]) if len(set(offsets)) == 1 else [float(y) for y in offsets]
+
+
+def _offset_text(spec) -> str:
+    """`lateral_note`'s words for the offsets: "lateral_offset_m = 0.35 m" or the per-link list."""
+    y = _lateral_offset_m(spec)
+    return f"lateral_offset_m = {y:g} m" if isinstance(y, float) else (
+        "lateral_offset_m = [" + ", ".join(f"{v:g}" for v in y) + "] m")
 
 
 def lateral_is_zero(results: SweepResults) -> bool:
@@ -240,15 +256,20 @@ def lateral_note(results: SweepResults) -> str:
     lat = results.values["tip5_lateral_acceleration_rms"]
     if not np.isfinite(lat).any():
         return "no point computed"
-    offset = _lateral_offset_m(results.spec)
     peak = float(np.nanmax(lat))
+    offsets = _lateral_offsets_m(results.spec)
+    text = _offset_text(results.spec)
     if lateral_is_zero(results):
-        return (f"zero to round-off (largest {peak:.1e} m/s2): [pipeline] lateral_offset_m = {offset:g} m puts the pipe "
-                f"forces in the boom's plane and the boom is symmetric about it, so nothing forces it laterally")
+        why = ("puts the pipe forces in the boom's plane and the boom is symmetric about it, so nothing forces it "
+               "laterally") if not any(offsets) else ("yet the response is zero to round-off")
+        return f"zero to round-off (largest {peak:.1e} m/s2): [pipeline] {text} {why}"
     ci, fi = np.unravel_index(int(np.nanargmax(lat)), lat.shape)
     spec = results.spec
+    cause = (f"the pipe {offsets[0]:g} m beside the link axis twists the links" if len(set(offsets)) == 1 else
+             f"the pipe beside the link axes, [pipeline] {text}, twists the links and its crossovers push the pins "
+             f"sideways")
     return (f"largest RMS {peak:.3g} m/s2 at {spec.configurations[ci].label} {spec.frequencies_hz[fi]:g} Hz "
-            f"(the pipe {offset:g} m beside the link axis twists the links)")
+            f"({cause})")
 
 
 def plot_lateral_map(results: SweepResults, path=None, threshold_m_s2: float = 1.0, ax=None):
