@@ -85,14 +85,14 @@ def register(sub) -> None:
                        description="Runs the same tip move (from a named configuration, by DX,DZ metres in "
                                    "DURATION seconds, without pumping) as the unshaped joint-space move (the "
                                    "reference) and along the straight tip line with each shaper (none, zv, zvd, ei, "
-                                   "optimal), open loop or with feedback controllers; reports the final tip error, "
+                                   "optimal, path-optimal), open loop or with feedback controllers; reports the final tip error, "
                                    "the residual tip vibration over the 10 s after the move (RMS and peak), the "
                                    "settling time to ±20 mm, the added move time, and the peak cylinder forces and "
                                    "flows against their limits (docs/motion.md).")
     p.add_argument("--config", default="high-reach", help="start configuration (default high-reach)")
     p.add_argument("--by-m", required=True, metavar="DX,DZ", help="the tip's move, metres (world x, z)")
     p.add_argument("--duration", type=float, required=True, metavar="S", help="the unshaped move's duration, s")
-    p.add_argument("--shaper", choices=["none", "zv", "zvd", "ei", "optimal"], default=None,
+    p.add_argument("--shaper", choices=["none", "zv", "zvd", "ei", "optimal", "path-optimal"], default=None,
                    help="one shaper (default: every one)")
     p.add_argument("--controller", default=None, metavar="NAME[,NAME]",
                    help="feedback controllers in the loop: none, lqg, decentralized, imsc (comma-separated; "

@@ -7,8 +7,10 @@ A move: from a start pose (a named configuration), the tip (end-hose outlet or l
   ``[[movements]]`` law: a minimum-jerk blend of the trimmed stroke commands to the IK's end pose, run as a command
   trajectory so that it starts from the same settled rest, `joint_space_commands`);
 * the straight tip line (`ik.plan_line`) with a time law: ``none`` (minimum jerk along the line), ``zv``, ``zvd``,
-  ``ei`` (input shapers) or ``optimal`` (the model-based law) on the end pose's first ``n_modes`` modes
-  (`shaping`); each run open loop or with a feedback controller of `boompump.controllers` in the loop.
+  ``ei`` (input shapers) or ``optimal`` (the minimum-jerk zero-residual law on those modes frozen) on the end
+  pose's first ``n_modes`` modes, or ``path-optimal`` (the robust zero-residual law on the path's time-varying
+  modal model, `pathmodal`) (`shaping`); each run open loop or with a feedback controller of
+  `boompump.controllers` in the loop.
 
 The residual is measured **without pumping** (the pump stopped, the line full): pumping forces the boom steadily at
 its stroke harmonics whatever the move did, which would hide the move's own residual under a floor that no motion
@@ -59,6 +61,7 @@ class Move:
     damping_ratios: np.ndarray
     law: tr.TimeLaw
     limits: ik.MotionLimits
+    path_modes: object = None  # the path's modal model (`pathmodal.PathModes`), built when a strategy needs it
 
 
 def prepare(config: str, by_m, duration_s: float, boom: Boom | None = None, posture: str | None = None,
@@ -96,8 +99,18 @@ def prepare(config: str, by_m, duration_s: float, boom: Boom | None = None, post
 
 
 def strategy_law(move: Move, shaper: str, frequency_error: float = 0.0) -> tr.TimeLaw:
-    """The time law of a shaper designed on the end pose's modes scaled by (1 + ``frequency_error``)."""
-    return shaping.shaped_law(shaper, move.law, move.frequencies_hz * (1.0 + frequency_error), move.damping_ratios)
+    """The time law of a shaper designed on the end pose's modes scaled by (1 + ``frequency_error``);
+    ``path-optimal`` on the path's modal model (`pathmodal`, the same number of modes), its frequencies so scaled."""
+    if shaper == "path-optimal" and move.path_modes is None:
+        from boompump.motion.pathmodal import path_modes
+
+        move.path_modes = path_modes(move.kin, move.plan, len(move.frequencies_hz))
+
+    def feasible(law):
+        return bool(tr.peak_flow_share(move.boom, move.plan, law, move.limits).max() <= 1.0)
+
+    return shaping.shaped_law(shaper, move.law, move.frequencies_hz * (1.0 + frequency_error), move.damping_ratios,
+                              move.path_modes, feasible, 1.0 + frequency_error)
 
 
 def _controller(name, boom, config):

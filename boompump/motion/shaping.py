@@ -18,7 +18,17 @@ Model-based (``optimal``): the minimum-jerk time law under the linear modal mode
 piecewise-constant jerk on a 10 ms grid, starts and ends at rest (σ = 0 → 1, σ' = σ'' = 0 at both ends), and for
 each shaped mode ∫₀ᵀ σ''(t) e^{(ζω + iω_d) t} dt = 0 (a base-excited mode x'' + 2ζω x' + ω² x ∝ σ'' is then at rest
 at T). Minimising ∫ jerk² under these linear constraints is a least-norm problem solved in closed form. Its
-duration is the shortest (on a 0.1 s grid, from the nominal one) whose σ stays monotone in 0..1.
+duration is the shortest (on a 0.1 s grid, from the nominal one) whose σ stays monotone in 0..1. Measured, it does
+not work on the boom (m-fold +5 m / 3 s: −0.2 dB against the joint-space move): the model it is designed on, one
+mode frozen at the end pose driven by σ'' alone, is not the boom's. On the path's own modal model
+(`boompump.motion.pathmodal`, eq. 1 there) the same law leaves 170 mm of tip amplitude where the unshaped line
+leaves 234: the forcing's gain g1 doubles along that path (51 → 97 on the first mode), the joints' curvature
+(σ'² g2) and the damping term (σ' g0) add forcing the frozen model has not, and f1 falls 0.574 → 0.531 Hz.
+
+Model-based on the path (``path-optimal``, `pathmodal.robust_path_law`): minimum jerk with zero residual *and*
+zero sensitivity to the frequencies (∂/∂ε of the end state for ω → (1+ε) ω, ZVD's robustness as a constraint) on
+the path's time-varying modal model, the shortest duration whose residual at ±5 % frequency error stays within
+-20 dB of the unshaped line's (on that model) and whose flows the valves pass.
 """
 
 from __future__ import annotations
@@ -31,7 +41,7 @@ import numpy as np
 from boompump.errors import InputError
 from boompump.motion.trajectory import TimeLaw
 
-SHAPERS = ("none", "zv", "zvd", "ei", "optimal")
+SHAPERS = ("none", "zv", "zvd", "ei", "optimal", "path-optimal")
 EI_TOLERANCE = 0.05
 
 
@@ -151,10 +161,19 @@ def shortest_monotone_optimal(nominal_s: float, frequencies_hz, damping_ratios, 
     raise InputError(f"--shaper optimal: no monotone zero-residual law within {max_added_s:g} s more than the move")
 
 
-def shaped_law(kind: str, law: TimeLaw, frequencies_hz, damping_ratios) -> TimeLaw:
-    """The unshaped law ``law`` with ``kind`` applied on the given modes (``none``: unchanged)."""
+def shaped_law(kind: str, law: TimeLaw, frequencies_hz, damping_ratios, path_modes=None, feasible=None,
+               frequency_scale: float = 1.0) -> TimeLaw:
+    """The unshaped law ``law`` with ``kind`` applied on the given modes (``none``: unchanged); ``path-optimal``
+    on ``path_modes`` (`pathmodal.PathModes`, its frequencies times ``frequency_scale``; ``feasible``: a predicate
+    on the law, the valves' flow; `pathmodal.robust_path_law`)."""
     if kind == "none":
         return law
+    if kind == "path-optimal":
+        from boompump.motion.pathmodal import robust_path_law
+
+        if path_modes is None:
+            raise InputError("--shaper path-optimal: needs the path's modal model (pathmodal.path_modes)")
+        return robust_path_law(path_modes, law, feasible, frequency_scale)
     if kind == "optimal":
         return shortest_monotone_optimal(law.nominal_s, frequencies_hz, damping_ratios, law.dt_s)
     return shape_law(law, multi_mode_shaper(kind, frequencies_hz, damping_ratios), kind)
