@@ -204,6 +204,71 @@ def test_optimal_law_leaves_no_residual_in_the_move_time():
         assert _oscillator_residual(opt, f, z) < 0.01 * _oscillator_residual(law, f, z)
 
 
+def _constant_path_modes(f_hz, zeta):
+    """A path model (`pathmodal.PathModes`) of one oscillator whose coefficients do not change along the path,
+    forced by σ'' alone (g1 = 1): the oscillator `_oscillator_residual` integrates independently (lsim)."""
+    from boompump.motion import pathmodal
+
+    sig = np.linspace(0.0, 1.0, 5)
+    one = np.ones((5, 1))
+    return pathmodal.PathModes(sig, 2 * math.pi * f_hz * one, zeta * one, one, 0 * one, 0 * one, np.array([[1.0, 0.0]]))
+
+
+def test_path_modal_model_against_lsim():
+    """The path model's exact-step integration (`pathmodal.modal_end_state`) against scipy's lsim on a constant
+    oscillator: the end states (η, η') of the unshaped law and of ZVD agree to 1e-3 of the unshaped one; the robust
+    zero-residual law (`zero_residual_law`) leaves below 1e-4 of the unshaped residual on lsim, and with the
+    frequency 5 % off below 5 % (its zero slope; measured 2.8 %), the non-robust one 18 %."""
+    from boompump.motion import pathmodal
+
+    f, z = 0.47, 0.014
+    pm = _constant_path_modes(f, z)
+    law = tr.minimum_jerk_law(3.0)
+    r0 = _oscillator_residual(law, f, z)
+    w = 2 * math.pi * f
+    amp0 = None
+    for lw in (law, shaping.shaped_law("zvd", law, [f], [z])):
+        x = pathmodal.modal_end_state(pm, lw)[0]
+        t = lw.times_s()
+        a = np.gradient(np.gradient(lw.sigma, lw.dt_s), lw.dt_s)
+        _, _, xs = lsim(([[0.0, 1.0], [-w * w, -2 * z * w]], [[0.0], [1.0]], np.eye(2), [[0.0], [0.0]]), a, t)
+        amp0 = amp0 or math.hypot(xs[-1, 0], xs[-1, 1] / w)
+        assert math.hypot(*((x - xs[-1]) * [1.0, 1.0 / w])) < 1e-3 * amp0
+    robust = tr.TimeLaw(law.dt_s, pathmodal.zero_residual_law(pm, 3.6, law.dt_s, robust=True), 3.0)
+    plain = tr.TimeLaw(law.dt_s, pathmodal.zero_residual_law(pm, 3.6, law.dt_s, robust=False), 3.0)
+    assert _oscillator_residual(robust, f, z) < 1e-4 * r0
+    off = [_oscillator_residual(lw, f * 1.05, z) / _oscillator_residual(law, f * 1.05, z) for lw in (robust, plain)]
+    assert off[0] < 0.05 and off[1] > 3 * off[0], off  # measured 2.8 % and 18 %
+
+
+def test_path_optimal_law_zeroes_the_path_model(m_fold_move):
+    """The design's own check on m-fold's +5 m line: the path's modes change (f1 0.574 -> 0.531 Hz, the slope
+    gain g1 nearly doubles), the frozen-model 'optimal' law leaves most of the unshaped line's modal residual (0.73
+    of it measured), the path-optimal law zero to round-off (< 1e-9 of it), and at +-5 % frequency error at most 10 %
+    (its robustness criterion); monotone, within the valves' flow, deterministic (the same law twice)."""
+    from boompump.motion import pathmodal
+
+    move = m_fold_move
+    law = ev.strategy_law(move, "path-optimal")
+    pm = move.path_modes
+    f = pm.frequencies_hz[:, 0]
+    assert f[0] - f[-1] > 0.03 and pm.g1[-1, 0] > 1.5 * pm.g1[0, 0]
+    unshaped = pathmodal.residual_tip_m(pm, pathmodal.modal_end_state(pm, move.law))
+    frozen = pathmodal.residual_tip_m(pm, pathmodal.modal_end_state(pm, ev.strategy_law(move, "optimal")))
+    res = pathmodal.residual_tip_m(pm, pathmodal.modal_end_state(pm, law))
+    print(f"m-fold path model: unshaped {unshaped * 1e3:.1f} mm, optimal (frozen) {frozen * 1e3:.1f} mm, "
+          f"path-optimal {res * 1e3:.2g} mm (+{law.added_s:.2f} s)")
+    assert frozen > 0.5 * unshaped
+    assert res < 1e-9 * unshaped
+    for e in (0.95, 1.05):
+        assert pathmodal.residual_tip_m(pm, pathmodal.modal_end_state(pm, law, e)) <= 0.1 * unshaped + 1e-12
+    assert np.all(np.diff(law.sigma) >= -1e-9) and law.sigma[-1] == pytest.approx(1.0, abs=1e-9)
+    assert tr.peak_flow_share(move.boom, move.plan, law, move.limits).max() <= 1.0
+    assert 0.0 <= law.added_s < 2.68  # ZVD's on the end pose's two modes
+    again = ev.strategy_law(move, "path-optimal")
+    assert np.array_equal(again.sigma, law.sigma)
+
+
 def test_added_time_of_each_shaper():
     """ZV adds half a damped period per shaped mode, ZVD and EI a whole one; the optimal law none when it is
     monotone in the move's own duration."""
@@ -356,11 +421,13 @@ def high_reach_move(boom):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("pose, kinds, floor_db", [("m-fold", ("zvd", "ei"), 20.0), ("high-reach", ("zvd",), 19.0)])
+@pytest.mark.parametrize("pose, kinds, floor_db", [("m-fold", ("zvd", "ei", "path-optimal"), 20.0),
+                                                   ("high-reach", ("zvd",), 19.0)])
 def test_issue_20_db_by_shaping_alone(m_fold_move, high_reach_move, pose, kinds, floor_db):
     """Issue 17's figure: 5 m horizontal in 3 s, no pumping, the residual tip vibration (RMS about the final rest,
     10 s after the move) cut by >= 20 dB against the unshaped joint-space move of the same duration, in m-fold
-    (ZVD and EI on 2 modes; measured 21.5 / 23.1 dB) and in high-reach (ZVD on 3 modes: 20.1 dB with two BLAS
+    (ZVD and EI on 2 modes; measured 21.5 / 23.1 dB for +2.68 s; the model-based path-optimal law 22.5 dB for
+    +0.60 s, the same with one or two BLAS threads) and in high-reach (ZVD on 3 modes: 20.1 dB with two BLAS
     threads, 19.6 dB with one, `OPENBLAS_NUM_THREADS=1`: the valves' deadband makes the residual sensitive to the
     round-off of the equilibrium solves, 80.2 against 84.7 mm, so the issue's 20 dB is not robustly met there and the
     test holds it to 19 dB). Long-span's
