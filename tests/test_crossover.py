@@ -111,6 +111,17 @@ def test_the_planar_and_the_centred_boom_are_unchanged(name):
     assert h.hexdigest() == HASHES[name]
 
 
+def test_the_shipped_crossover_boom_is_boom40_spatial_with_the_line_on_the_side():
+    spatial = tomllib.loads(models.path("boom40-spatial.toml").read_text())
+    crossover = tomllib.loads(models.path("boom40-crossover.toml").read_text())
+    assert crossover["pipeline"].pop("lateral_offset_m") == CROSSING
+    for d in (spatial, crossover):
+        d.pop("name"), d.pop("description"), d["pipeline"].pop("lateral_offset_m", None)
+    assert crossover == spatial
+    boom = load_boom(models.path("boom40-crossover.toml"))
+    assert boom.spatial.crosses_over and boom.spatial.lateral_offset_m is None
+
+
 # ---------------------------------------------------------------------------------------------- the force system
 def _on_boom(c):
     return np.isin(np.arange(c.physics.model.nbody), c.piece_bodies)
@@ -293,3 +304,43 @@ def test_the_rigid_column_pushes_the_pins_by_its_acceleration():
     np.testing.assert_allclose(c.crossover_forces_n,
                                -pp.concrete_density_kg_m3 * pp.pipe_area_m2 * pump.concrete_acceleration_m_s2()
                                * c._cross_dy)
+
+
+def test_describe_gives_each_links_offset():
+    from boompump.boom.describe import describe
+
+    boom = load_boom(models.path("boom40-crossover.toml"))
+    out = describe(boom, boom.configurations["long-span"])
+    assert [link["pipe_lateral_offset_m"] for link in out["links"]] == CROSSING
+    assert out["pipeline_lateral_offset_m"] is None  # no common value: the per-link ones say it
+    out = describe(spatial_boom(0.35), boom.configurations["long-span"])
+    assert [link["pipe_lateral_offset_m"] for link in out["links"]] == [0.35] * 5
+    assert out["pipeline_lateral_offset_m"] == 0.35
+
+
+@pytest.mark.slow
+def test_pumping_moves_the_crossover_boom_sideways():
+    """boom40-crossover's line in long-span pumping at 0.45 Hz for 30 s (the tip's lateral acceleration over the last
+    20 s): the centred boom (boom40-spatial) has no lateral response at all, the crossover boom's RMS is 1.71 m/s2
+    (tip lateral motion 39 mm peak to peak), of which the runs' lateral force F_y accounts for a fifth (1.34 m/s2,
+    31 mm, without it: the links' torsion alone)."""
+    from boompump.cosim.scenario import parse_scenario
+    from boompump.cosim.simulation import CoSimulation
+
+    base = ('boom = "boom40-spatial"\nconfig = "long-span"\nduration_s = 30.0\n[pump]\nstroke_frequency_hz = 0.45\n'
+            'ramp_s = 5.0\n')
+    rms = {}
+    for name, boom, run_force in [("centred", spatial_boom(0.0), True),
+                                  ("crossover", load_boom(models.path("boom40-crossover.toml")), True),
+                                  ("no run force", load_boom(models.path("boom40-crossover.toml")), False)]:
+        sim = CoSimulation(parse_scenario(tomllib.loads(base), source=base), boom=boom)
+        if not run_force:
+            sim.coupling._rho_area = 0.0
+        res = sim.run(progress=False)
+        assert res.status == "complete"
+        t = np.asarray(res.time_s)
+        lat = np.asarray(res.signals["tip5_lateral_acceleration"])[t > 10.0]
+        rms[name] = float(np.sqrt(np.mean(lat**2)))
+    assert rms["centred"] == 0.0, rms  # the symmetric boom: exactly nothing sideways
+    assert rms["crossover"] > 1.0, rms  # m/s2
+    assert rms["crossover"] > 1.1 * rms["no run force"], rms

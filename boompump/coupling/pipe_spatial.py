@@ -43,9 +43,10 @@ at y_i, -B t_up at y_{i+1}. So on top of the per-link placement (`_write_crossov
 Under a uniform static pressure the crossover thus adds no net force and no moment (each leg's thrust pair acts
 on the leg's line); pumping, F_y pushes the pins sideways even when the offsets are symmetric (sum y_i = 0).
 Joint 0 (the riser, on the turret's centre line, up to link 1's y_1) stays as before: its riser top is on the
-turret, whose forces go to the ground. Not modelled: the runs' length (sum L_y, a few tenths of a metre per
-crossover against the path's ~45 m) in the pump's friction and column inertia, in the line's cells and in the
-boom's mass (the run's concrete and steel, ~30 kg per 0.7 m crossover, against the links' tonnes); the linear
+turret, whose forces go to the ground. Not modelled: the runs' length (sum L_y; models/boom40-crossover.toml:
+4 x 0.70 = 2.8 m against its 47.4 m path, 6 %) in the pump's friction and column inertia and in the line's cells
+(both follow the planar path, whose pressure profile then ends at the outlet's pressure), and the runs' mass in
+the boom's (the concrete and steel, 35 kg per 0.7 m crossover full, against the links' tonnes); the linear
 engine (`linear_response`, `section_response`) takes the up legs at y_{i+1} from `force_points_world` but neither
 the pin bend's split nor F_y (a known gap: the sweep's linear engine on a crossover boom is approximate).
 """
