@@ -344,3 +344,31 @@ def test_pumping_moves_the_crossover_boom_sideways():
     assert rms["centred"] == 0.0, rms  # the symmetric boom: exactly nothing sideways
     assert rms["crossover"] > 1.0, rms  # m/s2
     assert rms["crossover"] > 1.1 * rms["no run force"], rms
+
+
+@pytest.mark.parametrize("offsets, zero_by_symmetry", [(0.0, True), ([0.0] * 5, True), (CROSSING, False),
+                                                        ([0.0, 0.0, 0.35, 0.0, 0.0], False)])
+def test_the_sweeps_lateral_note_says_symmetry_only_for_a_centred_line(offsets, zero_by_symmetry):
+    """`maps.lateral_note` on a stand-in sweep whose lateral response is zero or not: "symmetric" only when every
+    link's offset is 0; sweep.nc's attribute is the common offset or the per-link list."""
+    from types import SimpleNamespace
+
+    from boompump.studies.sweep import maps
+    from boompump.studies.sweep.spec import Configuration, SweepSpec
+
+    import re
+
+    text, n = re.subn(r"(?m)^lateral_offset_m = [-0-9.]+", f"lateral_offset_m = {offsets!r}",
+                      models.path("boom40-spatial.toml").read_text())
+    assert n == 1
+    spec = SweepSpec(boom_path="boom40-spatial.toml", configurations=(Configuration("long-span", (0.0,) * 5),),
+                     frequencies_hz=(0.4, 0.5), boom_source=text, planar=False)
+    want_attr = offsets if isinstance(offsets, float) else (offsets[0] if len(set(offsets)) == 1 else offsets)
+    assert maps._lateral_offset_m(spec) == want_attr
+    for lat, zero in ((np.zeros((1, 2)), True), (np.array([[0.5, 1.0]]), False)):
+        results = SimpleNamespace(spec=spec, values={"tip5_lateral_acceleration_rms": lat,
+                                                     "tip5_acceleration_rms": np.ones((1, 2))})
+        note = maps.lateral_note(results)
+        assert note.startswith("zero to round-off") == zero, note
+        assert ("symmetric" in note) == (zero and zero_by_symmetry), note
+        assert "lateral_offset_m = " in note or not zero, note
