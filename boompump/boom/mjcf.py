@@ -227,6 +227,7 @@ def _add_links(boom: Boom, turret: mujoco.MjsBody, classes: _Classes) -> None:
             parent = _add_piece(boom, i, piece, parent, pos, classes)
             _add_piece_sites(boom, i, piece, len(pieces), parent)
         parent_joint_x = pieces[-1].length_m
+        _add_crossover(boom, i, pieces[-1].length_m, parent, classes)
         joint = boom.joints[i]
         if i == 0 and joint.cylinder is not None:
             turret.add_site(name=f"{joint.name}_barrel", pos=_xz(joint.cylinder.proximal_anchor_m), size=[0.1, 0, 0])
@@ -269,6 +270,20 @@ def _add_piece(boom: Boom, i: int, piece: Piece, parent: mujoco.MjsBody, pos: li
     body.add_geom(name=f"{piece.name}_pipe", default=classes.pipe, size=[0.08, 0.0, 0.0],
                   fromto=[0.0, y, boom.pipeline.offset_m, piece.length_m, y, boom.pipeline.offset_m])
     return body
+
+
+def _add_crossover(boom: Boom, i: int, x: float, body: mujoco.MjsBody, classes: _Classes) -> None:
+    """Where the pipe crosses over at the joint after link i (its offset differs from link i+1's; swivels only), the
+    swivel's legs and the run along the pin, drawn on link i's last piece (visual: the pieces' inertia is explicit)."""
+    if boom.planar or i + 1 >= boom.n_links:
+        return
+    y0, y1 = boom.spatial.link_lateral_offset_m(i), boom.spatial.link_lateral_offset_m(i + 1)
+    if y0 == y1:
+        return
+    z = boom.pipeline.offset_m
+    for k, (a, b) in enumerate((([x, y0, z], [x, y0, 0.0]), ([x, y0, 0.0], [x, y1, 0.0]), ([x, y1, 0.0], [x, y1, z]))):
+        body.add_geom(name=f"{boom.links[i].name}_crossover{k}", default=classes.pipe, size=[0.08, 0.0, 0.0],
+                      fromto=a + b)
 
 
 def _add_piece_sites(boom: Boom, i: int, piece: Piece, n_pieces: int, body: mujoco.MjsBody) -> None:
