@@ -1,4 +1,4 @@
-"""The pipe forces on the spatial boom (`boompump.coupling.pipe_forces`, "The spatial boom").
+"""The pipe forces on the spatial boom (`boompump.coupling.pipe_spatial`; the crossover: tests/test_crossover.py).
 
 The pipe model stays planar in the boom's plane (the turret's x-z plane, turning with the slew); its forces are
 turned into the world and applied at the pipe's 3-D points, beside the link axis by ``[pipeline] lateral_offset_m``.
