@@ -7,8 +7,9 @@ stroke-command corrections added to the operator's (`boompump.controllers.base`)
 * ``lqg``: LQR with a Kalman filter (`.lqg`), by default scheduled over the boom's named configurations
   (`.scheduling`);
 * ``imsc``: independent modal space control with a modal observer (`.imsc`);
-* ``lqg-lateral``: a spatial boom's lateral LQG through the slew drive (`.lateral`), scheduled like ``lqg``; its one
-  output is the slew angle command correction (rad), not a stroke correction.
+* ``lqg-lateral``: a spatial boom's lateral LQG through the slew drive (`.lateral`), by default scheduled over the
+  named poses and the poses between them (`.lateral_schedule`); its one output is the slew angle command correction
+  (rad), not a stroke correction.
 
 On a spatial boom (issue 16) the three vertical designs act through the cylinders alone, on the sensors of the
 co-simulation's bus (`boompump.coupling.linear_model.vertical_submodel`); the slew drive is ``lqg-lateral``'s.
@@ -53,6 +54,10 @@ def make_controller(name: str, boom, config: str | None = None, scheduled: bool 
         scheduled = name != "imsc"
     if scheduled and name == "imsc":
         raise InputError("controller: imsc cannot be scheduled (its modal coordinates differ between poses)")
+    if scheduled and boom.configurations and name == "lqg-lateral":
+        from boompump.controllers.lateral_schedule import schedule_lateral
+
+        return schedule_lateral(boom, **params)  # designs between the poses too, their outputs blended
     if scheduled and boom.configurations:
         poses = list(boom.configurations)
         base = schedule(design, boom, poses, **params)

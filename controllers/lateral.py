@@ -3,31 +3,35 @@
 The industrial slewing-vibration suppression: the turret's slew drive, whose command is the slew angle (the
 position-servo actuator ``slew`` of a spatial boom, `boompump.coupling.linear_model.SLEW_INPUT`), gets a small
 correction that damps the boom's lateral swing, from the lateral accelerometers at the tips of links 3 and 5
-(``<link>_tip_acceleration_lateral_m_s2``). The design follows `boompump.controllers.lqg` for the vertical group, on
-the boom's `Linearization` at one pose sampled at the controller's rate (zero-order hold):
+(``<link>_tip_acceleration_lateral_m_s2``). The design is an LQG on a band-limited, reduced model of the boom's
+`Linearization` at one pose, sampled at the controller's rate (zero-order hold):
 
-The design model is the out-of-plane part of the linear model (`lateral_submodel`: the lateral and torsion hinges
-and the slew, their angles and rates, in physical coordinates; on a boom symmetric about its plane it is exactly
-decoupled from the in-plane states, which the slew cannot move and the lateral accelerometers cannot see).
+0. **Design model**: the out-of-plane part of the linear model (`lateral_submodel`: the lateral and torsion hinges
+   and the slew; on a boom symmetric about its plane it is exactly decoupled from the in-plane states, which the slew
+   cannot move and the lateral accelerometers cannot see), reduced to its first ``model_modes`` lateral modes (5:
+   0.28-9.6 Hz in long-span, below a clean gap to the next visible mode at 16-18 Hz in every pose) in real modal
+   coordinates, the others residualised (their static response kept in D: `modal_reduction`). The full model's
+   gains lean on the stiff local hinge states and cancel its 3-30 Hz response between the two accelerometers: the
+   loop gain |K P| on the design pose's plant is <= 0.2 above 2 Hz, on another pose's 10-180 (the reason the
+   physical-coordinate design blended between poses, or moved 1/8 of the way to the next pose, was unstable).
+1. **Band limits**: each accelerometer through a first-order low-pass (``sensor_hz``, 6 Hz) and the correction
+   through another (``rolloff_hz``, 3.5 Hz), both inside the controller and both in the design model, so the
+   estimator and the regulator see the lag they add and the controller's gain falls above them.
+2. **Regulator** (discrete LQR, `dare`): Q weights the first ``n_modes`` modes by the lateral tip-5 acceleration
+   each produces times (ω_1/ω_k)^(2 ``weight_power``) (`boompump.controllers.lqg.regulator_weight`; power 4 tilts
+   it to the first mode); R = ρ (ω_1² r)² on the roll-off's input, r the slew's lever arm at the tip
+   (`slew_arm_m`, 40 m in long-span, 3.6 m in high-reach): the correction is weighed by the tip acceleration it
+   would make rigidly at ω_1, so one ``effort`` ρ fits every pose. The correction's rate and acceleration stay
+   within the drive's (`SlewLimits`; tests/test_lateral_control.py measures them on a 30° slew stop).
+3. **Estimator** (discrete Kalman predictor, `dare`) of the modes and the sensor filters' states from the filtered
+   accelerometers (noise `SensorNoise.acceleration_m_s2`), process noise through the slew input
+   (``slew_disturbance_std`` rad per sample: the operator's slew commands, which the controller does not know, are
+   its largest disturbance), told the correction applied.
 
-1. **Regulator** (discrete LQR, `dare`): Q weights the first ``n_modes`` modes of that model by the lateral tip-5
-   acceleration each produces times (ω_1/ω_k)^(2 ``weight_power``) (`boompump.controllers.lqg.regulator_weight`;
-   power 2 weighs the tip's lateral displacement, 3 tilts further to the first mode), R = ρ (ω_1² r)² on the slew
-   correction, r the slew's lever arm at the tip (`slew_arm_m`, 40 m in long-span, 3.6 m in high-reach): the
-   correction is weighed by the tip acceleration it would make rigidly at ω_1, so one ``effort`` ρ fits every pose.
-   The correction passes through a first-order low-pass (``rolloff_hz``, inside the controller), so it is smooth
-   and its rate and acceleration stay within the drive's (`SlewLimits`: the boom file's [slew] max_rate_deg_s and
-   max_acceleration_deg_s2; tests/test_lateral_control.py measures them on a 30° slew stop).
-2. **Estimator** (discrete Kalman predictor, `dare`): measured by the two lateral accelerometers only (noise
-   `SensorNoise.acceleration_m_s2`), process noise through the slew input (``slew_disturbance_std`` rad per sample:
-   the operator's slew commands, which the controller does not know, are its largest disturbance). The slew
-   servo's torque acts at once, so the accelerometers have a (small) direct feedthrough D from the slew command;
-   the predictor takes it out: x̂+ = A x̂ + (B − L D) u_applied + L (y − y_ref − C x̂).
-3. **Controller**: `boompump.controllers.lqg.lqg_matrices` of these parts, so `boompump.controllers.scheduling`
-   blends the designs at the named poses exactly as it does the vertical LQG's (the parts are physical joint
-   coordinates in every pose).
-
-The controller's one output is the slew angle command correction (rad), added to the operator's slew command.
+The controller's one output is the slew angle command correction (rad), added to the operator's slew command. Its
+state is (sensor filters, estimate, roll-off): not physical coordinates, so designs at different poses are not
+blended by their parts; `boompump.controllers.lateral_schedule` runs a grid of them side by side and blends their
+outputs.
 """
 
 from __future__ import annotations
@@ -39,7 +43,7 @@ import numpy as np
 
 from boompump.boom.sensors import SensorNoise
 from boompump.controllers.base import DEFAULT_SAMPLE_TIME_S, LinearController, natural_frequencies_hz
-from boompump.controllers.lqg import lqg_matrices, regulator_weight
+from boompump.controllers.lqg import regulator_weight
 from boompump.coupling.linear_model import SLEW_INPUT, Linearization, lateral_output_name
 
 TIP_OUTPUT = lateral_output_name("link5")
@@ -113,49 +117,83 @@ def slew_plant(lin: Linearization, sample_time_s: float):
     return sysd.A, sysd.B[:, [j]], sysd.C, sysd.D[:, [j]]
 
 
+def modal_reduction(sub: Linearization, n_modes: int) -> Linearization:
+    """``sub`` in real modal coordinates of its first ``n_modes`` oscillatory modes (lowest |λ| first; each mode's
+    pair 2 Re q, −2 Im q of its complex coordinate q = w x, w the left eigenvector), the others residualised: D gets
+    their static response C (A⁻¹ − T A_r⁻¹ T⁺) B, so the reduced model's steady-state gain is the full one's."""
+    lam, V = np.linalg.eig(sub.A)
+    keep = [i for i in np.argsort(np.abs(lam)) if lam[i].imag > 1e-9][:n_modes]
+    Vi = np.linalg.inv(V)
+    T = np.column_stack([c for i in keep for c in (V[:, i].real, V[:, i].imag)])
+    Tl = np.vstack([r for i in keep for r in (2 * Vi[i].real, -2 * Vi[i].imag)])
+    Ar = Tl @ sub.A @ T
+    D = sub.D - sub.C @ (np.linalg.inv(sub.A) - T @ np.linalg.inv(Ar) @ Tl) @ sub.B
+    return replace(sub, A=Ar, B=Tl @ sub.B, C=sub.C @ T, D=D, x0=np.zeros(2 * n_modes), n_q=n_modes,
+                   state_names=tuple(f"lateral_mode{k // 2 + 1}_{'re' if k % 2 == 0 else 'im'}"
+                                     for k in range(2 * n_modes)))
+
+
 def design_lateral_lqg(lin: Linearization, sample_time_s: float = DEFAULT_SAMPLE_TIME_S, effort: float = 1.0,
-                       n_modes: int = 4, noise: SensorNoise = SensorNoise(), slew_disturbance_std: float = 0.1,
-                       rolloff_hz: float = 4.0, weight_power: float = 3.0, name: str = "lqg-lateral") -> LinearController:
+                       n_modes: int = 4, model_modes: int = 5, noise: SensorNoise = SensorNoise(),
+                       slew_disturbance_std: float = 0.3, rolloff_hz: float = 3.5, sensor_hz: float = 6.0,
+                       weight_power: float = 4.0, name: str = "lqg-lateral") -> LinearController:
     """A lateral LQG through the slew drive for the spatial boom at ``lin``'s pose (see the module doc).
 
-    Defaults from a grid over effort (0.1-1), weight power (1.5-3), slew disturbance (0.1-0.3 rad), roll-off (2-4 Hz)
-    and 4 or 6 modes on boom40-spatial's three poses: the best worst-pose residual after a 30° slew stop (15.9 dB),
-    with the correction's rate at most 1.8°/s and acceleration 1.0°/s² (docs/control.md)."""
+    Defaults from grids over effort (0.5-2), weight power (2-5), slew disturbance (0.03-1 rad), roll-off (1.5-3.5 Hz),
+    sensor low-pass (2-6 Hz, first and second order) and 3-10 model modes on boom40-spatial's three poses and, with
+    `lateral_schedule`'s grid, the plants between them: the best worst-pose slew-stop residual among the designs
+    whose schedule stays stable between the poses (docs/control.md)."""
     rows = lateral_rows(lin)
     sub = lateral_submodel(lin)
-    A, Bs, C, Ds = slew_plant(sub, sample_time_s)
-    nx, ny = A.shape[0], C.shape[0]
-    a = np.exp(-2 * np.pi * rolloff_hz * sample_time_s) if rolloff_hz else 0.0
-    Ar = np.block([[A, Bs], [np.zeros((1, nx)), a * np.eye(1)]])
-    Br = np.vstack([np.zeros((nx, 1)), (1 - a) * np.eye(1)])
-    Q = np.zeros((nx + 1,) * 2)
-    Q[:nx, :nx] = regulator_weight(sub, n_modes, tip_output=TIP_OUTPUT, power=weight_power)
-    arm = slew_arm_m(sub)
+    red = modal_reduction(sub, model_modes)
+    A, B, C, D = slew_plant(red, sample_time_s)
+    nx, m, ny = A.shape[0], len(rows), len(lin.output_names)
+    Cm, Dm = C[rows], D[rows]
+    s = np.exp(-2 * np.pi * sensor_hz * sample_time_s)  # the sensor low-pass: z+ = s z + (1 - s) y, one per sensor
+    a = np.exp(-2 * np.pi * rolloff_hz * sample_time_s)  # the roll-off: u+ = a u + (1 - a) v
+    # the design plant (modes, filtered sensors) and its measurement, the filters' states
+    ns = nx + m
+    As = np.block([[A, np.zeros((nx, m))], [(1 - s) * Cm, s * np.eye(m)]])
+    Bs = np.vstack([B, (1 - s) * Dm])
+    Cs = np.hstack([np.zeros((m, nx)), np.eye(m)])
+    Ar = np.block([[As, Bs], [np.zeros((1, ns)), a * np.eye(1)]])
+    Br = np.vstack([np.zeros((ns, 1)), (1 - a) * np.eye(1)])
+    Q = np.zeros((ns + 1,) * 2)
+    Q[:nx, :nx] = regulator_weight(red, n_modes, tip_output=TIP_OUTPUT, power=weight_power)
     w1 = 2 * np.pi * natural_frequencies_hz(sub.A, 1)[0]
-    R = effort * (w1**2 * arm) ** 2 * np.eye(1)  # the correction by the tip acceleration it makes rigidly at ω_1
+    R = effort * (w1**2 * slew_arm_m(sub)) ** 2 * np.eye(1)  # the correction by the tip acceleration it makes at ω_1
     X = dare(Ar, Br, Q, R)
     K = np.linalg.solve(R + Br.T @ X @ Br, Br.T @ X @ Ar)
-    Kx, Kf = K[:, :nx], K[:, nx:]
-    Cm, Dm = C[rows], Ds[rows]
+    Ks, Kf = K[:, :ns], K[:, ns:]
     v_std = np.maximum(noise.std_for([lin.output_names[i] for i in rows], {}), 1e-12)
-    RN = np.diag(v_std**2)
-    P = dare(A.T, Cm.T, slew_disturbance_std**2 * Bs @ Bs.T, RN)
-    Lm = A @ P @ Cm.T @ np.linalg.inv(Cm @ P @ Cm.T + RN)  # the predictor's gain, as control.dlqe's
-    L = np.zeros((nx, ny))
-    L[:, rows] = Lm
-    Ca = np.zeros((ny, nx))
-    Ca[rows] = Cm
-    Ba = Bs - Lm @ Dm  # the predictor's input matrix, the slew servo's feedthrough taken out of the innovation
-    Ac, By, Bc, Cc = lqg_matrices(A, Ba, Ca, L, Kx, Kf, a)
+    QN = slew_disturbance_std**2 * Bs @ Bs.T + 1e-14 * np.eye(ns)  # (a floor: the filters' states are not driven)
+    P = dare(As.T, Cs.T, QN, np.diag(v_std**2))
+    Lm = As @ P @ Cs.T @ np.linalg.inv(Cs @ P @ Cs.T + np.diag(v_std**2))  # the predictor's gain, as control.dlqe's
+    # the controller's state (z: the sensor filters, ŝ: the estimate, u: the roll-off), e = y − y_ref:
+    # z+ = s z + (1 − s) e_rows,  ŝ+ = (A_s − L C_s) ŝ + L z + B_s u_applied,  u+ = (a − (1 − a) K_f) u − (1 − a) K_s ŝ
+    n = m + ns + 1
+    Ac = np.zeros((n, n))
+    Ac[:m, :m] = s * np.eye(m)
+    Ac[m:m + ns, :m] = Lm
+    Ac[m:m + ns, m:m + ns] = As - Lm @ Cs
+    Ac[-1:, m:m + ns] = -(1 - a) * Ks
+    Ac[-1, -1] = a - (1 - a) * Kf[0, 0]
+    By = np.zeros((n, ny))
+    By[np.arange(m), rows] = 1 - s
+    Bu = np.zeros((n, 1))
+    Bu[m:m + ns] = Bs
+    Cc = np.zeros((1, n))
+    Cc[0, -1] = 1.0
     return LinearController(
-        name=name, sample_time_s=sample_time_s, A=Ac, B_y=By, B_u=Bc, C=Cc, D_y=np.zeros((1, ny)),
+        name=name, sample_time_s=sample_time_s, A=Ac, B_y=By, B_u=Bu, C=Cc, D_y=np.zeros((1, ny)),
         y_ref=lin.y0.copy(), sensor_names=lin.output_names,
-        description=f"lateral LQG through the slew drive (LQR on the lateral modes 1-{n_modes} by the lateral tip-5 "
-                    f"acceleration, effort {effort:g}, roll-off {rolloff_hz:g} Hz; Kalman filter on the lateral "
-                    f"accelerometers), {1 / sample_time_s:g} Hz",
-        info={"effort": effort, "n_modes": n_modes, "commands": (SLEW_INPUT,),
-              "regulator_poles": np.linalg.eigvals(Ar - Br @ K), "estimator_poles": np.linalg.eigvals(A - Lm @ Cm),
-              "parts": {"Aa": A, "Ba": Ba, "Ca": Ca, "L": L, "Ka": Kx, "Kf": Kf, "rolloff_pole": a}},
+        description=f"lateral LQG through the slew drive (LQR on the lateral modes 1-{n_modes} of a {model_modes}-mode "
+                    f"model by the lateral tip-5 acceleration, effort {effort:g}; sensors low-passed at {sensor_hz:g} "
+                    f"Hz, roll-off {rolloff_hz:g} Hz; Kalman filter on the lateral accelerometers), "
+                    f"{1 / sample_time_s:g} Hz",
+        info={"effort": effort, "n_modes": n_modes, "model_modes": model_modes, "commands": (SLEW_INPUT,),
+              "slew_arm_m": slew_arm_m(sub), "regulator_poles": np.linalg.eigvals(Ar - Br @ K),
+              "estimator_poles": np.linalg.eigvals(As - Lm @ Cs)},
     )
 
 

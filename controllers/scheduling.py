@@ -22,42 +22,21 @@ from boompump.controllers.base import LinearController
 _FIELDS = ("A", "B_y", "B_u", "C", "D_y", "y_ref")
 
 
-class Scheduled(LinearController):
-    """A `LinearController` whose matrices are blended from designs at grid poses (see the module doc)."""
+class StrokeWeights:
+    """Inverse-distance weights of grid poses for the strokes in a measurement ``y`` (see the module doc): called
+    with ``y``, returns w (a preallocated buffer), w_i ∝ 1/d_i², d_i the distance of the strokes normalised by each
+    cylinder's full stroke from grid pose i's, exactly 1 at a grid pose."""
 
-    def __init__(self, designs: list[LinearController], strokes_m: np.ndarray, full_stroke_m: np.ndarray,
-                 stroke_index: np.ndarray, poses: list[str], tolerance: float = 1e-3):
-        if len(designs) != len(strokes_m):
-            raise ValueError("Scheduled: one stroke vector per design")
-        ref = designs[0]
-        for d in designs[1:]:
-            if d.A.shape != ref.A.shape or d.sample_time_s != ref.sample_time_s or d.sensor_names != ref.sensor_names:
-                raise ValueError("Scheduled: the designs must share their structure, sample time and sensors")
-        self.designs = designs
-        self.poses = list(poses)
+    def __init__(self, strokes_m: np.ndarray, full_stroke_m: np.ndarray, stroke_index: np.ndarray):
         self._nodes = np.asarray(strokes_m, float) / np.asarray(full_stroke_m, float)
         self._scale = np.asarray(full_stroke_m, float)
         self._stroke_index = np.asarray(stroke_index, int)
-        self._stack = {f: np.stack([getattr(d, f) for d in designs]) for f in _FIELDS}
-        self._parts = None
-        if all("parts" in d.info for d in designs):
-            keys = designs[0].info["parts"]
-            self._parts = {k: np.stack([np.asarray(d.info["parts"][k], float) for d in designs]) for k in keys}
-        self.tolerance = tolerance
-        super().__init__(name=f"scheduled {ref.name}", sample_time_s=ref.sample_time_s,
-                         **{f: getattr(ref, f).copy() for f in _FIELDS}, sensor_names=ref.sensor_names,
-                         description=f"{ref.description}; scheduled over {', '.join(self.poses)} "
-                                     f"(inverse-distance blend on the measured strokes)",
-                         info={"poses": self.poses})
-        self.weights = np.zeros(len(designs))
-        self.weights[0] = 1.0
         self._s = np.zeros(len(self._stroke_index))
         self._diff = np.zeros_like(self._nodes)
-        self._d2 = np.zeros(len(designs))
-        self._w = np.zeros(len(designs))
+        self._d2 = np.zeros(len(self._nodes))
+        self._w = np.zeros(len(self._nodes))
 
-    def weights_for(self, y: np.ndarray) -> np.ndarray:
-        """Inverse-distance weights of the grid poses for the strokes in ``y`` (into a preallocated buffer)."""
+    def __call__(self, y: np.ndarray) -> np.ndarray:
         s, diff, d2, w = self._s, self._diff, self._d2, self._w
         np.take(y, self._stroke_index, out=s)
         s /= self._scale
@@ -72,6 +51,36 @@ class Scheduled(LinearController):
             np.divide(1.0, d2, out=w)
             w /= w.sum()
         return w
+
+
+class Scheduled(LinearController):
+    """A `LinearController` whose matrices are blended from designs at grid poses (see the module doc)."""
+
+    def __init__(self, designs: list[LinearController], strokes_m: np.ndarray, full_stroke_m: np.ndarray,
+                 stroke_index: np.ndarray, poses: list[str], tolerance: float = 1e-3):
+        if len(designs) != len(strokes_m):
+            raise ValueError("Scheduled: one stroke vector per design")
+        ref = designs[0]
+        for d in designs[1:]:
+            if d.A.shape != ref.A.shape or d.sample_time_s != ref.sample_time_s or d.sensor_names != ref.sensor_names:
+                raise ValueError("Scheduled: the designs must share their structure, sample time and sensors")
+        self.designs = designs
+        self.poses = list(poses)
+        self.weights_for = StrokeWeights(strokes_m, full_stroke_m, stroke_index)
+        self._stack = {f: np.stack([getattr(d, f) for d in designs]) for f in _FIELDS}
+        self._parts = None
+        if all("parts" in d.info for d in designs):
+            keys = designs[0].info["parts"]
+            self._parts = {k: np.stack([np.asarray(d.info["parts"][k], float) for d in designs]) for k in keys}
+        self.tolerance = tolerance
+        super().__init__(name=f"scheduled {ref.name}", sample_time_s=ref.sample_time_s,
+                         **{f: getattr(ref, f).copy() for f in _FIELDS}, sensor_names=ref.sensor_names,
+                         description=f"{ref.description}; scheduled over {', '.join(self.poses)} "
+                                     f"(inverse-distance blend on the measured strokes)",
+                         info={"poses": self.poses})
+        self.weights = np.zeros(len(designs))
+        self.weights[0] = 1.0
+        self._d2 = np.zeros(len(designs))
 
     def schedule(self, y: np.ndarray) -> None:
         """Blend the matrices for the pose the measurement ``y`` shows (if it moved)."""

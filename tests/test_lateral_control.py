@@ -125,29 +125,91 @@ def test_slew_stop_residual_cut_by_15_db_within_the_drive_limits(lins, lateral, 
     assert closed["peak_torque_nm"] <= 1.2 * open_["peak_torque_nm"]
 
 
-@pytest.mark.xfail(strict=True, reason="known gap: the lateral LQG blended by its parts half-way between two named "
-                   "poses is unstable on the half-way plant (max Re s +179, +172, +205 /s for long-span/high-reach, "
-                   "long-span/m-fold, high-reach/m-fold); exact at the named poses only. Measured cause: the design's "
-                   "regulator and Kalman gains, in physical joint coordinates, lean on the stiff local lateral/torsion "
-                   "hinge states. At its own pose the regulator's one-sample loop gain K (1 - a) B is 0.007-0.01, on the "
-                   "other poses' plants 0.3-40 (high-reach's K on the long-span plant: -24): state feedback with the "
-                   "blended K is unstable on the half-way plant (|z| 2.8-4.1), and so is the blended estimator alone "
-                   "(|z| 5.6-7.8); each named pose's own design on a half-way plant is unstable too (up to +59 /s), while "
-                   "the half-way pose's own design is stable (-0.041..-0.045 /s). A reduced design model (the first 5 "
-                   "lateral modes in modal coordinates scaled to unit accelerometer response, the rest residualised) "
-                   "blends stably (-0.041..-0.045 /s) but only with a slow estimator (slew disturbance 0.001 rad: slew-"
-                   "stop residual 6.8/12.3/7.2 dB, first-mode zeta 0.05 in long-span, below the 15 dB and 15 % floors); a "
-                   "faster one is destabilised by spillover of the 15-30 Hz modes (/tmp/w/h3_blend_diagnosis.py, h3)")
-@pytest.mark.parametrize("pair", [("long-span", "high-reach"), ("long-span", "m-fold"), ("high-reach", "m-fold")])
-def test_scheduled_blend_half_way_is_stable(spatial, lateral, pair):
-    # the named poses hold radians; the half-way pose's main joint angles in degrees, as linear_model takes them
-    angles = 0.5 * (np.array(spatial.configurations[pair[0]]) + np.array(spatial.configurations[pair[1]]))
+PAIRS = [("long-span", "high-reach"), ("long-span", "m-fold"), ("high-reach", "m-fold")]
+BETWEEN = (0.125, 0.25, 0.375, 0.5, 0.625, 0.75, 0.875)  # 1/4, 1/2, 3/4 are grid poses; 1/8, 3/8, 5/8, 7/8 are not
+
+
+def _between(spatial, pair, fraction):
+    """The linear model at ``fraction`` of the way from pair[0] to pair[1] in the main joint angles."""
+    # the named poses hold radians; linear_model takes the main joint angles in degrees
+    angles = (1 - fraction) * np.array(spatial.configurations[pair[0]]) + fraction * np.array(
+        spatial.configurations[pair[1]])
     lin = linear_model(boom=spatial, angles_deg=list(np.degrees(angles)))
     assert lin.x0[list(lin.state_names).index("joint0_rad")] == pytest.approx(angles[0], abs=1e-3)
-    lateral.reset(lin.y0)
-    assert lateral.weights.max() < 0.9  # a real blend, not one pose
-    poles = L.closed_loop_poles(lin, lateral)
-    assert poles.real.max() < 0
+    return lin
+
+
+def _first_mode_zeta(lin, poles):
+    band, _ = _split_poles(lin, poles)
+    assert band.size > 0
+    return float(np.min(-band.real / np.abs(band)))
+
+
+@pytest.mark.parametrize("pair", PAIRS)
+def test_scheduled_lateral_lqg_is_stable_and_damps_between_the_poses(spatial, lateral, pair):
+    """The scheduled controller on the plant linearised between two named poses, at 1/8 steps: off the grid (odd
+    eighths) a real blend of several designs, on it (1/4, 1/2, 3/4) the grid pose's own design."""
+    from boompump.controllers.lateral_schedule import GRID_FRACTIONS
+
+    for f in BETWEEN:
+        lin = _between(spatial, pair, f)
+        lateral.reset(lin.y0)
+        if f in GRID_FRACTIONS:
+            assert lateral.weights.max() == 1.0
+        else:
+            assert lateral.weights.max() < 0.9  # a real blend, not one design
+        poles = L.closed_loop_poles(lin, lateral)
+        zeta = _first_mode_zeta(lin, poles)
+        print(f"{pair} {f:.3f}: max Re s {poles.real.max():+.4f} /s, first lateral mode zeta {zeta:.3f}")
+        assert poles.real.max() < 0
+        assert zeta >= 0.15
+
+
+def test_the_grid_between_the_poses_and_the_arm_weighting_are_both_needed(spatial):
+    """Measured, 7/8 of the way from long-span to high-reach (where the slew's lever arm falls from 11 m to 3.6 m):
+    the named poses' designs alone, blended the same way, are unstable there, and so is the grid blended by the
+    stroke weights alone (the high-reach design's gain too large for the longer arm)."""
+    from boompump.controllers.lateral_schedule import OutputBlend, schedule_lateral
+
+    lin = _between(spatial, PAIRS[0], 0.875)
+    named = schedule_lateral(spatial, fractions=())
+    grid = schedule_lateral(spatial)
+    plain = OutputBlend(grid.designs, [d.y_ref[grid.weights_for._stroke_index] for d in grid.designs],
+                        grid.weights_for._scale, grid.weights_for._stroke_index, np.ones(len(grid.designs)), grid.poses)
+    worst = {}
+    for name, c in (("named poses only", named), ("grid, stroke weights alone", plain), ("grid, by arm", grid)):
+        c.reset(lin.y0)
+        worst[name] = float(L.closed_loop_poles(lin, c).real.max())
+    print(", ".join(f"{k}: max Re s {v:+.3f} /s" for k, v in worst.items()))
+    assert worst["named poses only"] > 0 and worst["grid, stroke weights alone"] > 0 and worst["grid, by arm"] < 0
+
+
+@pytest.mark.parametrize("pose", POSES)
+def test_modal_reduction_keeps_the_low_modes_and_the_static_gain(lins, pose):
+    """The reduced design model against the full lateral model: its poles are the full model's first ones, its
+    steady-state gain is the full one's (residualisation), and its response to the slew command matches within 10 %
+    from 0.5 to 6 Hz, the band the controller acts in (measured: at most 7.7 %, m-fold at 4-6 Hz). Below the first
+    mode, where the acceleration response falls as f², it does not: 8-53 % at 0.1 Hz (the truncated stiff hinges'
+    damping, which the static residualisation drops)."""
+    sub = L.lateral_submodel(lins[pose])
+    red = L.modal_reduction(sub, 5)
+    lam = np.linalg.eigvals(sub.A)
+    osc = lam[lam.imag > 1e-9]
+    osc = osc[np.argsort(np.abs(osc))[:5]]
+    got = np.linalg.eigvals(red.A)
+    got = got[got.imag > 0]
+    assert np.abs(np.sort_complex(got) - np.sort_complex(osc)).max() < 1e-8 * np.abs(osc).max()
+    rows = L.lateral_rows(sub)
+
+    def response(m, f):
+        s = 2j * np.pi * f
+        return m.C[rows] @ np.linalg.solve(s * np.eye(m.A.shape[0]) - m.A, m.B) + m.D[rows]
+
+    # the accelerations' static gain is zero (the slew servo holds the boom): equal to rounding, against 0.1 Hz's
+    assert np.abs(response(red, 0.0) - response(sub, 0.0)).max() < 1e-6 * np.abs(response(sub, 0.1)).max()
+    for f in (0.5, 1.0, 2.0, 4.0, 6.0):
+        full = response(sub, f)
+        assert np.abs(response(red, f) - full).max() < 0.10 * np.abs(full).max()
 
 
 def test_dare_matches_scipy_where_scipy_works(lins):
