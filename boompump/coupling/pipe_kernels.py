@@ -161,13 +161,30 @@ def spatial_path_kernel(xpos, xmat, bodies, local3, turret, fixed3, h, world, po
 
 
 @njit
+def follow(xmat, b, ey0, ey1, ey2, f0, f1, f2):
+    """The force (f0, f1, f2), given in the turret's boom plane, turned with body ``b``'s own plane: by the smallest
+    rotation that takes the turret's y axis (ey, the plane's normal) to the body's y axis v (its in-plane hinges'
+    axis), Rodrigues' formula with k = ey x v, c = ey . v: f' = f + k x f + k x (k x f) / (1 + c)
+    (`boompump.coupling.pipe_spatial`, "Forces that follow the pipe"). f' = f exactly when v = ey."""
+    v0, v1, v2 = xmat[b, 1], xmat[b, 4], xmat[b, 7]
+    k0, k1, k2 = ey1 * v2 - ey2 * v1, ey2 * v0 - ey0 * v2, ey0 * v1 - ey1 * v0
+    if k0 == 0.0 and k1 == 0.0 and k2 == 0.0:
+        return f0, f1, f2
+    w = 1.0 / (1.0 + ey0 * v0 + ey1 * v1 + ey2 * v2)
+    a0, a1, a2 = k1 * f2 - k2 * f1, k2 * f0 - k0 * f2, k0 * f1 - k1 * f0  # k x f
+    b0, b1, b2 = k1 * a2 - k2 * a1, k2 * a0 - k0 * a2, k0 * a1 - k1 * a0  # k x (k x f)
+    return f0 + a0 + w * b0, f1 + a1 + w * b1, f2 + a2 + w * b2
+
+
+@njit
 def spatial_xfrc_kernel(xipos, xmat, turret, force_body, forces, world, n_seg, xfrc):
     """The spatial boom's xfrc_applied (`PipeCoupling._write_xfrc_spatial`): each planar force (turret x, z) turned
-    into the world and applied at its 3-D point (segment j: the middle of world points j, j + 1; the bend of row
-    n_seg + i: world point i + 1), force plus (p - c) x F about its body's centre of mass c, summed per body
-    (``force_body`` < 0: dropped). Every row of ``xfrc`` is rewritten."""
+    into the world and on with its body's plane (`follow`), applied at its 3-D point (segment j: the middle of world
+    points j, j + 1; the bend of row n_seg + i: world point i + 1), force plus (p - c) x F about its body's centre of
+    mass c, summed per body (``force_body`` < 0: dropped). Every row of ``xfrc`` is rewritten."""
     t = turret
     ex0, ex1, ex2 = xmat[t, 0], xmat[t, 3], xmat[t, 6]
+    ey0, ey1, ey2 = xmat[t, 1], xmat[t, 4], xmat[t, 7]
     ez0, ez1, ez2 = xmat[t, 2], xmat[t, 5], xmat[t, 8]
     for b in range(xfrc.shape[0]):
         for r in range(6):
@@ -177,9 +194,7 @@ def spatial_xfrc_kernel(xipos, xmat, turret, force_body, forces, world, n_seg, x
         if b < 0:
             continue
         fa, fb = forces[j, 0], forces[j, 1]
-        f0 = fa * ex0 + fb * ez0
-        f1 = fa * ex1 + fb * ez1
-        f2 = fa * ex2 + fb * ez2
+        f0, f1, f2 = follow(xmat, b, ey0, ey1, ey2, fa * ex0 + fb * ez0, fa * ex1 + fb * ez1, fa * ex2 + fb * ez2)
         if j < n_seg:
             p0 = 0.5 * (world[j, 0] + world[j + 1, 0])
             p1 = 0.5 * (world[j, 1] + world[j + 1, 1])
@@ -206,6 +221,7 @@ def crossover_kernel(xipos, xmat, turret, points, world, forces, cross_q, cross_
     -rho_area dy acc[c] e at world point q, all on the pin's body."""
     t = turret
     ex0, ex1, ex2 = xmat[t, 0], xmat[t, 3], xmat[t, 6]
+    ey0, ey1, ey2 = xmat[t, 1], xmat[t, 4], xmat[t, 7]
     ez0, ez1, ez2 = xmat[t, 2], xmat[t, 5], xmat[t, 8]
     for c in range(cross_q.shape[0]):
         q = cross_q[c]
@@ -214,9 +230,7 @@ def crossover_kernel(xipos, xmat, turret, points, world, forces, cross_q, cross_
         bu = cross_up[c]
         e0, e1, e2 = xmat[b, 1], xmat[b, 4], xmat[b, 7]
         fa, fb = forces[q, 0], forces[q, 1]
-        f0 = fa * ex0 + fb * ez0
-        f1 = fa * ex1 + fb * ez1
-        f2 = fa * ex2 + fb * ez2
+        f0, f1, f2 = follow(xmat, bu, ey0, ey1, ey2, fa * ex0 + fb * ez0, fa * ex1 + fb * ez1, fa * ex2 + fb * ez2)
         s0, s1, s2 = 0.5 * dy * e0, 0.5 * dy * e1, 0.5 * dy * e2
         xfrc[bu, 3] += s1 * f2 - s2 * f1
         xfrc[bu, 4] += s2 * f0 - s0 * f2
@@ -230,9 +244,8 @@ def crossover_kernel(xipos, xmat, turret, points, world, forces, cross_q, cross_
         dd = dx * dx + dz * dz
         r = n_seg + q - 1
         B = (forces[r, 0] * dx + forces[r, 1] * dz) / dd if dd > 1e-24 else 0.0
-        f0 = -B * (bx * ex0 + bz * ez0)
-        f1 = -B * (bx * ex1 + bz * ez1)
-        f2 = -B * (bx * ex2 + bz * ez2)
+        f0, f1, f2 = follow(xmat, b, ey0, ey1, ey2, -B * (bx * ex0 + bz * ez0), -B * (bx * ex1 + bz * ez1),
+                            -B * (bx * ex2 + bz * ez2))
         s0, s1, s2 = dy * e0, dy * e1, dy * e2
         xfrc[b, 3] += s1 * f2 - s2 * f1
         xfrc[b, 4] += s2 * f0 - s0 * f2

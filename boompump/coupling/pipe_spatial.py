@@ -10,6 +10,17 @@ twists the links (y0 Fz about their axis) and yaws the turret (-y0 Fx), and a sl
 turned by the slew (tests/test_spatial_pipe.py). Its kernels are `spatial_path_kernel` and `spatial_xfrc_kernel`
 (numpy methods `_update_path_spatial` and `_write_xfrc_spatial` the reference, without numba or with jit False).
 
+Forces that follow the pipe. The pipe is clamped to the pieces, so its forces turn with them: the planar model's
+force on a piece, given in the turret's plane, is turned with the piece's own bending plane, by the smallest
+rotation that takes the turret's y axis e_y to the piece's y axis v (the axis of its in-plane hinges; the rotation
+is about e_y x v, so it is the piece's lateral bending and torsion, without its in-plane pitch): Rodrigues' formula
+f' = f + k x f + k x (k x f) / (1 + c), k = e_y x v, c = e_y . v (`pipe_kernels.follow`). In the boom's plane
+(v = e_y) it is the identity, bit for bit, so a symmetric boom's forces are unchanged. Kept in the turret's plane
+instead, the forces would be dead loads: a pumping boom's kN of wall friction and bend thrust, pulsating at the
+stroke harmonics, then act on every laterally deflected or twisted piece with a lateral component the real pipe
+does not have (-y F_x about the slew axis, 0.45 m x F_z about the link axis), a parametric forcing of the lateral
+modes: it drove the lateral LQG's 1.2 Hz mode into a 1.5 m limit cycle while pumping (tests/test_spatial_control.py).
+
 Per-link offsets (``lateral_offset_m = [y_1, ..., y_n]``): the pipe points of link i, its pin point at the next
 joint included, lie at y_i, so the in-plane forces of link i's pipe act at y_i (torsion y_i F_n per link).
 
@@ -116,7 +127,7 @@ class SpatialPipe:
         for c in range(self._n_cross):
             q, dy, b, bu = self._cross_q[c], self._cross_dy[c], self._cross_body[c], self._cross_up[c]
             e = d.xmat[b].reshape(3, 3)[:, 1]
-            f_up = self._f_out[q, 0] * ex + self._f_out[q, 1] * ez
+            f_up = self._follow((self._f_out[q, 0] * ex + self._f_out[q, 1] * ez)[None], [bu])[0]
             self._xfrc[bu, 3:] += np.cross(0.5 * dy * e, f_up)
             t_in = self._points[q] - self._points[q - 1]
             t_out = self._points[q + 1] - self._points[q]
@@ -124,10 +135,21 @@ class SpatialPipe:
             dd = t_in - t_out
             bend = self._f_out[n_seg + q - 1]
             B = float(bend @ dd) / float(dd @ dd) if dd @ dd > 1e-24 else 0.0
-            self._xfrc[b, 3:] += np.cross(dy * e, -B * (t_out[0] * ex + t_out[1] * ez))
+            self._xfrc[b, 3:] += np.cross(dy * e, self._follow((-B * (t_out[0] * ex + t_out[1] * ez))[None], [b])[0])
             f_lat = -self._rho_area * dy * self._cross_acc[c] * e
             self._xfrc[b, :3] += f_lat
             self._xfrc[b, 3:] += np.cross(self._world[q] - d.xipos[b], f_lat)
+
+    def _follow(self, F: np.ndarray, bodies) -> np.ndarray:
+        """Forces F (rows, world) given in the turret's boom plane, each turned with its body's own plane (module
+        docstring, "Forces that follow the pipe"; the numpy form of `pipe_kernels.follow`, the same formula)."""
+        xmat = self.physics.data.xmat
+        ey = xmat[self._turret].reshape(3, 3)[:, 1]
+        v = xmat[np.asarray(bodies)][:, [1, 4, 7]]
+        k = np.cross(ey, v)
+        w = 1.0 / (1.0 + v @ ey)
+        a = np.cross(k, F)
+        return F + a + w[:, None] * np.cross(k, a)
 
     def plane_axes(self) -> tuple[np.ndarray, np.ndarray]:
         """World directions of the pipe model's x (along the boom's plane, horizontal) and z axes: the turret's x and
@@ -185,6 +207,7 @@ class SpatialPipe:
         f = self._f_out
         np.multiply(f[:, 0:1], ex, out=self._F3)
         self._F3 += f[:, 1:2] * ez
+        self._F3[:] = self._follow(self._F3, self.force_body)
         self._application_points()
         np.take(d.xipos, self.force_body, axis=0, out=self._c3)
         np.subtract(self._P3, self._c3, out=self._c3)
