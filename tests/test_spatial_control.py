@@ -277,19 +277,17 @@ def test_the_vertical_and_the_lateral_lqg_run_together(booms):
     assert 20 * math.log10(both / alone) == pytest.approx(0.0, abs=0.5)  # the planes decoupled: no worse together
 
 
-PUMPING_REASON = ("measured: lqg-lateral alone, pumping in long-span (0.47 Hz, default noise, no slew), grows from the "
-                  "sensor noise into a lateral limit cycle: tip lateral position std 0.025 m in the first 5 s, 1.5 m "
-                  "from 15 s on, slew angle std 1.6 deg, 3037 of 4000 samples rate-limited (0.40 Hz: the same; 0.2 Hz: "
-                  "slower growth); with the pump off (the slew scenario) it stays still. Not the noise: noiseless, a "
-                  "0.3 deg slew kick at 10 s grows into the same 1.5 m cycle at 1.15-1.2 Hz (the second lateral mode, "
-                  "zeta 0.043 as designed) while pumping and decays to 0.4 um with the pump off; the open-loop mode is "
-                  "not less damped while pumping (envelope fit 0.041 against 0.026). Not the accelerometers' turning "
-                  "axis (a fixed one: the same). The design model has no pump forces")
-
-
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=AssertionError, reason=PUMPING_REASON)
 def test_the_lateral_lqg_holds_the_boom_still_while_pumping(booms):
+    """lqg-lateral alone, pumping at the first vertical mode in long-span (default noise, no slew), 40 s: the boom
+    stays laterally still. It used to grow a 1.5 m lateral limit cycle at 1.2 Hz (the second lateral mode), from
+    the sensor noise or from a 0.3 deg slew kick, while the same kick decayed with the pump off. Two causes, both
+    fixed: the pipe forces acted as dead loads in the turret's plane, so the pumping's pulsating kN forced every
+    laterally deflected or twisted piece parametrically (`boompump.coupling.pipe_spatial`, "Forces that follow the
+    pipe"), and the lateral design leaned on the stiff local hinges (controllers/lateral_schedule.py: the
+    band-limited reduced design). Measured (noiseless 0.3 deg kick at 10 s, lateral tip std over 25-30 s): old
+    design and dead loads 1.5 m; old design, following forces 0.14 m (a 2.6 Hz cycle); new design, dead loads
+    1.5 mm; new design, following forces 0.21 mm (0.01 mm at 35-40 s)."""
     from boompump.cosim.scenario import scenario_from_options
     from boompump.cosim.simulation import CoSimulation
 
