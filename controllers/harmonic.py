@@ -42,6 +42,12 @@ plant, about 0 for a regularised weak one); the tests check it on the robustness
 `rotating_form` gives the canceller as a linear time-invariant system (phasors rotating with the harmonics), so the
 closed loop's poles and noise gain can be checked exactly.
 
+The method is written for any command group: the commands are the base controller's (the five cylinders here; the
+slew drive for `boompump.controllers.lateral_harmonic`), the tip outputs (``tip_outputs``, here the tip-5 x, z
+accelerometers) and the secondary path (``path`` of `design_harmonic_canceller`) are parameters, and so are the
+budgets of step 5: per command a rate budget (``rate_budget``, Σ_h h ω̂ |θ_hj|) and optionally an acceleration
+budget (``acceleration_budget``, Σ_h (h ω̂)² |θ_hj|, the slew drive's).
+
 Damping is the base controller's: with the pump stopped the clock unlocks and the canceller is silent, so the free
 decay and the closed-loop poles (`closed_loop_poles`, which sees the base controller's matrices) judge the damping
 controller alone.
@@ -102,10 +108,21 @@ class StrokeClock:
             self.locked = False
 
 
-def secondary_path(lin, base, frequencies_hz, plant=None) -> np.ndarray:
-    """G (len(f), 2, n_u) complex: the tip-5 acceleration (x, z) per unit command amplitude added to ``base``'s
-    correction, in the sampled closed loop of the linear boom ``lin`` with the controller ``base`` (which is told
-    of the addition, as in the loop), at the given frequencies."""
+def frequency_response(A, B, C, frequencies_hz, sample_time_s: float, D=None) -> np.ndarray:
+    """(len(f), n_out, n_in) complex: C (z I − A)⁻¹ B + D of a discrete system at z = e^{i ω T}, by A's
+    eigendecomposition (one per table, not one solve per frequency)."""
+    lam, V = np.linalg.eig(A)
+    left = C @ V
+    right = np.linalg.solve(V, B)
+    z = np.exp(2j * np.pi * np.asarray(frequencies_hz, float) * sample_time_s)
+    G = np.einsum("ik,fk,kj->fij", left, 1.0 / (z[:, None] - lam[None, :]), right)
+    return G if D is None else G + D[None]
+
+
+def secondary_path(lin, base, frequencies_hz, plant=None, outputs=TIP_OUTPUTS) -> np.ndarray:
+    """G (len(f), len(outputs), n_u) complex: the tip-5 acceleration (x, z; ``outputs``) per unit command amplitude
+    added to ``base``'s correction, in the sampled closed loop of the linear boom ``lin`` with the controller
+    ``base`` (which is told of the addition, as in the loop), at the given frequencies."""
     from boompump.controllers.base import discrete_plant
 
     T = base.sample_time_s
@@ -113,17 +130,13 @@ def secondary_path(lin, base, frequencies_hz, plant=None) -> np.ndarray:
     Ac, By, Bc, Cc, Dy = base.A, base.B_y, base.B_u, base.C, base.D_y
     Acl = np.block([[A + Bu @ Dy @ C, Bu @ Cc], [By @ C + Bc @ Dy @ C, Ac + Bc @ Cc]])
     Bv = np.vstack([Bu, Bc])
-    rows = [lin.output_names.index(n) for n in TIP_OUTPUTS]
+    rows = [lin.output_names.index(n) for n in outputs]
     Ccl = np.hstack([C[rows], np.zeros((len(rows), Ac.shape[0]))])
-    lam, V = np.linalg.eig(Acl)
-    left = Ccl @ V
-    right = np.linalg.solve(V, Bv)
-    z = np.exp(2j * np.pi * np.asarray(frequencies_hz, float) * T)
-    return np.einsum("ik,fk,kj->fij", left, 1.0 / (z[:, None] - lam[None, :]), right)
+    return frequency_response(Acl, Bv, Ccl, frequencies_hz, T)
 
 
 def regularised_inverse(G: np.ndarray, regularisation: float, command_scale=None) -> np.ndarray:
-    """P = S G_sᴴ (G_s G_sᴴ + (ρ σ_max(G_s))² I)⁻¹, G_s = G S, for each frequency's G (2 × n_u): the inverse of least
+    """P = S G_sᴴ (G_s G_sᴴ + (ρ σ_max(G_s))² I)⁻¹, G_s = G S, for each frequency's G (n_out × n_u): the inverse of least
     weighted norm Σ (θ_j / s_j)² (S = diag(``command_scale``), e.g. each cylinder's rate capacity, so the commands
     go where the valves have headroom), with the directions weaker than ρ σ_max (ρ = ``regularisation``)
     de-emphasised (Tikhonov): a weakly controllable direction would otherwise take large commands and amplify the
@@ -140,20 +153,20 @@ def regularised_inverse(G: np.ndarray, regularisation: float, command_scale=None
 
 def phase_margin(P: np.ndarray, G_true: np.ndarray) -> float:
     """min over the harmonics of min Re eig(G_true,h P_h): the averaged adaptation converges on the true plant when
-    it is above −λ (module doc, "Robustness"). ``P``: (N, n_u, 2) inverses, ``G_true``: (N, 2, n_u)."""
+    it is above −λ (module doc, "Robustness"). ``P``: (N, n_u, n_out) inverses, ``G_true``: (N, n_out, n_u)."""
     return float(min(np.linalg.eigvals(g @ p).real.min() for p, g in zip(P, G_true)))
 
 
 def rotating_form(canceller: "HarmonicCanceller", stroke_frequency_hz: float):
-    """The canceller at a steady stroke frequency as a linear time-invariant system (A, B, C) from the tip-5
-    acceleration (x, z) to the commands: with s_h = θ_h e^{i h φ}, s_h[n+1] = e^{i h ω T} ((1 − μλ) s_h − 2μ P_h e)
-    and u = Re Σ_h s_h, written in real and imaginary parts (the rate budget left out: it only scales down)."""
+    """The canceller at a steady stroke frequency as a linear time-invariant system (A, B, C) from its tip outputs
+    (the tip-5 acceleration x, z for the cylinders') to the commands: with s_h = θ_h e^{i h φ}, s_h[n+1] = e^{i h ω T} ((1 − μλ) s_h − 2μ P_h e)
+    and u = Re Σ_h s_h, written in real and imaginary parts (the budgets left out: they only scale down)."""
     c = canceller
     c.stroke_clock.period_s = 1.0 / stroke_frequency_hz
     c._retabulate()
     n, nu, T = c.n_harmonics, c.n_commands, c.sample_time_s
     A = np.zeros((2 * nu * n, 2 * nu * n))
-    B = np.zeros((2 * nu * n, 2))
+    B = np.zeros((2 * nu * n, len(c.tip_outputs)))
     C = np.zeros((nu, 2 * nu * n))
     eye = np.eye(nu)
     for h in range(n):
@@ -178,17 +191,21 @@ class HarmonicCanceller:
 
     def __init__(self, base, table: np.ndarray, grid_hz: np.ndarray, up_to_hz: float = DEFAULT_UP_TO_HZ,
                  adaptation_hz: float = DEFAULT_ADAPTATION_HZ, leakage: float = DEFAULT_LEAKAGE,
-                 rate_budget_m_s=None):
-        """``table``: (n_poses, len(grid_hz), n_u, 2) complex inverses of the secondary path (`regularised_inverse`) at each
-        design pose (in the order of ``base.designs`` for a scheduled base). ``rate_budget_m_s``: per cylinder, the
-        stroke rate the cancellation may use at most (None: no bound); the amplitudes are scaled down whenever
-        their worst-case rate Σ_h h ω̂ |θ_hj| exceeds it, so the valves' rate limit never winds the adaptation up."""
+                 rate_budget_m_s=None, tip_outputs=TIP_OUTPUTS, acceleration_budget=None,
+                 where: str = "at the link-5 tip"):
+        """``table``: (n_poses, len(grid_hz), n_u, n_out) complex inverses of the secondary path
+        (`regularised_inverse`) at each design pose (in the order of ``base.designs`` for a scheduled base), n_out
+        the ``tip_outputs`` (sensor names the canceller drives to zero). ``rate_budget_m_s``: per command, the rate
+        the cancellation may use at most (m/s for a stroke, rad/s for the slew; None: no bound); the amplitudes are
+        scaled down whenever their worst-case rate Σ_h h ω̂ |θ_hj| exceeds it, so the actuator's rate limit never
+        winds the adaptation up. ``acceleration_budget``: the same for the worst-case acceleration Σ_h (h ω̂)² |θ_hj|
+        (per command, m/s² or rad/s²; None: none). ``where``: the description's words for the tip outputs."""
         self.base = base
         self.name = f"{base.name} + harmonic cancellation"
         self.sample_time_s = base.sample_time_s
         self.sensor_names = base.sensor_names
         self.description = (f"{base.description}; stroke-synchronous cancellation of the pump's harmonics up to "
-                            f"{up_to_hz:g} Hz at the link-5 tip (adaptation {adaptation_hz:g} Hz, leakage "
+                            f"{up_to_hz:g} Hz {where} (adaptation {adaptation_hz:g} Hz, leakage "
                             f"{leakage:g})")
         self.info = dict(base.info, harmonics_up_to_hz=up_to_hz, adaptation_hz=adaptation_hz, leakage=leakage)
         self.up_to_hz, self.leakage = float(up_to_hz), float(leakage)
@@ -199,25 +216,32 @@ class HarmonicCanceller:
         self.n_harmonics_max = int(np.floor(up_to_hz / _LOWEST_STROKE_HZ))
         H = self.n_harmonics_max
         self.stroke_clock = StrokeClock()
-        self._tip = np.array([list(self.sensor_names).index(n) for n in TIP_OUTPUTS])
+        self.tip_outputs = tuple(tip_outputs)
+        no = len(self.tip_outputs)
+        if table.shape[3] != no:
+            raise ValueError("HarmonicCanceller: the table's inverses must have one column per tip output")
+        self._tip = np.array([list(self.sensor_names).index(n) for n in self.tip_outputs])
         self.n_harmonics = 0
         self.theta = np.zeros((H, nu), complex)
-        self._P = np.zeros((H, nu, 2), complex)  # the current inverses at h·f̂, blended over the poses
+        self._P = np.zeros((H, nu, no), complex)  # the current inverses at h·f̂, blended over the poses
         self._h = np.arange(1, H + 1, dtype=float)
         self._ang = np.zeros(H)
         self._r = np.zeros(H, complex)  # e^{i h φ}, zero above n_harmonics
-        self._eps = np.zeros((H, 2), complex)
+        self._eps = np.zeros((H, no), complex)
         self._step = np.zeros((H, nu, 1), complex)
         # fixed views of the buffers (the per-sample update makes none)
         self._r_re, self._r_im, self._r_col = self._r.real, self._r.imag, self._r[:, None]
         self._eps_col, self._step_2d = self._eps[:, :, None], self._step[:, :, 0]
-        self._e = np.zeros(2)
-        self._e_ref = np.zeros(2)
+        self._e = np.zeros(no)
+        self._e_ref = np.zeros(no)
         self._uc = np.zeros(nu, complex)
         self._out = np.zeros(nu)
         self._rate_budget = (np.full(nu, np.inf) if rate_budget_m_s is None
                              else np.asarray(rate_budget_m_s, float).copy())
+        self._accel_budget = None if acceleration_budget is None else np.asarray(acceleration_budget, float).copy()
         self._omega = np.zeros(H)  # h ω̂ for the active harmonics, 0 above
+        self._omega2 = np.zeros(H)  # (h ω̂)²
+        self._accel = np.zeros(nu)
         self._active_h = np.zeros(H)  # 1 for the active harmonics, 0 above
         self._rate = np.zeros(nu)
         self._abs = np.zeros((H, nu))
@@ -266,6 +290,7 @@ class HarmonicCanceller:
         self.n_harmonics = n
         self._active_h[:] = self._h <= n
         self._omega[:] = 2.0 * np.pi * f * self._h * self._active_h
+        np.multiply(self._omega, self._omega, out=self._omega2)
 
     def output(self, y: np.ndarray) -> np.ndarray:
         u = self.base.output(y)
@@ -301,11 +326,15 @@ class HarmonicCanceller:
         self.theta *= 1.0 - self.mu * self.leakage
         self._step *= 2.0 * self.mu
         self.theta -= self._step_2d
-        # rate budget: scale a cylinder's amplitudes down if their worst-case stroke rate exceeds its share
+        # rate budget: scale a command's amplitudes down if their worst-case rate exceeds its share
         np.abs(self.theta, out=self._abs)
         np.dot(self._omega, self._abs, out=self._rate)
         np.divide(self._rate_budget, np.maximum(self._rate, 1e-300, out=self._rate), out=self._rate)
         np.minimum(self._rate, 1.0, out=self._rate)
+        if self._accel_budget is not None:  # and the acceleration budget (the same scaling, the smaller factor)
+            np.dot(self._omega2, self._abs, out=self._accel)
+            np.divide(self._accel_budget, np.maximum(self._accel, 1e-300, out=self._accel), out=self._accel)
+            np.minimum(self._rate, self._accel, out=self._rate)
         self.theta *= self._rate
 
 
@@ -313,9 +342,12 @@ def design_harmonic_canceller(base, lins, up_to_hz: float = DEFAULT_UP_TO_HZ,
                               adaptation_hz: float = DEFAULT_ADAPTATION_HZ,
                               leakage: float = DEFAULT_LEAKAGE,
                               regularisation: float = DEFAULT_REGULARISATION,
-                              command_scale=None, rate_budget_m_s=None) -> HarmonicCanceller:
-    """The canceller on ``base`` (a `LinearController`, or a `Scheduled` one whose ``designs`` match ``lins``, the
+                              command_scale=None, rate_budget_m_s=None, path=None,
+                              tip_outputs=TIP_OUTPUTS, **canceller) -> HarmonicCanceller:
+    """The canceller on ``base`` (a `LinearController`, or a scheduled one whose ``designs`` match ``lins``, the
     linear models of its design poses): secondary-path inverses tabulated from 0.05 Hz to ``up_to_hz`` + 0.5 Hz.
+    ``path(lin, design, frequencies_hz)``: the secondary path (None: `secondary_path`, the cylinders' damped loop; `boompump.controllers.lateral_harmonic` passes the slew drive's) to the ``tip_outputs``;
+    ``canceller``: `HarmonicCanceller`'s ``acceleration_budget``, ``where``.
     ``command_scale``: per cylinder, the command size it can afford (`regularised_inverse`; `make_controller` passes
     the stroke rate the valve's rated flow gives, flow / piston area); ``rate_budget_m_s``: see `HarmonicCanceller`
     (`make_controller`: ``harmonic_rate_share`` of that rate, default 1: the cancellation alone never exceeds a
@@ -324,6 +356,10 @@ def design_harmonic_canceller(base, lins, up_to_hz: float = DEFAULT_UP_TO_HZ,
     if len(designs) != len(lins):
         raise ValueError("design_harmonic_canceller: one linear model per design pose")
     grid = np.arange(0.05, up_to_hz + 0.5 + _GRID_STEP_HZ, _GRID_STEP_HZ)
-    table = np.stack([regularised_inverse(secondary_path(lin, d, grid), regularisation, command_scale)
+    if path is None:
+        def path(lin, d, f):
+            return secondary_path(lin, d, f, outputs=tip_outputs)
+    table = np.stack([regularised_inverse(path(lin, d, grid), regularisation, command_scale)
                       for lin, d in zip(lins, designs)])
-    return HarmonicCanceller(base, table, grid, up_to_hz, adaptation_hz, leakage, rate_budget_m_s)
+    return HarmonicCanceller(base, table, grid, up_to_hz, adaptation_hz, leakage, rate_budget_m_s,
+                             tip_outputs=tip_outputs, **canceller)
