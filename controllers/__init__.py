@@ -15,7 +15,8 @@ On a spatial boom (issue 16) the three vertical designs act through the cylinder
 co-simulation's bus (`boompump.coupling.linear_model.vertical_submodel`); the slew drive is ``lqg-lateral``'s.
 
 Any of them can carry the stroke-synchronous cancellation of the pump's harmonics (`.harmonic`, parameter
-``reject_harmonics = true``), an adaptive feedforward on top of the damping.
+``reject_harmonics = true``), an adaptive feedforward on top of the damping; on ``lqg-lateral`` it acts through the
+slew drive at the tip's lateral acceleration (`.lateral_harmonic`).
 
 `make_controller(name, boom, config, **params)` builds one by name (what scenario files and ``control-eval`` use).
 """
@@ -46,8 +47,6 @@ def make_controller(name: str, boom, config: str | None = None, scheduled: bool 
     design = designs[name]
     check_parameters(name, params)
     cancel = {k: params.pop(k) for k in HARMONIC_PARAMETERS if k in params}
-    if name == "lqg-lateral" and cancel.get("reject_harmonics", False):
-        raise InputError("controller.reject_harmonics: not for lqg-lateral (the cancellation acts through the cylinders)")
     if name != "lqg-lateral" and not boom.planar:
         design = _vertical(design)  # the cylinders' group on a spatial boom: no slew, no lateral accelerometers
     if scheduled is None:
@@ -57,7 +56,8 @@ def make_controller(name: str, boom, config: str | None = None, scheduled: bool 
     if scheduled and boom.configurations and name == "lqg-lateral":
         from boompump.controllers.lateral_schedule import schedule_lateral
 
-        return schedule_lateral(boom, **params)  # designs between the poses too, their outputs blended
+        base = schedule_lateral(boom, **params)  # designs between the poses too, their outputs blended
+        return _lateral_cancel(base, boom, None, cancel) if cancel.pop("reject_harmonics", False) else base
     if scheduled and boom.configurations:
         poses = list(boom.configurations)
         base = schedule(design, boom, poses, **params)
@@ -66,6 +66,8 @@ def make_controller(name: str, boom, config: str | None = None, scheduled: bool 
         base = design(linear_model(config, boom=boom), **params)
     if not cancel.pop("reject_harmonics", False):
         return base
+    if name == "lqg-lateral":
+        return _lateral_cancel(base, boom, [linear_model(config, boom=boom)], cancel)
     from boompump.boom.cylinders import ActuatorLimits
     from boompump.controllers.harmonic import design_harmonic_canceller
 
@@ -76,6 +78,15 @@ def make_controller(name: str, boom, config: str | None = None, scheduled: bool 
     return design_harmonic_canceller(base, [vertical_submodel(linear_model(p, boom=boom)) for p in poses],
                                      command_scale=rates / rates.max(), rate_budget_m_s=share * rates,
                                      **{HARMONIC_PARAMETERS[k]: v for k, v in cancel.items()})
+
+
+def _lateral_cancel(base, boom, lins, cancel: dict):
+    """The harmonic cancellation through the slew drive on a lateral controller (`.lateral_harmonic`)."""
+    from boompump.controllers.lateral_harmonic import DEFAULT_SLEW_SHARE, design_lateral_canceller
+
+    share = cancel.pop("harmonic_rate_share", DEFAULT_SLEW_SHARE)
+    return design_lateral_canceller(base, boom, lins, rate_share=share,
+                                    **{HARMONIC_PARAMETERS[k]: v for k, v in cancel.items() if k != "reject_harmonics"})
 
 
 def _vertical(design):

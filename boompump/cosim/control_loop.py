@@ -145,10 +145,15 @@ class LateralLoop:
     (tests/test_lateral_loop.py): the residual cut −20.2 dB without it, −18.9 dB with 3 s (−18.1 with 2 s), the
     command then 0.04° off on average. The controller is told the correction applied (its estimator's input), as
     with every limit here.
+
+    A controller with a ``stroke_clock`` (the harmonic cancellation through the slew drive,
+    `boompump.controllers.lateral_harmonic`) gets the pump's changeover count from ``stroke_counter`` each sample,
+    as in `ControlLoop`; its harmonics pass the washout, whose high-pass turns a harmonic at f by
+    atan(1 / (2π f τ)) (6.7° at 0.45 Hz for 3 s; not in the canceller's secondary path, well inside its 90°).
     """
 
     def __init__(self, controller, bus, physics, noise: SensorNoise | None = SensorNoise(), start: str = "bumpless",
-                 washout_s: float = 3.0):
+                 washout_s: float = 3.0, stroke_counter=None):
         import mujoco
 
         from boompump.coupling.linear_model import lateral_output_name
@@ -187,6 +192,8 @@ class LateralLoop:
         self.samples = 0
         self._started = False
         self._data = physics.data
+        self._clock = getattr(controller, "stroke_clock", None) if stroke_counter is not None else None
+        self._stroke_counter = stroke_counter
         self._normal = physics.data.xmat[self._turret, 1::3]  # live view: the turret's y axis (column 1 of its R)
 
     def measure(self) -> np.ndarray:
@@ -206,6 +213,8 @@ class LateralLoop:
         """One controller sample: measure, compute, limit; returns the slew correction (rad) to hold."""
         y = self.measure()
         c = self.controller
+        if self._clock is not None:
+            self._clock.observe(self._stroke_counter(), self._data.time)
         if not self._started:
             # at rest either way: the design's inputs are accelerations, whose steady reading is nil, so the bumpless
             # start (holding the first, noisy sample: a 0.24° jump in the built-in slew) would only amplify noise

@@ -165,10 +165,12 @@ class CoSimulation:
                                      f"boom {self.boom.name!r} has none (a spatial boom with a [slew] table)")
             if lateral is not None:
                 self.lateral_loop = LateralLoop(lateral, SensorBus(self.physics), self.physics,
-                                                SensorNoise() if noise == "default" else noise, controller_start)
+                                                SensorNoise() if noise == "default" else noise, controller_start,
+                                                stroke_counter=self.pump.stroke_count)
             if self.lateral_control(controller):
                 self.control_loop = LateralLoop(controller, SensorBus(self.physics), self.physics,
-                                                SensorNoise() if noise == "default" else noise, controller_start)
+                                                SensorNoise() if noise == "default" else noise, controller_start,
+                                                stroke_counter=self.pump.stroke_count)
             else:
                 self.control_loop = ControlLoop(controller, SensorBus(self.physics), self.physics,
                                                 SensorNoise() if noise == "default" else noise,
