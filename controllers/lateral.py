@@ -1,37 +1,39 @@
-"""Lateral vibration control through the slew drive: an LQG on a spatial boom's lateral modes (issue 16).
+"""Lateral vibration control through the slew drive: LQGs on a spatial boom's lateral modes (issue 16).
 
 The industrial slewing-vibration suppression: the turret's slew drive, whose command is the slew angle (the
 position-servo actuator ``slew`` of a spatial boom, `boompump.coupling.linear_model.SLEW_INPUT`), gets a small
 correction that damps the boom's lateral swing, from the lateral accelerometers at the tips of links 3 and 5
-(``<link>_tip_acceleration_lateral_m_s2``). The design is an LQG on a band-limited, reduced model of the boom's
-`Linearization` at one pose, sampled at the controller's rate (zero-order hold):
+(``<link>_tip_acceleration_lateral_m_s2``). Both designs here are LQGs on the boom's `Linearization` at one pose,
+sampled at the controller's rate (zero-order hold), on its out-of-plane part (`lateral_submodel`: the lateral and
+torsion hinges and the slew; on a boom symmetric about its plane it is exactly decoupled from the in-plane states,
+which the slew cannot move and the lateral accelerometers cannot see). Common to both:
 
-0. **Design model**: the out-of-plane part of the linear model (`lateral_submodel`: the lateral and torsion hinges
-   and the slew; on a boom symmetric about its plane it is exactly decoupled from the in-plane states, which the slew
-   cannot move and the lateral accelerometers cannot see), reduced to its first ``model_modes`` lateral modes (5:
-   0.28-9.6 Hz in long-span, below a clean gap to the next visible mode at 16-18 Hz in every pose) in real modal
-   coordinates, the others residualised (their static response kept in D: `modal_reduction`). The full model's
-   gains lean on the stiff local hinge states and cancel its 3-30 Hz response between the two accelerometers: the
-   loop gain |K P| on the design pose's plant is <= 0.2 above 2 Hz, on another pose's 10-180 (the reason the
-   physical-coordinate design blended between poses, or moved 1/8 of the way to the next pose, was unstable).
-1. **Band limits**: each accelerometer through a first-order low-pass (``sensor_hz``, 6 Hz) and the correction
-   through another (``rolloff_hz``, 3.5 Hz), both inside the controller and both in the design model, so the
-   estimator and the regulator see the lag they add and the controller's gain falls above them.
-2. **Regulator** (discrete LQR, `dare`): Q weights the first ``n_modes`` modes by the lateral tip-5 acceleration
-   each produces times (ω_1/ω_k)^(2 ``weight_power``) (`boompump.controllers.lqg.regulator_weight`; power 4 tilts
-   it to the first mode); R = ρ (ω_1² r)² on the roll-off's input, r the slew's lever arm at the tip
-   (`slew_arm_m`, 40 m in long-span, 3.6 m in high-reach): the correction is weighed by the tip acceleration it
-   would make rigidly at ω_1, so one ``effort`` ρ fits every pose. The correction's rate and acceleration stay
-   within the drive's (`SlewLimits`; tests/test_lateral_control.py measures them on a 30° slew stop).
-3. **Estimator** (discrete Kalman predictor, `dare`) of the modes and the sensor filters' states from the filtered
-   accelerometers (noise `SensorNoise.acceleration_m_s2`), process noise through the slew input
-   (``slew_disturbance_std`` rad per sample: the operator's slew commands, which the controller does not know, are
-   its largest disturbance), told the correction applied.
+* **Regulator** (discrete LQR, `dare`): Q weights the first ``n_modes`` modes by the lateral tip-5 acceleration each
+  produces times (ω_1/ω_k)^(2 ``weight_power``) (`boompump.controllers.lqg.regulator_weight`), R = ρ (ω_1² r)² on
+  the correction, r the slew's lever arm at the tip (`slew_arm_m`, 40 m in long-span, 3.6 m in high-reach): the
+  correction is weighed by the tip acceleration it would make rigidly at ω_1, so one ``effort`` ρ fits every pose.
+  The correction passes through a first-order low-pass (``rolloff_hz``, inside the controller), so its rate and
+  acceleration stay within the drive's (`SlewLimits`; tests/test_lateral_control.py measures them on a slew stop).
+* **Estimator** (discrete Kalman predictor, `dare`) from the lateral accelerometers (noise
+  `SensorNoise.acceleration_m_s2`), process noise through the slew input (``slew_disturbance_std`` rad per sample:
+  the operator's slew commands, which the controller does not know, are its largest disturbance), told the
+  correction applied; the slew servo's torque acts at once, so the accelerometers' feedthrough D from the slew
+  command is taken out of the innovation.
 
-The controller's one output is the slew angle command correction (rad), added to the operator's slew command. Its
-state is (sensor filters, estimate, roll-off): not physical coordinates, so designs at different poses are not
-blended by their parts; `boompump.controllers.lateral_schedule` runs a grid of them side by side and blends their
-outputs.
+`design_lateral_lqg` (one pose: ``make_controller("lqg-lateral", boom, pose, scheduled=False)``) estimates the full
+lateral model in physical joint coordinates. It is the best at its own pose, but its gains lean on the stiff local
+hinge states and cancel the 3-30 Hz response between the two accelerometers: its loop gain |K P| on its own pose's
+plant is <= 0.2 above 2 Hz, on another pose's 10-180, and 1/8 of the way to the next named pose it is unstable.
+
+`design_band_limited_lqg` is the one scheduled across poses (`boompump.controllers.lateral_schedule`):
+
+* its model is the first ``model_modes`` lateral modes (5: 0.28-9.6 Hz in long-span, below a gap to the next visible
+  mode at 16-18 Hz in every pose) in real modal coordinates, the others residualised (`modal_reduction`);
+* each accelerometer passes a first-order low-pass (``sensor_hz``) inside the controller, and the sensor filters
+  and the roll-off are in the design model, so the estimator and the regulator see the lag they add and the
+  controller's own gain falls above them; its state is (sensor filters, estimate, roll-off).
+
+The controller's one output is the slew angle command correction (rad), added to the operator's slew command.
 """
 
 from __future__ import annotations
@@ -43,7 +45,7 @@ import numpy as np
 
 from boompump.boom.sensors import SensorNoise
 from boompump.controllers.base import DEFAULT_SAMPLE_TIME_S, LinearController, natural_frequencies_hz
-from boompump.controllers.lqg import regulator_weight
+from boompump.controllers.lqg import lqg_matrices, regulator_weight
 from boompump.coupling.linear_model import SLEW_INPUT, Linearization, lateral_output_name
 
 TIP_OUTPUT = lateral_output_name("link5")
@@ -117,6 +119,55 @@ def slew_plant(lin: Linearization, sample_time_s: float):
     return sysd.A, sysd.B[:, [j]], sysd.C, sysd.D[:, [j]]
 
 
+def design_lateral_lqg(lin: Linearization, sample_time_s: float = DEFAULT_SAMPLE_TIME_S, effort: float = 1.0,
+                       n_modes: int = 4, noise: SensorNoise = SensorNoise(), slew_disturbance_std: float = 0.1,
+                       rolloff_hz: float = 4.0, weight_power: float = 3.0,
+                       name: str = "lqg-lateral") -> LinearController:
+    """A lateral LQG through the slew drive on the full lateral model at ``lin``'s pose (one pose: see the module
+    doc; `design_band_limited_lqg` is the one to schedule).
+
+    Defaults from a grid over effort (0.1-1), weight power (1.5-3), slew disturbance (0.1-0.3 rad), roll-off (2-4 Hz)
+    and 4 or 6 modes on boom40-spatial's three poses: the best worst-pose residual after a 30° slew stop (15.9 dB),
+    with the correction's rate at most 1.8°/s and acceleration 1.0°/s² (docs/control.md)."""
+    rows = lateral_rows(lin)
+    sub = lateral_submodel(lin)
+    A, Bs, C, Ds = slew_plant(sub, sample_time_s)
+    nx, ny = A.shape[0], C.shape[0]
+    a = np.exp(-2 * np.pi * rolloff_hz * sample_time_s) if rolloff_hz else 0.0
+    Ar = np.block([[A, Bs], [np.zeros((1, nx)), a * np.eye(1)]])
+    Br = np.vstack([np.zeros((nx, 1)), (1 - a) * np.eye(1)])
+    Q = np.zeros((nx + 1,) * 2)
+    Q[:nx, :nx] = regulator_weight(sub, n_modes, tip_output=TIP_OUTPUT, power=weight_power)
+    arm = slew_arm_m(sub)
+    w1 = 2 * np.pi * natural_frequencies_hz(sub.A, 1)[0]
+    R = effort * (w1**2 * arm) ** 2 * np.eye(1)  # the correction by the tip acceleration it makes rigidly at ω_1
+    X = dare(Ar, Br, Q, R)
+    K = np.linalg.solve(R + Br.T @ X @ Br, Br.T @ X @ Ar)
+    Kx, Kf = K[:, :nx], K[:, nx:]
+    Cm, Dm = C[rows], Ds[rows]
+    v_std = np.maximum(noise.std_for([lin.output_names[i] for i in rows], {}), 1e-12)
+    RN = np.diag(v_std**2)
+    P = dare(A.T, Cm.T, slew_disturbance_std**2 * Bs @ Bs.T, RN)
+    Lm = A @ P @ Cm.T @ np.linalg.inv(Cm @ P @ Cm.T + RN)  # the predictor's gain, as control.dlqe's
+    L = np.zeros((nx, ny))
+    L[:, rows] = Lm
+    Ca = np.zeros((ny, nx))
+    Ca[rows] = Cm
+    Ba = Bs - Lm @ Dm  # the predictor's input matrix, the slew servo's feedthrough taken out of the innovation
+    Ac, By, Bc, Cc = lqg_matrices(A, Ba, Ca, L, Kx, Kf, a)
+    return LinearController(
+        name=name, sample_time_s=sample_time_s, A=Ac, B_y=By, B_u=Bc, C=Cc, D_y=np.zeros((1, ny)),
+        y_ref=lin.y0.copy(), sensor_names=lin.output_names,
+        description=f"lateral LQG through the slew drive (LQR on the lateral modes 1-{n_modes} by the lateral tip-5 "
+                    f"acceleration, effort {effort:g}, roll-off {rolloff_hz:g} Hz; Kalman filter on the lateral "
+                    f"accelerometers), {1 / sample_time_s:g} Hz",
+        info={"effort": effort, "n_modes": n_modes, "commands": (SLEW_INPUT,),
+              "regulator_poles": np.linalg.eigvals(Ar - Br @ K), "estimator_poles": np.linalg.eigvals(A - Lm @ Cm),
+              "parts": {"Aa": A, "Ba": Ba, "Ca": Ca, "L": L, "Ka": Kx, "Kf": Kf, "rolloff_pole": a}},
+    )
+
+
+
 def modal_reduction(sub: Linearization, n_modes: int) -> Linearization:
     """``sub`` in real modal coordinates of its first ``n_modes`` oscillatory modes (lowest |λ| first; each mode's
     pair 2 Re q, −2 Im q of its complex coordinate q = w x, w the left eigenvector), the others residualised: D gets
@@ -133,11 +184,12 @@ def modal_reduction(sub: Linearization, n_modes: int) -> Linearization:
                                      for k in range(2 * n_modes)))
 
 
-def design_lateral_lqg(lin: Linearization, sample_time_s: float = DEFAULT_SAMPLE_TIME_S, effort: float = 1.0,
-                       n_modes: int = 4, model_modes: int = 5, noise: SensorNoise = SensorNoise(),
-                       slew_disturbance_std: float = 0.3, rolloff_hz: float = 3.5, sensor_hz: float = 6.0,
-                       weight_power: float = 4.0, name: str = "lqg-lateral") -> LinearController:
-    """A lateral LQG through the slew drive for the spatial boom at ``lin``'s pose (see the module doc).
+def design_band_limited_lqg(lin: Linearization, sample_time_s: float = DEFAULT_SAMPLE_TIME_S, effort: float = 1.0,
+                                 n_modes: int = 4, model_modes: int = 5, noise: SensorNoise = SensorNoise(),
+                            slew_disturbance_std: float = 0.3, rolloff_hz: float = 3.5, sensor_hz: float = 6.0,
+                            weight_power: float = 4.0, name: str = "lqg-lateral") -> LinearController:
+    """The band-limited lateral LQG for the spatial boom at ``lin``'s pose, the one scheduled across poses (see the
+    module doc).
 
     Defaults from grids over effort (0.5-2), weight power (2-5), slew disturbance (0.03-1 rad), roll-off (1.5-3.5 Hz),
     sensor low-pass (2-6 Hz, first and second order) and 3-10 model modes on boom40-spatial's three poses and, with

@@ -1,10 +1,10 @@
 """The lateral LQG scheduled across poses: a grid of designs run side by side, their outputs blended (issue 16).
 
 The vertical LQG is blended by its parts (`boompump.controllers.scheduling`), which needs the same physical state
-coordinates in every design. The lateral design's state is a reduced modal model's with its sensor filters
-(`boompump.controllers.lateral`), whose coordinates differ from pose to pose (the modes' shapes, signs and order), so
-here every design keeps its own state, driven by the same measurements and told the same applied correction, and
-only the corrections are blended:
+coordinates in every design. The lateral design scheduled here (`lateral.design_band_limited_lqg`) has a reduced
+modal model's state with its sensor filters, whose coordinates differ from pose to pose (the modes' shapes, signs and
+order), so every design keeps its own state, driven by the same measurements and told the same applied correction,
+and only the corrections are blended:
 
     u = Σ_i v_i u_i,   v_i = w_i r_i / Σ_j w_j r_j,
 
@@ -104,16 +104,16 @@ def grid_poses(boom, fractions=GRID_FRACTIONS) -> list[tuple[str, np.ndarray]]:
 
 
 def schedule_lateral(boom, fractions=GRID_FRACTIONS, **design_kwargs) -> OutputBlend:
-    """`lateral.design_lateral_lqg(lin, **design_kwargs)` at every pose of `grid_poses` (a linear model each),
+    """`lateral.design_band_limited_lqg(lin, **design_kwargs)` at every pose of `grid_poses` (a linear model each),
     blended by `OutputBlend`."""
-    from boompump.controllers.lateral import design_lateral_lqg
+    from boompump.controllers.lateral import design_band_limited_lqg
     from boompump.coupling.linear_model import linear_model
 
     designs, strokes, labels = [], [], []
     for label, angles in grid_poses(boom, fractions):
         lin = (linear_model(label, boom=boom) if label in boom.configurations
                else linear_model(boom=boom, angles_deg=list(np.degrees(angles))))
-        designs.append(design_lateral_lqg(lin, **design_kwargs))
+        designs.append(design_band_limited_lqg(lin, **design_kwargs))
         strokes.append(lin.y0[[i for i, n in enumerate(lin.output_names) if n.endswith("_stroke_m")]])
         labels.append(label)
     idx = np.array([i for i, n in enumerate(designs[0].sensor_names) if n.endswith("_stroke_m")])

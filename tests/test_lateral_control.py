@@ -36,6 +36,18 @@ def lateral(spatial):
     return make_controller("lqg-lateral", spatial)
 
 
+@pytest.fixture(scope="module")
+def single(spatial):
+    """The one-pose designs on the full lateral model (`lateral.design_lateral_lqg`), by pose."""
+    return {pose: make_controller("lqg-lateral", spatial, pose, scheduled=False) for pose in POSES}
+
+
+@pytest.fixture(params=["scheduled", "one pose"])
+def controller_at(request, lateral, single):
+    """The controller to judge at a named pose: the scheduled one (the band-limited designs) or the one-pose design."""
+    return (lambda pose: lateral) if request.param == "scheduled" else (lambda pose: single[pose])
+
+
 def _at_pose(controller, lin):
     controller.reset(lin.y0)  # a scheduled controller blends for the pose its strokes show (weight 1 at a grid pose)
     return controller
@@ -87,9 +99,9 @@ def test_planar_boom_model_has_no_slew_and_lateral_control_refuses_it(boom40):
 
 
 @pytest.mark.parametrize("pose", POSES)
-def test_lateral_lqg_damps_the_first_lateral_mode_and_leaves_the_vertical_ones(lins, lateral, pose):
+def test_lateral_lqg_damps_the_first_lateral_mode_and_leaves_the_vertical_ones(lins, controller_at, pose):
     lin = lins[pose]
-    c = _at_pose(lateral, lin)
+    c = _at_pose(controller_at(pose), lin)
     poles = L.closed_loop_poles(lin, c)
     assert poles.real.max() < 0, "the closed loop is unstable"
     lam, is_lat = L.lateral_modes(lin, 8)
@@ -105,10 +117,10 @@ def test_lateral_lqg_damps_the_first_lateral_mode_and_leaves_the_vertical_ones(l
 
 
 @pytest.mark.parametrize("pose", POSES)
-def test_slew_stop_residual_cut_by_15_db_within_the_drive_limits(lins, lateral, spatial, pose):
+def test_slew_stop_residual_cut_by_15_db_within_the_drive_limits(lins, controller_at, spatial, pose):
     lin = lins[pose]
     limits = L.SlewLimits.of(spatial)
-    c = _at_pose(lateral, lin)
+    c = _at_pose(controller_at(pose), lin)
     open_ = L.slew_stop_response(lin, None, limits)
     closed = L.slew_stop_response(lin, c, limits)
     db = 20 * np.log10(open_["rms_after_m_s2"] / closed["rms_after_m_s2"])
