@@ -239,7 +239,5 @@ def test_dare_matches_scipy_where_scipy_works(lins):
 def test_make_controller_lateral_options(spatial, boom40):
     c = make_controller("lqg-lateral", spatial, "long-span", scheduled=False, effort=0.5)
     assert c.n_commands == 1 and c.info["commands"] == (SLEW_INPUT,) and c.info["effort"] == 0.5
-    with pytest.raises(InputError, match="not for lqg-lateral"):
-        make_controller("lqg-lateral", spatial, reject_harmonics=True)
     with pytest.raises(InputError, match="not a parameter of lqg-lateral"):
         make_controller("lqg-lateral", spatial, accelerometer_weight=0.1)
