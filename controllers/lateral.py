@@ -23,7 +23,8 @@ which the slew cannot move and the lateral accelerometers cannot see). Common to
 `design_lateral_lqg` (one pose: ``make_controller("lqg-lateral", boom, pose, scheduled=False)``) estimates the full
 lateral model in physical joint coordinates. It is the best at its own pose, but its gains lean on the stiff local
 hinge states and cancel the 3-30 Hz response between the two accelerometers: its loop gain |K P| on its own pose's
-plant is <= 0.2 above 2 Hz, on another pose's 10-180, and 1/8 of the way to the next named pose it is unstable.
+plant is <= 0.2 above 2 Hz, on the plants half-way to the other poses up to 10-180 at 3-20 Hz, and 1/8 of the way
+to the next named pose it is unstable on four of the six segment ends (docs/control.md).
 
 `design_band_limited_lqg` is the one scheduled across poses (`boompump.controllers.lateral_schedule`):
 
