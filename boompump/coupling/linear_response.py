@@ -4,7 +4,9 @@ An independent path to the co-simulation's steady state (and the sweep's fast en
 
 1. the pump alone runs against the pipe path of the boom at rest in its equilibrium (no boom motion fed
    back), and its pipeline forces are mapped to generalised forces with the point Jacobians at that
-   equilibrium, Q(t) = Σ_p J_pᵀ F_p(t);
+   equilibrium, Q(t) = Σ_p J_pᵀ F_p(t) (in the boom's plane: on a spatial boom whose pipe crosses over, the
+   crossovers' elbow couples and lateral run forces are antisymmetric about the plane and leave this in-plane
+   response unchanged to first order; the sweep's linear engine has them, `pattern_generalised_forces`);
 2. over whole stroke periods of the steady state, Q(t) is resolved into harmonics Q_n at n·f_stroke;
 3. each harmonic drives the linearised boom M δq̈ + R δq̇ + K δq = Q (`boompump.boom.modal.linearize`, the same
    M, R, K as the modal analysis): tip acceleration A_n = −ω_n² J_tip (K − ω_n² M + i ω_n R)⁻¹ Q_n;
@@ -13,6 +15,7 @@ An independent path to the co-simulation's steady state (and the sweep's fast en
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 
 import mujoco
@@ -138,5 +141,51 @@ def force_patterns(coupling) -> np.ndarray:
 
 def pattern_generalised_forces(physics, coupling) -> np.ndarray:
     """(nv, 3) generalised forces of the three force patterns (`force_patterns`) through the point Jacobians at the
-    current state: the pump signals' input matrix of the linearised boom (in `boompump.coupling.linear_model` and the sweep's linear engine)."""
-    return generalised_force_matrix(physics, coupling) @ force_patterns(coupling).reshape(3, -1).T
+    current state: the pump signals' input matrix of the linearised boom (in `boompump.coupling.linear_model` and the
+    sweep's linear engine). On a boom whose pipe crosses over (`boompump.coupling.pipe_spatial`, "The crossover"):
+    those of the co-simulation's own xfrc_applied for each pattern (`write_pattern_xfrc`), through MuJoCo's
+    `mj_applyFT` at each body's centre of mass, as MuJoCo applies xfrc_applied."""
+    if not coupling._n_cross:
+        return generalised_force_matrix(physics, coupling) @ force_patterns(coupling).reshape(3, -1).T
+    m, d = physics.model, physics.data
+    mujoco.mj_forward(m, d)
+    pattern = force_patterns(coupling)  # (its update_path: the path, and on a spatial boom its world points)
+    out = np.zeros((3, m.nv))
+    with pattern_xfrc(coupling) as write:
+        for j in range(3):
+            write(pattern, j)
+            for b in np.nonzero(np.any(d.xfrc_applied != 0.0, axis=1))[0]:
+                x = d.xfrc_applied[b]
+                mujoco.mj_applyFT(m, d, x[:3].copy(), x[3:].copy(), d.xipos[b].copy(), int(b), out[j])
+    return out.T
+
+
+#: the three pump signals' weights in rho a, a the rigid column's acceleration (m/s2): the pressure gradient is the
+#: friction gradient plus rho a (`boompump.studies.sweep.spectra`; eqs. 10-11), so rho a = u_2 - u_0
+ACCELERATION_WEIGHTS = (-1.0, 0.0, 1.0)
+
+
+@contextlib.contextmanager
+def pattern_xfrc(coupling):
+    """A writer ``write(pattern, j)`` of force pattern j's xfrc_applied (pattern: `force_patterns`) as the
+    co-simulation writes its pipe forces, by the coupling's own `write_xfrc` (its kernels or numpy) on its last path:
+    the planar forces at the pipe's 3-D points and, at every crossover, the up leg at the outboard offset, the pin
+    bend's two elbows at their own sides and the run's lateral force -rho A dy a, whose acceleration per unit signal
+    is rho a = `ACCELERATION_WEIGHTS` . u (the sweep's rigid column: F_y = -A dy (u_2 - u_0), harmonic by harmonic).
+    The coupling's force buffers and MjData.xfrc_applied are restored on exit."""
+    d = coupling.physics.data
+    bufs = (coupling._f_out, coupling._cross_acc, coupling.applied_forces_n, coupling.applied_path_m,
+            d.xfrc_applied)
+    saved = [b.copy() for b in bufs]
+    rho = coupling.pump_params.concrete_density_kg_m3
+
+    def write(pattern: np.ndarray, j: int) -> None:
+        coupling._f_out[:] = pattern[j]
+        coupling._cross_acc.fill(ACCELERATION_WEIGHTS[j] / rho)
+        coupling.write_xfrc()
+
+    try:
+        yield write
+    finally:
+        for b, s in zip(bufs, saved):
+            b[:] = s

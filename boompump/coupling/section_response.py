@@ -15,6 +15,13 @@ forces' own moments about each section. With the boom's equations M δq̈ + R δ
 the state rows C_σ and the feedthrough D_σ of the stress outputs. Each column is a central difference (positions,
 velocities) or an exact linear response (accelerations, forces: the recovery is linear in them) of the same
 recovery the co-simulation records, so the two engines differ only by what linearisation leaves out.
+
+On a boom whose pipe crosses over (`boompump.coupling.pipe_spatial`, "The crossover") each pattern's xfrc_applied
+is the co-simulation's own (`linear_response.pattern_xfrc`: the up legs at the outboard offset, the pin bends'
+elbows at their own sides, the runs' lateral force -A dy (u_2 - u_0)), and G its generalised forces; the sections
+see them as the co-simulation's recorder does, through the pieces' xfrc_applied (a spatial boom's pipe forces are
+not split at the sections: `SectionLoads.attach_pipe` is planar only), so the crossovers' couples and lateral
+force reach every section outboard of them. Other booms' outputs are computed as before, bit for bit.
 """
 
 from __future__ import annotations
@@ -25,7 +32,7 @@ import mujoco
 import numpy as np
 
 from boompump.boom.loads import SectionLoads
-from boompump.coupling.linear_response import force_patterns, generalised_force_matrix
+from boompump.coupling.linear_response import force_patterns, pattern_generalised_forces, pattern_xfrc
 
 
 @dataclass(frozen=True)
@@ -79,28 +86,32 @@ def section_outputs(physics, coupling, lin, loads: SectionLoads | None = None, h
         cols.append((at(qacc=e), base))
     # the force patterns as MuJoCo would apply them: force at each point, moved to its body's centre of mass
     at(qacc=zero)  # (refreshes the path's state; this row is not used)
-    G = generalised_force_matrix(physics, coupling) @ force_patterns(coupling).reshape(3, -1).T
+    G = pattern_generalised_forces(physics, coupling)
     pattern = force_patterns(coupling)  # (3, k, 2): in the pipe model's plane
     ex, ez = coupling.plane_axes()  # that plane's x and z in the world (a spatial boom's turn with the slew)
     f_rows = []
     on_piece = [i for i, b in enumerate(coupling.force_body) if b in coupling.piece_bodies]
     bodies = np.asarray(coupling.force_body)[on_piece]
     pts = coupling.force_points_world()[on_piece]  # (x, 0, z) on a planar boom; 3-D, with the pipe's offset
-    for j in range(3):
-        d.xfrc_applied[:] = 0.0
-        pattern_f[:] = pattern[j]
-        f = pattern[j, on_piece, 0, None] * ex + pattern[j, on_piece, 1, None] * ez  # world forces, N
-        r = pts - d.xipos[bodies]
-        np.add.at(d.xfrc_applied[:, 0], bodies, f[:, 0])
-        np.add.at(d.xfrc_applied[:, 1], bodies, f[:, 1])
-        np.add.at(d.xfrc_applied[:, 2], bodies, f[:, 2])
-        np.add.at(d.xfrc_applied[:, 3], bodies, r[:, 1] * f[:, 2] - r[:, 2] * f[:, 1])  # r × f about the CoM
-        np.add.at(d.xfrc_applied[:, 4], bodies, r[:, 2] * f[:, 0] - r[:, 0] * f[:, 2])
-        np.add.at(d.xfrc_applied[:, 5], bodies, r[:, 0] * f[:, 1] - r[:, 1] * f[:, 0])
-        mujoco.mj_forward(m, d)
-        d.qacc[:] = 0.0
-        f_rows.append(next(row))
-        loads.sample(f_rows[-1], raw)
+    with pattern_xfrc(coupling) as write:
+        for j in range(3):
+            d.xfrc_applied[:] = 0.0
+            pattern_f[:] = pattern[j]
+            if coupling._n_cross:  # the pipe crosses over: the co-simulation's own xfrc_applied (module docstring)
+                write(pattern, j)
+            else:
+                f = pattern[j, on_piece, 0, None] * ex + pattern[j, on_piece, 1, None] * ez  # world forces, N
+                r = pts - d.xipos[bodies]
+                np.add.at(d.xfrc_applied[:, 0], bodies, f[:, 0])
+                np.add.at(d.xfrc_applied[:, 1], bodies, f[:, 1])
+                np.add.at(d.xfrc_applied[:, 2], bodies, f[:, 2])
+                np.add.at(d.xfrc_applied[:, 3], bodies, r[:, 1] * f[:, 2] - r[:, 2] * f[:, 1])  # r × f about the CoM
+                np.add.at(d.xfrc_applied[:, 4], bodies, r[:, 2] * f[:, 0] - r[:, 0] * f[:, 2])
+                np.add.at(d.xfrc_applied[:, 5], bodies, r[:, 0] * f[:, 1] - r[:, 1] * f[:, 0])
+            mujoco.mj_forward(m, d)
+            d.qacc[:] = 0.0
+            f_rows.append(next(row))
+            loads.sample(f_rows[-1], raw)
     sf = loads.resultants(raw)
     y = np.hstack([sf.stress_top_pa, sf.stress_bottom_pa])  # (rows, 2S)
     Sq = np.stack([(y[p] - y[q]) / (2 * h) for p, q in cols[0::3]], axis=1)
