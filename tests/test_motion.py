@@ -122,6 +122,22 @@ def test_straight_line_is_continuous(boom, kin):
     assert steps[1] < math.radians(1.0)
 
 
+def test_path_off_the_stretched_start_is_reproducible(boom, kin):
+    """The stretched boom is singular (its tip Jacobian has rank one: `ik.stretched`); a line leaving it bends the
+    joints as the square root of the way. Warm-started on it alone, the first path point of high-reach's -5 m line
+    depended on round-off (0.59 deg on joint 1 between one and two BLAS threads, a kink: joint 1 at -0.46 deg, then
+    +0.25). Now that point is the least-cost solution from the start nudged both ways as well: the path is smooth
+    there (the first point's joint-1 angle between the start's and the second point's) and the same solved from
+    the start bent a hair (1e-9 rad, a stand-in for round-off) to 1e-4 deg."""
+    q0 = boom.angles("high-reach")
+    assert ik.stretched(kin, q0) and not ik.stretched(kin, boom.angles("m-fold"))
+    end = kin.deflected(q0).tip_m + np.array([-5.0, 0.0])
+    plans = [ik.plan_line(kin, q0 + dq, end, ik.Posture("near", "high-reach"), 31) for dq in (0.0, 1e-9)]
+    q = np.degrees(plans[0].angles_rad)
+    assert 0.0 <= q[1, 1] <= q[2, 1]
+    assert np.degrees(np.abs(plans[0].angles_rad - plans[1].angles_rad)).max() < 1e-4
+
+
 @pytest.mark.parametrize("posture", ["minimum-motion", "link1-still", "near:high-reach"])
 def test_postures(boom, kin, posture):
     q0 = boom.angles("high-reach")
@@ -422,15 +438,14 @@ def high_reach_move(boom):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("pose, kinds, floor_db", [("m-fold", ("zvd", "ei", "path-optimal"), 20.0),
-                                                   ("high-reach", ("zvd",), 19.0)])
+                                                   ("high-reach", ("zvd",), 20.0)])
 def test_issue_20_db_by_shaping_alone(m_fold_move, high_reach_move, pose, kinds, floor_db):
     """Issue 17's figure: 5 m horizontal in 3 s, no pumping, the residual tip vibration (RMS about the final rest,
     10 s after the move) cut by >= 20 dB against the unshaped joint-space move of the same duration, in m-fold
     (ZVD and EI on 2 modes; measured 21.5 / 23.1 dB for +2.68 s; the model-based path-optimal law 22.5 dB for
-    +0.60 s, the same with one or two BLAS threads) and in high-reach (ZVD on 3 modes: 20.1 dB with two BLAS
-    threads, 19.6 dB with one, `OPENBLAS_NUM_THREADS=1`: the valves' deadband makes the residual sensitive to the
-    round-off of the equilibrium solves, 80.2 against 84.7 mm, so the issue's 20 dB is not robustly met there and the
-    test holds it to 19 dB). Long-span's
+    +0.60 s, the same with one or two BLAS threads) and in high-reach (ZVD on 3 modes: 21.1 dB for +3.64 s, 71.5 mm
+    with one BLAS thread or two; it was 19.6 / 20.1 dB, 84.7 / 80.2 mm, while the IK's first path point off the
+    stretched start depended on round-off: test_path_off_the_stretched_start_is_reproducible). Long-span's
     5 m in 3 s is refused by the valves (test_too_fast_move_refused). Reproduce:
     boompump motion-eval --config m-fold --by-m 5,0 --duration 3 (and --config high-reach --by-m -5,0 --modes 3)."""
     move = m_fold_move if pose == "m-fold" else high_reach_move

@@ -223,16 +223,18 @@ class BoomKinematics:
         return ref, np.ones(n), bounds
 
     def solve(self, target_m, posture: Posture, previous_rad, label: str = "to_m", tol_m: float = 2e-3,
-              starts=None, deflection=None) -> Pose:
+              starts=None, deflection=None, best_of_starts: bool = False) -> Pose:
         """The deflected pose whose tip is within ``tol_m`` of ``target_m`` (x, z, m), by the posture preference
         (``previous_rad``: the pose the move starts from, rad). ``starts``: initial guesses (default: the previous
         pose, the preference's reference and the named configurations). ``deflection``: a starting guess of the
-        (tip, points-z) deflection, m. Raises one `InputError` line (named ``label``) if no pose reaches it."""
+        (tip, points-z) deflection, m. ``best_of_starts``: with ``starts`` given, the least-cost solution over all of
+        them rather than the first that solves (a path's continuity). Raises one `InputError` line (named ``label``)
+        if no pose reaches it."""
         target = np.asarray(target_m, dtype=float)
         previous = np.asarray(previous_rad, dtype=float)
         ref, w, bounds = self._preference(posture, previous)
         self._check_reach(target, label)
-        path = starts is not None
+        path = starts is not None and not best_of_starts
         bend = np.array([1.0] + [-1.0] * (len(previous) - 1))
         nudged = [previous + s * 0.01 * bend for s in (1, -1)]  # off a straight boom's singularity
         if starts is None:
@@ -314,6 +316,19 @@ class PathPlan:
     posture: Posture
 
 
+STRETCHED_RATIO = 0.02  # the tip Jacobian's singular values this far apart: the stretched, singular boom
+
+
+def stretched(kin: "BoomKinematics", q) -> bool:
+    """Whether the pose ``q`` (rad) is the stretched boom: every link in line, its rigid tip Jacobian (2 × 5) of rank
+    one (the smaller singular value under `STRETCHED_RATIO` of the larger; long-span and high-reach): the tip cannot
+    move along the boom there, and a line leaving it bends the joints as the square root of the way along it."""
+    q = np.asarray(q, dtype=float)
+    J = np.array([(kin.rigid_tip(q + 1e-6 * e) - kin.rigid_tip(q - 1e-6 * e)) / 2e-6 for e in np.eye(len(q))]).T
+    sv = np.linalg.svd(J, compute_uv=False)
+    return bool(sv[1] < STRETCHED_RATIO * sv[0])
+
+
 def plan_line(kin: BoomKinematics, start_rad, end_m, posture: Posture, points: int = 31,
               label: str = "to_m") -> PathPlan:
     """Solve the straight tip line from the deflected tip of the pose ``start_rad`` (rad) to ``end_m`` (x, z, m) at
@@ -330,11 +345,18 @@ def plan_line(kin: BoomKinematics, start_rad, end_m, posture: Posture, points: i
     low = np.zeros(points)
     q[0], u[0], tips[0], low[0] = first.angles_rad, first.commands_m, first.tip_m, first.points_m[:, 1].min()
     prev, prev_pose = start_rad, first
+    # Off the stretched boom (`stretched`: a singular start) a warm start on it leaves SLSQP a rank-one constraint
+    # gradient, and the first point's solution then depended on round-off (high-reach -5 m: 0.59 deg on joint 1
+    # between one and two BLAS threads, a kink in the path): there the first point takes the least-cost solution
+    # from the start nudged both ways as well (`BoomKinematics.solve`, best_of_starts).
+    singular = stretched(kin, start_rad)
+    bend = np.array([1.0] + [-1.0] * (len(start_rad) - 1))
     for i in range(1, points):
         target = first.tip_m + sigma[i] * (end - first.tip_m)
         defl = (prev_pose.deflection_m, prev_pose.points_m[:, 1] - kin.rigid_points(prev)[:, 1])
+        starts = [prev] + ([prev + s * 0.01 * bend for s in (1, -1)] if singular and i == 1 else [])
         pose = kin.solve(target, posture, prev if posture.kind != "near" else start_rad, f"{label} (path at "
-                         f"{100 * sigma[i]:.0f} %)", starts=[prev], deflection=defl)
+                         f"{100 * sigma[i]:.0f} %)", starts=starts, deflection=defl, best_of_starts=len(starts) > 1)
         if posture.kind == "link1-still":
             pass  # joint 0 fixed at the start pose by the bound (prev carries it)
         q[i], u[i], tips[i], low[i] = pose.angles_rad, pose.commands_m, pose.tip_m, pose.points_m[:, 1].min()
