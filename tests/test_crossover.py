@@ -372,3 +372,92 @@ def test_the_sweeps_lateral_note_says_symmetry_only_for_a_centred_line(offsets, 
         assert note.startswith("zero to round-off") == zero, note
         assert ("symmetric" in note) == (zero and zero_by_symmetry), note
         assert "lateral_offset_m = " in note or not zero, note
+
+
+# ---------------------------------------------------------------------------------------------- the linear engine
+@pytest.mark.parametrize("cfg, slew_deg", [("long-span", 0.0), ("m-fold", 25.0)])
+def test_the_linear_engines_force_patterns_carry_the_elbow_split_and_the_run_force(cfg, slew_deg):
+    """`linear_response.pattern_generalised_forces` on boom40-crossover against the force system built here from the
+    docstring through MuJoCo's point Jacobians (mj_jac): every pattern force in the turret's plane at its 3-D point
+    (segments at the middle of their chord, the up legs at the outboard offset y_i+1), the pin bends split into
+    B t_in at the pin (y_i) and -B t_out at y_i+1 (B = F . d / d . d), and the run's lateral force
+    -rho A dy a along the pin, a the rigid column's acceleration: the pressure gradient is the friction gradient plus
+    rho a, so per unit friction gradient a = -1/rho, per unit gradient +1/rho. Agree to 1e-10 of each column; the
+    patterns with the up legs placed but neither the split nor the run force (what the linear engine had) are off by
+    41-87 % of each column's largest generalised force in long-span, 1.7-3.9 % in m-fold (measured)."""
+    from boompump.coupling.linear_response import force_patterns, generalised_force_matrix, pattern_generalised_forces
+
+    physics = BoomPhysics(load_boom(models.path("boom40-crossover.toml")), cfg)
+    physics.set_slew(math.radians(slew_deg))
+    m, d = physics.model, physics.data
+    c = PipeCoupling(physics, load_pump())
+    got = pattern_generalised_forces(physics, c)  # (nv, 3)
+    mujoco.mj_forward(m, d)
+    c.update_path()
+    pattern = force_patterns(c)
+    ex, ez = c.plane_axes()
+    w, pts = c._world, c._points
+    P = len(pts)
+    n_seg = P - 1
+    link = c.pipe_layout()["point_link"]  # a pin point is on its inboard link
+    pin_dy = {q: CROSSING[link[q] + 1] - CROSSING[link[q]] for q in c._pins}
+    crossings = {q: dy for q, dy in pin_dy.items() if dy != 0.0}
+    assert len(crossings) == 4
+    area, rho = c.pump_params.pipe_area_m2, c.pump_params.concrete_density_kg_m3
+    want = np.zeros((m.nv, 3))
+    jacp = np.zeros((3, m.nv))
+
+    def push(force, point, body, j):
+        mujoco.mj_jac(m, d, jacp, None, point, body)
+        want[:, j] += jacp.T @ force
+
+    for j in range(3):
+        for r, b in enumerate(c.force_body):
+            if b not in c.piece_bodies:
+                continue
+            f = pattern[j, r, 0] * ex + pattern[j, r, 1] * ez
+            if r < n_seg:  # segment r: from point r to r + 1
+                a_pt = w[r]
+                if r in crossings:  # the up leg from the pin: at the outboard offset (its pin end moved by dy e)
+                    e = d.xmat[c.force_body[n_seg + r - 1]].reshape(3, 3)[:, 1]
+                    a_pt = w[r] + crossings[r] * e
+                push(f, 0.5 * (a_pt + w[r + 1]), int(b), j)
+                continue
+            q = r - n_seg + 1
+            if q not in crossings:
+                push(f, w[q], int(b), j)
+                continue
+            e = d.xmat[b].reshape(3, 3)[:, 1]  # the pin's axis: the inboard piece's y axis
+            t_in, t_out = pts[q] - pts[q - 1], pts[q + 1] - pts[q]
+            t_in, t_out = t_in / np.hypot(*t_in), t_out / np.hypot(*t_out)
+            dd = t_in - t_out
+            B = (pattern[j, r] @ dd) / (dd @ dd)
+            push(B * (t_in[0] * ex + t_in[1] * ez), w[q], int(b), j)
+            push(-B * (t_out[0] * ex + t_out[1] * ez), w[q] + crossings[q] * e, int(b), j)
+            acc = (-1.0 / rho, 0.0, 1.0 / rho)[j]
+            push(-rho * area * crossings[q] * acc * e, w[q], int(b), j)
+    scale = np.abs(want).max(axis=0)  # per unit signal (Pa/m, Pa, Pa/m)
+    assert np.all(scale > 0.0)
+    np.testing.assert_allclose(got / scale, want / scale, rtol=0, atol=1e-10)
+    before = generalised_force_matrix(physics, c) @ pattern.reshape(3, -1).T  # the up legs placed, nothing else
+    assert np.all(np.abs(before - want).max(axis=0) > 0.01 * scale)
+
+
+@pytest.mark.parametrize("engine", ["linear", "time"])
+def test_the_lateral_note_of_a_crossover_sweep_is_the_same_for_both_engines(engine):
+    """Both engines have the crossovers' elbow split and lateral run force: the note names them for either, and no
+    longer says the linear engine lacks them."""
+    from types import SimpleNamespace
+
+    from boompump.studies.sweep import maps
+    from boompump.studies.sweep.spec import Configuration, SweepSpec
+
+    spec = SweepSpec(boom_path="boom40-crossover.toml", configurations=(Configuration("long-span", (0.0,) * 5),),
+                     frequencies_hz=(0.4, 0.5), boom_source=models.path("boom40-crossover.toml").read_text(),
+                     planar=False, engine=engine)
+    results = SimpleNamespace(spec=spec, values={"tip5_lateral_acceleration_rms": np.array([[0.5, 1.0]]),
+                                                 "tip5_acceleration_rms": np.ones((1, 2))})
+    note = maps.lateral_note(results)
+    assert note.startswith("largest RMS 1 m/s2 at long-span 0.5 Hz"), note
+    assert note.endswith("twists the links and its crossovers push the pins sideways)"), note
+    assert "linear engine" not in note

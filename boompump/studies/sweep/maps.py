@@ -265,11 +265,10 @@ def lateral_note(results: SweepResults) -> str:
         return f"zero to round-off (largest {peak:.1e} m/s2): [pipeline] {text} {why}"
     ci, fi = np.unravel_index(int(np.nanargmax(lat)), lat.shape)
     spec = results.spec
-    linear = spec.engine == "linear"  # it has the crossovers' pin bends unsplit and no lateral run force
+    # both engines have the crossovers' elbows split and the runs' lateral force (pipe_spatial, "The crossover")
     cause = (f"the pipe {offsets[0]:g} m beside the link axis twists the links" if len(set(offsets)) == 1 else
-             f"the pipe beside the link axes, [pipeline] {text}, twists the links" + (
-                 "; the linear engine has neither the crossovers' lateral force nor their elbows' split, the time "
-                 "engine has both" if linear else " and its crossovers push the pins sideways"))
+             f"the pipe beside the link axes, [pipeline] {text}, twists the links and its crossovers push the pins "
+             "sideways")
     return (f"largest RMS {peak:.3g} m/s2 at {spec.configurations[ci].label} {spec.frequencies_hz[fi]:g} Hz "
             f"({cause})")
 
