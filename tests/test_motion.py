@@ -138,7 +138,7 @@ def test_path_off_the_stretched_start_is_reproducible(boom, kin):
     assert np.degrees(np.abs(plans[0].angles_rad - plans[1].angles_rad)).max() < 1e-4
 
 
-@pytest.mark.parametrize("posture", ["minimum-motion", "link1-still", "near:high-reach"])
+@pytest.mark.parametrize("posture", ["minimum-motion", "link1-still", "near:high-reach", "flow-weighted"])
 def test_postures(boom, kin, posture):
     q0 = boom.angles("high-reach")
     end = kin.deflected(q0).tip_m + np.array([-3.0, -2.0])
@@ -169,6 +169,29 @@ def test_too_fast_move_refused(boom):
     """The straight boom is kinematically singular: pulling its tip in 5 m in 3 s asks cylinder 0 for several
     times its valve's flow, and the refusal says how long the move needs."""
     with pytest.raises(InputError, match=r"--duration: the move asks cylinder0 for \d+ % .* at least \d+\.\d s"):
+        ev.prepare("long-span", [-5.0, 0.0], 3.0, boom)
+
+
+def test_flow_weighted_posture_makes_the_long_span_move_feasible(boom, kin):
+    """The redundancy resolved in units of each joint's top speed (`ik.Posture("flow-weighted")`): the joint rate
+    limits at long-span's pose, stroke-rate limit over dstroke/dθ, are independent of that formula (the valve's
+    flow over the piston or annulus area, the stroke's finite difference) within 1e-6; with them, long-span's -5 m
+    in 3 s, refused with near:long-span (cylinder 0 at 595 % of its usable flow), needs at most 80 % of every
+    cylinder's (measured 74 % on cylinder 2; the base cylinder, 2.8 deg/s, 34 %)."""
+    from boompump.boom import cylinders
+
+    q0 = boom.angles("long-span")
+    rate = kin.joint_rate_limits_rad_s(q0)
+    ext, ret = tr.stroke_rate_limits_m_s(boom, kin.limits, q0[None, :])
+    for j, jt in enumerate(boom.joints):
+        ds = (float(cylinders.stroke_m(jt.cylinder, q0[j] + 1e-4)) - float(cylinders.stroke_m(jt.cylinder, q0[j] - 1e-4))) / 2e-4
+        assert rate[j] == pytest.approx(min(ext[0, j], ret[0, j]) / abs(ds), rel=1e-6)
+    assert rate[0] < rate[-1] / 10.0
+    move = ev.prepare("long-span", [-5.0, 0.0], 3.0, boom, posture="flow-weighted")
+    share = tr.peak_flow_share(boom, move.plan, move.law, move.limits)
+    print(f"long-span -5 m / 3 s, flow-weighted: flow shares {np.round(100 * share).tolist()} %")
+    assert share.max() < 0.8
+    with pytest.raises(InputError, match="cylinder0 for 5"):
         ev.prepare("long-span", [-5.0, 0.0], 3.0, boom)
 
 
@@ -620,11 +643,27 @@ def test_configuration_crossing_move_settles_within_20_mm(crossing):
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="long-span -5 m at the valves' shortest feasible duration (18 s; 3 s is "
-                                       "refused: 595 % of cylinder 0's flow): the tip line leaves more than the "
-                                       "joint-space move (RMS 2.7 mm), shaped or not: none 33.5 mm (-21.8 dB), "
-                                       "EI 30.5 mm (-21.0 dB), 0.55 Hz; 13.0 / 12.7 mm at 25 s, 4.0 / 5.2 at 36 s: "
-                                       "the path's joint motion off the singular stretched start, not the time law")
+def test_long_span_3_s_move_by_shaping_alone_with_the_flow_weighted_posture(boom):
+    """Issue 17 (2) in long-span itself: -5 m in 3 s, feasible with the flow-weighted posture (the test above),
+    residual against the joint-space move to the same end pose (675 mm RMS: it reaches the force limits). Measured:
+    ZVD 25.5 mm (28.5 dB), EI 32.3 mm (26.4 dB), both for +2.53 s on the end pose's 0.507 / 1.813 Hz; the unshaped
+    line 554 mm; final tip errors 88 mm (the line's static state in long-span, docs/motion.md)."""
+    move = ev.prepare("long-span", [-5.0, 0.0], 3.0, boom, posture="flow-weighted")
+    ref = ev.run(move, "joint")
+    for kind in ("zvd", "ei"):
+        r = ev.run(move, kind)
+        print(f"long-span flow-weighted {kind}: {r['residual_tip_rms_mm']:.1f} mm, {_db(ref, r):.1f} dB for "
+              f"+{r['added_move_time_s']:.2f} s (joint {ref['residual_tip_rms_mm']:.0f} mm)")
+        assert _db(ref, r) >= 20.0 and r["max_cylinder_force_share"] < 1.0 and r["max_flow_share"] <= 1.0
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="long-span -5 m with near:long-span at the valves' shortest feasible "
+                                       "duration (18 s; 3 s is refused: 595 % of cylinder 0's flow): the tip line "
+                                       "leaves more than the joint-space move (RMS 3.7 mm), shaped or not: EI "
+                                       "32.9 mm (-18.9 dB) (before the first path point's fix: joint 2.7, none "
+                                       "33.5, EI 30.5 mm), 0.55 Hz: the path's joint motion off the singular "
+                                       "stretched start, not the time law")
 def test_shaping_on_the_feasible_long_span_move(boom):
     move = ev.prepare("long-span", [-5.0, 0.0], 18.0, boom)
     ref, r = ev.run(move, "joint"), ev.run(move, "ei")

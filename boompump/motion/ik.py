@@ -8,7 +8,11 @@ Redundancy (two task coordinates, five joints) is resolved by a posture preferen
 
 * ``near:<config>`` (e.g. ``near:long-span``): r = the named configuration's angles, w = 1;
 * ``minimum-motion``: r = the previous pose (the start of a move, or the previous point of a path), w = 1;
-* ``link1-still``: joint 0 held at the previous pose's angle (a hard bound), the rest as minimum-motion.
+* ``link1-still``: joint 0 held at the previous pose's angle (a hard bound), the rest as minimum-motion;
+* ``flow-weighted``: r = the previous pose, w_i = 1/θ̇_max,i² (rad/s): minimum motion measured in each joint's own
+  top speed, θ̇_max = the cylinder's stroke-rate limit at full usable flow (the slower direction, at the pose's
+  pressures: `stroke_rate_limits_m_s`) over dstroke/dθ, at the previous pose; the slow base cylinder
+  (long-span: 2.8 deg/s against link 5's 130) then moves least.
 
 Limits (`MotionLimits`): each joint within its boom-file range less a margin, each cylinder's geometric stroke
 within 0..stroke less a margin (the stroke is monotone in the joint angle, so both are bounds on the angle), every
@@ -39,7 +43,7 @@ from boompump.boom.boomfile import Boom
 from boompump.boom.physics import BoomPhysics
 from boompump.errors import InputError
 
-POSTURE_KINDS = ("near", "minimum-motion", "link1-still")
+POSTURE_KINDS = ("near", "minimum-motion", "link1-still", "flow-weighted")
 
 
 @dataclass(frozen=True)
@@ -54,7 +58,7 @@ class Posture:
 
 
 def parse_posture(text: str, boom: Boom, option: str = "--posture") -> Posture:
-    """``near:<config>``, ``minimum-motion`` or ``link1-still``; one `InputError` line otherwise."""
+    """``near:<config>``, ``minimum-motion``, ``link1-still`` or ``flow-weighted``; one `InputError` line otherwise."""
     text = str(text).strip()
     if text.startswith("near:"):
         name = text[5:]
@@ -62,9 +66,10 @@ def parse_posture(text: str, boom: Boom, option: str = "--posture") -> Posture:
             raise InputError(f"{option}: unknown configuration {name!r} in near:<config>; known: "
                              f"{', '.join(sorted(boom.configurations))}")
         return Posture("near", name)
-    if text in ("minimum-motion", "link1-still"):
+    if text in ("minimum-motion", "link1-still", "flow-weighted"):
         return Posture(text)
-    raise InputError(f"{option}: must be near:<configuration> (e.g. near:long-span), minimum-motion or link1-still, "
+    raise InputError(f"{option}: must be near:<configuration> (e.g. near:long-span), minimum-motion, link1-still or "
+                     f"flow-weighted, "
                      f"got {text!r}")
 
 
@@ -220,7 +225,22 @@ class BoomKinematics:
             ref = np.asarray(previous, dtype=float)
         if posture.kind == "link1-still":
             bounds[0] = previous[0], previous[0]
+        if posture.kind == "flow-weighted":
+            rate = self.joint_rate_limits_rad_s(previous)
+            return ref, 1.0 / rate**2 / np.mean(1.0 / rate**2), bounds
         return ref, np.ones(n), bounds
+
+    def joint_rate_limits_rad_s(self, q) -> np.ndarray:
+        """Each main joint's top speed at the pose ``q`` (rad/s): its cylinder's stroke-rate limit at the usable flow
+        (the slower of extending and retracting, `trajectory.stroke_rate_limits_m_s`) over |dstroke/dθ|."""
+        q = np.asarray(q, dtype=float)
+        ext, ret = stroke_rate_limits_m_s(self.boom, self.limits, q[None, :])
+        out = np.zeros(len(q))
+        for k, j in enumerate(self.cylinder_joints):
+            cyl = self.boom.joints[j].cylinder
+            ds = (float(cylinders.stroke_m(cyl, q[j] + 1e-6)) - float(cylinders.stroke_m(cyl, q[j] - 1e-6))) / 2e-6
+            out[j] = min(ext[0, k], ret[0, k]) / max(abs(ds), 1e-9)
+        return out
 
     def solve(self, target_m, posture: Posture, previous_rad, label: str = "to_m", tol_m: float = 2e-3,
               starts=None, deflection=None, best_of_starts: bool = False) -> Pose:
@@ -299,6 +319,36 @@ class BoomKinematics:
         if r > reach:
             raise InputError(f"{label}: ({target[0]:.2f}, {target[1]:.2f}) m is {r:.2f} m from the joint-0 pivot, "
                              f"beyond the boom's reach ({reach:.2f} m)")
+
+
+def stroke_rate_limits_m_s(boom, limits: MotionLimits, angles_rad) -> tuple[np.ndarray, np.ndarray]:
+    """(extend, retract) stroke-rate limits (m/s, (len(angles), n_cyl)) of each cylinder at the poses ``angles_rad``:
+    the flow the valve passes at full spool into the filling chamber, Q_r √((p_s − p_in)/Δp_r) (the law of
+    `boompump.boom.valves`), times ``limits.usable_flow_share``, over the piston (extend) or annulus (retract) area.
+    p_in is the piston chamber's static pressure (the holding force plus the rod side's back pressure over the
+    piston area; `statics.cylinder_forces_n`) when extending, the rod side's back pressure when retracting. With
+    ``limits.valve_flow_m3_s`` set, that flow instead, at any pressure."""
+    from boompump.boom.statics import cylinder_forces_n
+
+    joints = [j for j, jt in enumerate(boom.joints) if jt.cylinder is not None]
+    cyls = [boom.joints[j].cylinder for j in joints]
+    ap = np.array([c.piston_area_m2 for c in cyls])
+    aa = np.array([c.annulus_area_m2 for c in cyls])
+    qr = np.array([c.valve_rated_flow_m3_s for c in cyls])
+    angles = np.atleast_2d(angles_rad)
+    if limits.valve_flow_m3_s is not None:
+        q = np.full((len(angles), len(cyls)), limits.valve_flow_m3_s)
+        return q / ap, q / aa
+    hyd = boom.hydraulics
+    back = hyd.rod_back_pressure_pa
+    force = np.array([cylinder_forces_n(boom, a)[joints] for a in angles])
+    p_piston = np.maximum((force + back * aa) / ap, back)
+    dp_ext = np.maximum(hyd.supply_pressure_pa - p_piston, 0.05 * hyd.valve_rated_pressure_drop_pa)
+    dp_ret = max(hyd.supply_pressure_pa - back, 0.05 * hyd.valve_rated_pressure_drop_pa)
+    share = limits.usable_flow_share
+    ext = share * qr * np.sqrt(dp_ext / hyd.valve_rated_pressure_drop_pa) / ap
+    ret = share * qr * np.sqrt(dp_ret / hyd.valve_rated_pressure_drop_pa) / aa * np.ones_like(ext)
+    return ext, ret
 
 
 @dataclass(frozen=True)

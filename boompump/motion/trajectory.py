@@ -17,7 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from boompump.errors import InputError
-from boompump.motion.ik import MotionLimits, PathPlan
+from boompump.motion.ik import MotionLimits, PathPlan, stroke_rate_limits_m_s  # noqa: F401 (re-exported)
 
 SAMPLE_S = 0.002  # the sampled time law's interval (the co-simulation's coupling step is 0.02 s)
 
@@ -69,36 +69,6 @@ def angles_along(plan: PathPlan, sigma) -> np.ndarray:
     from scipy.interpolate import CubicSpline
 
     return CubicSpline(plan.sigma, plan.angles_rad, axis=0)(np.clip(sigma, 0.0, 1.0))
-
-
-def stroke_rate_limits_m_s(boom, limits: MotionLimits, angles_rad) -> tuple[np.ndarray, np.ndarray]:
-    """(extend, retract) stroke-rate limits (m/s, (len(angles), n_cyl)) of each cylinder at the poses ``angles_rad``:
-    the flow the valve passes at full spool into the filling chamber, Q_r √((p_s − p_in)/Δp_r) (the law of
-    `boompump.boom.valves`), times ``limits.usable_flow_share``, over the piston (extend) or annulus (retract) area.
-    p_in is the piston chamber's static pressure (the holding force plus the rod side's back pressure over the
-    piston area; `statics.cylinder_forces_n`) when extending, the rod side's back pressure when retracting. With
-    ``limits.valve_flow_m3_s`` set, that flow instead, at any pressure."""
-    from boompump.boom.statics import cylinder_forces_n
-
-    joints = [j for j, jt in enumerate(boom.joints) if jt.cylinder is not None]
-    cyls = [boom.joints[j].cylinder for j in joints]
-    ap = np.array([c.piston_area_m2 for c in cyls])
-    aa = np.array([c.annulus_area_m2 for c in cyls])
-    qr = np.array([c.valve_rated_flow_m3_s for c in cyls])
-    angles = np.atleast_2d(angles_rad)
-    if limits.valve_flow_m3_s is not None:
-        q = np.full((len(angles), len(cyls)), limits.valve_flow_m3_s)
-        return q / ap, q / aa
-    hyd = boom.hydraulics
-    back = hyd.rod_back_pressure_pa
-    force = np.array([cylinder_forces_n(boom, a)[joints] for a in angles])
-    p_piston = np.maximum((force + back * aa) / ap, back)
-    dp_ext = np.maximum(hyd.supply_pressure_pa - p_piston, 0.05 * hyd.valve_rated_pressure_drop_pa)
-    dp_ret = max(hyd.supply_pressure_pa - back, 0.05 * hyd.valve_rated_pressure_drop_pa)
-    share = limits.usable_flow_share
-    ext = share * qr * np.sqrt(dp_ext / hyd.valve_rated_pressure_drop_pa) / ap
-    ret = share * qr * np.sqrt(dp_ret / hyd.valve_rated_pressure_drop_pa) / aa * np.ones_like(ext)
-    return ext, ret
 
 
 def peak_flow_share(boom, plan: PathPlan, law: TimeLaw, limits: MotionLimits) -> np.ndarray:
