@@ -174,7 +174,10 @@ def _resonant_reduction_db(boom, controller, duration_s=60.0, slew_to_deg=None):
         res = CoSimulation(sc, boom=boom, controller=c).run(progress=False)
         assert res.status == "complete"
         if slew_to_deg is not None:  # the slew schedule drives the turret while the cylinder loop runs
-            assert math.degrees(res.signals["slew_angle"][-1]) == pytest.approx(slew_to_deg, abs=0.1)
+            # the turret swings about its target with the lateral ring-down (0.2 deg std 30 s after the stop, the
+            # first lateral mode's 2.5 % damping): its mean over the last 10 s, not one sample, is where it went
+            last = res.time_s >= res.time_s[-1] - 10.0
+            assert math.degrees(np.mean(res.signals["slew_angle"][last])) == pytest.approx(slew_to_deg, abs=0.05)
         keep = res.time_s >= 0.5 * res.time_s[-1]
         az = res.signals["tip5_acceleration"][keep, 1]
         az_band = lowpass_tip_acceleration(res, 4.0)[keep, 1]
