@@ -28,12 +28,12 @@ from __future__ import annotations
 import numpy as np
 
 from boompump.controllers.base import LinearController
-from boompump.controllers.scheduling import StrokeWeights
+from boompump.controllers.scheduling import StrokeWeights, WeightScheduled
 
 GRID_FRACTIONS = (0.25, 0.5, 0.75)
 
 
-class OutputBlend(LinearController):
+class OutputBlend(WeightScheduled):
     """Designs at grid poses run side by side, their corrections blended by arm-weighted stroke weights (module doc)."""
 
     def __init__(self, designs: list[LinearController], strokes_m: np.ndarray, full_stroke_m: np.ndarray,
@@ -72,23 +72,6 @@ class OutputBlend(LinearController):
             self.C[:, self._blocks[i]:self._blocks[i + 1]] = v[i] * d.C
         self.y_ref[...] = w @ self._yrefs
 
-    def schedule(self, y: np.ndarray) -> None:
-        """Blend for the pose the measurement ``y`` shows (if it moved)."""
-        w = self.weights_for(y)
-        np.subtract(w, self.weights, out=self._dw)
-        np.abs(self._dw, out=self._dw)
-        if self._dw.max() > self.tolerance:
-            self.set_weights(w)
-
-    def reset(self, y=None) -> None:
-        if y is not None:
-            self.weights[:] = -1.0  # force a blend
-            self.schedule(y)
-        super().reset(y)
-
-    def output(self, y: np.ndarray) -> np.ndarray:
-        self.schedule(y)
-        return super().output(y)
 
 
 def grid_poses(boom, fractions=GRID_FRACTIONS) -> list[tuple[str, np.ndarray]]:

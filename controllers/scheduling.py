@@ -53,7 +53,31 @@ class StrokeWeights:
         return w
 
 
-class Scheduled(LinearController):
+class WeightScheduled(LinearController):
+    """A `LinearController` re-blended from its designs when the grid weights of the measured pose move by more than
+    ``tolerance``: subclasses give ``weights_for`` (a `StrokeWeights`), ``weights``, ``_dw`` (a buffer like it) and
+    ``set_weights(w)``, the blend itself."""
+
+    def schedule(self, y: np.ndarray) -> None:
+        """Blend for the pose the measurement ``y`` shows (if it moved)."""
+        w = self.weights_for(y)
+        np.subtract(w, self.weights, out=self._dw)
+        np.abs(self._dw, out=self._dw)
+        if self._dw.max() > self.tolerance:  # a stationary boom: nothing is recomputed
+            self.set_weights(w)
+
+    def reset(self, y=None) -> None:
+        if y is not None:
+            self.weights[:] = -1.0  # force a blend
+            self.schedule(y)
+        super().reset(y)
+
+    def output(self, y: np.ndarray) -> np.ndarray:
+        self.schedule(y)
+        return super().output(y)
+
+
+class Scheduled(WeightScheduled):
     """A `LinearController` whose matrices are blended from designs at grid poses (see the module doc)."""
 
     def __init__(self, designs: list[LinearController], strokes_m: np.ndarray, full_stroke_m: np.ndarray,
@@ -80,15 +104,10 @@ class Scheduled(LinearController):
                          info={"poses": self.poses})
         self.weights = np.zeros(len(designs))
         self.weights[0] = 1.0
-        self._d2 = np.zeros(len(designs))
+        self._dw = np.zeros(len(designs))
 
-    def schedule(self, y: np.ndarray) -> None:
-        """Blend the matrices for the pose the measurement ``y`` shows (if it moved)."""
-        w = self.weights_for(y)
-        np.subtract(w, self.weights, out=self._d2)
-        np.abs(self._d2, out=self._d2)
-        if self._d2.max() <= self.tolerance:
-            return  # a stationary boom: nothing is recomputed (a moving one re-blends, allocating, below)
+    def set_weights(self, w: np.ndarray) -> None:
+        """Blend the matrices for the grid weights ``w`` (allocating: only when the boom moves)."""
         self.weights[:] = w
         if self._parts is not None:
             from boompump.controllers.lqg import lqg_matrices
@@ -101,16 +120,6 @@ class Scheduled(LinearController):
             return
         for f in _FIELDS:
             getattr(self, f)[...] = np.tensordot(w, self._stack[f], axes=1)
-
-    def reset(self, y=None) -> None:
-        if y is not None:
-            self.weights[:] = -1.0  # force a blend
-            self.schedule(y)
-        super().reset(y)
-
-    def output(self, y: np.ndarray) -> np.ndarray:
-        self.schedule(y)
-        return super().output(y)
 
 
 def schedule(design, boom, poses: list[str], **design_kwargs) -> Scheduled:

@@ -161,6 +161,17 @@ def spatial_path_kernel(xpos, xmat, bodies, local3, turret, fixed3, h, world, po
 
 
 @njit
+def add_wrench(xfrc, b, f0, f1, f2, r0, r1, r2):
+    """Add the force (f0, f1, f2) applied at r (from body ``b``'s centre of mass) to ``xfrc[b]``: force and r x F."""
+    xfrc[b, 0] += f0
+    xfrc[b, 1] += f1
+    xfrc[b, 2] += f2
+    xfrc[b, 3] += r1 * f2 - r2 * f1
+    xfrc[b, 4] += r2 * f0 - r0 * f2
+    xfrc[b, 5] += r0 * f1 - r1 * f0
+
+
+@njit
 def follow(xmat, b, ey0, ey1, ey2, f0, f1, f2):
     """The force (f0, f1, f2), given in the turret's boom plane, turned with body ``b``'s own plane: by the smallest
     rotation that takes the turret's y axis (ey, the plane's normal) to the body's y axis v (its in-plane hinges'
@@ -202,13 +213,7 @@ def spatial_xfrc_kernel(xipos, xmat, turret, force_body, forces, world, n_seg, x
         else:
             q = j - n_seg + 1
             p0, p1, p2 = world[q, 0], world[q, 1], world[q, 2]
-        r0, r1, r2 = p0 - xipos[b, 0], p1 - xipos[b, 1], p2 - xipos[b, 2]
-        xfrc[b, 0] += f0
-        xfrc[b, 1] += f1
-        xfrc[b, 2] += f2
-        xfrc[b, 3] += r1 * f2 - r2 * f1
-        xfrc[b, 4] += r2 * f0 - r0 * f2
-        xfrc[b, 5] += r0 * f1 - r1 * f0
+        add_wrench(xfrc, b, f0, f1, f2, p0 - xipos[b, 0], p1 - xipos[b, 1], p2 - xipos[b, 2])
 
 
 @njit
@@ -252,13 +257,7 @@ def crossover_kernel(xipos, xmat, turret, points, world, forces, cross_q, cross_
         xfrc[b, 5] += s0 * f1 - s1 * f0
         g = -rho_area * dy * acc[c]
         f0, f1, f2 = g * e0, g * e1, g * e2
-        r0, r1, r2 = world[q, 0] - xipos[b, 0], world[q, 1] - xipos[b, 1], world[q, 2] - xipos[b, 2]
-        xfrc[b, 0] += f0
-        xfrc[b, 1] += f1
-        xfrc[b, 2] += f2
-        xfrc[b, 3] += r1 * f2 - r2 * f1
-        xfrc[b, 4] += r2 * f0 - r0 * f2
-        xfrc[b, 5] += r0 * f1 - r1 * f0
+        add_wrench(xfrc, b, f0, f1, f2, world[q, 0] - xipos[b, 0], world[q, 1] - xipos[b, 1], world[q, 2] - xipos[b, 2])
 
 
 def _warm_up() -> None:
