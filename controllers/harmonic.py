@@ -171,7 +171,8 @@ def rotating_form(canceller: "HarmonicCanceller", stroke_frequency_hz: float):
     eye = np.eye(nu)
     for h in range(n):
         rot = np.exp(2j * np.pi * (h + 1) * stroke_frequency_hz * T)
-        a, b = (1.0 - c.mu * c.leakage) * rot, -2.0 * c.mu * rot * c._P[h]
+        mu = c.mu if c._mu_h is None else c._mu_h[h]
+        a, b = (1.0 - mu * c.leakage) * rot, -2.0 * mu * rot * c._P[h]
         i = 2 * nu * h
         A[i : i + nu, i : i + nu] = a.real * eye
         A[i : i + nu, i + nu : i + 2 * nu] = -a.imag * eye
@@ -192,14 +193,16 @@ class HarmonicCanceller:
     def __init__(self, base, table: np.ndarray, grid_hz: np.ndarray, up_to_hz: float = DEFAULT_UP_TO_HZ,
                  adaptation_hz: float = DEFAULT_ADAPTATION_HZ, leakage: float = DEFAULT_LEAKAGE,
                  rate_budget_m_s=None, tip_outputs=TIP_OUTPUTS, acceleration_budget=None,
-                 where: str = "at the link-5 tip"):
+                 where: str = "at the link-5 tip", mu_table=None):
         """``table``: (n_poses, len(grid_hz), n_u, n_out) complex inverses of the secondary path
         (`regularised_inverse`) at each design pose (in the order of ``base.designs`` for a scheduled base), n_out
         the ``tip_outputs`` (sensor names the canceller drives to zero). ``rate_budget_m_s``: per command, the rate
         the cancellation may use at most (m/s for a stroke, rad/s for the slew; None: no bound); the amplitudes are
         scaled down whenever their worst-case rate Σ_h h ω̂ |θ_hj| exceeds it, so the actuator's rate limit never
         winds the adaptation up. ``acceleration_budget``: the same for the worst-case acceleration Σ_h (h ω̂)² |θ_hj|
-        (per command, m/s² or rad/s²; None: none). ``where``: the description's words for the tip outputs."""
+        (per command, m/s² or rad/s²; None: none). ``where``: the description's words for the tip outputs.
+        ``mu_table``: (n_poses, len(grid_hz)) the adaptation step μ per frequency, interpolated and blended like the
+        inverses (`stable_adaptation`; None: the one μ of ``adaptation_hz`` for every harmonic)."""
         self.base = base
         self.name = f"{base.name} + harmonic cancellation"
         self.sample_time_s = base.sample_time_s
@@ -211,6 +214,7 @@ class HarmonicCanceller:
         self.up_to_hz, self.leakage = float(up_to_hz), float(leakage)
         self.mu = 2.0 * np.pi * adaptation_hz * self.sample_time_s
         self._table, self._grid0, self._grid_step = table, float(grid_hz[0]), float(grid_hz[1] - grid_hz[0])
+        self._mu_table = mu_table
         self._grid_n = len(grid_hz)
         nu = table.shape[2]
         self.n_harmonics_max = int(np.floor(up_to_hz / _LOWEST_STROKE_HZ))
@@ -245,6 +249,9 @@ class HarmonicCanceller:
         self._active_h = np.zeros(H)  # 1 for the active harmonics, 0 above
         self._rate = np.zeros(nu)
         self._abs = np.zeros((H, nu))
+        self._mu_h = None if mu_table is None else np.zeros(H)  # μ per harmonic (from ``mu_table``)
+        self._mu_col = None if mu_table is None else np.zeros((H, 1, 1))
+        self._decay = None if mu_table is None else np.zeros((H, 1))
         self._weights = np.zeros(table.shape[0])
         self._weights[0] = 1.0
         self._active = False
@@ -278,6 +285,8 @@ class HarmonicCanceller:
         n = min(H, int(np.floor(self.up_to_hz / f)))
         w = getattr(self.base, "weights", self._weights)
         self._P[:] = 0.0
+        if self._mu_h is not None:
+            self._mu_h[:] = 0.0
         for h in range(n):
             x = ((h + 1) * f - self._grid0) / self._grid_step
             i = min(max(int(x), 0), self._grid_n - 2)
@@ -285,6 +294,11 @@ class HarmonicCanceller:
             for k in range(len(w)):
                 if w[k]:
                     self._P[h] += w[k] * ((1.0 - a) * self._table[k, i] + a * self._table[k, i + 1])
+                    if self._mu_h is not None:
+                        self._mu_h[h] += w[k] * ((1.0 - a) * self._mu_table[k, i] + a * self._mu_table[k, i + 1])
+        if self._mu_h is not None:
+            self._mu_col[:, 0, 0] = 2.0 * self._mu_h
+            self._decay[:, 0] = 1.0 - self._mu_h * self.leakage
         if n < self.n_harmonics:
             self.theta[n:] = 0.0
         self.n_harmonics = n
@@ -323,8 +337,12 @@ class HarmonicCanceller:
         np.conjugate(self._r, out=self._r)  # (recomputed at the next output)
         np.multiply(self._r_col, self._e, out=self._eps)
         np.matmul(self._P, self._eps_col, out=self._step)
-        self.theta *= 1.0 - self.mu * self.leakage
-        self._step *= 2.0 * self.mu
+        if self._mu_h is None:
+            self.theta *= 1.0 - self.mu * self.leakage
+            self._step *= 2.0 * self.mu
+        else:  # μ per harmonic
+            self.theta *= self._decay
+            self._step *= self._mu_col
         self.theta -= self._step_2d
         # rate budget: scale a command's amplitudes down if their worst-case rate exceeds its share
         np.abs(self.theta, out=self._abs)
@@ -343,10 +361,11 @@ def design_harmonic_canceller(base, lins, up_to_hz: float = DEFAULT_UP_TO_HZ,
                               leakage: float = DEFAULT_LEAKAGE,
                               regularisation: float = DEFAULT_REGULARISATION,
                               command_scale=None, rate_budget_m_s=None, path=None,
-                              tip_outputs=TIP_OUTPUTS, **canceller) -> HarmonicCanceller:
+                              tip_outputs=TIP_OUTPUTS, stability_factor=None, **canceller) -> HarmonicCanceller:
     """The canceller on ``base`` (a `LinearController`, or a scheduled one whose ``designs`` match ``lins``, the
     linear models of its design poses): secondary-path inverses tabulated from 0.05 Hz to ``up_to_hz`` + 0.5 Hz.
     ``path(lin, design, frequencies_hz)``: the secondary path (None: `secondary_path`, the cylinders' damped loop; `boompump.controllers.lateral_harmonic` passes the slew drive's) to the ``tip_outputs``;
+    ``stability_factor``: None (one μ), or κ of `stable_adaptation` (μ per frequency);
     ``canceller``: `HarmonicCanceller`'s ``acceleration_budget``, ``where``.
     ``command_scale``: per cylinder, the command size it can afford (`regularised_inverse`; `make_controller` passes
     the stroke rate the valve's rated flow gives, flow / piston area); ``rate_budget_m_s``: see `HarmonicCanceller`
@@ -359,7 +378,35 @@ def design_harmonic_canceller(base, lins, up_to_hz: float = DEFAULT_UP_TO_HZ,
     if path is None:
         def path(lin, d, f):
             return secondary_path(lin, d, f, outputs=tip_outputs)
-    table = np.stack([regularised_inverse(path(lin, d, grid), regularisation, command_scale)
-                      for lin, d in zip(lins, designs)])
+    paths = [path(lin, d, grid) for lin, d in zip(lins, designs)]
+    table = np.stack([regularised_inverse(G, regularisation, command_scale) for G in paths])
+    if stability_factor is not None:
+        T = base.sample_time_s
+        canceller["mu_table"] = np.stack([2.0 * np.pi * T * stable_adaptation(G, P, grid, adaptation_hz,
+                                                                               stability_factor)
+                                          for G, P in zip(paths, table)])
     return HarmonicCanceller(base, table, grid, up_to_hz, adaptation_hz, leakage, rate_budget_m_s,
                              tip_outputs=tip_outputs, **canceller)
+
+
+def stable_adaptation(G: np.ndarray, P: np.ndarray, grid_hz: np.ndarray, adaptation_hz: float,
+                      factor: float, neighbourhood_hz: float = 0.1) -> np.ndarray:
+    """The adaptation rate b(f_i) (Hz) per grid frequency f_i for a lightly damped single-input single-output
+    secondary path (the slew drive's). As a linear filter from the error to the command, a harmonic's canceller at
+    f_i is a real resonator K(f) ≈ −b (P_i / (i (f − f_i)) + P̄_i / (i (f + f_i))) (from u = Re s and
+    s[n+1] = e^{i ω_i T} (s − 2μ P_i e), μ = 2π b T), so its loop through the plant is G(f) K(f). Near f_i it is the
+    averaged picture of the module doc (G P_i ≈ 1: an integrator); away from it a lightly damped mode between two
+    harmonics, where |G| is many times |G(f_i)|, can close the loop (measured: one harmonic at 0.47 Hz with b =
+    0.05 Hz destabilised the 1.2 Hz lateral mode of boom40-crossover's damped loop). The bound keeps that loop's gain
+    below κ = ``factor`` beyond ``neighbourhood_hz``: b_i ≤ κ / max_j |G_j| (|P_i| / |f_j − f_i| + |P_i| / (f_j + f_i)).
+    Returns min(``adaptation_hz``, the bound) on the grid; the harmonics' loops add, so `rotating_form` checks the
+    result exactly. G (n_f, 1, 1), P (n_f, 1, 1)."""
+    if G.shape[1:] != (1, 1):
+        raise ValueError("stable_adaptation: a single-input single-output secondary path")
+    f = np.asarray(grid_hz, float)
+    gap = np.abs(f[None, :] - f[:, None])  # [i, j]: |f_j − f_i|
+    far = gap > neighbourhood_hz
+    gain = np.abs(G[:, 0, 0])[None, :] * np.abs(P[:, 0, 0])[:, None] * (
+        1.0 / np.where(far, gap, np.inf) + 1.0 / (f[None, :] + f[:, None]))
+    bound = factor / np.maximum(np.where(far, gain, 0.0).max(axis=1), 1e-300)
+    return np.minimum(adaptation_hz, bound)

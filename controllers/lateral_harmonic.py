@@ -20,6 +20,20 @@ command group (the module doc there has the method; the same `HarmonicCanceller`
   within the drive at every instant (`LateralLoop` limits the rate of the whole correction, not its acceleration).
 
 `LateralLoop` feeds its stroke clock with the pump's changeovers, as `ControlLoop` does the cylinders'.
+
+**Adaptation** (`harmonic.stable_adaptation`): the one adaptation rate b = 0.05 Hz of the cylinders' canceller is
+unstable here. The lateral LQG leaves the second and third lateral modes lightly damped (1.2 Hz ζ 0.043, 3.05 Hz
+ζ 0.038 in long-span), and a harmonic's canceller, a resonator at its harmonic, closes a loop through a mode where
+|G| is many times its value at the harmonic: one harmonic at 0.47 Hz alone destabilised the 1.2 Hz mode (pole at
+Re s = +0.42 1/s in the exact rotating form), all twelve up to 6 Hz at +0.81 1/s. So each harmonic's rate is bounded
+by that loop's gain, κ = ``stability_factor`` 0.1 (0.5 and 0.2 were still unstable in some pose); measured in
+long-span at 0.47 Hz it gives b = 0.0009-0.05 Hz (the low harmonics, below the 1.2 Hz mode, slowest: their time
+constants exceed a minute).
+
+**What the drive can do**: boom40-crossover pumping in long-span at 0.47 Hz moves the tip sideways mostly above
+4 Hz (the 13th-19th harmonics, 6-9 Hz, 1.2-1.7 m/s² lines). Cancelling every line up to 6 Hz through the secondary
+path would take a slew correction of 25°/s² (the sum of (h ω)² |θ_h|), the drive's limit is 5°/s²; the lines below
+4 Hz take 4.1°/s². So the default cancels up to 4 Hz (``up_to_hz``).
 """
 
 from __future__ import annotations
@@ -27,10 +41,11 @@ from __future__ import annotations
 import numpy as np
 
 from boompump.controllers.harmonic import (DEFAULT_ADAPTATION_HZ, DEFAULT_LEAKAGE, DEFAULT_REGULARISATION,
-                                           DEFAULT_UP_TO_HZ, HarmonicCanceller, design_harmonic_canceller,
-                                           frequency_response)
+                                           HarmonicCanceller, design_harmonic_canceller, frequency_response)
 from boompump.controllers.lateral import TIP_OUTPUT, SlewLimits, closed_loop, slew_plant
 
+DEFAULT_UP_TO_HZ = 4.0  # the harmonics below 4 Hz (module doc, "What the drive can do")
+DEFAULT_STABILITY_FACTOR = 0.1  # κ of `harmonic.stable_adaptation` (module doc, "Adaptation")
 DEFAULT_SLEW_SHARE = 0.5  # of the slew drive's rate and acceleration that the cancellation may use on its own
 TIP_OUTPUTS = (TIP_OUTPUT,)
 
@@ -63,7 +78,8 @@ def grid_models(boom, base) -> list:
 def design_lateral_canceller(base, boom, lins=None, up_to_hz: float = DEFAULT_UP_TO_HZ,
                              adaptation_hz: float = DEFAULT_ADAPTATION_HZ, leakage: float = DEFAULT_LEAKAGE,
                              regularisation: float = DEFAULT_REGULARISATION,
-                             rate_share: float = DEFAULT_SLEW_SHARE) -> HarmonicCanceller:
+                             rate_share: float = DEFAULT_SLEW_SHARE,
+                             stability_factor: float | None = DEFAULT_STABILITY_FACTOR) -> HarmonicCanceller:
     """The cancellation through the slew drive on the lateral controller ``base`` (`make_controller("lqg-lateral",
     boom, reject_harmonics=True)`): ``lins`` its design poses' linear models (None: the schedule's grid,
     `grid_models`), the budgets ``rate_share`` of the drive's limits (module doc)."""
@@ -72,5 +88,5 @@ def design_lateral_canceller(base, boom, lins=None, up_to_hz: float = DEFAULT_UP
     return design_harmonic_canceller(
         base, lins, up_to_hz, adaptation_hz, leakage, regularisation, command_scale=None,
         rate_budget_m_s=[rate_share * limits.max_rate_rad_s], path=lateral_secondary_path, tip_outputs=TIP_OUTPUTS,
-        acceleration_budget=[rate_share * limits.max_acceleration_rad_s2],
+        acceleration_budget=[rate_share * limits.max_acceleration_rad_s2], stability_factor=stability_factor,
         where="at the link-5 tip, sideways, through the slew drive")
