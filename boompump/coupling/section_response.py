@@ -21,7 +21,10 @@ is the co-simulation's own (`linear_response.pattern_xfrc`: the up legs at the o
 elbows at their own sides, the runs' lateral force -A dy (u_2 - u_0)), and G its generalised forces; the sections
 see them as the co-simulation's recorder does, through the pieces' xfrc_applied (a spatial boom's pipe forces are
 not split at the sections: `SectionLoads.attach_pipe` is planar only), so the crossovers' couples and lateral
-force reach every section outboard of them. Other booms' outputs are computed as before, bit for bit.
+force reach every section outboard of them. They are antisymmetric about the boom's plane and the fibre stresses
+N/A ± M/W of the in-plane moment symmetric, so to first order they leave the stresses unchanged: boom40-crossover's
+linear-engine stress ranges over three poses and 0.2-0.5 Hz moved by at most 7.6e-11 (relative) with them. Other
+booms' outputs are computed as before, bit for bit.
 """
 
 from __future__ import annotations
