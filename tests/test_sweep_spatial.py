@@ -243,3 +243,55 @@ def test_the_engines_lateral_responses_agree_below_4_hz(tmp_path):
     assert np.all(a > 0.3)
     np.testing.assert_allclose(b, a, rtol=0.15)
     assert np.all(b <= tim.values["tip5_lateral_acceleration_rms"])
+
+
+#: boom40-crossover's comparison points (Hz): near a lateral resonance (long-span 0.40: its third harmonic on the
+#: 1.20 Hz lateral mode; m-fold 0.35: on the 0.349 Hz lateral mode and its third on the 1.05 Hz one) and off them
+CROSSOVER_POINTS = {"long-span": (0.30, 0.40), "high-reach": (0.30, 0.33), "m-fold": (0.30, 0.35)}
+
+
+def _engines(tmp_path, cfg, frequencies, duration_s=200.0):
+    """The linear and the time engine (200 s from rest: long-span's 0.28 Hz lateral mode, 2.5 % damped, moved its
+    lateral RMS at 0.30 Hz by 8 % between 110 and 200 s) at one pose of boom40-crossover, rigid column."""
+    lo, hi = frequencies
+    kw = dict(boom_path=str(models.path("boom40-crossover.toml")), configs=cfg, frequencies=f"{lo}:{hi}:{hi - lo}",
+              pump_file="rigid-column")
+    lin = sweep.run_sweep(sweep.make_spec(engine="linear", **kw), tmp_path / f"lin-{cfg}", workers=1)
+    tim = sweep.run_sweep(sweep.make_spec(engine="time", duration_s=duration_s, **kw), tmp_path / f"time-{cfg}",
+                          workers=2)
+    assert not lin.errors and not tim.errors
+    return lin, tim
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("cfg", list(CROSSOVER_POINTS))
+def test_the_engines_agree_on_the_crossover_boom(tmp_path, cfg):
+    """boom40-crossover (the line 0.35 m on the side, crossing over at joints 1-4): the linear engine with the
+    crossovers' elbow split and lateral run force (`linear_response.pattern_generalised_forces`) against the
+    co-simulation, rigid column, below 4 Hz: the lateral tip response within 12 % (the uniform offset's measured
+    agreement, test_the_engines_lateral_responses_agree_below_4_hz) and the vertical within 15 % (tests/test_sweep.py).
+    Measured (linear / time, m/s2): long-span 0.217 / 0.219 at 0.30 Hz, 0.399 / 0.389 at 0.40; high-reach 0.384 /
+    0.418 at 0.30, 0.283 / 0.284 at 0.33; m-fold 0.166 / 0.167 at 0.30, 0.517 / 0.498 at 0.35 (within 8.2 %; the
+    linear engine with neither the split nor the run force had 0.261, 0.490, 0.493, 0.354, 0.235, 0.291 there: 18-42 %
+    off); vertical within 7 %."""
+    lin, tim = _engines(tmp_path, cfg, CROSSOVER_POINTS[cfg])
+    a, b = lin.values["tip5_lateral_acceleration_rms_lowpass"], tim.values["tip5_lateral_acceleration_rms_lowpass"]
+    print(cfg, np.round(a, 3), np.round(b, 3))
+    assert np.all(a > 0.1)
+    np.testing.assert_allclose(b, a, rtol=0.12)
+    np.testing.assert_allclose(tim.values["tip5_acceleration_rms_lowpass"], lin.values["tip5_acceleration_rms_lowpass"],
+                               rtol=0.15)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=True, reason="measured: high-reach's 1.44 Hz lateral mode (4th harmonic at 0.36 Hz, 3rd "
+                   "at 0.48 Hz) is 13 % and 24 % above the co-simulation in the linear engine (1.29 / 1.14, 2.26 / "
+                   "1.82 m/s2); not the crossovers': with the uniform 0.35 m offset +27 % and +32 % (1.57 / 1.24, "
+                   "2.61 / 1.98)")
+def test_the_engines_agree_on_high_reachs_second_lateral_mode(tmp_path):
+    """As test_the_engines_agree_on_the_crossover_boom, high-reach on the harmonics that meet its second lateral
+    mode (1.44 Hz): the linear engine's resonance is higher than the co-simulation's, for any lateral offset."""
+    lin, tim = _engines(tmp_path, "high-reach", (0.36, 0.48))
+    a, b = lin.values["tip5_lateral_acceleration_rms_lowpass"], tim.values["tip5_lateral_acceleration_rms_lowpass"]
+    print(np.round(a, 3), np.round(b, 3))
+    np.testing.assert_allclose(b, a, rtol=0.12)
