@@ -461,3 +461,36 @@ def test_the_lateral_note_of_a_crossover_sweep_is_the_same_for_both_engines(engi
     assert note.startswith("largest RMS 1 m/s2 at long-span 0.5 Hz"), note
     assert note.endswith("twists the links and its crossovers push the pins sideways)"), note
     assert "linear engine" not in note
+
+
+@pytest.mark.parametrize("boom", ["boom40", "centred", "uniform"])
+def test_without_a_crossover_the_linear_engines_mapping_is_the_point_jacobians_bit_for_bit(boom):
+    """Where no joint crosses over, `pattern_generalised_forces` is the point-Jacobian mapping it always was, bit for
+    bit (the sweep's points of boom40-spatial centred and 0.35 m aside, three poses x 31 frequencies, byte-identical
+    before and after the crossovers entered the linear engine); and the co-simulation's own xfrc_applied of each
+    pattern (`pattern_xfrc`, what a crossover boom's mapping uses) gives the same generalised forces through
+    mj_applyFT to 1e-12: the two routes are one model where both apply."""
+    from boompump.coupling.linear_response import (force_patterns, generalised_force_matrix,
+                                                   pattern_generalised_forces, pattern_xfrc)
+
+    b = load_boom(models.path("boom40.toml")) if boom == "boom40" else spatial_boom(0.0 if boom == "centred" else 0.35)
+    physics = BoomPhysics(b, "m-fold")
+    if not b.planar:
+        physics.set_slew(math.radians(25.0))
+    m, d = physics.model, physics.data
+    c = PipeCoupling(physics, load_pump())
+    assert c._n_cross == 0
+    got = pattern_generalised_forces(physics, c)
+    assert got.tobytes() == (generalised_force_matrix(physics, c) @ force_patterns(c).reshape(3, -1).T).tobytes()
+    pattern = force_patterns(c)
+    via_xfrc = np.zeros((3, m.nv))
+    xf0 = d.xfrc_applied.copy()
+    with pattern_xfrc(c) as write:
+        for j in range(3):
+            write(pattern, j)
+            for body in range(m.nbody):
+                x = d.xfrc_applied[body]
+                mujoco.mj_applyFT(m, d, x[:3].copy(), x[3:].copy(), d.xipos[body].copy(), body, via_xfrc[j])
+    assert d.xfrc_applied.tobytes() == xf0.tobytes()  # restored
+    scale = np.abs(got).max(axis=0)
+    np.testing.assert_allclose(via_xfrc.T / scale, got / scale, rtol=0, atol=1e-12)
