@@ -57,9 +57,9 @@ Joint 0 (the riser, on the turret's centre line, up to link 1's y_1) stays as be
 turret, whose forces go to the ground. Not modelled: the runs' length (sum L_y; models/boom40-crossover.toml:
 4 x 0.70 = 2.8 m against its 47.4 m path, 6 %) in the pump's friction and column inertia and in the line's cells
 (both follow the planar path, whose pressure profile then ends at the outlet's pressure), and the runs' mass in
-the boom's (the concrete and steel, 35 kg per 0.7 m crossover full, against the links' tonnes); the linear
-engine (`linear_response`, `section_response`) takes the up legs at y_{i+1} from `force_points_world` but neither
-the pin bend's split nor F_y (a known gap: the sweep's linear engine on a crossover boom is approximate).
+the boom's (the concrete and steel, 35 kg per 0.7 m crossover full, against the links' tonnes). The linear
+engine (`linear_response.pattern_generalised_forces`, `section_response`) takes each force pattern's xfrc_applied
+from `write_xfrc` itself, with rho a = u_2 - u_0 for the rigid column.
 """
 
 from __future__ import annotations
