@@ -68,9 +68,14 @@ _PERIODS_AVERAGED = 4
 
 
 class StrokeClock:
-    """The pump's stroke phase from its changeover instants (see the module doc, step 1)."""
+    """The pump's stroke phase from its changeover instants (see the module doc, step 1). ``smoothing_s`` > 0: the
+    phase runs on at 2π/T̄ and follows the changeovers' phase through a first-order lag of that time constant, so a
+    changeover that comes early or late turns the harmonics gradually instead of stepping them (a step of s in the
+    command is a second difference s/T² in a sampled one: the slew drive's acceleration limit)."""
 
-    def __init__(self):
+    def __init__(self, smoothing_s: float = 0.0):
+        self.smoothing_s = float(smoothing_s)
+        self._t = float("nan")
         self._events = np.full(_PERIODS_AVERAGED + 1, np.nan)  # the last changeover times, newest last
         self.count = -1
         self.n_events = 0
@@ -87,6 +92,7 @@ class StrokeClock:
         self.phase_rad = 0.0
         self.locked = False
         self.new_period = False
+        self._t = float("nan")
 
     def observe(self, stroke_count: int, time_s: float) -> None:
         """The pump's changeover counter at ``time_s`` (s); call once per controller sample."""
@@ -102,8 +108,17 @@ class StrokeClock:
                     self.new_period = True
         if self.n_events > _PERIODS_AVERAGED and self.period_s > 0.0:
             since = time_s - self._events[-1]
+            was = self.locked
             self.locked = since < 1.5 * self.period_s
-            self.phase_rad = 2.0 * np.pi * since / self.period_s
+            target = 2.0 * np.pi * since / self.period_s
+            if self.smoothing_s > 0.0 and was and self.locked:
+                dt = time_s - self._t
+                ahead = self.phase_rad + 2.0 * np.pi * dt / self.period_s
+                error = (target - ahead + np.pi) % (2.0 * np.pi) - np.pi
+                self.phase_rad = (ahead + (1.0 - np.exp(-dt / self.smoothing_s)) * error) % (2.0 * np.pi)
+            else:
+                self.phase_rad = target
+            self._t = time_s
         else:
             self.locked = False
 
@@ -193,7 +208,7 @@ class HarmonicCanceller:
     def __init__(self, base, table: np.ndarray, grid_hz: np.ndarray, up_to_hz: float = DEFAULT_UP_TO_HZ,
                  adaptation_hz: float = DEFAULT_ADAPTATION_HZ, leakage: float = DEFAULT_LEAKAGE,
                  rate_budget_m_s=None, tip_outputs=TIP_OUTPUTS, acceleration_budget=None,
-                 where: str = "at the link-5 tip", mu_table=None):
+                 where: str = "at the link-5 tip", mu_table=None, clock_smoothing_s: float = 0.0):
         """``table``: (n_poses, len(grid_hz), n_u, n_out) complex inverses of the secondary path
         (`regularised_inverse`) at each design pose (in the order of ``base.designs`` for a scheduled base), n_out
         the ``tip_outputs`` (sensor names the canceller drives to zero). ``rate_budget_m_s``: per command, the rate
@@ -202,7 +217,8 @@ class HarmonicCanceller:
         winds the adaptation up. ``acceleration_budget``: the same for the worst-case acceleration Σ_h (h ω̂)² |θ_hj|
         (per command, m/s² or rad/s²; None: none). ``where``: the description's words for the tip outputs.
         ``mu_table``: (n_poses, len(grid_hz)) the adaptation step μ per frequency, interpolated and blended like the
-        inverses (`stable_adaptation`; None: the one μ of ``adaptation_hz`` for every harmonic)."""
+        inverses (`stable_adaptation`; None: the one μ of ``adaptation_hz`` for every harmonic).
+        ``clock_smoothing_s``: the `StrokeClock`'s phase smoothing (0: the changeovers' phase as it is)."""
         self.base = base
         self.name = f"{base.name} + harmonic cancellation"
         self.sample_time_s = base.sample_time_s
@@ -219,7 +235,7 @@ class HarmonicCanceller:
         nu = table.shape[2]
         self.n_harmonics_max = int(np.floor(up_to_hz / _LOWEST_STROKE_HZ))
         H = self.n_harmonics_max
-        self.stroke_clock = StrokeClock()
+        self.stroke_clock = StrokeClock(clock_smoothing_s)
         self.tip_outputs = tuple(tip_outputs)
         no = len(self.tip_outputs)
         if table.shape[3] != no:

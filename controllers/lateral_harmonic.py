@@ -17,7 +17,10 @@ command group (the module doc there has the method; the same `HarmonicCanceller`
 * **budgets**: the slew drive's maximum rate and acceleration ([slew] max_rate_deg_s, max_acceleration_deg_s2)
   times ``rate_share`` (default 0.5: the LQG's correction and the operator's slew share the drive): the amplitudes
   are scaled down whenever Σ_h h ω̂ |θ_h| or Σ_h (h ω̂)² |θ_h| would exceed them, so the sum of the harmonics stays
-  within the drive at every instant (`LateralLoop` limits the rate of the whole correction, not its acceleration).
+  within the drive at every instant (`LateralLoop` limits the rate of the whole correction, not its acceleration);
+  and the stroke clock's phase is smoothed (`harmonic.StrokeClock`, ``smoothing_s`` 0.5 s): stepped at every early or
+  late changeover, the harmonics made the cancellation alone reach 15.1°/s² of correction acceleration in the
+  co-simulation (2.6°/s² smoothed; boom40-crossover, long-span, 0.47 Hz).
 
 `LateralLoop` feeds its stroke clock with the pump's changeovers, as `ControlLoop` does the cylinders'.
 
@@ -46,6 +49,7 @@ from boompump.controllers.lateral import TIP_OUTPUT, SlewLimits, closed_loop, sl
 
 DEFAULT_UP_TO_HZ = 4.0  # the harmonics below 4 Hz (module doc, "What the drive can do")
 DEFAULT_STABILITY_FACTOR = 0.1  # κ of `harmonic.stable_adaptation` (module doc, "Adaptation")
+CLOCK_SMOOTHING_S = 0.5  # the stroke clock's phase smoothing (module doc, "budgets")
 DEFAULT_SLEW_SHARE = 0.5  # of the slew drive's rate and acceleration that the cancellation may use on its own
 TIP_OUTPUTS = (TIP_OUTPUT,)
 
@@ -89,4 +93,4 @@ def design_lateral_canceller(base, boom, lins=None, up_to_hz: float = DEFAULT_UP
         base, lins, up_to_hz, adaptation_hz, leakage, regularisation, command_scale=None,
         rate_budget_m_s=[rate_share * limits.max_rate_rad_s], path=lateral_secondary_path, tip_outputs=TIP_OUTPUTS,
         acceleration_budget=[rate_share * limits.max_acceleration_rad_s2], stability_factor=stability_factor,
-        where="at the link-5 tip, sideways, through the slew drive")
+        where="at the link-5 tip, sideways, through the slew drive", clock_smoothing_s=CLOCK_SMOOTHING_S)

@@ -276,10 +276,12 @@ def crossover_runs(crossover):
 def test_the_cancellation_through_the_slew_drive_in_the_cosimulation(crossover, crossover_runs):
     """boom40-crossover, long-span, pumping at 0.47 Hz for 60 s (default noise), lateral tip-5 acceleration RMS over
     the last 20 s. Measured: open 1.925 m/s² (0.271 below 4 Hz: 93 % of the power is at 4-10 Hz, the 13th-19th
-    harmonics); lqg-lateral 2.633 (0.963); lqg-lateral + cancellation 2.582 (0.850): −0.2 dB broadband, −1.1 dB below
-    4 Hz against lqg-lateral; the cancellation alone (on a zero base) −0.07 / −2.6 dB against the open loop. The
-    floors (−0.5 dB below 4 Hz on lqg-lateral, −1.5 dB alone, broadband at most +0.3 dB) sit under the measured
-    figures by 0.6 and 1.1 dB: the effect itself is small, the drive's 5°/s² allows little (module doc)."""
+    harmonics); lqg-lateral 2.633 (0.963); lqg-lateral + cancellation 2.581 (0.848): −0.2 dB broadband, −1.1 dB below
+    4 Hz against lqg-lateral; the cancellation alone (on a zero base) −0.07 / −2.55 dB against the open loop, its
+    correction's peak rate 0.10°/s and acceleration 2.6°/s² (drive: 6°/s, 5°/s²; 15.1°/s² before the stroke clock's
+    phase smoothing: the changeovers' phase steps). The floors (−0.5 dB below 4 Hz on lqg-lateral, −1.5 dB alone,
+    broadband at most +0.3 dB) sit under the measured figures by 0.6 and 1.05 dB: the effect itself is small, the
+    drive's 5°/s² allows little (controllers/lateral_harmonic.py, "What the drive can do")."""
     r = crossover_runs
     for k in ("lqg", "lqg+cancel", "cancel alone"):
         print(f"{k}: lateral RMS {r[k]['lateral']:.3f} m/s2 ({_db(r[k]['lateral'], r['open']['lateral']):+.2f} dB), "
