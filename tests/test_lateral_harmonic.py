@@ -196,6 +196,35 @@ def test_the_budgets_bound_the_slew_correction(crossover, canceller):
     assert c.stroke_clock.locked and grew > 0.9 * 0.5 * limits.max_acceleration_rad_s2  # the budget was reached
 
 
+def test_the_smoothed_stroke_clock_turns_without_steps():
+    """StrokeClock(smoothing_s=0.5) against the plain clock on changeovers with ±3 % jitter: both lock, the plain
+    phase steps at each changeover (by up to 2π·6 %), the smoothed one advances by 2π T/T̄ plus at most 2 % of the
+    step per 10 ms sample, and it follows the plain phase (median distance below 0.3 rad)."""
+    from boompump.controllers.harmonic import StrokeClock
+
+    rng = np.random.default_rng(3)
+    events = np.cumsum(2.0 * (1 + 0.03 * rng.uniform(-1, 1, 40)))
+    plain, smooth = StrokeClock(), StrokeClock(0.5)
+    jumps, devs, lag = [], [], []
+    last = None
+    for k in range(7000):
+        t = k * 0.01
+        n = int(np.searchsorted(events, t))
+        plain.observe(n, t)
+        smooth.observe(n, t)
+        if smooth.locked and last is not None and last[0]:
+            step = (smooth.phase_rad - last[1] - 2 * np.pi * 0.01 / smooth.period_s + np.pi) % (2 * np.pi) - np.pi
+            jump = (plain.phase_rad - last[2] - 2 * np.pi * 0.01 / plain.period_s + np.pi) % (2 * np.pi) - np.pi
+            devs.append(abs(step))
+            jumps.append(abs(jump))
+            lag.append(abs((plain.phase_rad - smooth.phase_rad + np.pi) % (2 * np.pi) - np.pi))
+        last = (smooth.locked, smooth.phase_rad, plain.phase_rad)
+    assert plain.locked and smooth.locked
+    assert max(jumps) > 0.1  # the plain clock steps
+    assert max(devs) <= 0.02 * max(jumps) + 1e-9
+    assert np.percentile(lag, 50) < 0.3
+
+
 def test_make_controller_and_a_scenario_table_turn_it_on(tmp_path):
     """``make_controller("lqg-lateral", boom, reject_harmonics=True)`` and a scenario's [controller] table build the
     slew drive's canceller; in the co-simulation LateralLoop feeds its stroke clock, which locks on the pump."""
