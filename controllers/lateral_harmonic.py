@@ -25,11 +25,12 @@ command group (the module doc there has the method; the same `HarmonicCanceller`
 `LateralLoop` feeds its stroke clock with the pump's changeovers, as `ControlLoop` does the cylinders'.
 
 **Adaptation** (`harmonic.stable_adaptation`): the one adaptation rate b = 0.05 Hz of the cylinders' canceller is
-unstable here. The lateral LQG leaves the second and third lateral modes lightly damped (1.2 Hz ζ 0.043, 3.05 Hz
+unstable here. The lateral LQG leaves the second and third lateral modes lightly damped (1.2 Hz ζ 0.027, 3.05 Hz
 ζ 0.038 in long-span), and a harmonic's canceller, a resonator at its harmonic, closes a loop through a mode where
 |G| is many times its value at the harmonic: one harmonic at 0.47 Hz alone destabilised the 1.2 Hz mode (pole at
-Re s = +0.42 1/s in the exact rotating form), all twelve up to 6 Hz at +0.81 1/s. So each harmonic's rate is bounded
-by that loop's gain, κ = ``stability_factor`` 0.1 (0.5 and 0.2 were still unstable in some pose); measured in
+Re s = +0.42 1/s in the exact rotating form), all twelve up to 6 Hz at +0.94 1/s (+0.81 with the one-pose
+design). So each harmonic's rate is bounded by that loop's gain, κ = ``stability_factor`` 0.1 (0.5 and 0.2 were
+still unstable in some pose); measured in
 long-span at 0.47 Hz it gives b = 0.0009-0.05 Hz (the low harmonics, below the 1.2 Hz mode, slowest: their time
 constants exceed a minute).
 
