@@ -151,8 +151,8 @@ def secondary_path(lin, base, frequencies_hz, plant=None, outputs=TIP_OUTPUTS) -
 
 
 def regularised_inverse(G: np.ndarray, regularisation: float, command_scale=None) -> np.ndarray:
-    """P = S G_sᴴ (G_s G_sᴴ + (ρ σ_max(G_s))² I)⁻¹, G_s = G S, for each frequency's G (n_out × n_u): the inverse of least
-    weighted norm Σ (θ_j / s_j)² (S = diag(``command_scale``), e.g. each cylinder's rate capacity, so the commands
+    """P = S G_sᴴ (G_s G_sᴴ + (ρ σ_max(G_s))² I)⁻¹, G_s = G S, for each frequency's G (n_out × n_u): the inverse of
+    least weighted norm Σ (θ_j / s_j)² (S = diag(``command_scale``), e.g. each cylinder's rate capacity, so the commands
     go where the valves have headroom), with the directions weaker than ρ σ_max (ρ = ``regularisation``)
     de-emphasised (Tikhonov): a weakly controllable direction would otherwise take large commands and amplify the
     sensor noise (the tip's horizontal acceleration at low frequency)."""
@@ -174,7 +174,8 @@ def phase_margin(P: np.ndarray, G_true: np.ndarray) -> float:
 
 def rotating_form(canceller: "HarmonicCanceller", stroke_frequency_hz: float):
     """The canceller at a steady stroke frequency as a linear time-invariant system (A, B, C) from its tip outputs
-    (the tip-5 acceleration x, z for the cylinders') to the commands: with s_h = θ_h e^{i h φ}, s_h[n+1] = e^{i h ω T} ((1 − μλ) s_h − 2μ P_h e)
+    (the tip-5 acceleration x, z for the cylinders') to the commands: with s_h = θ_h e^{i h φ},
+    s_h[n+1] = e^{i h ω T} ((1 − μλ) s_h − 2μ P_h e)
     and u = Re Σ_h s_h, written in real and imaginary parts (the budgets left out: they only scale down)."""
     c = canceller
     c.stroke_clock.period_s = 1.0 / stroke_frequency_hz
@@ -380,7 +381,8 @@ def design_harmonic_canceller(base, lins, up_to_hz: float = DEFAULT_UP_TO_HZ,
                               tip_outputs=TIP_OUTPUTS, stability_factor=None, **canceller) -> HarmonicCanceller:
     """The canceller on ``base`` (a `LinearController`, or a scheduled one whose ``designs`` match ``lins``, the
     linear models of its design poses): secondary-path inverses tabulated from 0.05 Hz to ``up_to_hz`` + 0.5 Hz.
-    ``path(lin, design, frequencies_hz)``: the secondary path (None: `secondary_path`, the cylinders' damped loop; `boompump.controllers.lateral_harmonic` passes the slew drive's) to the ``tip_outputs``;
+    ``path(lin, design, frequencies_hz)``: the secondary path (None: `secondary_path`, the cylinders' damped loop;
+    `boompump.controllers.lateral_harmonic` passes the slew drive's) to the ``tip_outputs``;
     ``stability_factor``: None (one μ), or κ of `stable_adaptation` (μ per frequency);
     ``canceller``: `HarmonicCanceller`'s ``acceleration_budget``, ``where``.
     ``command_scale``: per cylinder, the command size it can afford (`regularised_inverse`; `make_controller` passes
