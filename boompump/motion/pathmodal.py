@@ -195,6 +195,10 @@ def _influence(pm: PathModes, omega, zeta, dt_s: float, scale: float) -> np.ndar
     return W
 
 
+MAX_INTERVALS = 300  # the jerk grid's intervals at most (a long move's grid is coarser than ``grid_s``)
+MAX_DESIGN_STEPS = 3000  # the design's integration steps at most (a multiple of the law's; 6 s at 2 ms)
+
+
 def zero_residual_law(pm: PathModes, duration_s: float, dt_s: float, robust: bool = True, grid_s: float = 0.02,
                       frequency_scale: float = 1.0, iterations: int = 30, tol: float = 1e-10) -> np.ndarray:
     """σ (samples every ``dt_s`` over ``duration_s``) of least ∫ jerk² dt that goes 0 → 1 at rest (σ' = σ'' = 0 at
@@ -206,7 +210,9 @@ def zero_residual_law(pm: PathModes, duration_s: float, dt_s: float, robust: boo
     (1) is quadratic in σ' and its coefficients depend on σ, so the constraints are nonlinear in the jerk: each
     pass freezes the coefficients along the previous pass's σ(t) and linearises σ'² about its σ', then solves the
     least-norm problem in closed form (j = Cᵀ (C Cᵀ)⁻¹ d), until the law changes by less than ``tol``."""
-    n = max(8, int(round(duration_s / grid_s)))
+    n = min(max(8, int(round(duration_s / grid_s))), MAX_INTERVALS)
+    final_dt = dt_s
+    dt_s = dt_s * math.ceil(duration_s / dt_s / MAX_DESIGN_STEPS - 1e-9)  # a long move's design step is coarser
     P, tc, h = _jerk_basis(duration_s, n, dt_s)
     # σ', σ'' at the step midpoints, as `derivatives` takes them from the samples (linear in the jerk)
     pad = np.vstack([P[:1], P, P[-1:]])
@@ -245,7 +251,7 @@ def zero_residual_law(pm: PathModes, duration_s: float, dt_s: float, robust: boo
             break
         jerk = new
         sigma_bar = P @ jerk
-    sigma = P @ jerk
+    sigma = _jerk_basis(duration_s, n, final_dt)[0] @ jerk
     sigma[-1] = 1.0 if abs(sigma[-1] - 1.0) < 1e-9 else sigma[-1]
     return sigma
 
@@ -258,24 +264,32 @@ def robust_path_law(pm: PathModes, nominal, feasible=None, frequency_scale: floa
                     tolerance: float = ROBUST_TOLERANCE, share: float = ROBUST_SHARE, step_s: float = 0.1,
                     max_added_s: float = 10.0):
     """The model-based law ``path-optimal``: `zero_residual_law` (robust) of the shortest duration ≥ the unshaped
-    law ``nominal``'s (a `trajectory.TimeLaw`; on a ``step_s`` grid) that is monotone in 0..1, passes ``feasible``
+    law ``nominal``'s (a `trajectory.TimeLaw`; on a ``step_s`` grid, or 2 % of the move if coarser) that is monotone in 0..1, passes ``feasible``
     (a predicate on the law: the valves' flow), and whose modal residual with every frequency off by
-    ± ``tolerance`` is at most ``share`` of the unshaped law's at the true frequencies (on the path's model).
+    ± ``tolerance`` is at most ``share`` of the unshaped law's at the true frequencies (on the path's model); if
+    none within ``max_added_s`` meets that, the monotone feasible one that comes closest.
     Designed on the frequencies times ``frequency_scale`` (a mis-tuned design); checked on the model as designed."""
     from boompump.errors import InputError
     from boompump.motion.trajectory import TimeLaw
 
     floor = share * residual_tip_m(pm, modal_end_state(pm, nominal, frequency_scale))
-    added = 0.0
+    step_s = max(step_s, 0.02 * nominal.nominal_s)  # a long move searches in 2 % steps
+    added, best = 0.0, None
     while added <= max_added_s + 1e-9:
         T = nominal.nominal_s + added
         law = TimeLaw(nominal.dt_s, zero_residual_law(pm, T, nominal.dt_s, True, frequency_scale=frequency_scale),
                       nominal.nominal_s, "path-optimal")
         s = law.sigma
         if (np.all(np.diff(s) >= -1e-9) and s.min() >= -1e-6 and s.max() <= 1.0 + 1e-6
-                and (feasible is None or feasible(law))
-                and max(residual_tip_m(pm, modal_end_state(pm, law, frequency_scale * (1.0 + e)))
-                        for e in (-tolerance, tolerance)) <= floor):
-            return law
+                and (feasible is None or feasible(law))):
+            worst = max(residual_tip_m(pm, modal_end_state(pm, law, frequency_scale * (1.0 + e)))
+                        for e in (-tolerance, tolerance))
+            if worst <= floor:
+                return law
+            if best is None or worst < best[0]:
+                best = (worst, law)
         added = round(added + step_s, 9)
-    raise InputError(f"--shaper path-optimal: no robust zero-residual law within {max_added_s:g} s more than the move")
+    if best is not None:  # none met the criterion: the most robust of those tried
+        return best[1]
+    raise InputError(f"--shaper path-optimal: no monotone zero-residual law within {max_added_s:g} s more than the "
+                     f"move")
