@@ -56,11 +56,11 @@ def _run(args) -> int:
           f"{rep['duration_s']:g} s, posture {rep['posture']}, no pumping; shaped modes "
           + ", ".join(f"{f:.3f} Hz" for f in rep["shaped_modes_hz"])
           + (f" (designed {100 * rep['frequency_error']:+.0f} % off)" if rep["frequency_error"] else ""))
-    print(f"  {'shaper':8s} {'controller':10s} {'error':>7s} {'resid RMS':>10s} {'peak':>8s} {'vs joint':>9s} "
+    print(f"  {'shaper':12s} {'controller':10s} {'error':>7s} {'resid RMS':>10s} {'peak':>8s} {'vs joint':>9s} "
           f"{'settle':>7s} {'added':>6s} {'force':>6s} {'flow':>5s}")
     for r in rep["strategies"]:
         flow = "" if r["max_flow_share"] is None else f"{100 * r['max_flow_share']:.0f}%"
-        print(f"  {r['shaper']:8s} {r['controller']:10s} {r['final_tip_error_mm']:5.1f}mm {r['residual_tip_rms_mm']:8.1f}mm"
+        print(f"  {r['shaper']:12s} {r['controller']:10s} {r['final_tip_error_mm']:5.1f}mm {r['residual_tip_rms_mm']:8.1f}mm"
               f" {r['residual_tip_peak_mm']:6.0f}mm {r['reduction_db']:7.1f}dB {r['settling_time_s']:6.1f}s "
               f"{r['added_move_time_s']:5.2f}s {100 * r['max_cylinder_force_share']:5.0f}% {flow:>5s}")
     return 0
