@@ -5,7 +5,9 @@ shaped so that it leaves no vibration behind. See docs/motion.md.
   clearance, static sag compensated on the MuJoCo equilibrium), and straight-line paths in tip space;
 * `trajectory`: time laws along a path, the stroke-command trajectories the co-simulation follows, and the
   valves' deadband play with its compensation (the final commands aimed past the plan's);
-* `shaping`: input shapers (ZV, ZVD, EI) on the pose's own modes and a model-based (optimal-control) time law;
+* `shaping`: input shapers (ZV, ZVD, EI) on the pose's own modes and model-based (optimal-control) time laws;
+* `pathmodal`: the boom's modes along a solved path (the time-varying modal model) and the robust zero-residual
+  minimum-jerk law on it (``path-optimal``);
 * `rest`: the boom's rest under gravity and the full stopped line's static pipe forces (the move's start, the
   final rest of the read-outs);
 * `tracking`: a feedback controller given the planned move as its reference;
