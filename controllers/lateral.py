@@ -188,7 +188,8 @@ def modal_reduction(sub: Linearization, n_modes: int) -> Linearization:
 def design_band_limited_lqg(lin: Linearization, sample_time_s: float = DEFAULT_SAMPLE_TIME_S, effort: float = 1.0,
                                  n_modes: int = 4, model_modes: int = 5, noise: SensorNoise = SensorNoise(),
                             slew_disturbance_std: float = 0.3, rolloff_hz: float = 3.5, sensor_hz: float = 6.0,
-                            weight_power: float = 4.0, name: str = "lqg-lateral") -> LinearController:
+                            weight_power: float = 4.0, sensor_order: int = 1, pipe_disturbance: float = 1.0,
+                            pumping_mode_weight: float = 0.3, name: str = "lqg-lateral") -> LinearController:
     """The band-limited lateral LQG for the spatial boom at ``lin``'s pose, the one scheduled across poses (see the
     module doc).
 
@@ -202,17 +203,22 @@ def design_band_limited_lqg(lin: Linearization, sample_time_s: float = DEFAULT_S
     A, B, C, D = slew_plant(red, sample_time_s)
     nx, m, ny = A.shape[0], len(rows), len(lin.output_names)
     Cm, Dm = C[rows], D[rows]
-    s = np.exp(-2 * np.pi * sensor_hz * sample_time_s)  # the sensor low-pass: z+ = s z + (1 - s) y, one per sensor
+    F, G, H = sensor_filter(m, sensor_hz, sensor_order, sample_time_s)
+    nf = F.shape[0]
     a = np.exp(-2 * np.pi * rolloff_hz * sample_time_s)  # the roll-off: u+ = a u + (1 - a) v
-    # the design plant (modes, filtered sensors) and its measurement, the filters' states
-    ns = nx + m
-    As = np.block([[A, np.zeros((nx, m))], [(1 - s) * Cm, s * np.eye(m)]])
-    Bs = np.vstack([B, (1 - s) * Dm])
-    Cs = np.hstack([np.zeros((m, nx)), np.eye(m)])
+    # the design plant (modes, filtered sensors) and its measurement, the filters' last stages
+    ns = nx + nf
+    As = np.block([[A, np.zeros((nx, nf))], [G @ Cm, F]])
+    Bs = np.vstack([B, G @ Dm])
+    Cs = np.hstack([np.zeros((m, nx)), H])
     Ar = np.block([[As, Bs], [np.zeros((1, ns)), a * np.eye(1)]])
     Br = np.vstack([np.zeros((ns, 1)), (1 - a) * np.eye(1)])
     Q = np.zeros((ns + 1,) * 2)
     Q[:nx, :nx] = regulator_weight(red, n_modes, tip_output=TIP_OUTPUT, power=weight_power)
+    Bp = _pipe_columns(lin, model_modes, sample_time_s, G, nx) if pipe_disturbance else None
+    if Bp is not None and pumping_mode_weight:  # modes 2-3 by their tip velocity (module doc)
+        Q[:nx, :nx] += pumping_mode_weight * (regulator_weight(red, 3, tip_output=TIP_OUTPUT, power=1.0)
+                                             - regulator_weight(red, 1, tip_output=TIP_OUTPUT, power=1.0))
     w1 = 2 * np.pi * natural_frequencies_hz(sub.A, 1)[0]
     R = effort * (w1**2 * slew_arm_m(sub)) ** 2 * np.eye(1)  # the correction by the tip acceleration it makes at ω_1
     X = dare(Ar, Br, Q, R)
@@ -220,21 +226,24 @@ def design_band_limited_lqg(lin: Linearization, sample_time_s: float = DEFAULT_S
     Ks, Kf = K[:, :ns], K[:, ns:]
     v_std = np.maximum(noise.std_for([lin.output_names[i] for i in rows], {}), 1e-12)
     QN = slew_disturbance_std**2 * Bs @ Bs.T + 1e-14 * np.eye(ns)  # (a floor: the filters' states are not driven)
+    if Bp is not None:  # the pump's lateral forces, each as strong at the tip as the slew disturbance (module doc)
+        Bp = Bp * slew_disturbance_std * np.sqrt(_tip_variance(A, B[:, 0], C[lin.output_names.index(TIP_OUTPUT)]))
+        QN = QN + pipe_disturbance**2 * Bp @ Bp.T
     P = dare(As.T, Cs.T, QN, np.diag(v_std**2))
     Lm = As @ P @ Cs.T @ np.linalg.inv(Cs @ P @ Cs.T + np.diag(v_std**2))  # the predictor's gain, as control.dlqe's
     # the controller's state (z: the sensor filters, ŝ: the estimate, u: the roll-off), e = y − y_ref:
-    # z+ = s z + (1 − s) e_rows,  ŝ+ = (A_s − L C_s) ŝ + L z + B_s u_applied,  u+ = (a − (1 − a) K_f) u − (1 − a) K_s ŝ
-    n = m + ns + 1
+    # z+ = F z + G e_rows,  ŝ+ = (A_s − L C_s) ŝ + L H z + B_s u_applied,  u+ = (a − (1 − a) K_f) u − (1 − a) K_s ŝ
+    n = nf + ns + 1
     Ac = np.zeros((n, n))
-    Ac[:m, :m] = s * np.eye(m)
-    Ac[m:m + ns, :m] = Lm
-    Ac[m:m + ns, m:m + ns] = As - Lm @ Cs
-    Ac[-1:, m:m + ns] = -(1 - a) * Ks
+    Ac[:nf, :nf] = F
+    Ac[nf:nf + ns, :nf] = Lm @ H
+    Ac[nf:nf + ns, nf:nf + ns] = As - Lm @ Cs
+    Ac[-1:, nf:nf + ns] = -(1 - a) * Ks
     Ac[-1, -1] = a - (1 - a) * Kf[0, 0]
     By = np.zeros((n, ny))
-    By[np.arange(m), rows] = 1 - s
+    By[:nf, rows] = G
     Bu = np.zeros((n, 1))
-    Bu[m:m + ns] = Bs
+    Bu[nf:nf + ns] = Bs
     Cc = np.zeros((1, n))
     Cc[0, -1] = 1.0
     return LinearController(
@@ -248,6 +257,48 @@ def design_band_limited_lqg(lin: Linearization, sample_time_s: float = DEFAULT_S
               "slew_arm_m": slew_arm_m(sub), "regulator_poles": np.linalg.eigvals(Ar - Br @ K),
               "estimator_poles": np.linalg.eigvals(As - Lm @ Cs)},
     )
+
+
+def _pipe_columns(lin: Linearization, model_modes: int, sample_time_s: float, G: np.ndarray, nx: int):
+    """The pipe forces' inputs (``pipe_*``) of the band-limited design model (modes, then sensor filters), sampled
+    (zero-order hold), each scaled to unit steady-state variance of the lateral tip-5 acceleration under unit white
+    noise per sample; None if none of them moves the lateral model (a pipe on the links' axis: boom40-spatial)."""
+    cols = [i for i, n in enumerate(lin.input_names) if n.startswith("pipe_")]
+    so = out_of_plane_states(lin)
+    if not cols or not np.abs(lin.B[so][:, cols]).any():
+        return None
+    sub = replace(lateral_submodel(lin), B=lin.B[so][:, cols], D=lin.D[:, cols], n_commands=len(cols),
+                  input_names=tuple(lin.input_names[i] for i in cols), u0=np.zeros(len(cols)))
+    sysd = control.sample_system(modal_reduction(sub, model_modes).statespace(), sample_time_s, "zoh")
+    c_tip = sysd.C[lin.output_names.index(TIP_OUTPUT)]
+    Bp = np.vstack([sysd.B, G @ sysd.D[lateral_rows(lin)]])
+    return np.column_stack([b / np.sqrt(v) for b in Bp.T if (v := _tip_variance(sysd.A, b[:nx], c_tip)) > 0])
+
+
+def _tip_variance(A: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
+    """c P cᵀ with P = A P Aᵀ + b bᵀ: the steady-state variance of c x under unit white noise through b (per
+    sample)."""
+    import scipy.linalg
+
+    return float(c @ scipy.linalg.solve_discrete_lyapunov(A, np.outer(b, b)) @ c)
+
+
+def sensor_filter(m: int, corner_hz: float, order: int, sample_time_s: float):
+    """The accelerometers' low-pass, sampled: ``order`` equal first-order stages z_k+ = s z_k + (1 − s) z_(k−1)
+    (z_0 the sensor, s = exp(−2π f_c T)) per sensor, the last one measured: (F, G, H) with z+ = F z + G y, y_f = H z.
+    Order 2 is the critically damped second-order low-pass (−40 dB/decade above f_c, −6 dB at f_c)."""
+    if order < 1:
+        raise ValueError("sensor_filter: order >= 1")
+    s = np.exp(-2 * np.pi * corner_hz * sample_time_s)
+    n = m * order
+    F = s * np.eye(n)
+    G = np.zeros((n, m))
+    G[:m] = (1 - s) * np.eye(m)
+    for k in range(1, order):
+        F[k * m:(k + 1) * m, (k - 1) * m:k * m] = (1 - s) * np.eye(m)
+    H = np.zeros((m, n))
+    H[:, (order - 1) * m:] = np.eye(m)
+    return F, G, H
 
 
 def dare(A, B, Q, R, tol: float = 1e-12, max_iter: int = 100) -> np.ndarray:

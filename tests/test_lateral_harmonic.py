@@ -65,15 +65,11 @@ def at_pose(canceller, i):
     canceller.base.set_weights(np.eye(len(canceller.base.designs))[i])
 
 
-M_FOLD_GAP = pytest.mark.xfail(strict=True, reason="measured: m-fold at 0.2 Hz (20 harmonics), max Re s +0.057 1/s "
-                                                   "at 2.65 Hz (kappa 0.1 is not enough there)")
-
-
-@pytest.mark.parametrize("config, f_hz", [pytest.param(c, f, marks=M_FOLD_GAP if (c, f) == ("m-fold", 0.2) else ())
-                                          for c in POSES for f in (0.2, 0.3, 0.4, 0.47, 0.5)])
+@pytest.mark.parametrize("config, f_hz", [(c, f) for c in POSES for f in (0.2, 0.3, 0.4, 0.47, 0.5)])
 def test_the_loop_is_stable_at_the_design_poses(crossover, canceller, config, f_hz):
     """The exact linear closed loop (boom, scheduled lateral LQG at the pose, canceller up to 4 Hz in its rotating
-    form) has every pole inside the unit circle, over the pump's stroke frequencies (a known gap: m-fold at 0.2 Hz)."""
+    form) has every pole inside the unit circle, over the pump's stroke frequencies (m-fold at 0.2 Hz was a gap, +0.057
+    1/s, with the lateral LQG before its estimator modelled the pipe's lateral forces; it holds now)."""
     at_pose(canceller, POSES.index(config))
     assert max_growth(rotating_loop(linear_model(config, boom=crossover), canceller, f_hz)) < 0.0
 
@@ -93,18 +89,13 @@ def test_the_one_adaptation_rate_was_unstable(crossover):
 
 
 PAIRS = (("long-span", "high-reach"), ("long-span", "m-fold"), ("high-reach", "m-fold"))
-BLEND_GAP = pytest.mark.xfail(strict=True, reason="measured: 1/8 of the way from high-reach to m-fold, min Re G P "
-                                                  "-0.227 (the 3rd harmonic, 1.41 Hz, 115 deg off)")
-
-
-@pytest.mark.parametrize("pair, fraction", [
-    pytest.param(p, f, marks=BLEND_GAP if (p, f) == (PAIRS[2], 0.125) else ())
-    for p in PAIRS for f in (0.0, 0.125, 0.375, 0.625, 0.875)])
+@pytest.mark.parametrize("pair, fraction", [(p, f) for p in PAIRS for f in (0.0, 0.125, 0.375, 0.625, 0.875)])
 def test_averaged_adaptation_converges_between_the_poses(crossover, canceller, pair, fraction):
     """At the named poses (fraction 0) and 1/8, 3/8, 5/8, 7/8 of the way between two (between the schedule's grid
     poses: the blended inverse against the plant there, with the blended LQG), pumping at 0.47 Hz: every eigenvalue
     of G_true P has a real part above −λ at every cancelled harmonic (harmonic.py's module doc, "Robustness").
-    Measured: at least 0.47 but in one case (a known gap); the blend's magnitude is off by up to 14x (7/8 of the way
+    1/8 of the way from high-reach to m-fold was a gap (−0.227 at the 3rd harmonic) with the lateral LQG before its
+    estimator modelled the pipe's lateral forces; it holds now. The blend's magnitude is off by up to 14x (7/8 of the way
     from long-span to high-reach, 3rd harmonic), which speeds that harmonic's adaptation as much."""
     qa, qb = (np.asarray(crossover.configurations[p], float) for p in pair)
     angles = np.degrees((1 - fraction) * qa + fraction * qb)
@@ -330,14 +321,18 @@ def test_the_cancellation_through_the_slew_drive_in_the_cosimulation(crossover, 
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured: lqg-lateral on boom40-crossover pumping at 0.47 Hz raises the "
-                                       "lateral tip RMS +2.7 dB broadband, +11.0 dB below 4 Hz, its correction's "
-                                       "acceleration 220 deg/s2 against the drive's 5 (rate 5.2 of 6 deg/s)")
 def test_the_lateral_lqg_lowers_the_crossover_response_within_the_drive(crossover, crossover_runs):
+    """lqg-lateral alone on boom40-crossover pumping (long-span, 0.47 Hz, 60 s): the lateral tip-5 acceleration RMS
+    over the last 20 s is not worse than the open loop's, broadband and below 4 Hz, and the slew correction stays
+    within the drive's rate and acceleration (LateralLoop limits both). Measured: 1.873 against 1.925 m/s² (−0.24 dB),
+    0.251 against 0.271 below 4 Hz (−0.68 dB); correction peak rate 0.19°/s, acceleration 5.0°/s² (the loop's limit
+    engaged). Before the estimator modelled the pipe's lateral forces and the loop limited the acceleration: 2.633
+    (+2.7 dB) / 0.963 (+11.0 dB), 5.2°/s and 220°/s² (controllers/lateral.py, docs/control.md)."""
     r = crossover_runs
     limits = SlewLimits.of(crossover)
     assert r["lqg"]["lateral"] < r["open"]["lateral"] and r["lqg"]["lateral_4hz"] < r["open"]["lateral_4hz"]
-    assert r["lqg"]["peak_acceleration"] <= limits.max_acceleration_rad_s2
+    assert r["lqg"]["peak_acceleration"] <= limits.max_acceleration_rad_s2 * (1 + 1e-9)
+    assert r["lqg"]["peak_rate"] <= limits.max_rate_rad_s * (1 + 1e-9)
 
 
 @pytest.mark.slow

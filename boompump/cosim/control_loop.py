@@ -134,7 +134,14 @@ class LateralLoop:
     carry accelerometers: each tip's world acceleration (its ``<link>_tip_linacc`` sensor) along the turret's current
     y axis, the normal to the boom's plane, as `boompump.coupling.linear_model` reads them, with the same seeded
     noise as `ControlLoop`. Its one output, the slew angle correction (rad), is held until the next sample and
-    limited: its rate by the drive's maximum slew rate, and the corrected command by the slew's angle range.
+    limited: its rate by the drive's maximum slew rate ([slew] max_rate_deg_s: |Δc| ≤ ω_max T per sample), its
+    acceleration by the drive's maximum acceleration (max_acceleration_deg_s2: |Δc_k − Δc_(k−1)| ≤ α_max T²), and
+    the corrected command by the slew's angle range (which wins where they conflict). Towards the controller's
+    correction u it moves by at most sqrt(2 α_max T² |u − c|) a sample, the step from which it can still brake to u
+    at α_max: a plain clip of the acceleration let the correction coast past u, and with the sensor noise's
+    second differences (9-14°/s² on boom40-crossover pumping, against the drive's 5) the lateral LQG then ran into a
+    limit cycle (lateral tip 5.2 m std); braking, the pumping run keeps its figures (tests/test_lateral_harmonic.py)
+    and the slew stop is cut by 17.8 dB (19.1 without the acceleration limit; tests/test_lateral_loop.py).
     `correction` is what the slew schedule adds to the operator's slew command.
 
     The lateral accelerometers cannot see where the turret points, so the controller's correction is free to settle
@@ -184,6 +191,8 @@ class LateralLoop:
         self._y = np.zeros(n)
         self._tip = np.zeros(3)
         self._max_step = slew.max_rate_rad_s * self.sample_time_s
+        self._max_dstep = slew.max_acceleration_rad_s2 * self.sample_time_s**2  # rad per sample, per sample
+        self._last_step = 0.0  # the correction's last change, rad
         self._lo, self._hi = m.actuator_ctrlrange[physics.slew_actuator]
         self.correction = np.zeros(1)
         self._slow = 0.0  # the washout's low-pass of the controller's correction, rad
@@ -223,13 +232,18 @@ class LateralLoop:
         u = float(c.output(y)[0])
         self._slow += self._leak * (u - self._slow)
         u -= self._slow
-        last = float(self.correction[0])
-        lo = max(self._lo - slew_command_rad, last - self._max_step)
-        hi = min(self._hi - slew_command_rad, last + self._max_step)
-        self.correction[0] = min(max(u, lo), hi)
+        last, step = float(self.correction[0]), self._last_step
+        u_lim = min(max(u, self._lo - slew_command_rad), self._hi - slew_command_rad)
+        e = u_lim - last
+        # the step towards the (range-limited) command that can still brake to it at the acceleration limit,
+        # |Δ| <= sqrt(2 α T² |e|) (no overshoot), within the rate limit and the acceleration limit on the last step
+        want = math.copysign(min(abs(e), math.sqrt(2.0 * self._max_dstep * abs(e)), self._max_step), e)
+        new = last + min(max(want, step - self._max_dstep), step + self._max_dstep)
+        self.correction[0] = min(max(new, self._lo - slew_command_rad), self._hi - slew_command_rad)
+        self._last_step = float(self.correction[0]) - last
         c.advance(self.correction)
         self.samples += 1
-        self.saturated_samples += not lo <= u <= hi
+        self.saturated_samples += abs(self.correction[0] - u) > 1e-12
         return self.correction
 
 
