@@ -495,7 +495,7 @@ def test_zv_cuts_the_residual_in_m_fold(m_fold_move):
 @pytest.mark.slow
 def test_robust_shaper_at_20_percent_frequency_error(m_fold_move, high_reach_move):
     """EI designed on modes 20 % off the true ones still cuts the residual by >= 10 dB (issue 17): measured m-fold
-    32.1 / 14.6 dB, high-reach 14.1 / 17.0 dB at -20 / +20 %. Reproduce: boompump motion-eval --config m-fold
+    32.1 / 14.6 dB, high-reach 14.9 / 18.4 dB at -20 / +20 % (14.1 / 17.0 before the first path point's fix). Reproduce: boompump motion-eval --config m-fold
     --by-m 5,0 --duration 3 --shaper ei --frequency-error 0.2 (and -0.2)."""
     for move in (m_fold_move, high_reach_move):
         ref = ev.run(move, "joint")
@@ -546,7 +546,8 @@ def test_shaping_plus_lqg_beats_either_alone_in_high_reach(high_reach_move):
     """Issue 17 (2), where the LQG works through the valves (high-reach: none of its samples limited, README "Active
     vibration control"): -5 m in 3 s, residual against the joint-space move. Measured: ZVD alone 20.3 dB, the LQG
     alone (tracking the joint-space plan) 12.7 dB, both 31.2 dB; EI 16.3 / 12.7 / 29.8 dB (re-measured with the swivel
-    crossing and the LQG's current intensities: ZVD 19.6 / 14.2 / 31.0, EI 15.5 / 14.2 / 28.8 dB). Final tip errors
+    crossing and the LQG's current intensities: ZVD 19.6 / 14.2 / 31.0, EI 15.5 / 14.2 / 28.8 dB; since the first
+    path point's fix, ZVD 21.1 / 14.2 / 31.3, EI 16.3 / 14.2 / 29.3 dB). Final tip errors
     with the LQG: EI 4.5, ZVD 12.3 mm, the joint-space move 90.7 mm (docs/motion.md: the deadband compensation
     with a controller in the loop)."""
     move = high_reach_move
