@@ -241,3 +241,92 @@ def test_make_controller_lateral_options(spatial, boom40):
     assert c.n_commands == 1 and c.info["commands"] == (SLEW_INPUT,) and c.info["effort"] == 0.5
     with pytest.raises(InputError, match="not a parameter of lqg-lateral"):
         make_controller("lqg-lateral", spatial, accelerometer_weight=0.1)
+
+
+# ------------------------------------------------------------ boom40-crossover: the pipe's lateral forces in the design
+
+CROSSOVER = SPATIAL.parent / "boom40-crossover.toml"
+
+
+@pytest.fixture(scope="module")
+def crossover():
+    return load_boom(CROSSOVER)
+
+
+@pytest.fixture(scope="module")
+def crossover_lins(crossover):
+    return {pose: linear_model(pose, boom=crossover) for pose in POSES}
+
+
+def test_the_pipe_terms_leave_a_centred_boom_bit_for_bit(lins):
+    """On boom40-spatial (the pipe on the links' axis) the pipe forces do not move the lateral model, so the design's
+    pipe terms (`pipe_disturbance`, `pumping_mode_weight`) are absent: the design is the one without them, exactly."""
+    for pose in POSES:
+        a = L.design_band_limited_lqg(lins[pose])
+        b = L.design_band_limited_lqg(lins[pose], pipe_disturbance=0.0)
+        assert np.array_equal(a.A, b.A) and np.array_equal(a.B_y, b.B_y) and np.array_equal(a.B_u, b.B_u)
+
+
+def _second_lateral_mode_zeta(lin, poles):
+    """The least closed-loop damping within ±25 % of the second open-loop lateral mode's frequency (the vertical
+    poles excluded)."""
+    lam, is_lat = L.lateral_modes(lin, 8)
+    _, vertical = _split_poles(lin, poles)
+    vert = np.array(list(vertical.values()))
+    p = np.array([q for q in poles if q.imag > 0 and np.abs(vert - q).min() > 1e-6])
+    f = abs(lam[is_lat][1])
+    near = p[np.abs(np.abs(p) - f) < 0.25 * f]
+    return float(np.min(-near.real / np.abs(near)))
+
+
+def test_crossover_design_damps_the_first_two_lateral_modes(crossover, crossover_lins):
+    """boom40-crossover (pumping pushes it sideways), the scheduled design at the named poses: the estimator models the
+    pipe's lateral forces and the regulator weights modes 2-3 (`pumping_mode_weight`), so the first lateral mode is
+    damped as on boom40-spatial and long-span's second (1.20 Hz, open ζ 0.025) too. Measured: ζ1 0.72 / 0.58 /
+    0.66; long-span ζ2 0.280 (0.027 without the pipe terms)."""
+    c = make_controller("lqg-lateral", crossover)
+    for pose in POSES:
+        lin = crossover_lins[pose]
+        c.reset(lin.y0)
+        poles = L.closed_loop_poles(lin, c)
+        assert poles.real.max() < 0
+        z1 = _first_mode_zeta(lin, poles)
+        print(f"{pose}: lateral zeta1 {z1:.3f}")
+        assert z1 >= 0.15
+    lin = crossover_lins["long-span"]
+    c.reset(lin.y0)
+    z2 = _second_lateral_mode_zeta(lin, L.closed_loop_poles(lin, c))
+    without = L.design_band_limited_lqg(lin, pumping_mode_weight=0.0)
+    z2_without = _second_lateral_mode_zeta(lin, L.closed_loop_poles(lin, without))
+    print(f"long-span: second lateral mode zeta {z2:.3f} (without the modes 2-3 weight {z2_without:.3f})")
+    assert z2 >= 0.2 and z2_without < 0.05
+
+
+@pytest.mark.xfail(strict=True, reason="measured: on boom40-crossover the slew-stop residual is cut by 10.8 / 10.3 / "
+                                       "11.5 dB (long-span / high-reach / m-fold; 15.9 / 15.4 / 16.8 without the pipe "
+                                       "terms, 13.8 / 15.1 / 14.9 with the estimator's alone): the modes 2-3 weight "
+                                       "that keeps pumping below the open loop costs the first seconds after the stop")
+@pytest.mark.parametrize("pose", POSES)
+def test_crossover_slew_stop_residual_cut_by_15_db(crossover, crossover_lins, pose):
+    lin = crossover_lins[pose]
+    c = L.design_band_limited_lqg(lin)
+    limits = L.SlewLimits.of(crossover)
+    db = 20 * np.log10(L.slew_stop_response(lin, None, limits)["rms_after_m_s2"]
+                       / L.slew_stop_response(lin, c, limits)["rms_after_m_s2"])
+    assert db >= 15.0
+
+
+def test_second_order_sensor_filter():
+    """`sensor_filter(order=2)`: two matched first-order stages per sensor (each the zero-order-hold equivalent of
+    1/(1 + s/ω_c)), unit gain at rest, and the critically damped 1/(1 + jf/f_c)² of the continuous filter behind one
+    sample's delay (a half sample per stage) within 1.5 % and 1° up to 6 Hz at 100 Hz sampling (measured: 1.2 %,
+    0.7° at 6 Hz; 3.3 % at 10 Hz)."""
+    T, fc = 0.01, 3.0
+    F, G, H = L.sensor_filter(2, fc, 2, T)
+    assert F.shape == (4, 4) and np.allclose(H @ np.linalg.solve(np.eye(4) - F, G), np.eye(2), atol=1e-12)
+    for f in (0.3, 1.0, 3.0, 6.0):
+        z = np.exp(2j * np.pi * f * T)
+        got = (H @ np.linalg.solve(z * np.eye(4) - F, G))[0, 0]
+        want = np.exp(-2j * np.pi * f * T) / (1 + 1j * f / fc) ** 2
+        assert abs(got) == pytest.approx(abs(want), rel=0.015), f
+        assert abs(np.degrees(np.angle(got / want))) < 1.0, f

@@ -68,8 +68,9 @@ def at_pose(canceller, i):
 @pytest.mark.parametrize("config, f_hz", [(c, f) for c in POSES for f in (0.2, 0.3, 0.4, 0.47, 0.5)])
 def test_the_loop_is_stable_at_the_design_poses(crossover, canceller, config, f_hz):
     """The exact linear closed loop (boom, scheduled lateral LQG at the pose, canceller up to 4 Hz in its rotating
-    form) has every pole inside the unit circle, over the pump's stroke frequencies (m-fold at 0.2 Hz was a gap, +0.057
-    1/s, with the lateral LQG before its estimator modelled the pipe's lateral forces; it holds now)."""
+    form) has every pole inside the unit circle, over the pump's stroke frequencies. Measured: the slowest pole at
+    −0.0028 1/s everywhere (the LQG's correction drift, which LateralLoop's washout takes out). m-fold at 0.2 Hz was a
+    gap (+0.057 1/s) with the lateral LQG before its estimator modelled the pipe's lateral forces."""
     at_pose(canceller, POSES.index(config))
     assert max_growth(rotating_loop(linear_model(config, boom=crossover), canceller, f_hz)) < 0.0
 
@@ -89,13 +90,15 @@ def test_the_one_adaptation_rate_was_unstable(crossover):
 
 
 PAIRS = (("long-span", "high-reach"), ("long-span", "m-fold"), ("high-reach", "m-fold"))
+
+
 @pytest.mark.parametrize("pair, fraction", [(p, f) for p in PAIRS for f in (0.0, 0.125, 0.375, 0.625, 0.875)])
 def test_averaged_adaptation_converges_between_the_poses(crossover, canceller, pair, fraction):
     """At the named poses (fraction 0) and 1/8, 3/8, 5/8, 7/8 of the way between two (between the schedule's grid
     poses: the blended inverse against the plant there, with the blended LQG), pumping at 0.47 Hz: every eigenvalue
     of G_true P has a real part above −λ at every cancelled harmonic (harmonic.py's module doc, "Robustness").
-    1/8 of the way from high-reach to m-fold was a gap (−0.227 at the 3rd harmonic) with the lateral LQG before its
-    estimator modelled the pipe's lateral forces; it holds now. The blend's magnitude is off by up to 14x (7/8 of the way
+    Measured: at least 0.73 (1/8 of the way from high-reach to m-fold, where it was −0.227 at the 3rd harmonic, a
+    gap, with the lateral LQG before its estimator modelled the pipe's lateral forces). The blend's magnitude is off by up to 14x (7/8 of the way
     from long-span to high-reach, 3rd harmonic), which speeds that harmonic's adaptation as much."""
     qa, qb = (np.asarray(crossover.configurations[p], float) for p in pair)
     angles = np.degrees((1 - fraction) * qa + fraction * qb)
@@ -296,12 +299,13 @@ def crossover_runs(crossover):
 def test_the_cancellation_through_the_slew_drive_in_the_cosimulation(crossover, crossover_runs):
     """boom40-crossover, long-span, pumping at 0.47 Hz for 60 s (default noise), lateral tip-5 acceleration RMS over
     the last 20 s. Measured: open 1.925 m/s² (0.271 below 4 Hz: 93 % of the power is at 4-10 Hz, the 13th-19th
-    harmonics); lqg-lateral 2.633 (0.963); lqg-lateral + cancellation 2.581 (0.848): −0.2 dB broadband, −1.1 dB below
-    4 Hz against lqg-lateral; the cancellation alone (on a zero base) −0.07 / −2.55 dB against the open loop, its
-    correction's peak rate 0.10°/s and acceleration 2.6°/s² (drive: 6°/s, 5°/s²; 15.1°/s² before the stroke clock's
-    phase smoothing: the changeovers' phase steps). The floors (−0.5 dB below 4 Hz on lqg-lateral, −1.5 dB alone,
-    broadband at most +0.3 dB) sit under the measured figures by 0.6 and 1.05 dB: the effect itself is small, the
-    drive's 5°/s² allows little (controllers/lateral_harmonic.py, "What the drive can do")."""
+    harmonics); lqg-lateral 1.873 (0.251); lqg-lateral + cancellation 1.847 (0.178): −0.12 dB broadband, −3.0 dB
+    below 4 Hz against lqg-lateral; the cancellation alone (on a zero base) −0.07 / −2.55 dB against the open loop,
+    its correction's peak rate 0.10°/s and acceleration 2.6°/s² (drive: 6°/s, 5°/s²; 15.1°/s² before the stroke
+    clock's phase smoothing: the changeovers' phase steps). The floors (−2.0 dB below 4 Hz on lqg-lateral, −1.5 dB
+    alone, broadband at most +0.3 dB) sit under the measured figures by 1.0 and 1.05 dB: the drive's 5°/s² allows
+    little (controllers/lateral_harmonic.py, "What the drive can do"). With the lateral LQG before its estimator
+    modelled the pipe's lateral forces (2.633 / 0.963 alone) the cancellation took −1.1 dB below 4 Hz off it."""
     r = crossover_runs
     for k in ("lqg", "lqg+cancel", "cancel alone"):
         print(f"{k}: lateral RMS {r[k]['lateral']:.3f} m/s2 ({_db(r[k]['lateral'], r['open']['lateral']):+.2f} dB), "
@@ -309,7 +313,7 @@ def test_the_cancellation_through_the_slew_drive_in_the_cosimulation(crossover, 
               f"correction peak rate {np.degrees(r[k]['peak_rate']):.2f} deg/s, acceleration "
               f"{np.degrees(r[k]['peak_acceleration']):.1f} deg/s2")
     print(f"open: {r['open']['lateral']:.3f} m/s2, below 4 Hz {r['open']['lateral_4hz']:.3f}")
-    assert _db(r["lqg+cancel"]["lateral_4hz"], r["lqg"]["lateral_4hz"]) <= -0.5
+    assert _db(r["lqg+cancel"]["lateral_4hz"], r["lqg"]["lateral_4hz"]) <= -2.0
     assert _db(r["lqg+cancel"]["lateral"], r["lqg"]["lateral"]) <= 0.3
     assert _db(r["cancel alone"]["lateral_4hz"], r["open"]["lateral_4hz"]) <= -1.5
     assert _db(r["cancel alone"]["lateral"], r["open"]["lateral"]) <= 0.3
@@ -317,7 +321,8 @@ def test_the_cancellation_through_the_slew_drive_in_the_cosimulation(crossover, 
     limits = SlewLimits.of(crossover)
     assert r["cancel alone"]["peak_rate"] <= limits.max_rate_rad_s
     assert r["cancel alone"]["peak_acceleration"] <= limits.max_acceleration_rad_s2
-    assert r["lqg+cancel"]["peak_rate"] <= limits.max_rate_rad_s * (1 + 1e-9)  # LateralLoop's rate limit
+    assert r["lqg+cancel"]["peak_rate"] <= limits.max_rate_rad_s * (1 + 1e-9)  # LateralLoop's limits
+    assert r["lqg+cancel"]["peak_acceleration"] <= limits.max_acceleration_rad_s2 * (1 + 1e-9)
 
 
 @pytest.mark.slow
