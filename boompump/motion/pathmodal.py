@@ -258,6 +258,7 @@ def zero_residual_law(pm: PathModes, duration_s: float, dt_s: float, robust: boo
 
 ROBUST_TOLERANCE = 0.05  # the frequency error (share) the robust law is checked at
 ROBUST_SHARE = 0.10  # the residual it may leave there, against the unshaped line's on the model (-20 dB)
+CONVERGED_SHARE = 1e-6  # the design's own residual, against the unshaped line's, for its iteration to count as converged
 
 
 def robust_path_law(pm: PathModes, nominal, feasible=None, frequency_scale: float = 1.0,
@@ -265,7 +266,9 @@ def robust_path_law(pm: PathModes, nominal, feasible=None, frequency_scale: floa
                     max_added_s: float = 10.0):
     """The model-based law ``path-optimal``: `zero_residual_law` (robust) of the shortest duration ≥ the unshaped
     law ``nominal``'s (a `trajectory.TimeLaw`; on a ``step_s`` grid, or 2 % of the move if coarser) that is monotone in 0..1, passes ``feasible``
-    (a predicate on the law: the valves' flow), and whose modal residual with every frequency off by
+    (a predicate on the law: the valves' flow), whose design converged (its own modal residual at most
+    `CONVERGED_SHARE` of the unshaped law's: high-reach's does not below 4.5 s), and whose modal residual with every
+    frequency off by
     ± ``tolerance`` is at most ``share`` of the unshaped law's at the true frequencies (on the path's model); if
     none within ``max_added_s`` meets that, the monotone feasible one that comes closest.
     Designed on the frequencies times ``frequency_scale`` (a mis-tuned design); checked on the model as designed."""
@@ -280,7 +283,8 @@ def robust_path_law(pm: PathModes, nominal, feasible=None, frequency_scale: floa
         law = TimeLaw(nominal.dt_s, zero_residual_law(pm, T, nominal.dt_s, True, frequency_scale=frequency_scale),
                       nominal.nominal_s, "path-optimal")
         s = law.sigma
-        if (np.all(np.diff(s) >= -1e-9) and s.min() >= -1e-6 and s.max() <= 1.0 + 1e-6
+        converged = residual_tip_m(pm, modal_end_state(pm, law, frequency_scale)) <= CONVERGED_SHARE * floor / share
+        if (converged and np.all(np.diff(s) >= -1e-9) and s.min() >= -1e-6 and s.max() <= 1.0 + 1e-6
                 and (feasible is None or feasible(law))):
             worst = max(residual_tip_m(pm, modal_end_state(pm, law, frequency_scale * (1.0 + e)))
                         for e in (-tolerance, tolerance))
