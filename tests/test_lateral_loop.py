@@ -63,3 +63,59 @@ def test_a_lateral_controller_on_a_planar_boom_is_refused():
     ctl = make_controller("lqg-lateral", boom, "long-span", scheduled=False)
     with pytest.raises(InputError, match="slew drive"):
         CoSimulation(dataclasses.replace(load_scenario("pumping"), duration_s=1.0), controller=ctl)
+
+
+class _Wave:
+    """A stand-in lateral controller: a square wave or a raised cosine a (1 − cos ωt) of slew correction (rad),
+    whatever it measures."""
+
+    sample_time_s, name, n_commands = 0.01, "wave", 1
+
+    def __init__(self, names, amplitude_rad, f_hz, square):
+        self.sensor_names, self.a, self.f, self.square, self.n = names, amplitude_rad, f_hz, square, 0
+        self.applied = []
+
+    def reset(self, y=None):
+        self.n = 0
+
+    def output(self, y):
+        self.n += 1
+        s = 2 * math.pi * self.f * self.n * self.sample_time_s
+        self.u = self.a * (math.copysign(1.0, math.sin(s)) if self.square else 1.0 - math.cos(s))
+        return np.array([self.u])
+
+    def advance(self, u):
+        self.applied.append((self.u, float(u[0])))
+
+
+@pytest.mark.parametrize("square", [True, False])
+def test_the_loop_keeps_the_correction_within_the_drive(square):
+    """LateralLoop's limits against a controller that asks too much (a ±10° square wave at 0.1 Hz: a 10° step in one
+    sample) and one that asks little (0.05° (1 − cos) at 0.2 Hz: at most 0.063°/s, 0.079°/s²), washout off: the
+    applied correction's rate and acceleration never exceed the drive's [slew] 6°/s and 5°/s², and the large one
+    reaches both; the small one passes untouched (no sample limited, the applied correction the controller's to
+    1e-12)."""
+    from boompump.coupling.linear_model import linear_model
+
+    boom = load_boom("boom40-spatial")
+    names = linear_model("long-span", boom=boom).output_names
+    ctl = _Wave(names, math.radians(10.0 if square else 0.05), 0.1 if square else 0.2, square)
+    sc = dataclasses.replace(load_scenario("pumping"), duration_s=6.0, config="long-span")
+    sim = CoSimulation(sc, boom=boom, controller=ctl)
+    sim.control_loop._leak = 0.0  # washout off: the correction to apply is the controller's
+    assert sim.run(progress=False).status == "complete"
+    u, c = np.array(ctl.applied).T
+    rate = np.diff(c) / ctl.sample_time_s
+    acc = np.diff(rate) / ctl.sample_time_s
+    slew = boom.spatial.slew
+    print(f"square={square}: peak rate {np.degrees(np.abs(rate).max()):.3f} deg/s, acceleration "
+          f"{np.degrees(np.abs(acc).max()):.3f} deg/s2, {sim.control_loop.saturated_samples} of "
+          f"{sim.control_loop.samples} samples limited")
+    assert np.abs(rate).max() <= slew.max_rate_rad_s * (1 + 1e-9)
+    assert np.abs(acc).max() <= slew.max_acceleration_rad_s2 * (1 + 1e-9)
+    if square:
+        assert sim.control_loop.saturated_samples > 0.2 * sim.control_loop.samples
+        assert np.abs(acc).max() > 0.99 * slew.max_acceleration_rad_s2  # the limits are reached, not undershot
+        assert np.abs(rate).max() > 0.99 * slew.max_rate_rad_s
+    else:
+        assert sim.control_loop.saturated_samples == 0 and np.abs(c - u).max() < 1e-12

@@ -136,13 +136,15 @@ class LateralLoop:
     noise as `ControlLoop`. Its one output, the slew angle correction (rad), is held until the next sample and
     limited: its rate by the drive's maximum slew rate ([slew] max_rate_deg_s: |Δc| ≤ ω_max T per sample), its
     acceleration by the drive's maximum acceleration (max_acceleration_deg_s2: |Δc_k − Δc_(k−1)| ≤ α_max T²), and
-    the corrected command by the slew's angle range (which wins where they conflict). Towards the controller's
-    correction u it moves by at most sqrt(2 α_max T² |u − c|) a sample, the step from which it can still brake to u
-    at α_max: a plain clip of the acceleration let the correction coast past u, and with the sensor noise's
-    second differences (9-14°/s² on boom40-crossover pumping, against the drive's 5) the lateral LQG then ran into a
-    limit cycle (lateral tip 5.2 m std); braking, the pumping run keeps its figures (tests/test_lateral_harmonic.py)
-    and the slew stop is cut by 17.8 dB (19.1 without the acceleration limit; tests/test_lateral_loop.py).
-    `correction` is what the slew schedule adds to the operator's slew command.
+    the corrected command by the slew's angle range (which wins where they conflict). Each step is the controller's
+    own step plus the approach to its correction from which the loop can still brake at the acceleration limit,
+    sqrt(2 α_max T² |lag|): a plain clip of the acceleration let the correction coast past the controller's, and on
+    boom40-crossover pumping (the correction's unlimited second differences up to 13°/s², from the 4-10 Hz
+    response, against the drive's 5) the lateral LQG then ran into a limit cycle (lateral tip 5.2 m std); braking
+    plainly on the lag (no feed-forward of the controller's step) held a correction moving at ω back by ω²/(2α) (0.3° at
+    1.75°/s) and limited 43 % of the slew stop's samples. As it is, measured: 8 % of the samples limited on the
+    pumping run, its figures kept (tests/test_lateral_harmonic.py), 1.6 % on the slew stop, still cut by 19.1 dB
+    (tests/test_lateral_loop.py).
 
     The lateral accelerometers cannot see where the turret points, so the controller's correction is free to settle
     anywhere: in the built-in slew, long-span, it stayed 1.35° off the operator's 30° on average over the last 10 s
@@ -193,6 +195,7 @@ class LateralLoop:
         self._max_step = slew.max_rate_rad_s * self.sample_time_s
         self._max_dstep = slew.max_acceleration_rad_s2 * self.sample_time_s**2  # rad per sample, per sample
         self._last_step = 0.0  # the correction's last change, rad
+        self._last_u = 0.0  # the last (range-limited) controller correction, rad
         self._lo, self._hi = m.actuator_ctrlrange[physics.slew_actuator]
         self.correction = np.zeros(1)
         self._slow = 0.0  # the washout's low-pass of the controller's correction, rad
@@ -234,10 +237,12 @@ class LateralLoop:
         u -= self._slow
         last, step = float(self.correction[0]), self._last_step
         u_lim = min(max(u, self._lo - slew_command_rad), self._hi - slew_command_rad)
-        e = u_lim - last
-        # the step towards the (range-limited) command that can still brake to it at the acceleration limit,
-        # |Δ| <= sqrt(2 α T² |e|) (no overshoot), within the rate limit and the acceleration limit on the last step
-        want = math.copysign(min(abs(e), math.sqrt(2.0 * self._max_dstep * abs(e)), self._max_step), e)
+        e, du = u_lim - last, u_lim - self._last_u
+        self._last_u = u_lim
+        # the step: the command's own step plus the approach to it from which the correction can still brake at the
+        # acceleration limit, sqrt(2 α T² |e|) (no overshoot), within the rate limit and the acceleration limit
+        want = du + math.copysign(min(abs(e - du), math.sqrt(2.0 * self._max_dstep * abs(e - du))), e - du)
+        want = min(max(want, -self._max_step), self._max_step)
         new = last + min(max(want, step - self._max_dstep), step + self._max_dstep)
         self.correction[0] = min(max(new, self._lo - slew_command_rad), self._hi - slew_command_rad)
         self._last_step = float(self.correction[0]) - last
