@@ -659,6 +659,27 @@ def test_long_span_3_s_move_by_shaping_alone_with_the_flow_weighted_posture(boom
 
 
 @pytest.mark.slow
+def test_long_span_3_s_move_robust_shaper_and_shaping_plus_lqg(boom):
+    """Issue 17 (2)'s other two figures in long-span (-5 m in 3 s, flow-weighted posture), against the joint-space
+    move: EI designed 20 % off still cuts >= 10 dB (measured 16.8 dB at -20 %, 22.2 dB at +20 %), and EI plus the
+    scheduled LQG beats either alone (measured EI 26.4, the LQG tracking the joint-space plan 20.9, both 28.7 dB; ZVD
+    28.5 / 20.9 / 28.8 dB, too close to assert). Final tip errors 88-93 mm with or without the LQG (the line's
+    static state in long-span, docs/motion.md)."""
+    move = ev.prepare("long-span", [-5.0, 0.0], 3.0, boom, posture="flow-weighted")
+    ref = ev.run(move, "joint")
+    for err in (-0.2, 0.2):
+        db = _db(ref, ev.run(move, "ei", frequency_error=err))
+        print(f"long-span EI at {100 * err:+.0f} %: {db:.1f} dB")
+        assert db >= 10.0, (err, db)
+    lqg = ev._controller("lqg", move.boom, "long-span")
+    fb = _db(ref, ev.run(move, "joint", lqg, "lqg"))
+    alone = _db(ref, ev.run(move, "ei"))
+    both = _db(ref, ev.run(move, "ei", lqg, "lqg"))
+    print(f"long-span ei: alone {alone:.1f} dB, LQG alone {fb:.1f} dB, both {both:.1f} dB")
+    assert both > max(alone, fb) + 1.0, (alone, fb, both)
+
+
+@pytest.mark.slow
 @pytest.mark.xfail(strict=True, reason="long-span -5 m with near:long-span at the valves' shortest feasible "
                                        "duration (18 s; 3 s is refused: 595 % of cylinder 0's flow): the tip line "
                                        "leaves more than the joint-space move (RMS 3.7 mm), shaped or not: EI "
