@@ -17,7 +17,7 @@ command group (the module doc there has the method; the same `HarmonicCanceller`
 * **budgets**: the slew drive's maximum rate and acceleration ([slew] max_rate_deg_s, max_acceleration_deg_s2)
   times ``rate_share`` (default 0.5: the LQG's correction and the operator's slew share the drive): the amplitudes
   are scaled down whenever Σ_h h ω̂ |θ_h| or Σ_h (h ω̂)² |θ_h| would exceed them, so the sum of the harmonics stays
-  within the drive at every instant (`LateralLoop` limits the rate of the whole correction, not its acceleration);
+  within the drive at every instant (`LateralLoop` limits the rate and the acceleration of the whole correction);
   and the stroke clock's phase is smoothed (`harmonic.StrokeClock`, ``smoothing_s`` 0.5 s): stepped at every early or
   late changeover, the harmonics made the cancellation alone reach 15.1°/s² of correction acceleration in the
   co-simulation (2.6°/s² smoothed; boom40-crossover, long-span, 0.47 Hz).
@@ -25,14 +25,14 @@ command group (the module doc there has the method; the same `HarmonicCanceller`
 `LateralLoop` feeds its stroke clock with the pump's changeovers, as `ControlLoop` does the cylinders'.
 
 **Adaptation** (`harmonic.stable_adaptation`): the one adaptation rate b = 0.05 Hz of the cylinders' canceller is
-unstable here. The lateral LQG leaves the second and third lateral modes lightly damped (1.2 Hz ζ 0.027, 3.05 Hz
-ζ 0.038 in long-span), and a harmonic's canceller, a resonator at its harmonic, closes a loop through a mode where
-|G| is many times its value at the harmonic: one harmonic at 0.47 Hz alone destabilised the 1.2 Hz mode (pole at
-Re s = +0.42 1/s in the exact rotating form), all twelve up to 6 Hz at +0.94 1/s (+0.81 with the one-pose
-design). So each harmonic's rate is bounded by that loop's gain, κ = ``stability_factor`` 0.1 (0.5 and 0.2 were
-still unstable in some pose); measured in
-long-span at 0.47 Hz it gives b = 0.0009-0.05 Hz (the low harmonics, below the 1.2 Hz mode, slowest: their time
-constants exceed a minute).
+unstable here. A harmonic's canceller, a resonator at its harmonic, closes a loop through the lightly damped lateral
+modes, where |G| is many times its value at the harmonic: with the lateral LQG as it was before it modelled the
+pipe's lateral forces (1.2 Hz ζ 0.027, 3.05 Hz ζ 0.038 in long-span) one harmonic at 0.47 Hz alone put the 1.2 Hz
+mode at Re s = +0.42 1/s in the exact rotating form, all twelve up to 6 Hz at +0.94 1/s (+0.81 with the one-pose
+design, which still leaves it so: tests/test_lateral_harmonic.py). So each harmonic's rate is bounded by that loop's
+gain, κ = ``stability_factor`` 0.1 (0.5 and 0.2 were unstable in some pose). On the scheduled LQG as it is
+(long-span's 1.2 Hz mode at ζ 0.28 on boom40-crossover) it gives, in long-span at 0.47 Hz, b = 0.0075-0.010 Hz for
+the eight harmonics below 4 Hz (before: 0.0009-0.010 Hz, the fundamental's time constant 177 s, now 21 s).
 
 **What the drive can do**: boom40-crossover pumping in long-span at 0.47 Hz moves the tip sideways mostly above
 4 Hz (the 13th-19th harmonics, 6-9 Hz, 1.2-1.7 m/s² lines). Cancelling every line up to 6 Hz through the secondary

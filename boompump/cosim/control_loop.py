@@ -136,15 +136,18 @@ class LateralLoop:
     noise as `ControlLoop`. Its one output, the slew angle correction (rad), is held until the next sample and
     limited: its rate by the drive's maximum slew rate ([slew] max_rate_deg_s: |Δc| ≤ ω_max T per sample), its
     acceleration by the drive's maximum acceleration (max_acceleration_deg_s2: |Δc_k − Δc_(k−1)| ≤ α_max T²), and
-    the corrected command by the slew's angle range (which wins where they conflict). Each step is the controller's
-    own step plus the approach to its correction from which the loop can still brake at the acceleration limit,
-    sqrt(2 α_max T² |lag|): a plain clip of the acceleration let the correction coast past the controller's, and on
-    boom40-crossover pumping (the correction's unlimited second differences up to 13°/s², from the 4-10 Hz
-    response, against the drive's 5) the lateral LQG then ran into a limit cycle (lateral tip 5.2 m std); braking
-    plainly on the lag (no feed-forward of the controller's step) held a correction moving at ω back by ω²/(2α) (0.3° at
-    1.75°/s) and limited 43 % of the slew stop's samples. As it is, measured: 8 % of the samples limited on the
-    pumping run, its figures kept (tests/test_lateral_harmonic.py), 1.6 % on the slew stop, still cut by 19.1 dB
-    (tests/test_lateral_loop.py).
+    the corrected command by the slew's angle range (which wins where they conflict). Each step is the approach to
+    the controller's correction from which the loop can still brake to it at the acceleration limit,
+    sqrt(2 α_max T² |lag|): it never overshoots, and a correction moving at ω lags by ω²/(2 α_max) (0.3° at
+    1.75°/s). Measured (boom40-crossover pumping in long-span at 0.47 Hz, where the lateral LQG's unlimited
+    correction reaches 13°/s², from the 4-10 Hz response, against the drive's 5; the built-in slew stop; the
+    `damp_slew` task's one-pose design at 50 Hz): a plain clip of the acceleration let the correction coast past the
+    controller's, and the LQG on the crossover ran into a limit cycle (lateral tip 5.2 m std); feeding the
+    controller's own step forward (its lag braked) put the LQG with the harmonic cancellation into a limit cycle
+    (9.2 m/s² RMS; the step low-passed over 0.1 s) or broke `damp_slew` (+12.8 dB; over 0.5 s). As it is: the slew
+    stop cut by 17.8 dB (43 % of the samples limited; 19.1 without an acceleration limit; tests/test_lateral_loop.py),
+    the pumping runs' figures kept (tests/test_lateral_harmonic.py), `damp_slew` −5.2 dB in the turret's plane
+    (tests/test_envs_spatial.py).
 
     The lateral accelerometers cannot see where the turret points, so the controller's correction is free to settle
     anywhere: in the built-in slew, long-span, it stayed 1.35° off the operator's 30° on average over the last 10 s
@@ -195,7 +198,6 @@ class LateralLoop:
         self._max_step = slew.max_rate_rad_s * self.sample_time_s
         self._max_dstep = slew.max_acceleration_rad_s2 * self.sample_time_s**2  # rad per sample, per sample
         self._last_step = 0.0  # the correction's last change, rad
-        self._last_u = 0.0  # the last (range-limited) controller correction, rad
         self._lo, self._hi = m.actuator_ctrlrange[physics.slew_actuator]
         self.correction = np.zeros(1)
         self._slow = 0.0  # the washout's low-pass of the controller's correction, rad
@@ -237,12 +239,10 @@ class LateralLoop:
         u -= self._slow
         last, step = float(self.correction[0]), self._last_step
         u_lim = min(max(u, self._lo - slew_command_rad), self._hi - slew_command_rad)
-        e, du = u_lim - last, u_lim - self._last_u
-        self._last_u = u_lim
-        # the step: the command's own step plus the approach to it from which the correction can still brake at the
+        e = u_lim - last
+        # the step towards the (range-limited) correction from which the loop can still brake to it at the
         # acceleration limit, sqrt(2 α T² |e|) (no overshoot), within the rate limit and the acceleration limit
-        want = du + math.copysign(min(abs(e - du), math.sqrt(2.0 * self._max_dstep * abs(e - du))), e - du)
-        want = min(max(want, -self._max_step), self._max_step)
+        want = math.copysign(min(abs(e), math.sqrt(2.0 * self._max_dstep * abs(e)), self._max_step), e)
         new = last + min(max(want, step - self._max_dstep), step + self._max_dstep)
         self.correction[0] = min(max(new, self._lo - slew_command_rad), self._hi - slew_command_rad)
         self._last_step = float(self.correction[0]) - last
