@@ -35,19 +35,19 @@ to the next named pose it is unstable on four of the six segment ends (docs/cont
   regulator see the lag they add and the controller's own gain falls above them; its state is (sensor filters,
   estimate, roll-off);
 * **the pipe's lateral forces** (a pipe beside the links, crossing over: models/boom40-crossover.toml). Designed with
-  the slew as its one disturbance, the estimator read the pump's sideways forcing as slew motion: on
-  boom40-crossover pumping (long-span, 0.47 Hz) its loop amplified the tip's lateral response 2.5-10 times at the
-  1-4 Hz harmonics (the linear closed loop, the disturbance inputs ``pipe_*`` of `linear_model`; the loop gain at
-  the slew input stayed ≈ 0.5 from 0.7 to 3 Hz, its phase through −180° at 1.9 Hz), +11.0 dB below 4 Hz and
-  +2.7 dB broadband in the co-simulation, the correction's acceleration 220°/s² from the 4-10 Hz response through
-  the controller. A linear mechanism, not the rate limit's (5.2 of 6°/s). So the Kalman predictor's process noise
-  also enters through the pipe-force inputs (``pipe_disturbance``: each scaled to the tip-5 lateral acceleration
-  variance the slew disturbance makes, `_pipe_columns`), and the regulator weights modes 2-3 by their tip velocity
-  (``pumping_mode_weight`` × the mode-1 scale): the second harmonic's and third's lines straddle the 1.2 Hz mode
-  (ζ 0.025 open), which the estimator's term alone left at ζ 0.027 and the response +0.55 dB below 4 Hz. Where the pipe forces do not
-  move the lateral model (boom40-spatial: the line on the links' axis) both terms are absent and the design is
-  the one without them bit for bit. Their price on boom40-crossover: the slew-stop residual cut 10.8 / 10.3 /
-  11.5 dB (15.9 / 15.4 / 16.8 without them; docs/control.md).
+  the slew as its one disturbance, the estimator read the pump's sideways forcing as slew motion: on boom40-crossover
+  pumping (long-span, 0.47 Hz) its loop amplified the tip's lateral response 2.5-10 times at the 1-4 Hz harmonics (the
+  linear closed loop, the disturbance inputs ``pipe_*`` of `linear_model`; the loop gain at the slew input stayed ≈
+  0.5 from 0.7 to 3 Hz, its phase through −180° at 1.9 Hz), +11.0 dB below 4 Hz and +2.7 dB broadband in the
+  co-simulation, the correction's acceleration 220°/s² from the 4-10 Hz response through the controller. A linear
+  mechanism, not the rate limit's (5.2 of 6°/s). So the Kalman predictor's process noise also enters through the
+  pipe-force inputs (``pipe_disturbance``: each scaled to the tip-5 lateral acceleration variance the slew disturbance
+  makes, `_pipe_columns`), and the regulator weights modes 2-3 by their tip velocity (``pumping_mode_weight`` × the
+  mode-1 scale): the second harmonic's and third's lines straddle the 1.2 Hz mode (ζ 0.025 open), which the
+  estimator's term alone left at ζ 0.027 and the response +0.55 dB below 4 Hz. Where the pipe forces do not move the
+  lateral model (boom40-spatial: the line on the links' axis) both terms are absent and the design is the one without
+  them bit for bit. Their price on boom40-crossover: the slew-stop residual cut 10.8 / 10.3 / 11.5 dB (15.9 / 15.4 /
+  16.8 without them; docs/control.md).
 
 The controller's one output is the slew angle command correction (rad), added to the operator's slew command.
 """
@@ -214,7 +214,8 @@ def design_band_limited_lqg(lin: Linearization, sample_time_s: float = DEFAULT_S
     whose schedule stays stable between the poses (docs/control.md). ``pipe_disturbance`` 1 and
     ``pumping_mode_weight`` 0.3 from a grid on boom40-crossover pumping (0.1-10, 0-10; the co-simulation, long-span,
     0.47 Hz): the smallest that keep the lateral response below the open loop's below 4 Hz with a margin
-    (−0.70 dB; 0.1 gave −0.17 dB and a 12.3 dB slew-stop cut); they act only on a boom whose pipe pushes it sideways.
+    (−0.68 dB; 0.1 gave −0.17 dB and a 12.3 dB slew-stop cut); they act only on a boom whose pipe pushes it
+    sideways.
     ``sensor_order`` 2 did not help there (unlimited correction acceleration 11.3 against 13.1°/s²) and made
     boom40-spatial's high-reach design unstable (+0.14 1/s at 6 Hz, +0.71 at 3 Hz)."""
     rows = lateral_rows(lin)

@@ -98,8 +98,9 @@ def test_averaged_adaptation_converges_between_the_poses(crossover, canceller, p
     poses: the blended inverse against the plant there, with the blended LQG), pumping at 0.47 Hz: every eigenvalue
     of G_true P has a real part above −λ at every cancelled harmonic (harmonic.py's module doc, "Robustness").
     Measured: at least 0.73 (1/8 of the way from high-reach to m-fold, where it was −0.227 at the 3rd harmonic, a
-    gap, with the lateral LQG before its estimator modelled the pipe's lateral forces). The blend's magnitude is off by up to 14x (7/8 of the way
-    from long-span to high-reach, 3rd harmonic), which speeds that harmonic's adaptation as much."""
+    gap, with the lateral LQG before its estimator modelled the pipe's lateral forces). The blend's magnitude is off
+    by up to 14x (7/8 of the way from long-span to high-reach, 3rd harmonic), which speeds that harmonic's
+    adaptation as much."""
     qa, qb = (np.asarray(crossover.configurations[p], float) for p in pair)
     angles = np.degrees((1 - fraction) * qa + fraction * qb)
     lin = linear_model(boom=crossover, angles_deg=list(angles))
