@@ -154,8 +154,9 @@ class LateralLoop:
     (0.9 m at the tip). ``washout_s`` (default 3 s, 0: none) takes the correction's slow part out: the applied
     correction is the controller's less its first-order low-pass of time constant ``washout_s``, so at rest it
     returns to the operator's command, while the lateral modes (0.28-1.2 Hz) are still damped. Measured on that run
-    (tests/test_lateral_loop.py): the residual cut −20.2 dB without it, −18.9 dB with 3 s (−18.1 with 2 s), the
-    command then 0.04° off on average. The controller is told the correction applied (its estimator's input), as
+    when the washout was chosen (the one-pose design, no acceleration limit): the residual cut −20.2 dB without it,
+    −18.9 dB with 3 s (−18.1 with 2 s), the command then 0.04° off on average; with today's scheduled design and the
+    acceleration limit −17.8 dB with 3 s (tests/test_lateral_loop.py). The controller is told the correction applied (its estimator's input), as
     with every limit here.
 
     A controller with a ``stroke_clock`` (the harmonic cancellation through the slew drive,
