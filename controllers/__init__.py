@@ -45,7 +45,7 @@ def make_controller(name: str, boom, config: str | None = None, scheduled: bool 
         raise InputError(f"controller.sample_rate_hz: must be a positive number of Hz, got {sample_rate_hz}")
     params = dict(params, sample_time_s=1.0 / sample_rate_hz)
     design = designs[name]
-    check_parameters(name, params)
+    check_parameters(name, dict(params, scheduled=scheduled) if scheduled is not None else params)
     cancel = {k: params.pop(k) for k in HARMONIC_PARAMETERS if k in params}
     if name != "lqg-lateral" and not boom.planar:
         design = _vertical(design)  # the cylinders' group on a spatial boom: no slew, no lateral accelerometers
@@ -121,6 +121,10 @@ def check_parameters(name: str, params: dict) -> None:
     import inspect
 
     design = _designs()[name]
+    if name == "lqg-lateral" and params.get("scheduled") is not False:
+        from boompump.controllers.lateral import design_band_limited_lqg
+
+        design = design_band_limited_lqg  # the scheduled form's designs (`lateral_schedule`), the default
     known = set(inspect.signature(design).parameters) - {"lin", "name", "noise"}
     for key in params:
         if key not in known | {"sample_time_s", "sample_rate_hz", "scheduled"} | set(HARMONIC_PARAMETERS):

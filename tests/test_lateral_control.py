@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from boompump.boom.boomfile import load_boom
-from boompump.controllers import make_controller
+from boompump.controllers import check_parameters, make_controller
 from boompump.controllers import lateral as L
 from boompump.coupling.linear_model import SLEW_INPUT, linear_model
 from boompump.errors import InputError
@@ -241,6 +241,10 @@ def test_make_controller_lateral_options(spatial, boom40):
     assert c.n_commands == 1 and c.info["commands"] == (SLEW_INPUT,) and c.info["effort"] == 0.5
     with pytest.raises(InputError, match="not a parameter of lqg-lateral"):
         make_controller("lqg-lateral", spatial, accelerometer_weight=0.1)
+    # the scheduled form's own parameters (its band-limited designs) reach it; the one-pose design refuses them
+    check_parameters("lqg-lateral", {"pumping_mode_weight": 0.1, "sensor_order": 2, "pipe_disturbance": 0.5})
+    with pytest.raises(InputError, match="controller.pumping_mode_weight: not a parameter of lqg-lateral"):
+        make_controller("lqg-lateral", spatial, "long-span", scheduled=False, pumping_mode_weight=0.1)
 
 
 # ------------------------------------------------------------ boom40-crossover: the pipe's lateral forces in the design
