@@ -156,8 +156,8 @@ class LateralLoop:
     returns to the operator's command, while the lateral modes (0.28-1.2 Hz) are still damped. Measured on that run
     when the washout was chosen (the one-pose design, no acceleration limit): the residual cut −20.2 dB without it,
     −18.9 dB with 3 s (−18.1 with 2 s), the command then 0.04° off on average; with today's scheduled design and the
-    acceleration limit −17.8 dB with 3 s (tests/test_lateral_loop.py). The controller is told the correction applied (its estimator's input), as
-    with every limit here.
+    acceleration limit −17.8 dB with 3 s (tests/test_lateral_loop.py). The controller is told the correction applied
+    (its estimator's input), as with every limit here.
 
     A controller with a ``stroke_clock`` (the harmonic cancellation through the slew drive,
     `boompump.controllers.lateral_harmonic`) gets the pump's changeover count from ``stroke_counter`` each sample,
