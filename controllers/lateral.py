@@ -183,7 +183,6 @@ def design_lateral_lqg(lin: Linearization, sample_time_s: float = DEFAULT_SAMPLE
     )
 
 
-
 def modal_reduction(sub: Linearization, n_modes: int) -> Linearization:
     """``sub`` in real modal coordinates of its first ``n_modes`` oscillatory modes (lowest |λ| first; each mode's
     pair 2 Re q, −2 Im q of its complex coordinate q = w x, w the left eigenvector), the others residualised: D gets
@@ -201,7 +200,7 @@ def modal_reduction(sub: Linearization, n_modes: int) -> Linearization:
 
 
 def design_band_limited_lqg(lin: Linearization, sample_time_s: float = DEFAULT_SAMPLE_TIME_S, effort: float = 1.0,
-                                 n_modes: int = 4, model_modes: int = 5, noise: SensorNoise = SensorNoise(),
+                            n_modes: int = 4, model_modes: int = 5, noise: SensorNoise = SensorNoise(),
                             slew_disturbance_std: float = 0.3, rolloff_hz: float = 3.5, sensor_hz: float = 6.0,
                             weight_power: float = 4.0, sensor_order: int = 1, pipe_disturbance: float = 1.0,
                             pumping_mode_weight: float = 0.3, name: str = "lqg-lateral") -> LinearController:
@@ -241,7 +240,8 @@ def design_band_limited_lqg(lin: Linearization, sample_time_s: float = DEFAULT_S
         Q[:nx, :nx] += pumping_mode_weight * (regulator_weight(red, 3, tip_output=TIP_OUTPUT, power=1.0)
                                              - regulator_weight(red, 1, tip_output=TIP_OUTPUT, power=1.0))
     w1 = 2 * np.pi * natural_frequencies_hz(sub.A, 1)[0]
-    R = effort * (w1**2 * slew_arm_m(sub)) ** 2 * np.eye(1)  # the correction by the tip acceleration it makes at ω_1
+    arm = slew_arm_m(sub)
+    R = effort * (w1**2 * arm) ** 2 * np.eye(1)  # the correction by the tip acceleration it makes at ω_1
     X = dare(Ar, Br, Q, R)
     K = np.linalg.solve(R + Br.T @ X @ Br, Br.T @ X @ Ar)
     Ks, Kf = K[:, :ns], K[:, ns:]
@@ -275,7 +275,7 @@ def design_band_limited_lqg(lin: Linearization, sample_time_s: float = DEFAULT_S
                     f"Hz, roll-off {rolloff_hz:g} Hz; Kalman filter on the lateral accelerometers), "
                     f"{1 / sample_time_s:g} Hz",
         info={"effort": effort, "n_modes": n_modes, "model_modes": model_modes, "commands": (SLEW_INPUT,),
-              "slew_arm_m": slew_arm_m(sub), "regulator_poles": np.linalg.eigvals(Ar - Br @ K),
+              "slew_arm_m": arm, "regulator_poles": np.linalg.eigvals(Ar - Br @ K),
               "estimator_poles": np.linalg.eigvals(As - Lm @ Cs)},
     )
 
